@@ -1,0 +1,17 @@
+# One Kalman-filtered obstacle track, in the frame of the enclosing ObstacleTracks header.
+uint8 KIND_UNKNOWN=0
+uint8 KIND_STATIC_KNOWN=1
+uint8 KIND_STATIC_UNCERTAIN=2
+uint8 KIND_MOVING=3
+uint8 KIND_DRIFTING=4
+uint32 track_id                         # unique while the track lives; never reused by the estimator
+uint8 kind                              # KIND_* (UNKNOWN when the estimator cannot tell)
+geometry_msgs/Point position            # estimated centre [m] at the header stamp
+geometry_msgs/Vector3 velocity          # estimated velocity [m/s]
+float64 radius                          # smoothed radius estimate [m]
+float64 radius_sigma                    # 1-sigma of the radius estimate [m]
+float64[36] covariance                  # 6x6 row-major covariance of [x y z vx vy vz] [m^2, m^2/s, m^2/s^2]
+float64 age                             # time since the track was created [s]
+uint32 hits                             # associated detections so far
+uint32 misses                           # consecutive pings without an associated detection
+bool confirmed                          # true after M-of-N confirmation

@@ -1,0 +1,14 @@
+# A route through the waypoint graph from a start node to a target node, no node or edge twice.
+# Positions are in the graph's frame (header.frame_id, default "map", NED: x north, y east,
+# z down = depth), in metres.
+std_msgs/Header header
+uint32 route_id                    # increments with every route the planner returns (0 = none)
+uint32[] node_ids                  # visited node ids, start first, target last
+uint32[] edge_ids                  # traversed edge ids; len(edge_ids) == len(node_ids) - 1
+geometry_msgs/Point[] points       # node positions [m], one per node id
+float64[] leg_times                # expected time of each edge [s]: d / v + task duration (or override)
+Task[] tasks                       # tasks on the traversed edges, in route order
+float64 route_time                 # sum of leg_times [s]
+float64 priority                   # sum of task priorities collected [dimensionless]
+float64 available_time             # budget the route was planned against [s]
+bool valid                         # true when the route is feasible: route_time <= available_time

@@ -1,0 +1,9 @@
+# All detections of one sonar ping. header.stamp: the ping time; header.frame_id: the sonar frame.
+std_msgs/Header header
+uint32 ping_id                          # increments each ping
+geometry_msgs/Pose sensor_pose          # sonar pose in the world frame (world_frame_id) at the ping time
+string world_frame_id                   # frame of sensor_pose, usually "map"
+float64 max_range                       # sonar maximum range [m]
+float64 horizontal_fov                  # horizontal field of view [rad] (2*pi = 360 degrees)
+float64 vertical_fov                    # vertical field of view [rad]
+SonarContact[] contacts

@@ -1,0 +1,274 @@
+"""Start, watch and stop the stack's node processes (the stand-in for ``ros2 launch`` here).
+
+``ros2 launch`` is not available from the PyPI wheels, so the main job and the system tests
+start the *installed* executables (``install/<pkg>/lib/<pkg>/<exe>``, exactly what ``ros2 run``
+runs) as OS processes with their parameter files, on one ``ROS_DOMAIN_ID``. A node that dies is
+reported by name with its exit code and the last lines of its log.
+
+Example::
+
+    specs = [NodeSpec("auv_route_planner", "route_planner", params={"seed": 3})]
+    with DomainClaim() as domain, Bringup(specs, domain_id=domain.id, log_dir="logs") as b:
+        rclpy.init(domain_id=domain.id)
+        node = rclpy.create_node("probe")
+        b.wait_ready(node, services=["/plan_route"], timeout=15.0)
+
+This module imports rclpy only inside :meth:`Bringup.wait_ready` (the caller passes its node).
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import yaml
+
+
+class NodeDied(RuntimeError):
+    """A node process exited while it was expected to run."""
+
+    def __init__(self, name: str, returncode: int | None, last_lines: Sequence[str]):
+        self.name = name
+        self.returncode = returncode
+        self.last_lines = list(last_lines)
+        tail = "\n    ".join(self.last_lines) or "(no output)"
+        super().__init__(f"node '{name}' died (exit code {returncode}); last log lines:\n    {tail}")
+
+
+class NotReady(TimeoutError):
+    """The graph did not offer the awaited services/topics/actions in time."""
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Where ``ros2 run <package> <executable>`` finds the executable: ``<prefix>/lib/<package>/``."""
+    from ament_index_python.packages import get_package_prefix
+
+    path = Path(get_package_prefix(package)) / "lib" / package / executable
+    if not path.is_file():
+        raise FileNotFoundError(f"executable '{executable}' of package '{package}' not found at {path}")
+    return path
+
+
+def installed_config(package: str, filename: str) -> Path:
+    """Path of ``share/<package>/config/<filename>`` in the install tree."""
+    from ament_index_python.packages import get_package_share_directory
+
+    path = Path(get_package_share_directory(package)) / "config" / filename
+    if not path.is_file():
+        raise FileNotFoundError(f"config file '{filename}' of package '{package}' not found at {path}")
+    return path
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node process: an installed executable with its parameters.
+
+    ``params_file`` is a YAML path, or a bare file name looked up in ``share/<package>/config``.
+    ``params`` override it (written to a generated ``/**: ros__parameters:`` file).
+    """
+
+    package: str
+    executable: str
+    params_file: str | Path | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
+    name: str | None = None
+    namespace: str | None = None
+    remaps: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        return self.name or self.executable
+
+
+class NodeProcess:
+    """A running node process whose combined stdout/stderr goes to ``<log_dir>/<label>.log``."""
+
+    def __init__(self, spec: NodeSpec, env: Mapping[str, str], log_dir: Path):
+        self.spec = spec
+        self.log_path = log_dir / f"{spec.label}.log"
+        cmd = [str(executable_path(spec.package, spec.executable)), "--ros-args"]
+        if spec.params_file is not None:
+            pf = Path(spec.params_file)
+            if not pf.is_absolute() and not pf.exists():
+                pf = installed_config(spec.package, str(spec.params_file))
+            cmd += ["--params-file", str(pf)]
+        if spec.params:
+            generated = log_dir / f"{spec.label}.params.yaml"
+            generated.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(spec.params)}}))
+            cmd += ["--params-file", str(generated)]
+        if spec.name:
+            cmd += ["-r", f"__node:={spec.name}"]
+        if spec.namespace:
+            cmd += ["-r", f"__ns:={spec.namespace}"]
+        for src, dst in spec.remaps.items():
+            cmd += ["-r", f"{src}:={dst}"]
+        self.command = cmd
+        self._log = open(self.log_path, "wb")
+        self.popen = subprocess.Popen(
+            cmd, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            env=dict(env), start_new_session=True,
+        )
+
+    @property
+    def name(self) -> str:
+        return self.spec.label
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def last_lines(self, n: int = 15) -> list[str]:
+        try:
+            with open(self.log_path, "r", errors="replace") as f:
+                return [line.rstrip("\n") for line in deque(f, maxlen=n)]
+        except OSError:
+            return []
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGINT (clean rclpy shutdown), then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            if self.popen.poll() is not None:
+                break
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self._log.close()
+        return self.popen.poll()
+
+
+def node_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment of every node process: one DDS domain, discovery on this machine only."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+    return env
+
+
+class Bringup:
+    """Start a set of node processes; stop them all on exit (also on exceptions)."""
+
+    def __init__(self, specs: Iterable[NodeSpec], domain_id: int, log_dir: str | Path | None = None,
+                 env: Mapping[str, str] | None = None):
+        self.specs = list(specs)
+        labels = [s.label for s in self.specs]
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"node labels must be unique, got {labels}")
+        if not 0 <= int(domain_id) <= 101:
+            raise ValueError(f"domain_id must be in 0..101 (Fast DDS port limit), got {domain_id}")
+        self.domain_id = int(domain_id)
+        self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="auv_bringup_"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = node_environment(self.domain_id, env)
+        self.processes: dict[str, NodeProcess] = {}
+
+    def __enter__(self) -> "Bringup":
+        try:
+            for spec in self.specs:
+                self.start(spec)
+        except BaseException:
+            self.stop_all()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
+
+    def start(self, spec: NodeSpec) -> NodeProcess:
+        """Start (or restart) one node."""
+        old = self.processes.get(spec.label)
+        if old is not None and old.alive():
+            raise RuntimeError(f"node '{spec.label}' is already running")
+        proc = NodeProcess(spec, self.env, self.log_dir)
+        self.processes[spec.label] = proc
+        return proc
+
+    def stop(self, label: str) -> int | None:
+        return self.processes[label].stop()
+
+    def stop_all(self) -> None:
+        for proc in reversed(list(self.processes.values())):
+            proc.stop()
+
+    def check_alive(self, labels: Iterable[str] | None = None) -> None:
+        """Raise :class:`NodeDied` for the first expected node that is not running."""
+        for label in (labels if labels is not None else self.processes):
+            proc = self.processes[label]
+            if not proc.alive():
+                raise NodeDied(label, proc.popen.returncode, proc.last_lines())
+
+    def wait_ready(self, node: Any, services: Sequence[str] = (), topics: Sequence[str] = (),
+                   actions: Sequence[str] = (), timeout: float = 15.0) -> float:
+        """Spin ``node`` until every named service, topic and action is in the graph.
+
+        Names are fully qualified (``/plan_route``). Returns the seconds waited. Raises
+        :class:`NodeDied` if a node exits meanwhile, :class:`NotReady` on timeout.
+        """
+        import rclpy
+        from rclpy.action import get_action_server_names_and_types
+
+        t0 = time.monotonic()
+        missing: list[str] = []
+        while True:
+            self.check_alive()
+            have_srv = {n for n, _ in node.get_service_names_and_types()}
+            have_top = {n for n, _ in node.get_topic_names_and_types()}
+            have_act = {n for n, _ in get_action_server_names_and_types(node)}
+            missing = ([s for s in services if s not in have_srv] + [t for t in topics if t not in have_top]
+                       + [a for a in actions if a not in have_act])
+            if not missing:
+                return time.monotonic() - t0
+            if time.monotonic() - t0 > timeout:
+                raise NotReady(f"after {timeout:.0f} s the graph still lacks {missing}; "
+                               f"node logs are in {self.log_dir}")
+            rclpy.spin_once(node, timeout_sec=0.1)
+
+
+class DomainClaim:
+    """Claim a ``ROS_DOMAIN_ID`` no other process on this machine holds (advisory file locks).
+
+    Concurrent test runs each get their own DDS domain. Valid ids are 0..101 (higher ids fail
+    in Fast DDS with "Calculated port number is too high").
+    """
+
+    def __init__(self, lo: int = 60, hi: int = 101):
+        if not 0 <= lo <= hi <= 101:
+            raise ValueError(f"domain range must lie in 0..101, got {lo}..{hi}")
+        self.lo, self.hi = lo, hi
+        self.id: int | None = None
+        self._fd: int | None = None
+
+    def __enter__(self) -> "DomainClaim":
+        lock_dir = Path(tempfile.gettempdir()) / "auv_ros_domains"
+        lock_dir.mkdir(exist_ok=True)
+        start = os.getpid() % (self.hi - self.lo + 1)
+        for k in range(self.hi - self.lo + 1):
+            candidate = self.lo + (start + k) % (self.hi - self.lo + 1)
+            fd = os.open(lock_dir / f"{candidate}.lock", os.O_CREAT | os.O_RDWR, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                continue
+            self.id, self._fd = candidate, fd
+            return self
+        raise RuntimeError(f"every ROS_DOMAIN_ID in {self.lo}..{self.hi} is claimed by another process")
+
+    def __exit__(self, *exc: object) -> None:
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None

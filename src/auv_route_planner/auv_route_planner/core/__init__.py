@@ -1,0 +1,1 @@
+"""Pure Python/numpy core of auv_route_planner: no rclpy, no message types."""
