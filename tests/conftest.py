@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from rclpy.context import Context
 
 from auv_mission_manager.bringup import DomainClaim
 
@@ -21,16 +20,15 @@ def ros_domain():
 
 @pytest.fixture
 def probe(ros_domain):
-    """An rclpy node on the test's domain, in its own context; destroyed after the test."""
+    """An rclpy node on the test's domain (default context); destroyed after the test."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    node = rclpy.create_node(f"probe_{uuid.uuid4().hex[:8]}", context=ctx)
+    rclpy.init(domain_id=ros_domain)
+    node = rclpy.create_node(f"probe_{uuid.uuid4().hex[:8]}")
     try:
         yield node
     finally:
         node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        rclpy.try_shutdown()
 
 
 @pytest.fixture

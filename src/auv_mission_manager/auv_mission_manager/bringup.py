@@ -218,7 +218,7 @@ class Bringup:
         :class:`NodeDied` if a node exits meanwhile, :class:`NotReady` on timeout.
         """
         import rclpy
-        from rclpy.action import get_action_server_names_and_types
+        from rclpy.action import get_action_names_and_types
 
         t0 = time.monotonic()
         missing: list[str] = []
@@ -226,7 +226,7 @@ class Bringup:
             self.check_alive()
             have_srv = {n for n, _ in node.get_service_names_and_types()}
             have_top = {n for n, _ in node.get_topic_names_and_types()}
-            have_act = {n for n, _ in get_action_server_names_and_types(node)}
+            have_act = {n for n, _ in get_action_names_and_types(node)}
             missing = ([s for s in services if s not in have_srv] + [t for t in topics if t not in have_top]
                        + [a for a in actions if a not in have_act])
             if not missing:

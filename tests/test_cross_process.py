@@ -1,0 +1,57 @@
+"""Two installed executables as OS processes on a private ROS_DOMAIN_ID: a service call and a
+custom message cross process boundaries (the workspace-foundation contract).
+
+The test calls `plan_route` on the `route_planner` process; the planner publishes the answer as
+an `auv_interfaces/Route` on `route` (transient local), which the `sonar_sim` process consumes
+to place obstacles on the route's legs, and `sonar_sim` publishes them as
+`auv_interfaces/ObstacleTracks` on `sonar/ground_truth`.
+"""
+from __future__ import annotations
+
+import math
+
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from auv_interfaces.msg import ObstacleTracks, Route
+from auv_interfaces.srv import PlanRoute
+from auv_mission_manager.bringup import Bringup, NodeSpec
+
+
+def _spin_until(node, predicate, timeout: float, bringup: Bringup) -> None:
+    deadline = node.get_clock().now().nanoseconds + int(timeout * 1e9)
+    while not predicate():
+        bringup.check_alive()
+        assert node.get_clock().now().nanoseconds < deadline, "timed out"
+        rclpy.spin_once(node, timeout_sec=0.1)
+
+
+def test_service_and_custom_messages_between_processes(probe, ros_domain, log_dir):
+    specs = [
+        NodeSpec("auv_route_planner", "route_planner", params={"iterations": 60}),
+        NodeSpec("auv_obstacle_sim", "sonar_sim", params={"obstacles_per_leg": 2, "seed": 4}),
+    ]
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    routes: list[Route] = []
+    truths: list[ObstacleTracks] = []
+    probe.create_subscription(Route, "/route", routes.append, latched)
+    probe.create_subscription(ObstacleTracks, "/sonar/ground_truth",
+                              lambda m: truths.append(m) if m.tracks else None, 10)
+    with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as bringup:
+        bringup.wait_ready(probe, services=["/plan_route"], topics=["/sonar/ground_truth"], timeout=20.0)
+        client = probe.create_client(PlanRoute, "/plan_route")
+        assert client.wait_for_service(timeout_sec=10.0)
+        req = PlanRoute.Request(start_id=1, target_id=40, available_time=10800.0, seed=1)
+        future = client.call_async(req)
+        _spin_until(probe, future.done, 30.0, bringup)
+        resp = future.result()
+        assert resp.error_code == PlanRoute.Response.SUCCESS, resp.error_msg
+        assert resp.route.valid and resp.route.node_ids[0] == 1 and resp.route.node_ids[-1] == 40
+        assert resp.route.route_time <= 10800.0
+
+        _spin_until(probe, lambda: bool(routes) and bool(truths), 20.0, bringup)
+        assert list(routes[-1].node_ids) == list(resp.route.node_ids)
+        truth = truths[-1]
+        assert len(truth.tracks) >= 2
+        assert all(math.isfinite(t.position.x) and t.radius > 0 for t in truth.tracks)

@@ -1,0 +1,47 @@
+"""The contract `ros2 run` relies on: every package is in the ament index and every executable
+the README names is installed at install/<pkg>/lib/<pkg>/<exe> (and nothing unnamed is)."""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = sorted(p.parent.name for p in (ROOT / "src").glob("*/package.xml"))
+# Rows of the README's executables table: | `package` | `executable` | ... |
+ROW = re.compile(r"^\|\s*`(auv_\w+)`\s*\|\s*`([\w-]+)`\s*\|", re.M)
+
+
+def readme_executables() -> dict[str, set[str]]:
+    table: dict[str, set[str]] = {}
+    for pkg, exe in ROW.findall((ROOT / "README.md").read_text()):
+        table.setdefault(pkg, set()).add(exe)
+    return table
+
+
+def test_every_package_is_indexed():
+    assert len(PACKAGES) == 5
+    for pkg in PACKAGES:
+        prefix = Path(get_package_prefix(pkg))
+        assert prefix.is_dir(), pkg
+        assert (Path(get_package_share_directory(pkg)) / "package.xml").is_file(), pkg
+
+
+def test_readme_names_executables():
+    table = readme_executables()
+    assert set(table) <= set(PACKAGES), f"README names unknown packages: {set(table) - set(PACKAGES)}"
+    assert sum(len(v) for v in table.values()) >= 4
+
+
+@pytest.mark.parametrize("pkg", [p for p in PACKAGES if p != "auv_interfaces"])
+def test_installed_executables_match_readme(pkg):
+    lib = Path(get_package_prefix(pkg)) / "lib" / pkg
+    installed = {p.name for p in lib.iterdir()} if lib.is_dir() else set()
+    named = readme_executables().get(pkg, set())
+    for exe in sorted(named):
+        path = lib / exe
+        assert path.is_file() and os.access(path, os.X_OK), f"README names {pkg}/{exe}, not installed at {path}"
+    assert installed <= named, f"{pkg} installs executables the README does not name: {sorted(installed - named)}"
