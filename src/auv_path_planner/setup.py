@@ -11,6 +11,8 @@ version = re.search(r"<version>([^<]+)</version>", (_here / "package.xml").read_
 
 # Console scripts: executable name -> module:function. Each is installed to lib/auv_path_planner.
 ENTRY_POINTS = [
+    "plan_path = auv_path_planner.cli:main",
+    "path_planner = auv_path_planner.path_planner_node:main",
 ]
 
 setup(

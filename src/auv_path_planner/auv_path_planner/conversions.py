@@ -1,0 +1,176 @@
+"""Messages <-> core dataclasses for the path planner (pure functions; no rclpy)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Path
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from auv_interfaces.msg import ObstacleTracks, PathReport
+
+from .core.obstacles import DEFAULT_K_SIGMA, RADIUS_BOUND_SIGMAS, ObstacleField, ObstacleKind
+from .core.planner import PathResult
+
+__all__ = ["time_to_sec", "sec_to_time", "point_to_array", "tracks_to_field", "result_to_path",
+           "path_to_arrays", "result_to_report", "markers_for", "STATIC_KINDS"]
+
+STATIC_KINDS = (int(ObstacleKind.STATIC_KNOWN), int(ObstacleKind.STATIC_UNCERTAIN))
+
+
+def time_to_sec(t: Time) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return float(t.sec) + 1e-9 * float(t.nanosec)
+
+
+def sec_to_time(s: float) -> Time:
+    """Seconds (>= 0) -> builtin_interfaces/Time."""
+    s = max(float(s), 0.0)
+    sec = int(math.floor(s))
+    nsec = int(round((s - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return Time(sec=sec, nanosec=nsec)
+
+
+def point_to_array(p: Point) -> np.ndarray:
+    """geometry_msgs/Point -> (3,) array (may contain NaN/inf; the caller validates)."""
+    return np.array([p.x, p.y, p.z], dtype=float)
+
+
+def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
+                    k_radius: float = RADIUS_BOUND_SIGMAS, process_noise: float = 1e-4,
+                    process_noise_static: float = 0.0, confirmed_only: bool = True,
+                    diffusion: float = 0.0) -> tuple[ObstacleField, float, int]:
+    """ObstacleTracks -> (ObstacleField, header time [s], number of malformed tracks dropped).
+
+    Tracks with non-finite or negative values are dropped (and counted); unconfirmed tracks are
+    skipped when ``confirmed_only``. Process noise (white-noise acceleration, m^2/s^3) per track:
+    ``process_noise_static`` for static kinds, ``process_noise`` otherwise; position random walk
+    ``diffusion`` [m^2/s] (eq. 11) for the non-static kinds.
+    """
+    t_ref = time_to_sec(msg.header.stamp)
+    pos, vel, cov, rad, rsig, q, kinds, ids, dif = [], [], [], [], [], [], [], [], []
+    dropped = 0
+    for tr in msg.tracks:
+        if confirmed_only and not tr.confirmed:
+            continue
+        p = [tr.position.x, tr.position.y, tr.position.z]
+        v = [tr.velocity.x, tr.velocity.y, tr.velocity.z]
+        c = np.asarray(tr.covariance, dtype=float)
+        vals = np.concatenate([p, v, c, [tr.radius, tr.radius_sigma]])
+        if (not np.all(np.isfinite(vals)) or tr.radius < 0 or tr.radius_sigma < 0
+                or c.size != 36):
+            dropped += 1
+            continue
+        cm = c.reshape(6, 6)
+        if np.any(np.diag(cm) < 0):
+            dropped += 1
+            continue
+        pos.append(p)
+        vel.append(v)
+        cov.append(cm)
+        rad.append(tr.radius)
+        rsig.append(tr.radius_sigma)
+        kinds.append(int(tr.kind) if int(tr.kind) in ObstacleKind._value2member_map_ else 0)
+        static = int(tr.kind) in STATIC_KINDS
+        q.append(process_noise_static if static else process_noise)
+        dif.append(0.0 if static else diffusion)
+        ids.append(int(tr.track_id))
+    if not pos:
+        return ObstacleField.empty(), t_ref, dropped
+    field = ObstacleField.from_tracks(t_ref, np.array(pos), np.array(vel), np.array(cov),
+                                      np.array(rad), np.array(rsig), np.array(q),
+                                      kinds=np.array(kinds), ids=np.array(ids), k_sigma=k_sigma,
+                                      k_radius=k_radius, diffusion=np.array(dif))
+    return field, t_ref, dropped
+
+
+def result_to_path(points: np.ndarray, times: np.ndarray, frame_id: str) -> Path:
+    """Path points (M,3) + passing times (M,) [s] -> nav_msgs/Path (header stamp = departure)."""
+    msg = Path()
+    msg.header = Header(frame_id=frame_id, stamp=sec_to_time(times[0] if len(times) else 0.0))
+    for p, t in zip(points, times):
+        ps = PoseStamped()
+        ps.header = Header(frame_id=frame_id, stamp=sec_to_time(t))
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(p[0]), float(p[1]),
+                                                                      float(p[2]))
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    # heading along the path (yaw about z; NED: z down so yaw from x north toward y east)
+    for i in range(len(msg.poses)):
+        j0, j1 = max(i - 1, 0), min(i + 1, len(points) - 1)
+        d = points[j1] - points[j0]
+        if np.hypot(d[0], d[1]) > 1e-9:
+            yaw = math.atan2(d[1], d[0])
+            msg.poses[i].pose.orientation.z = math.sin(yaw / 2.0)
+            msg.poses[i].pose.orientation.w = math.cos(yaw / 2.0)
+    return msg
+
+
+def path_to_arrays(msg: Path) -> tuple[np.ndarray, np.ndarray]:
+    """nav_msgs/Path -> points (M,3), stamps (M,) [s]."""
+    pts = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses],
+                   dtype=float).reshape(-1, 3)
+    ts = np.array([time_to_sec(p.header.stamp) for p in msg.poses], dtype=float)
+    return pts, ts
+
+
+def result_to_report(res: PathResult, stamp: Time, frame_id: str, edge_id: int = 0,
+                     call_no: int = 0, expected_time: float = 0.0,
+                     replanned_midleg: bool = False) -> PathReport:
+    """PathReport of one plan (a row of the paper's Table 2 B)."""
+    r = PathReport()
+    r.header = Header(frame_id=frame_id, stamp=stamp)
+    r.call_no = int(call_no) & 0xFFFFFFFF
+    r.edge_id = int(edge_id) & 0xFFFFFFFF
+    r.violation = float(res.violation)
+    r.cost = float(res.cost)
+    r.cpu_time = float(res.planning_time)
+    r.flight_time = float(res.flight_time)
+    r.expected_time = float(expected_time)
+    r.min_clearance = float(res.min_clearance)
+    r.replanned_midleg = bool(replanned_midleg)
+    r.replan_flag = bool(expected_time > 0.0 and res.flight_time > expected_time)
+    return r
+
+
+def _color(r: float, g: float, b: float, a: float) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def markers_for(points: np.ndarray, times: np.ndarray, field: ObstacleField, frame_id: str,
+                stamp: Time, valid: bool = True) -> MarkerArray:
+    """Path (LINE_STRIP) and keep-out spheres at the moment the vehicle is closest to each."""
+    arr = MarkerArray()
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header = Header(frame_id=frame_id, stamp=stamp)
+    arr.markers.append(clear)
+    line = Marker()
+    line.header = Header(frame_id=frame_id, stamp=stamp)
+    line.ns, line.id, line.type, line.action = "path", 0, Marker.LINE_STRIP, Marker.ADD
+    line.scale.x = 5.0
+    line.pose.orientation.w = 1.0
+    line.color = _color(0.1, 0.4, 1.0, 1.0) if valid else _color(1.0, 0.3, 0.0, 1.0)
+    line.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
+    arr.markers.append(line)
+    if len(field) and len(points):
+        c, ko = field.predict(times)
+        d = np.linalg.norm(points[:, None, :] - c, axis=-1) - ko
+        j = np.argmin(d, axis=0)
+        for n in range(len(field)):
+            m = Marker()
+            m.header = Header(frame_id=frame_id, stamp=stamp)
+            m.ns, m.id, m.type, m.action = "keepout", int(n), Marker.SPHERE, Marker.ADD
+            cc = c[j[n], n]
+            m.pose.position = Point(x=float(cc[0]), y=float(cc[1]), z=float(cc[2]))
+            m.pose.orientation.w = 1.0
+            s = 2.0 * float(ko[j[n], n])
+            m.scale.x = m.scale.y = m.scale.z = s
+            m.color = _color(1.0, 0.1, 0.1, 0.35) if d[j[n], n] < 0 else _color(0.6, 0.6, 0.6, 0.3)
+            m.lifetime = Duration(sec=0, nanosec=0)
+            arr.markers.append(m)
+    return arr

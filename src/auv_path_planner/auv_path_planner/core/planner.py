@@ -1,0 +1,356 @@
+"""Local path planner (paper section 4): BBO over clamped B-spline control points.
+
+``plan_path(start, goal, departure_time, field, config, rng) -> PathResult``
+
+Pipeline: corridor (eq. 8-10) -> initial habitats (eq. 10; ``method="improved"`` also seeds the
+straight line and lateral detours around each obstacle whose keep-out the straight line cuts at its
+passing time) -> BBO on a coarse sampling (``sample_spacing``) with inflated keep-outs (see
+core/cost.py) -> exact validation of the best path at ``check_spacing`` with the predicted
+keep-outs at the passing times. If the best is not collision free, the final population is
+validated too and the best valid one, or else the least-violation one, is returned with
+valid = False and the reason; method "improved" then retries up to ``restarts`` times.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .bbo import METHODS, BBOConfig, bbo_minimise
+from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_corridor
+from .cost import CostModel
+from .obstacles import ObstacleField
+
+__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "validate_request"]
+
+
+@dataclass(frozen=True)
+class PathPlannerConfig:
+    """Planner settings (units in comments; validated in __post_init__)."""
+
+    speed: float = 3.0                 # vehicle speed V [m/s]
+    n_control_points: int = 8          # free control points between the waypoints [-]
+    order: int = 4                     # B-spline order K (degree K-1) [-]
+    sample_spacing: float = 100.0      # BBO sampling along the straight line [m]
+    refine_spacing: float = 25.0       # sampling of the local refinement [m]
+    min_samples: int = 24              # [-]
+    max_samples: int = 160             # [-]
+    check_spacing: float = 5.0         # validation sampling [m]
+    output_spacing: float = 25.0       # spacing of the returned path points [m]
+    population: int = 50               # nPop [-]
+    iterations: int = 100              # Iter_max [-]
+    keep: int = 10                     # kept habitats [-]
+    mutation: float = 0.1              # max mutation rate [-]
+    alpha: float = 0.9                 # migration step [-]
+    mutation_sigma: float = 0.02       # mutation step, fraction of the gene range [-]
+    method: str = "improved"           # "paper" | "improved"
+    refine_iterations: int = 20        # local refinement rounds (improved) [-]
+    refine_population: int = 16        # candidates per refinement round [-]
+    depth_floor: float = 100.0         # deepest allowed depth [m]
+    penalty: float = 100.0             # cost per metre of violation [s/m]
+    along_margin: float = 1.0          # corridor widening along track [segments]
+    cross_frac: float = 0.35           # corridor half-width / leg length [-]
+    cross_min: float = 300.0           # minimum corridor half-width [m]
+    depth_margin: float = 50.0         # corridor depth widening [m]
+    detour_seeds: bool = True          # seed straight line + detours (improved) [-]
+    restarts: int = 2                  # extra BBO runs when no collision-free path (improved) [-]
+
+    def __post_init__(self) -> None:
+        pos = ("speed", "sample_spacing", "refine_spacing", "check_spacing", "output_spacing", "depth_floor")
+        for name in pos:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
+        nonneg = ("penalty", "along_margin", "cross_frac", "cross_min", "depth_margin",
+                  "mutation_sigma")
+        for name in nonneg:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name}: must be a finite number >= 0, got {v!r}")
+        if int(self.restarts) < 0:
+            raise ValueError(f"restarts: must be >= 0, got {self.restarts!r}")
+        if int(self.n_control_points) < 1:
+            raise ValueError(f"n_control_points: must be >= 1, got {self.n_control_points!r}")
+        if not 2 <= int(self.order) <= int(self.n_control_points) + 2:
+            raise ValueError(f"order: must be in [2, n_control_points + 2], got {self.order!r}")
+        if not 2 <= int(self.min_samples) <= int(self.max_samples):
+            raise ValueError("min_samples: need 2 <= min_samples <= max_samples")
+        if self.method not in METHODS:
+            raise ValueError(f"method: expected one of {METHODS}, got {self.method!r}")
+        self.bbo_config()  # validates population, iterations, keep, mutation, alpha
+
+    def bbo_config(self) -> BBOConfig:
+        return BBOConfig(population=int(self.population), iterations=int(self.iterations),
+                         keep=int(self.keep), mutation=float(self.mutation), alpha=float(self.alpha),
+                         mutation_sigma=float(self.mutation_sigma), method=self.method,
+                         refine_iterations=int(self.refine_iterations),
+                         refine_population=int(self.refine_population))
+
+
+@dataclass
+class PathResult:
+    """Planner answer.
+
+    points (M,3) [m] and times (M,) [s] (absolute passing times); length [m]; flight_time [s];
+    violation [m] (0 = collision free and within depth); valid; min_clearance [m] (inf without
+    obstacles); cost [s]; planning_time [s] (wall time); history (per-iteration arrays, see
+    BBOResult, with best_control_points (iterations+1, n+2, 3) the best path of every iteration);
+    reason ('' when valid); control_points (n+2, 3).
+    """
+
+    points: np.ndarray
+    times: np.ndarray
+    length: float
+    flight_time: float
+    violation: float
+    valid: bool
+    min_clearance: float
+    cost: float
+    planning_time: float
+    history: dict = field(default_factory=dict)
+    reason: str = ""
+    control_points: np.ndarray | None = None
+    method: str = "improved"
+    evaluations: int = 0
+
+    def to_dict(self, with_history: bool = True) -> dict:
+        """JSON-ready dict."""
+        out = {
+            "path": [{"x": float(p[0]), "y": float(p[1]), "z": float(p[2]), "t": float(t)}
+                     for p, t in zip(self.points, self.times)],
+            "length": self.length, "flight_time": self.flight_time, "violation": self.violation,
+            "valid": self.valid,
+            "min_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
+            "cost": self.cost, "planning_time": self.planning_time, "reason": self.reason,
+            "method": self.method, "evaluations": self.evaluations,
+            "control_points": None if self.control_points is None else self.control_points.tolist(),
+        }
+        if with_history:
+            out["history"] = {k: np.asarray(v).tolist() for k, v in self.history.items()}
+        return out
+
+
+def validate_request(start: Sequence[float], goal: Sequence[float], departure_time: float,
+                     config: PathPlannerConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Check a planning request; raises ValueError naming the field. Returns start, goal arrays."""
+    try:
+        a = np.asarray(start, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise ValueError("start: expected 3 numbers") from None
+    try:
+        b = np.asarray(goal, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise ValueError("goal: expected 3 numbers") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"start: must be finite, got {a.tolist()}")
+    if not np.all(np.isfinite(b)):
+        raise ValueError(f"goal: must be finite, got {b.tolist()}")
+    if not math.isfinite(float(departure_time)):
+        raise ValueError(f"departure_time: must be finite, got {departure_time!r}")
+    if np.linalg.norm(b - a) < 1e-3:
+        raise ValueError("goal: start and goal coincide (< 1 mm apart)")
+    for name, p in (("start", a), ("goal", b)):
+        if not 0.0 <= p[2] <= config.depth_floor:
+            raise ValueError(f"{name}: depth {p[2]:.3f} m outside [0, depth_floor="
+                             f"{config.depth_floor:g}] m")
+    return a, b
+
+
+def _n_samples(length: float, spacing: float, lo: int, hi: int) -> int:
+    return int(min(max(math.ceil(length / spacing) + 1, lo), hi))
+
+
+def _detour_seeds(corridor, field: ObstacleField, t_dep: float, cfg: PathPlannerConfig,
+                  max_seeds: int) -> np.ndarray:
+    """Straight line + lateral detours (genes) around obstacles cutting the straight line."""
+    straight = corridor.straight_leg()                        # (n, 3) leg frame
+    seeds = [corridor.encode_leg(straight[None])[0]]
+    if not len(field) or max_seeds <= 1:
+        return np.asarray(seeds)
+    a, b = corridor.start, corridor.goal
+    L = float(np.linalg.norm(b - a))
+    S = max(int(L / max(cfg.sample_spacing, 1.0)) + 1, 16)
+    f = np.linspace(0.0, 1.0, S)
+    pts = a + f[:, None] * (b - a)
+    times = t_dep + f * L / cfg.speed
+    c, ko = field.predict(times)                             # (S, N, 3), (S, N)
+    d = np.linalg.norm(pts[:, None, :] - c, axis=-1)
+    gap = d - ko
+    blocking = np.nonzero(np.min(gap, axis=0) < 0.1 * cfg.cross_min)[0]
+    if blocking.size == 0:
+        return np.asarray(seeds)
+    s_idx = np.argmin(gap[:, blocking], axis=0)
+    ctr_leg = corridor.world_to_leg(c[s_idx, blocking])       # (B, 3)
+    a_j = ctr_leg[:, 0]
+    e_j = ctr_leg[:, 1]
+    ko_j = ko[s_idx, blocking]
+    order = np.argsort(a_j)
+    a_j, e_j, ko_j = a_j[order], e_j[order], ko_j[order]
+    natural = np.where(e_j > 0, -1.0, 1.0)
+    seg = corridor.lh / max(corridor.n_free, 1)
+    width = np.maximum(ko_j, 0.75 * seg)
+    w_hi = corridor.hi[:, 1]
+
+    def profile(sides: np.ndarray, gain: float) -> np.ndarray:
+        ai = straight[:, 0]
+        need = e_j + sides * (ko_j * 1.05 + 0.02 * corridor.lh)
+        wgt = np.exp(-0.5 * ((ai[:, None] - a_j[None, :]) / width[None, :]) ** 2)  # (n, B)
+        # the strongest requirement wins at each control point
+        j = np.argmax(wgt * np.abs(need)[None, :], axis=1)
+        off = gain * need[j] * wgt[np.arange(ai.size), j]
+        leg = straight.copy()
+        leg[:, 1] = np.clip(off, -w_hi, w_hi)
+        return corridor.encode_leg(leg[None])[0]
+
+    patterns = [natural, np.ones_like(natural), -np.ones_like(natural)]
+    for j in range(len(natural)):
+        p = natural.copy()
+        p[j] = -p[j]
+        patterns.append(p)
+    for gain in (1.3, 1.7):
+        for p in patterns:
+            seeds.append(profile(p, gain))
+            if len(seeds) >= max_seeds:
+                return np.asarray(seeds)
+    return np.asarray(seeds)
+
+
+def evaluate_path(points: np.ndarray, departure_time: float, field: ObstacleField,
+                  config: PathPlannerConfig) -> tuple[float, float, float, float, float]:
+    """Exact (cost, violation, flight_time, length, min_clearance) of one sampled path."""
+    cm = CostModel(field, departure_time, config.speed, config.penalty, config.depth_floor)
+    r = cm.evaluate(np.asarray(points, dtype=float)[None], exact=True)
+    return (float(r.cost[0]), float(r.violation[0]), float(r.flight_time[0]), float(r.length[0]),
+            float(r.min_clearance[0]))
+
+
+def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: float,
+              field: ObstacleField, config: PathPlannerConfig | None = None,
+              rng: np.random.Generator | None = None) -> PathResult:
+    """Plan a B-spline path start -> goal departing at ``departure_time`` (absolute s).
+
+    Raises ValueError (naming the field) for an invalid request; see ``validate_request``.
+    """
+    t_start = time.perf_counter()
+    cfg = config or PathPlannerConfig()
+    rng = rng if rng is not None else np.random.default_rng(0)
+    a, b = validate_request(start, goal, departure_time, cfg)
+    t_dep = float(departure_time)
+    corridor = make_corridor(a, b, int(cfg.n_control_points), cfg.depth_floor, cfg.along_margin,
+                             cfg.cross_frac, cfg.cross_min, cfg.depth_margin)
+    n_ctrl = int(cfg.n_control_points) + 2
+    order = int(cfg.order)
+    L0 = float(np.linalg.norm(b - a))
+    S = _n_samples(L0, cfg.sample_spacing, int(cfg.min_samples), int(cfg.max_samples))
+    B = basis_matrix(n_ctrl, order, np.linspace(0.0, 1.0, S))
+    model = CostModel(field, t_dep, cfg.speed, cfg.penalty, cfg.depth_floor)
+
+    G, G0 = gene_curve_map(corridor, B)
+
+    def evaluate(genes: np.ndarray):
+        C = genes @ G + G0
+        r = model.evaluate_planes(C, S, depth_checked=True)
+        return r.cost, r.violation, r.flight_time
+
+    bcfg = cfg.bbo_config()
+    seeds = None
+    if cfg.method == "improved" and cfg.detour_seeds:
+        seeds = _detour_seeds(corridor, field, t_dep, cfg, max_seeds=int(cfg.population) // 2)
+    Sr = _n_samples(L0, cfg.refine_spacing, int(cfg.min_samples), 4 * int(cfg.max_samples))
+    Gr, Gr0 = gene_curve_map(corridor, basis_matrix(n_ctrl, order, np.linspace(0.0, 1.0, Sr)))
+
+    def evaluate_fine(genes: np.ndarray):
+        C = genes @ Gr + Gr0
+        r = model.evaluate_planes(C, Sr, depth_checked=True)
+        return r.cost, r.violation, r.flight_time
+
+    # exact validation at the check spacing
+    def fine(genes: np.ndarray):
+        ctrl = corridor.decode(genes)
+        lengths = arc_lengths(curves(B, ctrl))[1][:, -1]
+        Sf = _n_samples(float(np.max(lengths)), cfg.check_spacing, 2, 100000)
+        Bf = basis_matrix(n_ctrl, order, np.linspace(0.0, 1.0, Sf))
+        pts = curves(Bf, ctrl)
+        return ctrl, pts, model.evaluate(pts, exact=True)
+
+    restarts = int(cfg.restarts) if cfg.method == "improved" else 0
+    best = None
+    evaluations = 0
+    for attempt in range(restarts + 1):
+        att_seeds = seeds
+        if attempt and best is not None and seeds is not None:
+            # keep the straight line and the detours, plus the previous attempt's best
+            att_seeds = np.concatenate([seeds, best[4][None]])
+        res = bbo_minimise(evaluate, corridor.n_free * 3, rng, bcfg, seeds=att_seeds,
+                           refine_evaluate=evaluate_fine if Sr > S else None)
+        evaluations += res.evaluations
+        ctrl, pts, ex = fine(res.best_genes[None])
+        k = 0
+        genes = res.best_genes
+        if ex.violation[0] > 0.0:
+            ctrl, pts, ex = fine(res.population)
+            feasible = ex.violation <= 0.0
+            if feasible.any():
+                k = int(np.argmin(np.where(feasible, ex.cost, np.inf)))
+            else:
+                k = int(np.argmin(ex.violation))
+            genes = res.population[k]
+        cand = (ctrl, pts, ex, k, genes.copy(), res)
+        if best is None or (ex.violation[k] < best[2].violation[best[3]]):
+            best = cand
+        if best[2].violation[best[3]] <= 0.0:
+            break
+    ctrl, pts, ex, k, _, res = best
+    reason = ""
+    history = dict(res.history)
+    history["best_control_points"] = corridor.decode(history.pop("best_genes"))
+    valid = bool(ex.violation[k] <= 0.0)
+    if not valid:
+        reason = _reason(pts[k], t_dep, field, cfg, float(ex.violation[k]))
+    p = pts[k]
+    _, cum = arc_lengths(p[None])
+    times = t_dep + cum[0] / cfg.speed
+    step = max(int(round(cfg.output_spacing / cfg.check_spacing)), 1)
+    idx = np.arange(0, p.shape[0], step)
+    if idx[-1] != p.shape[0] - 1:
+        idx = np.append(idx, p.shape[0] - 1)
+    planning_time = time.perf_counter() - t_start
+    return PathResult(points=p[idx].copy(), times=times[idx].copy(), length=float(ex.length[k]),
+                      flight_time=float(ex.flight_time[k]), violation=float(ex.violation[k]),
+                      valid=valid, min_clearance=float(ex.min_clearance[k]), cost=float(ex.cost[k]),
+                      planning_time=planning_time, history=history, reason=reason,
+                      control_points=ctrl[k].copy(), method=cfg.method,
+                      evaluations=evaluations)
+
+
+def _reason(pts: np.ndarray, t_dep: float, field: ObstacleField, cfg: PathPlannerConfig,
+            violation: float) -> str:
+    """Human-readable cause of an invalid path."""
+    _, cum = arc_lengths(pts[None])
+    times = t_dep + cum[0] / cfg.speed
+    msgs = []
+    if len(field):
+        cl = field.clearance(pts, times)                      # (S, N)
+        bad = np.nonzero(np.min(cl, axis=0) < 0)[0]
+        if bad.size:
+            c0 = field.clearance(pts[0], times[0])
+            c1 = field.clearance(pts[-1], times[-1])
+            if np.any(c0 < 0):
+                msgs.append(f"start inside the keep-out of obstacle id {int(field.ids[np.argmin(c0)])}")
+            if np.any(c1 < 0):
+                msgs.append(f"goal inside the keep-out of obstacle id {int(field.ids[np.argmin(c1)])}")
+            ids = ", ".join(str(int(field.ids[i])) for i in bad[:10])
+            msgs.append(f"no collision-free path found: best path (violation {violation:.4g}) "
+                        f"cuts the keep-out of obstacle id(s) {ids}")
+    z = pts[:, 2]
+    if np.any(z < 0) or np.any(z > cfg.depth_floor):
+        msgs.append("path leaves the depth interval [0, depth_floor]")
+    return "; ".join(msgs) or f"violation {violation:.4g} > 0"
+
+
+def config_dict(cfg: PathPlannerConfig) -> dict:
+    """Config as a plain dict (for reports)."""
+    return asdict(cfg)

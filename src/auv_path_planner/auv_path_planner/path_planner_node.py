@@ -1,0 +1,368 @@
+"""Node ``path_planner``: the ``plan_path`` service, path reports, markers, mid-leg replanning.
+
+Subscribes ``obstacles/tracks`` (auv_interfaces/ObstacleTracks) and ``odom`` (nav_msgs/Odometry);
+serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
+(auv_interfaces/PathReport, one per plan), ``path_planner/markers`` (MarkerArray) and
+``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
+make its remaining part violate a keep-out at its passing times. Planning and the replan checks
+run in one mutually exclusive callback group (never concurrently), subscriptions in another, under
+a MultiThreadedExecutor.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from auv_interfaces.msg import ObstacleTracks, PathReport
+from auv_interfaces.srv import PlanPath
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry, Path
+from visualization_msgs.msg import MarkerArray
+
+from .conversions import (markers_for, point_to_array, result_to_path, result_to_report,
+                          time_to_sec, tracks_to_field)
+from .core.obstacles import ObstacleField
+from .core.planner import PathPlannerConfig, PathResult, plan_path
+
+_F, _I, _B, _S = "float", "int", "bool", "str"
+
+#: name, default, type, description (with unit), range
+PARAMS = [
+    ("speed", 3.0, _F, "vehicle speed V [m/s]", (0.1, 20.0)),
+    ("n_control_points", 8, _I, "free B-spline control points between the waypoints [-]", (1, 30)),
+    ("order", 4, _I, "B-spline order K (degree K-1) [-]", (2, 10)),
+    ("sample_spacing", 100.0, _F, "BBO sampling along the leg [m]", (1.0, 1000.0)),
+    ("refine_spacing", 25.0, _F, "sampling of the local refinement [m]", (1.0, 1000.0)),
+    ("refine_iterations", 20, _I, "local refinement rounds of method 'improved' [-]", (0, 1000)),
+    ("check_spacing", 5.0, _F, "validation sampling [m]", (0.1, 100.0)),
+    ("output_spacing", 25.0, _F, "spacing of the published path poses [m]", (0.1, 1000.0)),
+    ("population", 50, _I, "BBO population nPop [-]", (2, 1000)),
+    ("iterations", 100, _I, "BBO iterations Iter_max [-]", (0, 10000)),
+    ("keep", 10, _I, "BBO kept habitats (must be < population) [-]", (0, 999)),
+    ("mutation", 0.1, _F, "BBO maximum mutation rate [-]", (0.0, 1.0)),
+    ("method", "improved", _S, "BBO variant: 'improved' or 'paper' [-]", None),
+    ("seed", 0, _I, "RNG seed used when a request's seed is -1 [-]", (0, 2 ** 31 - 1)),
+    ("k_sigma", 3.0, _F, "keep-out multiplier of the largest position sigma [-]", (0.0, 10.0)),
+    ("k_radius", 3.0, _F, "keep-out multiplier of the radius sigma [-]", (0.0, 10.0)),
+    ("depth_floor", 100.0, _F, "deepest allowed depth [m]", (1.0, 11000.0)),
+    ("penalty", 100.0, _F, "cost per metre of violation [s/m]", (0.0, 1e9)),
+    ("past_tolerance", 5.0, _F, "accepted age of a request's departure time [s]", (0.0, 1e6)),
+    ("track_process_noise", 1e-4, _F, "white-noise acceleration of moving/unknown tracks [m^2/s^3]",
+     (0.0, 100.0)),
+    ("track_process_noise_static", 0.0, _F, "white-noise acceleration of static tracks [m^2/s^3]",
+     (0.0, 100.0)),
+    ("track_position_diffusion", 0.09, _F,
+     "position random walk of moving/unknown tracks (eq. 11, q^2) [m^2/s]", (0.0, 100.0)),
+    ("confirmed_only", True, _B, "plan around confirmed tracks only [-]", None),
+    ("replan_checks", True, _B, "check the active leg against new tracks and replan [-]", None),
+    ("replan_rate", 1.0, _F, "rate of the active-leg checks [Hz]", (0.01, 100.0)),
+    ("frame_id", "map", _S, "world frame of paths and markers [-]", None),
+]
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Node parameters, read once (see PARAMS)."""
+
+    planner: PathPlannerConfig
+    seed: int
+    k_sigma: float
+    k_radius: float
+    past_tolerance: float
+    track_process_noise: float
+    track_process_noise_static: float
+    track_position_diffusion: float
+    confirmed_only: bool
+    replan_checks: bool
+    replan_rate: float
+    frame_id: str
+
+
+@dataclass
+class ActiveLeg:
+    goal: np.ndarray
+    points: np.ndarray
+    times: np.ndarray
+    edge_id: int
+    expected_time: float
+
+
+class PathPlannerNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("path_planner", **kwargs)
+        for name, default, typ, desc, rng in PARAMS:
+            d = ParameterDescriptor(description=desc)
+            if rng is not None and typ == _F:
+                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]),
+                                                             to_value=float(rng[1]))]
+            elif rng is not None and typ == _I:
+                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]),
+                                                step=1)]
+            self.declare_parameter(name, default, d)
+        g = {n: self.get_parameter(n).value for n, *_ in PARAMS}
+        self.cfg = NodeConfig(
+            planner=PathPlannerConfig(
+                speed=g["speed"], n_control_points=g["n_control_points"], order=g["order"],
+                sample_spacing=g["sample_spacing"], refine_spacing=g["refine_spacing"],
+                refine_iterations=g["refine_iterations"], check_spacing=g["check_spacing"],
+                output_spacing=g["output_spacing"], population=g["population"],
+                iterations=g["iterations"], keep=g["keep"], mutation=g["mutation"],
+                method=g["method"], depth_floor=g["depth_floor"], penalty=g["penalty"]),
+            seed=int(g["seed"]), k_sigma=g["k_sigma"], k_radius=g["k_radius"],
+            past_tolerance=g["past_tolerance"], track_process_noise=g["track_process_noise"],
+            track_process_noise_static=g["track_process_noise_static"],
+            track_position_diffusion=g["track_position_diffusion"],
+            confirmed_only=bool(g["confirmed_only"]), replan_checks=bool(g["replan_checks"]),
+            replan_rate=g["replan_rate"], frame_id=str(g["frame_id"]))
+        self._lock = threading.Lock()
+        self._field = ObstacleField.empty()
+        self._tracks_version = 0
+        self._checked_version = 0
+        self._odom_pos: np.ndarray | None = None
+        self._active: ActiveLeg | None = None
+        self._call_no = 0
+        self.tracks_dropped = 0
+        self.odom_dropped = 0
+
+        self._plan_group = MutuallyExclusiveCallbackGroup()
+        self._sub_group = MutuallyExclusiveCallbackGroup()
+        reliable10 = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                                history=HistoryPolicy.KEEP_LAST, depth=10)
+        self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10,
+                                 callback_group=self._sub_group)
+        self.create_subscription(Odometry, "odom", self._on_odom, reliable10,
+                                 callback_group=self._sub_group)
+        self.pub_report = self.create_publisher(
+            PathReport, "path_report",
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                       depth=50))
+        self.pub_replanned = self.create_publisher(Path, "path_planner/replanned_path", reliable10)
+        self.pub_markers = self.create_publisher(
+            MarkerArray, "path_planner/markers",
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                       depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.plans = 0
+        self.replans = 0
+        self.last_planning_time = float("nan")
+        self.create_service(PlanPath, "plan_path", self._on_plan, callback_group=self._plan_group)
+        self.create_timer(5.0, self._publish_diagnostics, callback_group=self._sub_group)
+        self._timer = None
+        if self.cfg.replan_checks:
+            self._timer = self.create_timer(1.0 / self.cfg.replan_rate, self._check_active,
+                                            callback_group=self._plan_group)
+        self.get_logger().info("path_planner ready (method=%s, pop=%d, iter=%d)" % (
+            self.cfg.planner.method, self.cfg.planner.population, self.cfg.planner.iterations))
+
+    # ------------------------------------------------------------------ inputs
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_tracks(self, msg: ObstacleTracks) -> None:
+        try:
+            field, _, dropped = tracks_to_field(
+                msg, self.cfg.k_sigma, self.cfg.k_radius, self.cfg.track_process_noise,
+                self.cfg.track_process_noise_static, self.cfg.confirmed_only,
+                self.cfg.track_position_diffusion)
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.tracks_dropped += 1
+            self.get_logger().warning(f"obstacles/tracks message dropped: {exc}",
+                                      throttle_duration_sec=5.0)
+            return
+        if dropped:
+            self.tracks_dropped += dropped
+            self.get_logger().warning(f"{dropped} malformed track(s) dropped "
+                                      f"({self.tracks_dropped} so far)", throttle_duration_sec=5.0)
+        with self._lock:
+            self._field = field
+            self._tracks_version += 1
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p = point_to_array(msg.pose.pose.position)
+        if not np.all(np.isfinite(p)):
+            self.odom_dropped += 1
+            return
+        with self._lock:
+            self._odom_pos = p
+
+    # ------------------------------------------------------------------ planning
+    def _plan(self, start, goal, departure: float, seed: int) -> PathResult:
+        with self._lock:
+            field = self._field
+        rng = np.random.default_rng(seed if seed >= 0 else self.cfg.seed)
+        return plan_path(start, goal, departure, field, self.cfg.planner, rng), field
+
+    def _publish_diagnostics(self) -> None:
+        """Counters on ``diagnostics`` every 5 s."""
+        try:
+            st = DiagnosticStatus(name="path_planner", hardware_id="path_planner")
+            st.level = DiagnosticStatus.OK if self.tracks_dropped == 0 else DiagnosticStatus.WARN
+            st.message = "ok" if self.tracks_dropped == 0 else "malformed tracks dropped"
+            with self._lock:
+                n_obs = len(self._field)
+                active = self._active is not None
+            vals = {"plans": self.plans, "midleg_replans": self.replans,
+                    "tracks_dropped": self.tracks_dropped, "odom_dropped": self.odom_dropped,
+                    "obstacles": n_obs, "active_leg": active,
+                    "last_planning_time_s": self.last_planning_time}
+            st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
+            msg = DiagnosticArray(status=[st])
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self.pub_diag.publish(msg)
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.get_logger().error(f"diagnostics failed: {exc}", throttle_duration_sec=30.0)
+
+    def _publish(self, res: PathResult, field: ObstacleField, edge_id: int, expected_time: float,
+                 midleg: bool) -> None:
+        self._call_no += 1
+        self.plans += 1
+        self.replans += int(midleg)
+        self.last_planning_time = float(res.planning_time)
+        stamp = self.get_clock().now().to_msg()
+        self.pub_report.publish(result_to_report(res, stamp, self.cfg.frame_id, edge_id,
+                                                 self._call_no, expected_time, midleg))
+        self.pub_markers.publish(markers_for(res.points, res.times, field, self.cfg.frame_id,
+                                             stamp, res.valid))
+
+    def _on_plan(self, req: PlanPath.Request, resp: PlanPath.Response) -> PlanPath.Response:
+        resp.min_clearance = math.inf
+        try:
+            start = point_to_array(req.start)
+            goal = point_to_array(req.goal)
+            now = self._now()
+            dep = time_to_sec(req.departure_time)
+            if dep == 0.0:
+                dep = now
+            err = None
+            if not np.all(np.isfinite(start)):
+                err = "start: NaN or infinite coordinate"
+            elif not np.all(np.isfinite(goal)):
+                err = "goal: NaN or infinite coordinate"
+            elif np.linalg.norm(goal - start) < 1e-3:
+                err = "goal: start and goal coincide"
+            elif dep < now - self.cfg.past_tolerance:
+                err = (f"departure_time: {dep:.3f} s is {now - dep:.3f} s in the past "
+                       f"(tolerance {self.cfg.past_tolerance:g} s)")
+            elif not (math.isfinite(req.expected_time) and req.expected_time >= 0.0):
+                err = "expected_time: must be finite and >= 0"
+            if err is not None:
+                resp.error_code = PlanPath.Response.INVALID_REQUEST
+                resp.error_msg = err
+                self.get_logger().warning(f"plan_path rejected: {err}")
+                return resp
+            try:
+                res, field = self._plan(start, goal, dep, int(req.seed))
+            except ValueError as exc:
+                resp.error_code = PlanPath.Response.INVALID_REQUEST
+                resp.error_msg = str(exc)
+                return resp
+            resp.path = result_to_path(res.points, res.times, self.cfg.frame_id)
+            resp.valid = bool(res.valid)
+            resp.flight_time = float(res.flight_time)
+            resp.length = float(res.length)
+            resp.violation = float(res.violation)
+            resp.min_clearance = float(res.min_clearance)
+            resp.cost = float(res.cost)
+            resp.planning_time = float(res.planning_time)
+            if res.valid:
+                resp.error_code = PlanPath.Response.SUCCESS
+                resp.error_msg = ""
+            else:
+                resp.error_code = PlanPath.Response.NO_COLLISION_FREE_PATH
+                resp.error_msg = res.reason
+            with self._lock:
+                self._active = ActiveLeg(goal=goal, points=res.points, times=res.times,
+                                         edge_id=int(req.edge_id),
+                                         expected_time=float(req.expected_time))
+                self._checked_version = self._tracks_version
+            self._publish(res, field, int(req.edge_id), float(req.expected_time), False)
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            resp.error_code = PlanPath.Response.INTERNAL_ERROR
+            resp.error_msg = f"internal error: {type(exc).__name__}: {exc}"
+            self.get_logger().error(resp.error_msg)
+        return resp
+
+    def _check_active(self) -> None:
+        """Replan the rest of the active leg when new tracks make it violate."""
+        try:
+            with self._lock:
+                leg, field, pos = self._active, self._field, self._odom_pos
+                version = self._tracks_version
+                if leg is None or version == self._checked_version:
+                    return
+                self._checked_version = version
+            now = self._now()
+            rem = leg.times >= now
+            if not rem.any():
+                with self._lock:
+                    if self._active is leg:
+                        self._active = None
+                return
+            if not len(field):
+                return
+            pts, ts = _densify(leg.points, leg.times, self.cfg.planner.check_spacing)
+            keep = ts >= now
+            cl = field.clearance(pts[keep], ts[keep])
+            if np.min(cl) >= 0.0:
+                return
+            start = pos if pos is not None else leg.points[rem][0]
+            start = start.copy()
+            start[2] = min(max(start[2], 0.0), self.cfg.planner.depth_floor)
+            if np.linalg.norm(leg.goal - start) < 1.0:
+                return
+            bad = np.nonzero(np.min(cl, axis=0) < 0)[0]
+            self.get_logger().info(
+                "active leg cut by track(s) %s: replanning from the vehicle position" %
+                [int(field.ids[i]) for i in bad[:10]])
+            res, field = self._plan(start, leg.goal, now, -1)
+            with self._lock:
+                if self._active is leg:
+                    self._active = ActiveLeg(goal=leg.goal, points=res.points, times=res.times,
+                                             edge_id=leg.edge_id, expected_time=leg.expected_time)
+            self.pub_replanned.publish(result_to_path(res.points, res.times, self.cfg.frame_id))
+            self._publish(res, field, leg.edge_id, leg.expected_time, True)
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.get_logger().error(f"active-leg check failed: {type(exc).__name__}: {exc}",
+                                    throttle_duration_sec=5.0)
+
+
+def _densify(points: np.ndarray, times: np.ndarray, spacing: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a path (points, passing times) every ``spacing`` metres of arc length."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(int(math.ceil(cum[-1] / spacing)) + 1, 2)
+    s = np.linspace(0.0, cum[-1], n)
+    pts = np.stack([np.interp(s, cum, points[:, d]) for d in range(3)], axis=-1)
+    return pts, np.interp(s, cum, times)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PathPlannerNode()
+        ex = MultiThreadedExecutor(num_threads=3)
+        ex.add_node(node)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

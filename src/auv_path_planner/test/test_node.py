@@ -1,0 +1,155 @@
+"""In-process contract test of the path_planner node (ROS_DOMAIN_ID 21)."""
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, PathReport  # noqa: E402
+from auv_interfaces.srv import PlanPath  # noqa: E402
+from geometry_msgs.msg import Point  # noqa: E402
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from auv_path_planner.conversions import path_to_arrays, sec_to_time  # noqa: E402
+from auv_path_planner.path_planner_node import PathPlannerNode  # noqa: E402
+
+DOMAIN = 21
+
+
+@pytest.fixture
+def ros():
+    os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    node = PathPlannerNode(context=ctx, parameter_overrides=[
+        Parameter("iterations", Parameter.Type.INTEGER, 30),
+        Parameter("replan_rate", Parameter.Type.DOUBLE, 20.0),
+        Parameter("past_tolerance", Parameter.Type.DOUBLE, 5.0)])
+    client = rclpy.create_node("path_planner_test_client", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(client)
+    yield node, client, ex
+    ex.shutdown()
+    client.destroy_node()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def _spin_until(ex, cond, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+        if cond():
+            return True
+    return False
+
+
+def _call(ex, cli, req, timeout=30.0):
+    assert _spin_until(ex, lambda: cli.service_is_ready(), 10.0), "service not available"
+    fut = cli.call_async(req)
+    assert _spin_until(ex, fut.done, timeout), "no answer"
+    return fut.result()
+
+
+def _req(start, goal, dep=None, seed=-1):
+    r = PlanPath.Request()
+    r.start = Point(x=float(start[0]), y=float(start[1]), z=float(start[2]))
+    r.goal = Point(x=float(goal[0]), y=float(goal[1]), z=float(goal[2]))
+    if dep is not None:
+        r.departure_time = sec_to_time(dep)
+    r.expected_time = 1100.0
+    r.edge_id = 7
+    r.seed = seed
+    return r
+
+
+def test_service_contract_and_bad_requests(ros):
+    node, client, ex = ros
+    cli = client.create_client(PlanPath, "plan_path")
+    reports, replanned = [], []
+    client.create_subscription(PathReport, "path_report", reports.append,
+                               QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
+                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+    pub_odom = client.create_publisher(Odometry, "odom", 10)
+
+    now = node.get_clock().now().nanoseconds * 1e-9
+    ok = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30)))
+    assert ok.error_code == PlanPath.Response.SUCCESS, ok.error_msg
+    assert ok.valid and ok.violation == 0.0 and math.isinf(ok.min_clearance)
+    assert ok.length == pytest.approx(3000.0, rel=1e-3)
+    assert ok.flight_time == pytest.approx(1000.0, rel=1e-3)
+    pts, ts = path_to_arrays(ok.path)
+    assert ok.path.header.frame_id == "map"
+    np.testing.assert_allclose(pts[0], [0, 0, 30], atol=1e-6)
+    np.testing.assert_allclose(pts[-1], [3000, 0, 30], atol=1e-6)
+    assert ts[0] == pytest.approx(now, abs=5.0)
+    assert np.all(np.diff(ts) > 0)
+    # stamps = departure + arc length / speed
+    arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    np.testing.assert_allclose(ts - ts[0], arc / 3.0, atol=0.05)
+
+    bad = [
+        (_req((math.nan, 0, 30), (3000, 0, 30)), "start"),
+        (_req((0, 0, 30), (math.inf, 0, 30)), "goal"),
+        (_req((5, 5, 5), (5, 5, 5)), "coincide"),
+        (_req((0, 0, 30), (3000, 0, 30), dep=now - 100.0), "past"),
+        (_req((0, 0, -10), (3000, 0, 30)), "depth"),
+    ]
+    for req, word in bad:
+        r = _call(ex, cli, req)
+        assert r.error_code == PlanPath.Response.INVALID_REQUEST, (word, r.error_msg)
+        assert word in r.error_msg
+    # still serving, deterministic for a seed
+    a1 = _call(ex, cli, _req((0, 0, 30), (2000, 500, 40), seed=5))
+    a2 = _call(ex, cli, _req((0, 0, 30), (2000, 500, 40), seed=5))
+    assert a1.error_code == PlanPath.Response.SUCCESS
+    assert path_to_arrays(a1.path)[0].tolist() == path_to_arrays(a2.path)[0].tolist()
+    assert _spin_until(ex, lambda: len(reports) >= 3)
+    assert reports[0].edge_id == 7 and reports[0].expected_time == 1100.0
+    assert not any(r.replanned_midleg for r in reports)
+
+    # active leg: (0,0,30) -> (3000,0,30) again; then a track appears on its remaining part
+    ok = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30)))
+    assert ok.valid
+    odom = Odometry()
+    odom.header.frame_id = "map"
+    odom.pose.pose.position = Point(x=100.0, y=0.0, z=30.0)
+    pub_odom.publish(odom)
+    _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+    msg = ObstacleTracks()
+    msg.header.frame_id = "map"
+    msg.header.stamp = node.get_clock().now().to_msg()
+    bad_track = ObstacleTrack(track_id=1, kind=ObstacleTrack.KIND_MOVING, radius=float("nan"),
+                              confirmed=True)
+    tr = ObstacleTrack(track_id=2, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=120.0,
+                       radius_sigma=0.0, confirmed=True)
+    tr.position = Point(x=1500.0, y=0.0, z=30.0)
+    tr.covariance = list(np.diag([4.0, 4.0, 4.0, 0.01, 0.01, 0.01]).reshape(-1))
+    msg.tracks = [bad_track, tr]
+    n_rep = len(reports)
+    pub_tracks.publish(msg)
+    assert _spin_until(ex, lambda: len(replanned) >= 1, 20.0), "no mid-leg replan"
+    assert node.tracks_dropped >= 1
+    p2, t2 = path_to_arrays(replanned[-1])
+    np.testing.assert_allclose(p2[0], [100, 0, 30], atol=1e-6)
+    np.testing.assert_allclose(p2[-1], [3000, 0, 30], atol=1e-6)
+    assert np.min(np.linalg.norm(p2 - [1500, 0, 30], axis=1)) >= 120.0 + 3 * 2.0 - 1e-6
+    assert _spin_until(ex, lambda: any(r.replanned_midleg for r in reports[n_rep:]), 5.0)
+    # a track that does not touch the active path causes no replan
+    n_rp = len(replanned)
+    tr.position = Point(x=1500.0, y=2500.0, z=30.0)
+    msg.tracks = [tr]
+    msg.header.stamp = node.get_clock().now().to_msg()
+    pub_tracks.publish(msg)
+    v0 = node._tracks_version
+    _spin_until(ex, lambda: node._tracks_version > v0 and node._checked_version == node._tracks_version, 5.0)
+    assert len(replanned) == n_rp

@@ -1,0 +1,245 @@
+"""B-spline, cost (eq. 15-16), BBO and the planner."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from auv_path_planner.core.bbo import BBOConfig, bbo_minimise
+from auv_path_planner.core.bspline import arc_lengths, basis_matrix, curves, make_corridor
+from auv_path_planner.core.cost import CostModel
+from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind, ObstacleSpec
+from auv_path_planner.core.planner import PathPlannerConfig, plan_path
+from auv_path_planner.core.scenario import make_leg_scenario
+
+FAST = PathPlannerConfig(iterations=40)
+
+
+@pytest.mark.parametrize("order", [2, 3, 4, 5])
+def test_bspline_endpoints_and_bounds(order):
+    a, b = np.array([100.0, -50.0, 10.0]), np.array([2100.0, 950.0, 70.0])
+    cor = make_corridor(a, b, n_free=8, depth_floor=100.0)
+    rng = np.random.default_rng(0)
+    genes = rng.random((30, 24))
+    ctrl = cor.decode(genes)
+    assert ctrl.shape == (30, 10, 3)
+    B = basis_matrix(10, order, np.linspace(0, 1, 101))
+    assert B.shape == (101, 10)
+    np.testing.assert_allclose(B.sum(axis=1), 1.0)
+    assert np.all(B >= 0)
+    pts = curves(B, ctrl)
+    np.testing.assert_allclose(pts[:, 0], np.broadcast_to(a, (30, 3)), atol=1e-9)
+    np.testing.assert_allclose(pts[:, -1], np.broadcast_to(b, (30, 3)), atol=1e-9)
+    # control points inside the corridor; curve depth within [0, floor]
+    leg = cor.world_to_leg(ctrl[:, 1:-1])
+    assert np.all(leg >= cor.lo - 1e-6) and np.all(leg <= cor.hi + 1e-6)
+    assert np.all(pts[..., 2] >= 0) and np.all(pts[..., 2] <= 100.0)
+    # planes decoding agrees with the (P, n, 3) decoding
+    xc, yc, zc = cor.decode_planes(genes)
+    np.testing.assert_allclose(np.stack([xc, yc, zc], -1), ctrl)
+    # the straight-line genes give the straight segment
+    sp = curves(B, cor.decode(cor.straight_genes()[None]))[0]
+    d = sp - a
+    cross = np.cross(d, (b - a) / np.linalg.norm(b - a))
+    assert np.max(np.linalg.norm(cross, axis=1)) < 1e-6
+    seg, cum = arc_lengths(sp[None])
+    assert cum[0, -1] == pytest.approx(np.linalg.norm(b - a))
+
+
+def test_corridor_eq8_10_along_bounds():
+    cor = make_corridor((0, 0, 0), (8000, 0, 0), n_free=8, along_margin=0.0)
+    np.testing.assert_allclose(cor.lo[:, 0], np.arange(8) * 1000.0)
+    np.testing.assert_allclose(cor.hi[:, 0], np.arange(1, 9) * 1000.0)
+
+
+def test_straight_line_when_nothing_in_the_way():
+    a, b = (0.0, 0.0, 20.0), (4000.0, 3000.0, 40.0)
+    far = ObstacleSpec(ObstacleKind.STATIC_KNOWN, (0.0, 4000.0, 30.0), radius=100.0)
+    for field in (ObstacleField.empty(), ObstacleField.from_specs([far])):
+        r = plan_path(a, b, 100.0, field, FAST, np.random.default_rng(1))
+        assert r.valid and r.violation == 0.0 and r.reason == ""
+        L = np.linalg.norm(np.subtract(b, a))
+        assert r.length == pytest.approx(L, rel=1e-3)
+        assert r.flight_time == pytest.approx(r.length / 3.0)
+        np.testing.assert_allclose(r.points[0], a)
+        np.testing.assert_allclose(r.points[-1], b)
+        assert r.times[0] == 100.0 and r.times[-1] == pytest.approx(100.0 + r.flight_time)
+        assert np.all(np.diff(r.times) > 0)
+
+
+def _random_field(rng, n):
+    specs = []
+    for i in range(n):
+        kind = ObstacleKind(int(rng.integers(1, 5)))
+        kw = {}
+        if kind == ObstacleKind.STATIC_UNCERTAIN:
+            kw["radius_sigma"] = float(rng.uniform(0, 10))
+        if kind >= ObstacleKind.MOVING:
+            kw["velocity"] = tuple(rng.uniform(-1, 1, 3))
+            kw["position_sigma_rate"] = float(rng.uniform(0, 1))
+        if kind == ObstacleKind.DRIFTING:
+            kw["current"] = tuple(rng.uniform(-0.3, 0.3, 3))
+            kw["current_spread"] = 0.2
+        specs.append(ObstacleSpec(kind, tuple(rng.uniform([0, -300, 0], [2000, 300, 100])),
+                                  radius=float(rng.uniform(5, 150)), t0=float(rng.uniform(-50, 50)),
+                                  **kw))
+    return ObstacleField.from_specs(specs)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), n=st.integers(0, 6))
+def test_violation_zero_iff_clear_of_every_keepout(seed, n):
+    """Penalty is 0 exactly when every sample clears every keep-out at its passing time."""
+    rng = np.random.default_rng(seed)
+    field = _random_field(rng, n)
+    cor = make_corridor((0, 0, 50), (2000, 0, 50), 8)
+    B = basis_matrix(10, 4, np.linspace(0, 1, 40))
+    pts = curves(B, cor.decode(rng.random((8, 24))))
+    # include the straight line: often clear
+    pts[0] = curves(B, cor.decode(cor.straight_genes()[None]))[0]
+    model = CostModel(field, 0.0, 3.0, penalty=100.0, depth_floor=100.0)
+    ex = model.evaluate(pts, exact=True)
+    _, cum = arc_lengths(pts)
+    times = cum / 3.0
+    clear = np.all(field.clearance(pts, times) >= 0, axis=(1, 2)) if n else np.ones(8, bool)
+    np.testing.assert_array_equal(ex.violation == 0.0, clear)
+    np.testing.assert_allclose(ex.cost, ex.flight_time + 100.0 * ex.violation)
+    # the fast optimisation mode agrees when not inflated
+    fast = model.evaluate(pts, inflate=False)
+    np.testing.assert_allclose(fast.violation, ex.violation, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(fast.length, ex.length)
+    # and inflation is conservative: never less violation
+    infl = model.evaluate(pts)
+    assert np.all(infl.violation >= fast.violation - 1e-9)
+    if n:
+        np.testing.assert_allclose(ex.min_clearance, np.min(field.clearance(pts, times), axis=(1, 2)))
+
+
+def test_depth_violation_counted():
+    model = CostModel(ObstacleField.empty(), 0.0, 3.0, depth_floor=100.0)
+    pts = np.array([[[0, 0, 10.0], [100, 0, 120.0], [200, 0, 10.0]]])
+    for exact in (True, False):
+        assert model.evaluate(pts, exact=exact).violation[0] > 0
+    pts[0, 1, 2] = 50.0
+    assert model.evaluate(pts, exact=True).violation[0] == 0.0
+
+
+def _crossing_obstacle(t_cross_offset):
+    """A moving obstacle crossing the straight line x in [0, 3000] at x = 1500 at time
+    (vehicle passing time + t_cross_offset)."""
+    t_pass = 1500.0 / 3.0
+    t_cross = t_pass + t_cross_offset
+    v = np.array([0.0, 1.0, 0.0])
+    p0 = np.array([1500.0, 0.0, 50.0]) - v * t_cross   # at t0 = 0
+    return ObstacleSpec(ObstacleKind.MOVING, tuple(p0), velocity=tuple(v), radius=60.0,
+                        position_sigma_rate=0.2)
+
+
+def test_moving_obstacle_crossing_at_passing_time_forces_detour():
+    a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    field = ObstacleField.from_specs([_crossing_obstacle(0.0)])
+    # the straight line collides
+    model = CostModel(field, 0.0, 3.0)
+    S = np.linspace(0, 1, 301)[:, None]
+    straight = np.asarray(a) + S * (np.subtract(b, a))
+    assert model.evaluate(straight[None], exact=True).violation[0] > 0
+    r = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(2))
+    assert r.valid and r.violation == 0.0 and r.min_clearance >= 0.0
+    # it leaves the straight line by a good part of the keep-out radius (~73 m)
+    assert np.max(np.hypot(r.points[:, 1], r.points[:, 2] - 50.0)) > 40.0
+    # checked at the passing times of the returned points
+    assert np.all(field.clearance(r.points, r.times) >= 0)
+
+
+def test_moving_obstacle_that_has_passed_does_not_force_detour():
+    a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    # it crossed the line 900 s before the vehicle gets there: 900 m away by then
+    field = ObstacleField.from_specs([_crossing_obstacle(-900.0)])
+    r = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(2))
+    assert r.valid
+    assert r.length == pytest.approx(3000.0, rel=1e-3)
+    assert np.max(np.hypot(r.points[:, 1], r.points[:, 2] - 50.0)) < 5.0
+
+
+def test_static_obstacle_on_the_line_forces_detour():
+    a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    wall = ObstacleSpec(ObstacleKind.STATIC_UNCERTAIN, (1500.0, 10.0, 50.0), radius=150.0,
+                        radius_sigma=10.0)
+    field = ObstacleField.from_specs([wall])
+    r = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(4))
+    assert r.valid
+    d = np.linalg.norm(r.points - np.array([1500.0, 10.0, 50.0]), axis=1)
+    assert d.min() >= 180.0 - 1e-6
+    assert r.min_clearance >= 0
+
+
+def test_unreachable_goal_is_invalid_with_reason():
+    a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    blocker = ObstacleSpec(ObstacleKind.STATIC_KNOWN, (3000.0, 0.0, 50.0), radius=200.0,
+                           obstacle_id=42)
+    r = plan_path(a, b, 0.0, ObstacleField.from_specs([blocker]), FAST, np.random.default_rng(0))
+    assert not r.valid and r.violation > 0
+    assert "goal inside the keep-out of obstacle id 42" in r.reason
+    assert r.points.shape[1] == 3 and len(r.times) == len(r.points)
+
+
+def test_determinism_under_seed():
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([4000.0, 800.0, 50.0])
+    specs = make_leg_scenario("current", a, b, 10, np.random.default_rng(5))
+    field = ObstacleField.from_specs(specs)
+    r1 = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(9))
+    r2 = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(9))
+    r3 = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(10))
+    np.testing.assert_array_equal(r1.points, r2.points)
+    assert r1.cost == r2.cost
+    for k in r1.history:
+        np.testing.assert_array_equal(r1.history[k], r2.history[k])
+    assert not np.array_equal(r1.control_points, r3.control_points)
+
+
+def test_paper_method_and_history():
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([3000.0, 0.0, 30.0])
+    field = ObstacleField.from_specs(make_leg_scenario("static", a, b, 8, np.random.default_rng(1)))
+    cfg = PathPlannerConfig(method="paper", iterations=30)
+    r = plan_path(a, b, 0.0, field, cfg, np.random.default_rng(3))
+    h = r.history
+    assert len(h["best_cost"]) == 31
+    assert np.all(np.diff(h["best_cost"]) <= 1e-9)          # elitism: best never worsens
+    assert np.all(h["cost_min"] <= h["cost_mean"]) and np.all(h["cost_mean"] <= h["cost_max"])
+    assert r.evaluations == 50 * 31
+    bcp = h["best_control_points"]
+    assert bcp.shape == (31, 10, 3)
+    np.testing.assert_allclose(bcp[-1], r.control_points)
+
+
+def test_bbo_minimises_a_quadratic():
+    target = np.linspace(0.2, 0.8, 6)
+
+    def f(g):
+        c = np.sum((g - target) ** 2, axis=1)
+        return c, np.zeros(len(g)), c
+
+    for method in ("paper", "improved"):
+        res = bbo_minimise(f, 6, np.random.default_rng(0), BBOConfig(method=method))
+        assert res.best_cost < 1e-3
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"speed": 0.0}, "speed"), ({"order": 1}, "order"), ({"keep": 50}, "keep"),
+    ({"population": 1}, "population"), ({"method": "ga"}, "method"),
+    ({"sample_spacing": float("nan")}, "sample_spacing"), ({"mutation": 2.0}, "mutation"),
+])
+def test_config_validation_names_field(kw, field):
+    with pytest.raises(ValueError, match=field):
+        PathPlannerConfig(**kw)
+
+
+@pytest.mark.parametrize("start, goal, dep, field", [
+    ((np.nan, 0, 0), (1, 0, 0), 0.0, "start"),
+    ((0, 0, 0), (np.inf, 0, 0), 0.0, "goal"),
+    ((5, 5, 5), (5, 5, 5), 0.0, "goal"),
+    ((0, 0, 0), (100, 0, 0), np.nan, "departure_time"),
+    ((0, 0, -5), (100, 0, 0), 0.0, "start"),
+    ((0, 0, 0), (100, 0, 500), 0.0, "goal"),
+])
+def test_bad_requests_raise(start, goal, dep, field):
+    with pytest.raises(ValueError, match=field):
+        plan_path(start, goal, dep, ObstacleField.empty(), FAST, np.random.default_rng(0))
