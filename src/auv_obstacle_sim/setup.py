@@ -11,6 +11,10 @@ version = re.search(r"<version>([^<]+)</version>", (_here / "package.xml").read_
 
 # Console scripts: executable name -> module:function. Each is installed to lib/auv_obstacle_sim.
 ENTRY_POINTS = [
+    "sonar_sim = auv_obstacle_sim.sonar_sim_node:main",
+    "vehicle_sim = auv_obstacle_sim.vehicle_sim_node:main",
+    "obstacle_estimator = auv_obstacle_sim.obstacle_estimator_node:main",
+    "simulate_sonar = auv_obstacle_sim.cli:main",
 ]
 
 setup(

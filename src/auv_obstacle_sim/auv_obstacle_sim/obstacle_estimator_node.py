@@ -1,0 +1,166 @@
+"""obstacle_estimator: Kalman multi-target tracker over ``sonar/contacts``.
+
+Publishes ``obstacles/tracks`` (ObstacleTracks with the drop counters; one message per processed
+ping, or at most ``max_tracks_rate`` Hz of wall time), ``obstacles/markers`` (MarkerArray, at most ``marker_rate`` Hz of wall time) and
+``diagnostics`` (1 Hz wall time, every EstimatorStats counter).
+"""
+
+from __future__ import annotations
+
+import time
+
+import rclpy
+from auv_interfaces.msg import ObstacleTracks, SonarContacts
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import MarkerArray
+
+from .conversions import msg_to_ping, stats_to_diagnostics, tracks_to_markers, tracks_to_msg
+from .core.estimator import TrackManager, TrackManagerConfig
+
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+_KIND_NAMES = {"unknown": 0, "static_known": 1, "static_uncertain": 2, "moving": 3, "drifting": 4}
+
+# name -> (default, description, range) for float parameters of TrackManagerConfig
+FLOAT_PARAMS = {
+    "process_noise": (1e-4, "default white-acceleration density q_a [m^2/s^3]", (0.0, 100.0)),
+    "position_diffusion": (0.09, "default random-walk position diffusion [m^2/s]", (0.0, 100.0)),
+    "gate_probability": (0.99999, "chi-square (3 dof) gate probability [-]", (0.5, 0.999999)),
+    "max_coast_time": (120.0, "delete a track without update for this long [s]", (0.1, 1e6)),
+    "max_position_sigma": (60.0, "delete a track whose position 1-sigma exceeds this [m]", (0.1, 1e5)),
+    "init_velocity_sigma": (1.5, "1-sigma of the unknown initial velocity [m/s]", (0.01, 100.0)),
+    "radius_process_noise": (0.05, "random-walk density of the radius filter [m^2/s]", (0.0, 100.0)),
+    "radius_spread_gain": (0.05, "EMA gain of the radius-variation estimate [-]", (0.0, 1.0)),
+    "future_tolerance": (10.0, "pings stamped later than now + this are dropped [s]", (0.0, 1e6)),
+    "max_contact_range": (10000.0, "contacts beyond this range are dropped [m]", (1.0, 1e6)),
+}
+INT_PARAMS = {
+    "confirm_m": (3, "M of the M-of-N confirmation [-]", (1, 100)),
+    "confirm_n": (5, "N of the M-of-N confirmation [-]", (1, 100)),
+    "delete_misses": (8, "consecutive in-coverage misses deleting a confirmed track [-]", (1, 10000)),
+    "max_contacts_per_ping": (2000, "pings with more contacts are dropped [-]", (1, 1000000)),
+    "max_tracks": (5000, "no new tracks beyond this [-]", (1, 1000000)),
+}
+
+
+def _fr(lo: float, hi: float) -> list:
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+def _ir(lo: int, hi: int) -> list:
+    return [IntegerRange(from_value=lo, to_value=hi, step=1)]
+
+
+class ObstacleEstimatorNode(Node):
+    """Thin node around :class:`TrackManager`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("obstacle_estimator", **kwargs)
+        d = self.declare_parameter
+        for name, (default, desc, (lo, hi)) in FLOAT_PARAMS.items():
+            d(name, float(default), ParameterDescriptor(description=desc, floating_point_range=_fr(lo, hi)))
+        for name, (default, desc, (lo, hi)) in INT_PARAMS.items():
+            d(name, int(default), ParameterDescriptor(description=desc, integer_range=_ir(lo, hi)))
+        d("default_kind", "unknown", ParameterDescriptor(
+            description="kind given to new tracks, selects the process noise: unknown | "
+                        "static_known | static_uncertain | moving | drifting"))
+        d("publish_tentative", False, ParameterDescriptor(
+            description="also publish tentative (unconfirmed) tracks on obstacles/tracks (bool)"))
+        d("max_tracks_rate", 0.0, ParameterDescriptor(
+            description="maximum obstacles/tracks rate [Hz, wall time]; 0 = one message per ping",
+            floating_point_range=_fr(0.0, 1000.0)))
+        d("marker_rate", 2.0, ParameterDescriptor(
+            description="maximum MarkerArray rate [Hz, wall time]", floating_point_range=_fr(0.0, 100.0)))
+        d("world_frame_id", "map", ParameterDescriptor(description="frame of the published tracks (NED)"))
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        kind_name = str(g("default_kind")).lower()
+        if kind_name not in _KIND_NAMES:
+            self.get_logger().error(f"default_kind {kind_name!r} unknown; using 'unknown'")
+            kind_name = "unknown"
+        kw = {n: float(g(n)) for n in FLOAT_PARAMS}
+        kw.update({n: int(g(n)) for n in INT_PARAMS})
+        try:
+            cfg = TrackManagerConfig(default_kind=_KIND_NAMES[kind_name], **kw)
+        except ValueError as exc:
+            self.get_logger().error(f"invalid estimator parameters ({exc}); using the defaults")
+            cfg = TrackManagerConfig()
+        self.manager = TrackManager(cfg)
+        self.publish_tentative = bool(g("publish_tentative"))
+        self.marker_period = 1.0 / float(g("marker_rate")) if float(g("marker_rate")) > 0 else None
+        self.frame = str(g("world_frame_id"))
+        self._last_marker = 0.0
+        rate = float(g("max_tracks_rate"))
+        self.tracks_period = 1.0 / rate if rate > 0 else 0.0
+        self._last_tracks = 0.0
+        self.callback_errors = 0
+        group = MutuallyExclusiveCallbackGroup()
+        self.tracks_pub = self.create_publisher(ObstacleTracks, "obstacles/tracks", RELIABLE_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, "obstacles/markers", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(SonarContacts, "sonar/contacts", self._on_contacts, SENSOR_QOS,
+                                 callback_group=group)
+        self.create_timer(1.0, self._on_diag, callback_group=group,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_contacts(self, msg: SonarContacts) -> None:
+        try:
+            now = self.get_clock().now().nanoseconds * 1e-9
+            ping = msg_to_ping(msg)
+            res = self.manager.process(ping, now=now if now > 0 else None)
+            if not res.accepted:
+                self.get_logger().warning(f"ping {msg.ping_id} dropped: {res.reason}",
+                                          throttle_duration_sec=5.0)
+                return
+            wall = time.monotonic()
+            if self.tracks_period == 0.0 or wall - self._last_tracks >= self.tracks_period:
+                self._last_tracks = wall
+                tracks = self.manager.tracks(confirmed_only=not self.publish_tentative)
+                self.tracks_pub.publish(tracks_to_msg(tracks, self.manager.stats, self.frame))
+            if self.marker_period is not None and wall - self._last_marker >= self.marker_period:
+                self._last_marker = wall
+                self.marker_pub.publish(tracks_to_markers(self.manager.tracks(), self.frame))
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.callback_errors += 1
+            self.get_logger().error(f"contacts callback failed: {exc}", throttle_duration_sec=5.0)
+
+    def _on_diag(self) -> None:
+        try:
+            vals = self.manager.stats.as_dict()
+            vals["tracks"] = len(self.manager)
+            vals["callback_errors"] = self.callback_errors
+            level = 1 if (self.manager.stats.pings_dropped or self.manager.stats.contacts_dropped) else 0
+            self.diag_pub.publish(stats_to_diagnostics(
+                "obstacle_estimator", "obstacle_estimator", vals,
+                self.get_clock().now().nanoseconds * 1e-9, level,
+                "dropped input" if level else "ok"))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"diagnostics failed: {exc}")
+
+
+def main(args=None) -> None:
+    """Entry point (Jazzy pattern)."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ObstacleEstimatorNode()
+        ex = MultiThreadedExecutor()
+        ex.add_node(node)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,232 @@
+"""sonar_sim: ground-truth obstacle world + simulated sonar.
+
+Subscribes ``odom`` (vehicle pose) and ``route`` (transient local; obstacles are placed on each
+new leg with the eq. 13 generator unless ``scenario_file`` is given); publishes
+``sonar/contacts`` (sensor-data QoS) at ``ping_rate`` in ROS time and ``sonar/ground_truth``
+(ObstacleTracks with the true states; for tests and evaluation only: after every ping cycle,
+after obstacles are placed, and at least once per wall second even without clock or odometry)
+and ``diagnostics`` (1 Hz wall).
+
+Pings are generated on a fixed grid of stamps ``k / ping_rate`` of ROS time; when the (simulated)
+clock advances by more than one period between callbacks, the missed pings are generated with
+the vehicle pose extrapolated from the last odometry (at most ``max_pings_per_cycle``), so the
+ping rate holds in simulated time whatever the clock granularity.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from auv_interfaces.msg import ObstacleTracks, Route, SonarContacts
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .conversions import (odom_to_pose, ping_to_msg, route_to_legs, stats_to_diagnostics,
+                          truth_to_msg)
+from .core.sonar import Pose, SonarModel
+from .core.simulate import SonarSimulation
+from .core.world import CurrentField, ScenarioError, World
+
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# name -> (default, description, (lo, hi)); every float field of SonarModel
+SONAR_PARAMS = {
+    "max_range": (150.0, "sonar maximum range [m]", (1.0, 2000.0)),
+    "min_range": (1.0, "sonar blanking distance [m]", (0.0, 100.0)),
+    "horizontal_fov": (math.radians(130.0), "full horizontal field of view [rad] (2*pi = 360 deg)",
+                       (0.01, 2.0 * math.pi)),
+    "vertical_fov": (math.radians(20.0), "full vertical field of view [rad]", (0.01, math.pi)),
+    "ping_rate": (1.0, "pings per second of ROS (simulated) time [Hz]", (0.01, 100.0)),
+    "range_sigma0": (0.1, "range noise 1-sigma at zero range [m]", (1e-6, 100.0)),
+    "range_sigma_per_m": (0.005, "range noise growth with range [m/m]", (0.0, 1.0)),
+    "bearing_sigma0": (math.radians(0.5), "bearing noise 1-sigma at zero range [rad]", (1e-6, 1.0)),
+    "bearing_sigma_per_m": (math.radians(1.0) / 100.0, "bearing noise growth [rad/m]", (0.0, 0.1)),
+    "elevation_sigma0": (math.radians(0.5), "elevation noise 1-sigma at zero range [rad]", (1e-6, 1.0)),
+    "elevation_sigma_per_m": (math.radians(1.0) / 100.0, "elevation noise growth [rad/m]", (0.0, 0.1)),
+    "p_detect_near": (0.98, "detection probability at zero range [-]", (0.0, 1.0)),
+    "p_detect_far": (0.7, "detection probability at max range [-]", (0.0, 1.0)),
+    "clutter_rate": (0.2, "mean false alarms per ping (Poisson) [1/ping]", (0.0, 1000.0)),
+    "clutter_radius_mean": (2.0, "mean radius of a false alarm [m]", (0.0, 100.0)),
+    "radius_sigma0": (0.5, "radius estimate noise 1-sigma at zero range [m]", (0.0, 100.0)),
+    "radius_sigma_per_m": (0.005, "radius estimate noise growth [m/m]", (0.0, 1.0)),
+}
+
+
+def _fr(lo: float, hi: float) -> list:
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+
+
+def _ir(lo: int, hi: int) -> list:
+    return [IntegerRange(from_value=lo, to_value=hi, step=1)]
+
+
+class SonarSimNode(Node):
+    """Thin node around :class:`World` and :class:`SonarModel`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("sonar_sim", **kwargs)
+        d = self.declare_parameter
+        d("scenario_file", "", ParameterDescriptor(
+            description="scenario JSON file (auv_path_planner format); empty: place obstacles per route leg"))
+        d("seed", 0, ParameterDescriptor(description="random seed [-]", integer_range=_ir(0, 2**31 - 1)))
+        d("obstacles_per_leg", 5, ParameterDescriptor(
+            description="obstacles placed on each new route leg (eq. 13) [-]", integer_range=_ir(0, 200)))
+        d("scenario_kind", "moving", ParameterDescriptor(
+            description="obstacle scenario per leg: static | moving | current"))
+        d("vehicle_speed", 3.0, ParameterDescriptor(
+            description="vehicle speed used by the placement (passing times) [m/s]",
+            floating_point_range=_fr(0.01, 20.0)))
+        d("world_step", 1.0, ParameterDescriptor(
+            description="ground-truth integration step [s]", floating_point_range=_fr(0.01, 60.0)))
+        d("current_variation_amplitude", 0.0, ParameterDescriptor(
+            description="amplitude of the spatial current variation [m/s]", floating_point_range=_fr(0.0, 5.0)))
+        d("current_variation_wavelength", 2000.0, ParameterDescriptor(
+            description="wavelength of the spatial current variation [m]", floating_point_range=_fr(1.0, 1e6)))
+        for name, (default, desc, (lo, hi)) in SONAR_PARAMS.items():
+            d(name, float(default), ParameterDescriptor(description=desc, floating_point_range=_fr(lo, hi)))
+        d("max_pings_per_cycle", 50, ParameterDescriptor(
+            description="most pings generated in one callback when the clock jumps [-]",
+            integer_range=_ir(1, 10000)))
+        d("max_odom_age", 60.0, ParameterDescriptor(
+            description="no pings when the last odometry is older than this [s]",
+            floating_point_range=_fr(0.0, 1e6)))
+        d("publish_ground_truth", True, ParameterDescriptor(description="publish sonar/ground_truth (bool)"))
+        d("frame_id", "sonar", ParameterDescriptor(description="sonar frame id of the contacts"))
+        d("world_frame_id", "map", ParameterDescriptor(description="world frame id (NED)"))
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.sonar = SonarModel(**{n: float(g(n)) for n in SONAR_PARAMS})
+        self.kind = str(g("scenario_kind"))
+        if self.kind not in ("static", "moving", "current"):
+            self.get_logger().error(f"scenario_kind {self.kind!r} unknown; using 'moving'")
+            self.kind = "moving"
+        self.n_per_leg = int(g("obstacles_per_leg"))
+        self.speed = float(g("vehicle_speed"))
+        self.max_pings = int(g("max_pings_per_cycle"))
+        self.max_odom_age = float(g("max_odom_age"))
+        self.publish_truth = bool(g("publish_ground_truth"))
+        self.frame_id, self.world_frame = str(g("frame_id")), str(g("world_frame_id"))
+        self.rng = np.random.default_rng(int(g("seed")))
+        amp = float(g("current_variation_amplitude"))
+        cur = CurrentField(amplitude=amp, wavelength=float(g("current_variation_wavelength"))) \
+            if amp > 0 else None
+        self.scenario_file = str(g("scenario_file"))
+        if self.scenario_file:
+            self.world = World.from_file(self.scenario_file, rng=self.rng, step=float(g("world_step")))
+            self.get_logger().info(f"scenario {self.scenario_file}: {len(self.world)} obstacles")
+        else:
+            self.world = World((), rng=self.rng, current=cur, step=float(g("world_step")))
+        self.sim = SonarSimulation(self.world, self.sonar, self.rng, self.kind, self.n_per_leg,
+                                   self.speed, self.max_pings, self.max_odom_age)
+        self.pose: Pose | None = None
+        self.pose_t = 0.0
+        self.vel = np.zeros(3)
+        self._last_truth_wall = 0.0
+        self.counts = {"pings": 0, "odom_dropped": 0, "routes": 0, "routes_dropped": 0,
+                       "pings_skipped": 0}
+        group = MutuallyExclusiveCallbackGroup()
+        self.contacts_pub = self.create_publisher(SonarContacts, "sonar/contacts", SENSOR_QOS)
+        self.truth_pub = self.create_publisher(ObstacleTracks, "sonar/ground_truth", RELIABLE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE_QOS, callback_group=group)
+        self.create_subscription(Route, "route", self._on_route, LATCHED, callback_group=group)
+        self.create_timer(1.0 / self.sonar.ping_rate, self._on_timer, callback_group=group)
+        self.create_timer(1.0, self._on_diag, callback_group=group,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            t, pose, vel = odom_to_pose(msg)
+            if not (pose.is_finite() and np.all(np.isfinite(vel)) and math.isfinite(t)):
+                raise ValueError("non-finite odometry")
+            self.pose, self.pose_t, self.vel = pose, t, vel
+        except Exception as exc:  # noqa: BLE001
+            self.counts["odom_dropped"] += 1
+            self.get_logger().warning(f"odom dropped: {exc}", throttle_duration_sec=5.0)
+
+    def _on_route(self, msg: Route) -> None:
+        try:
+            self.counts["routes"] += 1
+            if self.scenario_file:
+                return
+            added = self.sim.place_route(route_to_legs(msg, self._now()))
+            self.get_logger().info(f"route {msg.route_id}: placed {added} obstacles "
+                                   f"({len(self.world)} in the world)")
+            if added:
+                self._publish_truth(self._now())
+        except Exception as exc:  # noqa: BLE001
+            self.counts["routes_dropped"] += 1
+            self.get_logger().error(f"route dropped: {exc}")
+
+    def _on_timer(self) -> None:
+        try:
+            now = self._now()
+            if self.pose is None or now <= 0.0:
+                return
+            pings = self.sim.pings_until(now, self.pose, self.vel, self.pose_t)
+            for ping in pings:
+                self.contacts_pub.publish(ping_to_msg(ping, self.frame_id, self.world_frame))
+            self.counts["pings"] += len(pings)
+            self.counts["pings_skipped"] = self.sim.pings_skipped
+            if pings:
+                self._publish_truth(pings[-1].stamp)
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"ping failed: {exc}", throttle_duration_sec=5.0)
+
+    def _publish_truth(self, t: float) -> None:
+        if self.publish_truth:
+            self.truth_pub.publish(truth_to_msg(self.world.truth_at(t), self.world_frame))
+            self._last_truth_wall = time.monotonic()
+
+    def _on_diag(self) -> None:
+        try:
+            if time.monotonic() - self._last_truth_wall > 0.9:
+                self._publish_truth(max(self._now(), 0.0))   # also when no clock/odom runs
+            vals = dict(self.counts)
+            vals["obstacles"] = len(self.world)
+            self.diag_pub.publish(stats_to_diagnostics("sonar_sim", "sonar_sim", vals, self._now()))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"diagnostics failed: {exc}")
+
+
+def main(args=None) -> None:
+    """Entry point (Jazzy pattern)."""
+    rclpy.init(args=args)
+    node = None
+    rc = 0
+    try:
+        node = SonarSimNode()
+        ex = MultiThreadedExecutor()
+        ex.add_node(node)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ScenarioError as exc:
+        print(f"sonar_sim: bad scenario: {exc}", file=sys.stderr)
+        rc = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if rc:
+        sys.exit(rc)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,157 @@
+"""vehicle_sim: kinematic AUV following ``local_path``, publishing ``odom`` and driving ``/clock``.
+
+This node runs with ``use_sim_time: false``: a wall-clock timer at ``clock_rate`` Hz advances the
+simulated time by ``time_scale / clock_rate`` seconds per tick, publishes ``/clock``, steps the
+vehicle and publishes ``odom`` stamped with the simulated time. Every other node uses sim time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import rclpy
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .conversions import path_to_points, sec_to_stamp, stats_to_diagnostics, vehicle_state_to_odom
+from .core.vehicle import VehicleConfig, VehicleFollower
+from diagnostic_msgs.msg import DiagnosticArray
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ODOM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+@dataclass(frozen=True)
+class VehicleSimParams:
+    """Parameters of vehicle_sim (see config/vehicle_sim.yaml)."""
+
+    initial_position: tuple
+    initial_yaw: float
+    speed: float
+    time_scale: float
+    clock_rate: float
+    start_time: float
+    publish_clock: bool
+    follow_times: bool
+    frame_id: str
+    child_frame_id: str
+
+
+def _fr(lo: float, hi: float) -> list:
+    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+class VehicleSimNode(Node):
+    """Thin node around :class:`VehicleFollower`."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("vehicle_sim", **kwargs)
+        if self.get_parameter("use_sim_time").value:
+            # this node IS the clock: it must run on wall time
+            self.get_logger().warning("vehicle_sim drives /clock; forcing use_sim_time false")
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
+        d = self.declare_parameter
+        d("initial_position", [0.0, 0.0, 0.0], ParameterDescriptor(
+            description="initial vehicle position [m] NED (x north, y east, z depth)"))
+        d("initial_yaw", 0.0, ParameterDescriptor(description="initial heading [rad]",
+                                                  floating_point_range=_fr(-math.pi, math.pi)))
+        d("speed", 3.0, ParameterDescriptor(description="constant along-path speed [m/s]",
+                                            floating_point_range=_fr(0.01, 20.0)))
+        d("time_scale", 200.0, ParameterDescriptor(
+            description="simulated seconds per wall second [-]", floating_point_range=_fr(0.01, 10000.0)))
+        d("clock_rate", 100.0, ParameterDescriptor(
+            description="wall-clock rate of /clock and odom ticks [Hz]", floating_point_range=_fr(1.0, 1000.0)))
+        d("start_time", 0.0, ParameterDescriptor(
+            description="simulated time at start [s]", floating_point_range=_fr(0.0, 1e9)))
+        d("publish_clock", True, ParameterDescriptor(description="publish /clock (bool)"))
+        d("follow_times", False, ParameterDescriptor(
+            description="follow the path's pose stamps instead of the constant speed (bool)"))
+        d("frame_id", "map", ParameterDescriptor(description="odom frame (world, NED)"))
+        d("child_frame_id", "base_link", ParameterDescriptor(description="vehicle body frame (FRD)"))
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        pos = list(g("initial_position"))
+        if len(pos) != 3 or not all(math.isfinite(float(x)) for x in pos):
+            self.get_logger().error(f"initial_position must be 3 finite numbers, got {pos}; using 0,0,0")
+            pos = [0.0, 0.0, 0.0]
+        self.params = VehicleSimParams(tuple(float(x) for x in pos), float(g("initial_yaw")),
+                                       float(g("speed")), float(g("time_scale")),
+                                       float(g("clock_rate")), float(g("start_time")),
+                                       bool(g("publish_clock")), bool(g("follow_times")),
+                                       str(g("frame_id")), str(g("child_frame_id")))
+        p = self.params
+        self.vehicle = VehicleFollower(p.initial_position, p.initial_yaw,
+                                       VehicleConfig(speed=p.speed, follow_times=p.follow_times),
+                                       t0=p.start_time)
+        self.sim_time = p.start_time
+        self.paths_received = 0
+        self.paths_dropped = 0
+        self.ticks = 0
+        group = MutuallyExclusiveCallbackGroup()
+        self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.odom_pub = self.create_publisher(Odometry, "odom", ODOM_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(Path, "local_path", self._on_path, LATCHED, callback_group=group)
+        self.create_timer(1.0 / p.clock_rate, self._tick, callback_group=group)
+        self.get_logger().info(f"vehicle_sim: {p.speed} m/s, time scale {p.time_scale}x, "
+                               f"clock {p.clock_rate} Hz, start {p.initial_position}")
+
+    def _on_path(self, msg: Path) -> None:
+        try:
+            pts, times = path_to_points(msg)
+            if len(pts) == 0:
+                raise ValueError("empty path")
+            self.vehicle.set_path(pts, times)
+            self.paths_received += 1
+            self.get_logger().info(f"following a new path of {len(pts)} points")
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.paths_dropped += 1
+            self.get_logger().warning(f"local_path dropped ({self.paths_dropped}): {exc}")
+
+    def _tick(self) -> None:
+        try:
+            dt = self.params.time_scale / self.params.clock_rate
+            self.sim_time += dt
+            if self.params.publish_clock:
+                self.clock_pub.publish(Clock(clock=sec_to_stamp(self.sim_time)))
+            state = self.vehicle.step(dt)
+            self.odom_pub.publish(vehicle_state_to_odom(state, self.sim_time, self.params.frame_id,
+                                                        self.params.child_frame_id))
+            self.ticks += 1
+            if self.ticks % int(max(self.params.clock_rate, 1)) == 0:
+                self.diag_pub.publish(stats_to_diagnostics(
+                    "vehicle_sim", "vehicle_sim",
+                    {"sim_time": f"{self.sim_time:.1f}", "paths_received": self.paths_received,
+                     "paths_dropped": self.paths_dropped, "done": state.done,
+                     "distance_along": f"{state.distance_along:.1f}"}, self.sim_time))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"tick failed: {exc}")
+
+
+def main(args=None) -> None:
+    """Entry point (Jazzy pattern)."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VehicleSimNode()
+        ex = MultiThreadedExecutor()
+        ex.add_node(node)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,14 @@
+# vehicle_sim: kinematic AUV + simulation clock. Runs on WALL time (use_sim_time false).
+/**/vehicle_sim:
+  ros__parameters:
+    use_sim_time: false              # [bool] must stay false: this node publishes /clock
+    initial_position: [0.0, 0.0, 0.0]  # [m] NED start position (x north, y east, z depth)
+    initial_yaw: 0.0                 # [rad] initial heading, [-pi, pi]
+    speed: 3.0                       # [m/s] constant along-path speed, [0.01, 20]
+    time_scale: 200.0                # [-] simulated seconds per wall second, [0.01, 10000]
+    clock_rate: 100.0                # [Hz wall] /clock and odom ticks, [1, 1000]
+    start_time: 0.0                  # [s] simulated time at start, [0, 1e9]
+    publish_clock: true              # [bool] publish /clock
+    follow_times: false              # [bool] follow the path's pose stamps instead of the constant speed
+    frame_id: map                    # [frame] odom frame (world, NED)
+    child_frame_id: base_link        # [frame] vehicle body frame (FRD)

@@ -1,0 +1,244 @@
+"""Kalman track manager: convergence, gating, crossing targets, coasting, bad input."""
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from auv_obstacle_sim.core.estimator import (KIND_MOVING, TrackManager, TrackManagerConfig,
+                                             cv_process_noise)
+from auv_obstacle_sim.core.sonar import Ping, Pose, SonarModel, world_to_polar
+
+ALL_ROUND = SonarModel(horizontal_fov=2 * math.pi, vertical_fov=math.pi, clutter_rate=0.0,
+                       p_detect_near=1.0, p_detect_far=1.0)
+POSE = Pose([0.0, 0.0, 50.0])
+
+
+def _truth(pos, rad=3.0):
+    pos = np.atleast_2d(np.asarray(pos, float))
+    return SimpleNamespace(positions=pos, radii=np.full(len(pos), rad), ids=np.arange(len(pos)))
+
+
+def _manual_ping(t, points, pose=POSE, sigma=(0.3, 0.005, 0.005), ping_id=0, **over):
+    pts = np.atleast_2d(np.asarray(points, float)).reshape(-1, 3)
+    r, b, e = world_to_polar(pose, pts)
+    n = len(pts)
+    kw = dict(stamp=t, ping_id=ping_id, sensor_pose=pose, max_range=150.0,
+              horizontal_fov=2 * math.pi, vertical_fov=math.pi, range=r, bearing=b, elevation=e,
+              radius=np.full(n, 3.0), range_sigma=np.full(n, sigma[0]),
+              bearing_sigma=np.full(n, sigma[1]), elevation_sigma=np.full(n, sigma[2]),
+              radius_sigma=np.full(n, 0.5), intensity=np.ones(n))
+    kw.update(over)
+    return Ping(**kw)
+
+
+def _established(n_pings=20, target=(60.0, 10.0, 50.0)):
+    tm = TrackManager(TrackManagerConfig(default_kind=KIND_MOVING))
+    for k in range(n_pings):
+        tm.process(_manual_ping(float(k + 1), [target], ping_id=k))
+    return tm
+
+
+def test_filter_converges_on_constant_velocity_target():
+    rng = np.random.default_rng(0)
+    tm = TrackManager(TrackManagerConfig(default_kind=KIND_MOVING, noise_by_kind=((KIND_MOVING, 1e-5, 0.0),)))
+    p0, v = np.array([60.0, -30.0, 50.0]), np.array([0.3, 0.5, 0.0])
+    for k in range(150):
+        t = float(k)
+        tm.process(ALL_ROUND.ping(t, POSE, _truth(p0 + v * t), rng, k))
+    tr = tm.tracks(confirmed_only=True)
+    assert tr.n == 1
+    assert np.linalg.norm(tr.position[0] - (p0 + v * 149.0)) < 1.0
+    assert np.linalg.norm(tr.velocity[0] - v) < 0.05
+    assert tm.stats.tracks_created == 1
+
+
+def test_gating_rejects_an_outlier():
+    tm = _established()
+    before = tm.tracks()
+    res = tm.process(_manual_ping(21.0, [[90.0, 10.0, 50.0]], ping_id=21))  # 30 m off the track
+    after = tm.tracks()
+    old = after.ids == before.ids[0]
+    assert res.associated == 0 and res.created == 1
+    assert np.allclose(after.position[old][0], before.position[0], atol=0.05)   # not pulled
+    assert after.misses[old][0] == 1
+    # the track goes on with its own contacts and keeps its id
+    for k in range(22, 30):
+        tm.process(_manual_ping(float(k), [[60.0, 10.0, 50.0]], ping_id=k))
+    conf = tm.tracks(confirmed_only=True)
+    assert conf.ids.tolist() == [before.ids[0]]
+
+
+def test_two_crossing_targets_keep_their_ids():
+    rng = np.random.default_rng(4)
+    tm = TrackManager(TrackManagerConfig(default_kind=KIND_MOVING, noise_by_kind=((KIND_MOVING, 1e-5, 0.0),)))
+    a0, va = np.array([40.0, -40.0, 50.0]), np.array([0.0, 1.0, 0.0])
+    b0, vb = np.array([0.0, 0.0, 52.0]), np.array([1.0, 0.0, 0.0])   # both pass (40, 0) at t = 40
+    ids_before = ids_after = None
+    for k in range(81):
+        t = float(k)
+        ping = ALL_ROUND.ping(t, POSE, _truth([a0 + va * t, b0 + vb * t]), rng, k)
+        tm.process(ping)
+        tr = tm.tracks(confirmed_only=True)
+        if k in (30, 80):
+            assert tr.n == 2
+            near_a = int(np.argmin(np.linalg.norm(tr.position - (a0 + va * t), axis=1)))
+            pair = (int(tr.ids[near_a]), int(tr.ids[1 - near_a]))
+            if k == 30:
+                ids_before = pair
+            else:
+                ids_after = pair
+    assert ids_before == ids_after
+
+
+def test_silent_sonar_coasts_with_growing_covariance_then_drops():
+    tm = _established()
+    tid = int(tm.tracks(confirmed_only=True).ids[0])
+    traces = [np.trace(tm.tracks().covariance[0][:3, :3])]
+    k = 21
+    while len(tm) and k < 100:
+        tm.process(_manual_ping(float(k), np.zeros((0, 3)), ping_id=k))
+        tr = tm.tracks()
+        if tr.n:
+            assert tr.ids[0] == tid
+            traces.append(np.trace(tr.covariance[0][:3, :3]))
+        k += 1
+    assert len(tm) == 0
+    assert len(traces) == tm.config.delete_misses   # coasted delete_misses - 1 pings, then dropped
+    assert np.all(np.diff(traces) > 0)
+    assert tm.stats.pings_empty == k - 21 and tm.stats.tracks_deleted == 1
+
+
+def _check_track_intact(tm, target=(60.0, 10.0, 50.0)):
+    tr = tm.tracks(confirmed_only=True)
+    assert tr.n == 1
+    assert np.all(np.isfinite(tr.position)) and np.all(np.isfinite(tr.covariance))
+    assert np.linalg.norm(tr.position[0] - np.asarray(target)) < 1.0
+    assert np.all(np.linalg.eigvalsh(tr.covariance[0]) > 0)
+
+
+@pytest.mark.parametrize("field,value,counter", [
+    ("range", np.nan, "contacts_nonfinite"),
+    ("bearing", np.inf, "contacts_nonfinite"),
+    ("range_sigma", np.nan, "contacts_nonfinite"),
+    ("range", -5.0, "contacts_bad_range"),
+    ("range", 0.0, "contacts_bad_range"),
+    ("bearing", 4.0, "contacts_bad_angle"),
+    ("elevation", 2.0, "contacts_bad_angle"),
+    ("radius", -1.0, "contacts_bad_value"),
+    ("bearing_sigma", 0.0, "contacts_bad_value"),
+])
+def test_bad_contacts_are_dropped_and_counted(field, value, counter):
+    tm = _established()
+    good = _manual_ping(21.0, [[60.0, 10.0, 50.0], [60.0, 10.0, 50.0]], ping_id=21)
+    arr = np.asarray(getattr(good, field)).copy()
+    arr[1] = value
+    res = tm.process(dataclasses.replace(good, **{field: arr}))
+    assert res.accepted and res.contacts_used == 1
+    assert getattr(tm.stats, counter) == 1 and tm.stats.contacts_dropped == 1
+    _check_track_intact(tm)
+
+
+@pytest.mark.parametrize("case,counter", [
+    ("out_of_order", "pings_out_of_order"), ("future", "pings_future"),
+    ("oversized", "pings_oversized"), ("nan_stamp", "pings_malformed"),
+    ("nan_pose", "pings_malformed"), ("ragged", "pings_malformed"),
+])
+def test_bad_pings_are_dropped_and_counted(case, counter):
+    tm = _established()
+    before = tm.tracks()
+    target = [[60.0, 10.0, 50.0]]
+    now = None
+    if case == "out_of_order":
+        ping = _manual_ping(5.0, target)
+    elif case == "future":
+        ping, now = _manual_ping(1000.0, target), 21.0
+    elif case == "oversized":
+        ping = _manual_ping(21.0, np.tile(target, (tm.config.max_contacts_per_ping + 1, 1)))
+    elif case == "nan_stamp":
+        ping = _manual_ping(np.nan, target)
+    elif case == "nan_pose":
+        ping = _manual_ping(21.0, target)
+        ping = dataclasses.replace(ping, sensor_pose=Pose([np.nan, 0, 0]))
+    else:
+        ping = _manual_ping(21.0, target)
+        ping = dataclasses.replace(ping, bearing=np.zeros(3))
+    res = tm.process(ping, now=now)
+    assert not res.accepted
+    assert getattr(tm.stats, counter) == 1 and tm.stats.pings_dropped == 1
+    after = tm.tracks()
+    assert np.array_equal(after.position, before.position)
+    assert np.array_equal(after.covariance, before.covariance)
+    _check_track_intact(tm)
+
+
+def test_duplicate_burst_and_duplicate_contacts_are_dropped_and_counted():
+    tm = _established()
+    ping = _manual_ping(21.0, [[60.0, 10.0, 50.0]] * 3, ping_id=21)   # 3 identical contacts
+    res = tm.process(ping)
+    assert res.accepted and res.contacts_used == 1 and tm.stats.contacts_duplicate == 2
+    state = tm.tracks()
+    for _ in range(50):                                                # a burst of re-sends
+        assert not tm.process(ping).accepted
+    assert tm.stats.pings_duplicate == 50
+    assert np.array_equal(tm.tracks().covariance, state.covariance)
+    _check_track_intact(tm)
+
+
+def test_empty_ping_is_processed_not_dropped():
+    tm = TrackManager()
+    res = tm.process(_manual_ping(1.0, np.zeros((0, 3))))
+    assert res.accepted and tm.stats.pings_empty == 1 and tm.stats.pings_dropped == 0
+    assert tm.tracks().n == 0
+
+
+def test_garbage_objects_never_raise():
+    tm = _established()
+    ping = _manual_ping(21.0, [[60.0, 10.0, 50.0]])
+    for bad in (dataclasses.replace(ping, range="abc"), dataclasses.replace(ping, max_range=np.nan),
+                dataclasses.replace(ping, stamp=None)):
+        assert not tm.process(bad).accepted
+    assert tm.stats.pings_malformed == 3
+    _check_track_intact(tm)
+
+
+def test_tracks_feed_the_planner_prediction():
+    from auv_path_planner.core.obstacles import ObstacleField
+    tm = _established()
+    tr = tm.tracks(confirmed_only=True)
+    field = ObstacleField.from_tracks(**tr.from_tracks_kwargs())
+    centres, keepout = field.predict(np.array([tr.t_ref, tr.t_ref + 100.0]))
+    assert centres.shape == (2, 1, 3) and keepout[1, 0] > keepout[0, 0] >= tr.radius[0]
+    assert np.allclose(centres[0, 0], tr.position[0])
+
+
+def test_tracks_predicted_to_a_later_time_grow_covariance():
+    tm = _established()
+    now, later = tm.tracks(), tm.tracks(t=tm.last_stamp + 10.0)
+    assert later.t_ref == pytest.approx(now.t_ref + 10.0)
+    assert np.trace(later.covariance[0]) > np.trace(now.covariance[0])
+    assert np.allclose(later.position[0], now.position[0] + 10.0 * now.velocity[0])
+
+
+def test_process_noise_model():
+    q = cv_process_noise(2.0, 0.1, 0.5)
+    assert q[0, 0] == pytest.approx(0.1 * 8 / 3 + 1.0) and q[0, 3] == pytest.approx(0.2)
+    assert q[3, 3] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("field,value", [("gate_probability", 1.5), ("confirm_m", 0),
+                                         ("process_noise", -1.0), ("default_kind", 9),
+                                         ("noise_by_kind", ((7, 1.0, 0.0),))])
+def test_config_errors_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        TrackManagerConfig(**{field: value})
+
+
+def test_confirmation_needs_m_of_n():
+    tm = TrackManager(TrackManagerConfig(confirm_m=3, confirm_n=5))
+    for k in range(2):
+        tm.process(_manual_ping(float(k + 1), [[60.0, 10.0, 50.0]], ping_id=k))
+    assert tm.tracks(confirmed_only=True).n == 0 and tm.tracks().n == 1
+    tm.process(_manual_ping(3.0, [[60.0, 10.0, 50.0]], ping_id=3))
+    assert tm.tracks(confirmed_only=True).n == 1

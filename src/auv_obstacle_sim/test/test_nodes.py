@@ -1,0 +1,141 @@
+"""In-process rclpy contract tests of the three nodes (ROS_DOMAIN_ID 33): bad input over topics
+is dropped and counted, never crashes a callback; outputs have the documented frames."""
+import math
+import time
+import uuid
+
+import pytest
+import rclpy
+from auv_interfaces.msg import ObstacleTracks, SonarContact, SonarContacts
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from auv_obstacle_sim.conversions import (quaternion_from_yaw_pitch, sec_to_stamp,
+                                          yaw_pitch_from_quaternion)
+
+DOMAIN = 33
+SENSOR = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture
+def ctx():
+    c = Context()
+    rclpy.init(context=c, domain_id=DOMAIN)
+    try:
+        yield c
+    finally:
+        rclpy.try_shutdown(context=c)
+
+
+def _spin_until(ex, pred, timeout=10.0):
+    end = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < end, "timed out"
+        ex.spin_once(timeout_sec=0.02)
+
+
+def test_quaternion_roundtrip():
+    for yaw, pitch in ((0.3, 0.1), (-2.5, -0.4), (math.pi / 2, 0.0)):
+        y, p = yaw_pitch_from_quaternion(quaternion_from_yaw_pitch(yaw, pitch))
+        assert y == pytest.approx(yaw) and p == pytest.approx(pitch)
+
+
+def _contacts(t, ping_id, ranges):
+    m = SonarContacts()
+    m.header.stamp = sec_to_stamp(t)
+    m.header.frame_id = "sonar"
+    m.ping_id = ping_id
+    m.sensor_pose.position = Point(x=0.0, y=0.0, z=50.0)
+    m.sensor_pose.orientation.w = 1.0
+    m.world_frame_id = "map"
+    m.max_range, m.horizontal_fov, m.vertical_fov = 150.0, 2.0, 0.4
+    m.contacts = [SonarContact(range=float(r), bearing=0.1, elevation=0.0, radius=3.0, range_sigma=0.3,
+                               bearing_sigma=0.01, elevation_sigma=0.01, radius_sigma=0.5, intensity=1.0)
+                  for r in ranges]
+    return m
+
+
+def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx):
+    from auv_obstacle_sim.obstacle_estimator_node import ObstacleEstimatorNode
+    est = _make(ObstacleEstimatorNode, ctx)
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(est)
+    ex.add_node(probe)
+    out: list[ObstacleTracks] = []
+    diags: list[DiagnosticArray] = []
+    probe.create_subscription(ObstacleTracks, "obstacles/tracks", out.append, 10)
+    probe.create_subscription(DiagnosticArray, "diagnostics", diags.append, 10)
+    pub = probe.create_publisher(SonarContacts, "sonar/contacts", SENSOR)
+    try:
+        _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        for k in range(1, 8):
+            pub.publish(_contacts(float(k), k, [60.0, float("nan"), -3.0]))   # 2 bad contacts each
+            _spin_until(ex, lambda: len(out) >= k)
+        pub.publish(_contacts(3.0, 99, [60.0]))            # out of order
+        pub.publish(_contacts(7.0, 7, [60.0]))             # duplicate stamp
+        pub.publish(_contacts(8.0, 8, [60.0]))             # good
+        _spin_until(ex, lambda: len(out) >= 8)
+        last = out[-1]
+        assert last.contacts_dropped == 14 and last.pings_dropped == 2 and last.pings_processed == 8
+        conf = [t for t in last.tracks if t.confirmed]
+        assert len(conf) == 1 and last.header.frame_id == "map"
+        assert conf[0].position.x == pytest.approx(60.0 * math.cos(0.1), abs=0.5)
+        assert len(conf[0].covariance) == 36 and conf[0].hits == 8
+        _spin_until(ex, lambda: bool(diags), timeout=5.0)
+        keys = {kv.key: kv.value for kv in diags[-1].status[0].values}
+        assert keys["contacts_nonfinite"] == "7" and keys["contacts_bad_range"] == "7"
+        assert keys["callback_errors"] == "0"
+    finally:
+        ex.shutdown()
+        est.destroy_node()
+        probe.destroy_node()
+
+
+def _make(cls, ctx, **params):
+    """The node class bound to the test context, with parameter overrides."""
+    return cls(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
+    from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
+    veh = _make(VehicleSimNode, ctx, time_scale=100.0, initial_position=[0.0, 0.0, 10.0])
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(veh)
+    ex.add_node(probe)
+    odoms: list[Odometry] = []
+    probe.create_subscription(Odometry, "odom", odoms.append, 10)
+    pub = probe.create_publisher(Path, "local_path", LATCHED)
+    try:
+        bad = Path()
+        p = PoseStamped()
+        p.pose.position = Point(x=float("nan"), y=0.0, z=0.0)
+        bad.poses = [p]
+        pub.publish(bad)
+        _spin_until(ex, lambda: veh.paths_dropped == 1)
+        pub.publish(Path())                       # empty
+        _spin_until(ex, lambda: veh.paths_dropped == 2)
+        good = Path()
+        for x in (0.0, 500.0):
+            ps = PoseStamped()
+            ps.pose.position = Point(x=x, y=0.0, z=10.0)
+            good.poses.append(ps)
+        pub.publish(good)
+        _spin_until(ex, lambda: veh.paths_received == 1)
+        _spin_until(ex, lambda: bool(odoms) and odoms[-1].pose.pose.position.x > 30.0)
+        o = odoms[-1]
+        assert o.header.frame_id == "map" and o.child_frame_id == "base_link"
+        assert o.twist.twist.linear.x == pytest.approx(3.0)
+        assert not veh.get_parameter("use_sim_time").value
+    finally:
+        ex.shutdown()
+        veh.destroy_node()
+        probe.destroy_node()
