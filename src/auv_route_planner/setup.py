@@ -11,6 +11,9 @@ version = re.search(r"<version>([^<]+)</version>", (_here / "package.xml").read_
 
 # Console scripts: executable name -> module:function. Each is installed to lib/auv_route_planner.
 ENTRY_POINTS = [
+    "route_planner = auv_route_planner.route_planner_node:main",
+    "plan_route = auv_route_planner.cli:plan_route_entry",
+    "make_graph = auv_route_planner.cli:make_graph_entry",
 ]
 
 setup(
@@ -20,7 +23,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml", "README.md"]),
-        ("share/" + package_name + "/config", glob.glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob.glob("config/*.yaml") + glob.glob("config/*.geojson")),
         ("share/" + package_name + "/launch", glob.glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],

@@ -1,0 +1,224 @@
+"""Command-line tools ``plan_route`` and ``make_graph`` (installed executables of this package).
+
+``plan_route --graph FILE --start ID --target ID --budget SECONDS [--speed M_S]
+[--solver bbo|exact|auto] [--objective priority|paper] [--method improved|paper] [--seed N]
+[--population N] [--iterations N] [--keep-rate R] [--mutation M] [--exclude-edges ID,ID]
+[--override-edges ID:SEC,ID:SEC] [--time-limit S] [--json]``
+
+Exit codes: 0 a valid route; 1 no route (unreachable / no feasible route; the JSON says why);
+2 bad arguments (one-line error on stderr: bad option, unreadable / malformed graph, unknown
+node or edge, bad budget).
+
+``make_graph --nodes N --seed S --out FILE [--edges M | --edge-density D] [--task-density D]
+[--priority-min P] [--priority-max P] [--duration-min S] [--duration-max S] [--field-xy M]
+[--field-z M]`` writes a paper-like GeoJSON graph.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+from .core.generate import make_paper_graph
+from .core.graph import GraphError, load_geojson, write_geojson
+from .core.planner import METHODS, OBJECTIVES, SOLVERS, PlannerConfig, RouteRequest, RouteStatus, plan_route
+
+__all__ = ["plan_route_main", "make_graph_main"]
+
+
+class _ArgError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit code 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise _ArgError(message)
+
+
+def _one_line_error(prog: str, msg: str) -> int:
+    print(f"{prog}: error: {' '.join(str(msg).split())}", file=sys.stderr)
+    return 2
+
+
+@contextlib.contextmanager
+def _stdout_to_devnull():
+    """HiGHS prints diagnostics straight to file descriptor 1; keep stdout clean for --json."""
+    try:
+        sys.stdout.flush()
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _id_list(text: str) -> list[int]:
+    out = []
+    for tok in text.split(","):
+        tok = tok.strip()
+        if not tok:
+            continue
+        v = int(tok)
+        if v < 0:
+            raise ValueError(f"negative id {v}")
+        out.append(v)
+    return out
+
+
+def _overrides(text: str) -> dict[int, float]:
+    out = {}
+    for tok in text.split(","):
+        tok = tok.strip()
+        if not tok:
+            continue
+        k, _, v = tok.partition(":")
+        out[int(k)] = float(v)
+    return out
+
+
+def _pos_int(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return v
+
+
+def _float(text: str) -> float:
+    v = float(text)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return v
+
+
+def _plan_parser() -> _Parser:
+    p = _Parser(prog="plan_route", description="Plan a task route on a GeoJSON waypoint graph.")
+    p.add_argument("--graph", required=True, help="GeoJSON graph file (Nav2 route-server layout)")
+    p.add_argument("--start", required=True, type=int, help="start node id")
+    p.add_argument("--target", required=True, type=int, help="target node id")
+    p.add_argument("--budget", required=True, type=float, help="available time [s], > 0")
+    p.add_argument("--speed", type=float, default=3.0, help="vehicle speed [m/s] (default 3)")
+    p.add_argument("--solver", choices=SOLVERS, default="bbo")
+    p.add_argument("--objective", choices=OBJECTIVES, default="priority")
+    p.add_argument("--method", choices=METHODS, default="improved", help="BBO variant")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--population", type=_pos_int, default=150)
+    p.add_argument("--iterations", type=_pos_int, default=300)
+    p.add_argument("--keep-rate", type=_float, default=0.6)
+    p.add_argument("--mutation", type=_float, default=0.8, help="maximum mutation rate")
+    p.add_argument("--exclude-edges", default="", help="comma-separated edge ids not to use")
+    p.add_argument("--override-edges", default="", help="measured edge times: ID:SEC,ID:SEC")
+    p.add_argument("--time-limit", type=_float, default=10.0, help="solver wall-time limit [s]")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def plan_route_main(argv: list[str] | None = None) -> int:
+    """Entry point of ``plan_route``; returns the exit code."""
+    prog = "plan_route"
+    try:
+        a = _plan_parser().parse_args(argv)
+    except _ArgError as exc:
+        return _one_line_error(prog, exc)
+    try:
+        excluded = _id_list(a.exclude_edges)
+    except ValueError as exc:
+        return _one_line_error(prog, f"--exclude-edges: expected comma-separated ids ({exc})")
+    try:
+        overrides = _overrides(a.override_edges)
+    except ValueError as exc:
+        return _one_line_error(prog, f"--override-edges: expected ID:SEC,... ({exc})")
+    try:
+        cfg = PlannerConfig(solver=a.solver, objective=a.objective, method=a.method,
+                            population=a.population, iterations=a.iterations, keep_rate=a.keep_rate,
+                            max_mutation=a.mutation, time_limit=a.time_limit,
+                            speed=a.speed if (math.isfinite(a.speed) and a.speed > 0) else 3.0)
+    except ValueError as exc:
+        return _one_line_error(prog, exc)
+    try:
+        graph = load_geojson(a.graph)
+    except GraphError as exc:
+        return _one_line_error(prog, exc)
+    req = RouteRequest(a.start, a.target, a.budget, a.speed, tuple(excluded), overrides)
+    with _stdout_to_devnull():
+        res = plan_route(graph, req, cfg, np.random.default_rng(a.seed))
+    if res.status in (RouteStatus.INVALID_REQUEST, RouteStatus.UNKNOWN_NODE, RouteStatus.UNKNOWN_EDGE):
+        return _one_line_error(prog, res.message)
+    if a.json:
+        print(json.dumps(res.to_dict()))
+    else:
+        if res.ok:
+            print(f"route {'-'.join(map(str, res.node_ids))}: priority {res.priority:g}, {res.tasks} tasks, "
+                  f"time {res.route_time:.1f} / {res.available_time:.1f} s, valid {res.valid}, "
+                  f"solver {res.solver}, planning {res.planning_time:.3f} s, gap "
+                  f"{'n/a' if math.isnan(res.gap) else f'{100 * res.gap:.2f} %'}")
+        else:
+            print(f"{res.status.name}: {res.message}")
+    return 0 if res.ok else 1
+
+
+def _graph_parser() -> _Parser:
+    p = _Parser(prog="make_graph", description="Write a paper-like random waypoint graph (GeoJSON).")
+    p.add_argument("--nodes", required=True, type=int, help="number of waypoints (>= 2)")
+    p.add_argument("--seed", required=True, type=int, help="random seed")
+    p.add_argument("--out", required=True, help="output GeoJSON file")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--edges", type=int, default=None, help="exact number of directed edges")
+    g.add_argument("--edge-density", type=float, default=0.5, help="fraction of ordered pairs (default 0.5)")
+    p.add_argument("--task-density", type=float, default=1.0, help="fraction of edges with a task")
+    p.add_argument("--priority-min", type=float, default=1.0)
+    p.add_argument("--priority-max", type=float, default=10.0)
+    p.add_argument("--duration-min", type=float, default=0.0, help="task duration min [s]")
+    p.add_argument("--duration-max", type=float, default=300.0, help="task duration max [s]")
+    p.add_argument("--field-xy", type=float, default=10000.0, help="x, y extent [m]")
+    p.add_argument("--field-z", type=float, default=100.0, help="depth extent [m]")
+    p.add_argument("--name", default="", help="graph name")
+    return p
+
+
+def make_graph_main(argv: list[str] | None = None) -> int:
+    """Entry point of ``make_graph``; returns the exit code."""
+    prog = "make_graph"
+    try:
+        a = _graph_parser().parse_args(argv)
+    except _ArgError as exc:
+        return _one_line_error(prog, exc)
+    try:
+        g = make_paper_graph(a.nodes, np.random.default_rng(a.seed), n_edges=a.edges,
+                             edge_density=a.edge_density, task_density=a.task_density,
+                             priority_range=(a.priority_min, a.priority_max),
+                             duration_range=(a.duration_min, a.duration_max),
+                             field_size=(a.field_xy, a.field_xy, a.field_z),
+                             name=a.name or f"paper_graph_{a.nodes}n_seed{a.seed}")
+    except ValueError as exc:
+        return _one_line_error(prog, exc)
+    try:
+        write_geojson(g, a.out)
+    except OSError as exc:
+        return _one_line_error(prog, f"cannot write {a.out}: {exc.strerror or exc}")
+    print(f"wrote {a.out}: {g.n_nodes} nodes, {g.n_edges} edges, {int(g.has_task.sum())} tasks")
+    return 0
+
+
+def plan_route_entry() -> None:
+    """console_scripts entry of ``plan_route``."""
+    sys.exit(plan_route_main())
+
+
+def make_graph_entry() -> None:
+    """console_scripts entry of ``make_graph``."""
+    sys.exit(make_graph_main())

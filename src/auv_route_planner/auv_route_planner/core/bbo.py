@@ -1,0 +1,689 @@
+"""Biogeography-Based Optimisation of the route (paper section 2 and 3), vectorised over habitats.
+
+Habitat = node-priority vector h in [-100, 100]^N (paper section 3). Decode (all habitats at once,
+one route step per numpy step, masked argmax over a dense (P, N) representation): start at the start
+node; the next node is the highest-priority unvisited neighbour; visited nodes (and so their edges)
+are removed; the route ends when the target is chosen. A route that dead-ends is closed at the target
+"as the paper does": it is cut back to its last node that has an edge to the target, and the target
+is appended (so a decoded route is always a simple start->target path along existing edges; if no
+prefix node has such an edge the fastest route is used). Multigraphs: the most valuable parallel edge
+is taken (or, with the budget-aware decode, the fastest one when the valuable one does not fit).
+
+Two methods:
+
+* ``paper``: exactly the above decode; operators of section 2 / 6B.
+* ``improved`` (default): a *budget-aware* decode that never takes a step after which the target
+  cannot be reached within the remaining budget (precomputed shortest times-to-target; it works on
+  the subgraph of nodes that can lie on a feasible route); a decode bias ``bias * Q[c, v]``
+  (Q = 100 * edge priority per second, normalised; 3 of 4 new habitats use ``bias``, the 4th 0.3x);
+  the initial population seeded with the local-searched fastest route; a local search (insertion,
+  replacement, relocation, directed 2-opt, removal) on the 3 best routes every ``ls_every``
+  generations plus ``ils_kicks`` iterated-local-search kicks on the best, whose results are encoded
+  back into habitats; a final eq. 6 polish; mutation per habitat (probability m_k, then each SIV
+  with probability 1/sqrt(N)).
+
+Operators (both methods): rank-based emigration mu_k = E (1 - k / (P - 1)) (rank k = 0 best,
+E = ``emigration``), immigration lambda_k = 1 - mu_k (paper 6B: "mu = 0.2, lambda = 1 - mu");
+elitism (keep rate): the best ``keep_rate * P`` habitats survive, the other ranks are replaced each
+generation by migrated + mutated copies: each SIV of habitat k immigrates with probability lambda_k
+from an emigrating habitat chosen by roulette on mu; mutation (eq. 3) with rate
+m_k = m_max * k / (P - 1) (the species probability P_S taken as decreasing with rank; ``paper``:
+each SIV is redrawn with probability m_k).
+"""
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .problem import Problem
+
+__all__ = ["BBOSettings", "BBOResult", "run_bbo", "decode", "encode_route", "local_search",
+           "route_costs"]
+
+_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class BBOSettings:
+    """BBO settings (paper 6B defaults). See :class:`..planner.PlannerConfig` for the meaning."""
+
+    population: int = 150
+    iterations: int = 300
+    keep_rate: float = 0.6
+    emigration: float = 0.2
+    max_mutation: float = 0.8
+    stall_iterations: int = 0
+    time_limit: float = math.inf
+    objective: str = "priority"
+    method: str = "improved"
+    penalty: float = 1000.0
+    ls_every: int = 10
+    bias: float = 5.0
+    ls_top: int = 3
+    mutation_scope: str = "siv"
+    bias_mix: tuple = (1.0, 1.0, 1.0, 0.3)
+    ils_kicks: int = 5
+    ils_final: int = 5
+    ls_scan: int = 40
+
+    def __post_init__(self) -> None:
+        if self.population < 2 or self.iterations < 1:
+            raise ValueError("population must be >= 2 and iterations >= 1")
+        if not (0.0 <= self.keep_rate < 1.0):
+            raise ValueError(f"keep_rate must be in [0, 1), got {self.keep_rate}")
+        if self.objective not in ("priority", "paper") or self.method not in ("improved", "paper"):
+            raise ValueError(f"bad objective/method {self.objective!r}/{self.method!r}")
+
+    @classmethod
+    def from_config(cls, cfg, time_limit: float | None = None) -> "BBOSettings":
+        """From a :class:`PlannerConfig`."""
+        return cls(population=int(cfg.population), iterations=int(cfg.iterations),
+                   keep_rate=float(cfg.keep_rate), emigration=float(cfg.emigration),
+                   max_mutation=float(cfg.max_mutation), stall_iterations=int(cfg.stall_iterations),
+                   time_limit=float(cfg.time_limit if time_limit is None else time_limit),
+                   objective=cfg.objective, method=cfg.method, penalty=float(cfg.penalty),
+                   ls_every=int(cfg.ls_every),
+                   mutation_scope="habitat" if cfg.method == "improved" else "siv")
+
+
+@dataclass
+class BBOResult:
+    """Best route found: node / edge *indices*, its time [s], priority, cost, and run statistics."""
+
+    nodes: list[int]
+    edges: list[int]
+    time: float
+    priority: float
+    cost: float
+    iterations: int
+    solver: str
+    history: list[float] = field(default_factory=list)
+
+
+@dataclass
+class Decoded:
+    """Decoded routes of P habitats: ``routes`` (P, N) node indices padded with -1, ``edges``
+    (P, N) edge indices padded with -1, ``length`` (P,) nodes per route, ``time`` (P,) [s],
+    ``priority`` (P,), ``inv_rho`` (P,) sum of 1/rho over task edges (eq. 17)."""
+
+    routes: np.ndarray
+    edges: np.ndarray
+    length: np.ndarray
+    time: np.ndarray
+    priority: np.ndarray
+    inv_rho: np.ndarray
+
+
+def _decode_tables(prob: Problem) -> dict:
+    """Per-problem float32 tables for the decode (cached on the problem object)."""
+    tab = getattr(prob, "_decode_tables", None)
+    if tab is None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            q = np.where(np.isfinite(prob.t_val), prob.p_val / np.maximum(prob.t_val, 1e-9), 0.0)
+        qmax = float(q.max()) if q.size and q.max() > 0 else 1.0
+        W = prob.t_fast + prob.dtt[None, :]
+        Q = (100.0 * q / qmax).astype(np.float32)
+        # nodes that can lie on a feasible route (time from start + time to target <= budget);
+        # the budget-aware decode can never select any other node, so it works on this subgraph
+        ok = prob.dfs + prob.dtt <= prob.budget + _TOL
+        ok[[prob.start, prob.target]] = True
+        keep = np.flatnonzero(ok)
+        ix = np.ix_(keep, keep)
+        loc = np.full(prob.n, -1, dtype=np.int64)
+        loc[keep] = np.arange(keep.size)
+        tab = {"W": W, "Q": Q, "ADJ": np.isfinite(prob.t_fast), "multi": prob.multigraph,
+               "keep": keep, "sub": {"W": W[ix], "Q": Q[ix], "Tf": prob.t_fast[ix], "Tv": prob.t_val[ix],
+                                     "dtt": prob.dtt[keep], "s": int(loc[prob.start]),
+                                     "g": int(loc[prob.target])}}
+        object.__setattr__(prob, "_decode_tables", tab)
+    return tab
+
+
+def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list[int], list[int]],
+           bias: float | np.ndarray = 0.0) -> Decoded:
+    """Decode habitats H (P, N) into simple start->target routes (module docstring).
+
+    All habitats advance one node per numpy step (masked argmax over the (P, N) priorities); a
+    habitat leaves the active set when it reaches the target or dead-ends (then :func:`_close_dead`
+    closes it). ``bias`` (improved method) adds ``bias * Q[c, v]`` to the habitat priority of
+    candidate v, Q = 100 * (priority / time of the edge c->v) / max over the graph.
+    """
+    P, N = H.shape
+    B = prob.budget
+    tab = _decode_tables(prob)
+    ADJ, multi = tab["ADJ"], tab["multi"]
+    if budget_aware:       # local indices of the feasible subgraph (module docstring of _decode_tables)
+        sub = tab["sub"]
+        keep_nodes = tab["keep"]
+        W, Qt, Tf, Tv, dtt, s, g = sub["W"], sub["Q"], sub["Tf"], sub["Tv"], sub["dtt"], sub["s"], sub["g"]
+        Ha = np.array(H[:, keep_nodes], dtype=np.float32)
+    else:
+        keep_nodes = None
+        W, Qt, Tf, Tv, dtt, s, g = tab["W"], tab["Q"], prob.t_fast, prob.t_val, prob.dtt, prob.start, prob.target
+        Ha = np.array(H, dtype=np.float32, copy=True)
+    n_loc = Ha.shape[1]
+    bias_rows = None
+    if np.ndim(bias):
+        bias_rows = np.asarray(bias, dtype=np.float32).reshape(-1)
+        Qb = Qt if np.any(bias_rows) else None
+    else:
+        Qb = (Qt * np.float32(bias)) if bias else None
+    routes = np.full((P, N), -1, dtype=np.int64)
+    use_val = np.ones((P, N), dtype=bool)     # leg k uses the most valuable parallel edge
+    routes[:, 0] = prob.start
+    # state of the active habitats, compacted only when some finish
+    Ha[:, s] = -np.inf
+    scaled = bias_rows is not None and Qb is not None and bool(np.all(bias_rows > 0))
+    if scaled:   # argmax(h + b Q) == argmax(h / b + Q) for b > 0: one multiply per decode, not per step
+        Ha /= bias_rows[:, None]
+    la = np.full(P, B + _TOL)                 # remaining budget [s] (+ tolerance)
+    idx = np.arange(P)
+    c = np.full(P, s, dtype=np.int64)
+    done = np.zeros(P, dtype=bool)
+    ar = np.arange(P)
+    neg = np.float32(-np.inf)
+    hist_rows: list[np.ndarray] = []
+    hist_nodes: list[np.ndarray] = []
+    hist_step: list[int] = []
+    for step in range(1, n_loc):
+        A = idx.size
+        if A == 0:
+            break
+        if budget_aware:
+            if Qb is None:
+                sc = Ha.copy()
+            elif bias_rows is None or scaled:
+                sc = Ha + Qb.take(c, axis=0)
+            else:
+                sc = Qb.take(c, axis=0)
+                sc *= bias_rows[idx][:, None]
+                sc += Ha
+            np.putmask(sc, W.take(c, axis=0) > la[:, None], neg)
+        else:
+            sc = Ha.copy()
+            np.putmask(sc, ~ADJ.take(c, axis=0), neg)
+        nxt = sc.argmax(axis=1)
+        arA = ar[:A]
+        has = sc[arA, nxt] > neg
+        fin = nxt == g
+        if budget_aware:
+            if multi:
+                tv = Tv[c, nxt]
+                fits = tv + dtt[nxt] <= la
+                fits &= has
+                use_val[idx, step - 1] = fits
+                la = la - np.where(fits, tv, Tf[c, nxt])
+            else:
+                la = la - Tf[c, nxt]
+        Ha[arA, nxt] = neg
+        if has.all():
+            hist_rows.append(idx)
+            hist_nodes.append(nxt)
+            hist_step.append(step)
+            c = nxt
+            if fin.any():
+                done[idx[fin]] = True
+                stay = ~fin
+                idx, c, Ha, la = idx[stay], c[stay], Ha[stay], la[stay]
+        else:
+            hist_rows.append(idx[has])
+            hist_nodes.append(nxt[has])
+            hist_step.append(step)
+            done[idx[has & fin]] = True
+            stay = has & ~fin
+            idx, c, Ha, la = idx[stay], nxt[stay], Ha[stay], la[stay]
+    for r_, n_, st_ in zip(hist_rows, hist_nodes, hist_step):
+        routes[r_, st_] = n_ if keep_nodes is None else keep_nodes[n_]
+    Lm = (max(hist_step) + 1) if hist_step else 1          # route columns in use
+    R = routes[:, :Lm]
+    length = (R >= 0).sum(axis=1)
+    a = np.where(R[:, :-1] >= 0, R[:, :-1], 0)
+    b = np.where(R[:, 1:] >= 0, R[:, 1:], 0)
+    valid = R[:, 1:] >= 0
+    if budget_aware:
+        e_used = np.where(use_val[:, :Lm - 1], prob.e_val[a, b], prob.e_fast[a, b])
+    else:
+        e_used = prob.e_val[a, b]
+    e_used = np.where(valid, e_used, -1)
+    edges = np.full((P, N), -1, dtype=np.int64)
+    edges[:, :Lm - 1] = e_used
+    leg = np.where(e_used >= 0, prob.times[np.where(e_used >= 0, e_used, 0)], 0.0)
+    used = leg.sum(axis=1)
+    dec = Decoded(routes, edges, length, used, np.zeros(P), np.zeros(P))
+    dead = np.flatnonzero(~done)
+    if dead.size:
+        cum = np.zeros((P, N))
+        cum[dead, 1:Lm] = np.cumsum(leg[dead], axis=1)
+        _close_dead(prob, dead, dec, cum, budget_aware, fastest)
+    _fill_priority(prob, dec, int(dec.length.max()))
+    return dec
+
+
+def _fill_priority(prob: Problem, dec: Decoded, ncols: int | None = None) -> None:
+    """priority and inv_rho (eq. 17) of decoded routes from their edges (first ``ncols`` columns)."""
+    e = dec.edges if ncols is None else dec.edges[:, :ncols]
+    ok = e >= 0
+    p = np.where(ok, prob.graph.priority[np.where(ok, e, 0)], 0.0)
+    dec.priority = p.sum(axis=1)
+    dec.inv_rho = np.where(p > 0, 1.0 / np.where(p > 0, p, 1.0), 0.0).sum(axis=1)
+
+
+def _close_dead(prob: Problem, rows: np.ndarray, dec: Decoded, cum: np.ndarray, budget_aware: bool,
+                fastest: tuple[list[int], list[int]]) -> None:
+    """Close dead-ended routes at the target (paper: "the last node ... replaced by the
+    destination"): cut back to the last route node with an edge to the target (within budget for
+    the budget-aware decode) and append the target; the fastest route when no node qualifies."""
+    N = dec.routes.shape[1]
+    g = prob.target
+    R = dec.routes[rows]
+    inside = R >= 0
+    safe = np.where(inside, R, 0)
+    if budget_aware:
+        okk = inside & (cum[rows] + prob.t_fast[safe, g] <= prob.budget + _TOL)
+    else:
+        okk = inside & np.isfinite(prob.t_val[safe, g])
+    any_ok = okk.any(axis=1)
+    last = N - 1 - np.argmax(okk[:, ::-1], axis=1)
+    fn, fe = fastest
+    for j, r in enumerate(rows):
+        if any_ok[j]:
+            kk = int(last[j])
+            a = int(R[j, kk])
+            tv = prob.t_val[a, g]
+            if not budget_aware or cum[r, kk] + tv <= prob.budget + _TOL:
+                e, t = int(prob.e_val[a, g]), float(tv)
+            else:
+                e, t = int(prob.e_fast[a, g]), float(prob.t_fast[a, g])
+            dec.routes[r, kk + 1:] = -1
+            dec.edges[r, kk:] = -1
+            dec.routes[r, kk + 1] = g
+            dec.edges[r, kk] = e
+            dec.length[r] = kk + 2
+            dec.time[r] = cum[r, kk] + t
+        else:
+            L = len(fn)
+            dec.routes[r, :] = -1
+            dec.edges[r, :] = -1
+            dec.routes[r, :L] = fn
+            dec.edges[r, :L - 1] = fe
+            dec.length[r] = L
+            dec.time[r] = float(prob.times[fe].sum()) if fe else np.inf
+
+
+def route_costs(prob: Problem, dec: Decoded, objective: str, penalty: float) -> np.ndarray:
+    """Cost (lower is better) of decoded routes.
+
+    ``priority``: feasible -> -priority - 1e-6 * T/T_avail (tie-break: use more of the budget, eq. 6);
+    infeasible -> 1e12 * (1 + violation) (never preferred over a feasible route).
+    ``paper``: eq. 17, normalised: |T - T_avail|/T_avail + sum 1/rho + penalty * max(0, T - T_avail)/T_avail.
+    """
+    B = prob.budget
+    if objective == "paper":
+        return np.abs(dec.time - B) / B + dec.inv_rho + penalty * np.maximum(0.0, dec.time - B) / B
+    feas = dec.time <= B + _TOL
+    return np.where(feas, -dec.priority - 1e-6 * dec.time / B, 1e12 * (1.0 + (dec.time - B) / B))
+
+
+def encode_route(nodes: list[int], n: int, rng: np.random.Generator, bias: float = 5.0) -> np.ndarray:
+    """A habitat that decodes to ``nodes`` (with decode bias <= ``bias``): route node k of L gets
+    priority 100 + (L - k) * (100 * bias + 200) (decreasing along the route, gaps larger than any
+    bias term), all other nodes random values in [-100, 0)."""
+    h = rng.uniform(-100.0, 0.0, n)
+    L = len(nodes)
+    h[np.asarray(nodes, dtype=np.int64)] = 100.0 + (L - np.arange(L)) * (100.0 * max(bias, 0.0) + 200.0)
+    return h
+
+
+@functools.lru_cache(maxsize=512)
+def _inner_pairs(L: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs 1 <= i < j <= L-2 (cached per route length)."""
+    i, j = np.triu_indices(L - 1, k=1)
+    m = (i >= 1) & (j <= L - 2)
+    return i[m], j[m]
+
+
+def _two_opt_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray):
+    """(dT, dP, i, j) of reversing every inner segment r[i..j], 1 <= i < j <= L-2 (directed)."""
+    L = r.size
+    if L < 4:
+        return None
+    f_t = T[r[:-1], r[1:]]
+    b_t = T[r[1:], r[:-1]]
+    f_p = Pm[r[:-1], r[1:]]
+    b_p = Pm[r[1:], r[:-1]]
+    cf_t = np.concatenate([[0.0], np.cumsum(f_t)])
+    cb_t = np.concatenate([[0.0], np.cumsum(b_t)])
+    cf_p = np.concatenate([[0.0], np.cumsum(f_p)])
+    cb_p = np.concatenate([[0.0], np.cumsum(b_p)])
+    i, j = _inner_pairs(L)
+    if i.size == 0:
+        return None
+    # old: (r[i-1]->r[i]) + inner forward (i..j) + (r[j]->r[j+1]); new: r[i-1]->r[j] + inner backward + r[i]->r[j+1]
+    inner_f_t = cf_t[j] - cf_t[i]
+    inner_b_t = cb_t[j] - cb_t[i]
+    inner_f_p = cf_p[j] - cf_p[i]
+    inner_b_p = cb_p[j] - cb_p[i]
+    dT = (T[r[i - 1], r[j]] + inner_b_t + T[r[i], r[j + 1]]) - (f_t[i - 1] + inner_f_t + f_t[j])
+    dP = (Pm[r[i - 1], r[j]] + inner_b_p + Pm[r[i], r[j + 1]]) - (f_p[i - 1] + inner_f_p + f_p[j])
+    return dT, dP, i, j
+
+
+def local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list[int]:
+    with np.errstate(invalid="ignore"):
+        return _local_search(prob, nodes, max_moves)
+
+
+def _relocate_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray):
+    """(dT, dP, i, j) of moving inner node r[i] between r[j] and r[j+1] (j not i-1, i)."""
+    L = r.size
+    if L < 4:
+        return None
+    i = np.arange(1, L - 1)
+    pre, mid, post = r[i - 1], r[i], r[i + 1]
+    remT = T[pre, post] - T[pre, mid] - T[mid, post]
+    remP = Pm[pre, post] - Pm[pre, mid] - Pm[mid, post]
+    j = np.arange(0, L - 1)
+    a, b = r[j], r[j + 1]
+    insT = T[a][:, mid].T + T[mid][:, b] - T[a, b][None, :]          # (L-2, L-1)
+    insP = Pm[a][:, mid].T + Pm[mid][:, b] - Pm[a, b][None, :]
+    dT = remT[:, None] + insT
+    dP = remP[:, None] + insP
+    bad = (j[None, :] == i[:, None]) | (j[None, :] == i[:, None] - 1)
+    dT = np.where(bad, np.inf, dT)
+    return dT, dP
+
+
+def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list[int]:
+    T, Pm = prob.t_val, prob.p_val
+    B = prob.budget
+    r = np.asarray(nodes, dtype=np.int64)
+    N = prob.n
+    saves = 0
+    for _ in range(max_moves):
+        a, b = r[:-1], r[1:]
+        cur_t = float(T[a, b].sum())
+        slack = B - cur_t + _TOL
+        free = np.ones(N, dtype=bool)
+        free[r] = False
+        # (1) insertion of v between a_k and b_k
+        dT = T[a] + T[:, b].T - T[a, b][:, None]                 # (L-1, N)
+        dP = Pm[a] + Pm[:, b].T - Pm[a, b][:, None]
+        okm = free[None, :] & (dT <= slack) & (dP > 1e-12)
+        if okm.any():
+            ratio = np.where(okm, dP / np.maximum(dT, 1e-6), -np.inf)
+            k, v = np.unravel_index(np.argmax(ratio), ratio.shape)
+            r = np.insert(r, k + 1, v)
+            continue
+        if r.size < 3:
+            break
+        pre, mid, post = r[:-2], r[1:-1], r[2:]
+        base_t = T[pre, mid] + T[mid, post]
+        base_p = Pm[pre, mid] + Pm[mid, post]
+        rT = T[pre] + T[:, post].T - base_t[:, None]                 # (L-2, N)
+        rP = Pm[pre] + Pm[:, post].T - base_p[:, None]
+        okr = free[None, :] & (rT <= slack)
+        d2 = _two_opt_deltas(T, Pm, r)
+        dr = _relocate_deltas(T, Pm, r)
+        # (2) priority-increasing replacement / relocation / 2-opt (best gain, then least time)
+        best, move = 1e-12, None
+        cand = np.where(okr & (rP > 1e-12), rP - 1e-9 * rT, -np.inf)
+        if np.isfinite(cand).any():
+            k, v = np.unravel_index(np.argmax(cand), cand.shape)
+            best, move = cand[k, v], ("rep", int(k), int(v))
+        if dr is not None:
+            dTr, dPr = dr
+            c = np.where((dTr <= slack) & (dPr > 1e-12), dPr - 1e-9 * dTr, -np.inf)
+            k, j = np.unravel_index(np.argmax(c), c.shape)
+            if c[k, j] > best:
+                best, move = c[k, j], ("rel", int(k) + 1, int(j))
+        if d2 is not None:
+            dT2, dP2, i2, j2 = d2
+            c = np.where((dT2 <= slack) & (dP2 > 1e-12), dP2 - 1e-9 * dT2, -np.inf)
+            k = int(np.argmax(c))
+            if c[k] > best:
+                best, move = c[k], ("2opt", int(i2[k]), int(j2[k]))
+        if move is None:
+            if saves >= 100:
+                break
+            # (3) priority-neutral time saving
+            best = -1e-6
+            cand = np.where(okr & (rP >= -1e-12), rT, np.inf)
+            if cand.size:
+                k, v = np.unravel_index(np.argmin(cand), cand.shape)
+                if cand[k, v] < best:
+                    best, move = cand[k, v], ("rep", int(k), int(v))
+            remT = T[pre, post] - base_t
+            remc = np.where(Pm[pre, post] - base_p >= -1e-12, remT, np.inf)
+            k = int(np.argmin(remc))
+            if remc[k] < best:
+                best, move = remc[k], ("rem", k, 0)
+            if d2 is not None:
+                c2 = np.where(dP2 >= -1e-12, dT2, np.inf)
+                k = int(np.argmin(c2))
+                if c2[k] < best:
+                    best, move = c2[k], ("2opt", int(i2[k]), int(j2[k]))
+            if dr is not None:
+                c = np.where(dPr >= -1e-12, dTr, np.inf)
+                k, j = np.unravel_index(np.argmin(c), c.shape)
+                if c[k, j] < best:
+                    best, move = c[k, j], ("rel", int(k) + 1, int(j))
+            if move is None:
+                break
+            saves += 1
+        kind, k, v = move
+        r = r.copy()
+        if kind == "rep":
+            r[k + 1] = v
+        elif kind == "rem":
+            r = np.delete(r, k + 1)
+        elif kind == "rel":              # move r[k] to between r[v] and r[v+1] of the original
+            node = r[k]
+            rest = np.delete(r, k)
+            pos = v + 1 if v < k else v
+            r = np.insert(rest, pos, node)
+        else:
+            r[k:v + 1] = r[k:v + 1][::-1]
+    return [int(x) for x in r]
+
+
+def polish_time_use(prob: Problem, nodes: list[int], max_moves: int = 50) -> list[int]:
+    """Eq. 6 tie-break: priority-neutral insertions / replacements that use more of the budget
+    (largest time increase that still fits), repeated until none applies."""
+    T, Pm, B = prob.t_val, prob.p_val, prob.budget
+    r = np.asarray(nodes, dtype=np.int64)
+    with np.errstate(invalid="ignore"):
+        for _ in range(max_moves):
+            a, b = r[:-1], r[1:]
+            slack = B - float(T[a, b].sum()) + _TOL
+            free = np.ones(prob.n, dtype=bool)
+            free[r] = False
+            dT = T[a] + T[:, b].T - T[a, b][:, None]
+            dP = Pm[a] + Pm[:, b].T - Pm[a, b][:, None]
+            ins = np.where(free[None, :] & (dT <= slack) & (dT > 1e-9) & (np.abs(dP) <= 1e-12), dT, -np.inf)
+            best_i = ins.max() if ins.size else -np.inf
+            best_r = -np.inf
+            if r.size >= 3:
+                pre, mid, post = r[:-2], r[1:-1], r[2:]
+                rT = T[pre] + T[:, post].T - (T[pre, mid] + T[mid, post])[:, None]
+                rP = Pm[pre] + Pm[:, post].T - (Pm[pre, mid] + Pm[mid, post])[:, None]
+                rep = np.where(free[None, :] & (rT <= slack) & (rT > 1e-9) & (np.abs(rP) <= 1e-12), rT, -np.inf)
+                best_r = rep.max() if rep.size else -np.inf
+            if not (np.isfinite(best_i) or np.isfinite(best_r)):
+                break
+            if best_i >= best_r:
+                k, v = np.unravel_index(np.argmax(ins), ins.shape)
+                r = np.insert(r, k + 1, v)
+            else:
+                k, v = np.unravel_index(np.argmax(rep), rep.shape)
+                r = r.copy()
+                r[k + 1] = v
+    return [int(x) for x in r]
+
+
+def _route_of(dec: Decoded, i: int) -> tuple[list[int], list[int]]:
+    L = int(dec.length[i])
+    return [int(x) for x in dec.routes[i, :L]], [int(x) for x in dec.edges[i, :L - 1]]
+
+
+def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
+            seeds: list[tuple[list[int], list[int]]] = ()) -> BBOResult:
+    """Run BBO on ``prob``; ``seeds`` = (node idx, edge idx) routes, the first must be the fastest
+    route (used to close routes that cannot be closed otherwise; seeded into the population only by
+    the improved method)."""
+    t0 = time.perf_counter()
+    P, N = st.population, prob.n
+    improved = st.method == "improved"
+    fastest = seeds[0] if seeds else ([], [])
+    H = rng.uniform(-100.0, 100.0, size=(P, N))
+    use_ls = improved and st.objective == "priority"
+    if improved:
+        for j, (sn, _) in enumerate(seeds[: P // 2]):
+            H[j] = encode_route(local_search(prob, sn) if use_ls else sn, N, rng, st.bias)
+    dec = decode(prob, H, improved, fastest, st.bias if improved else 0.0)
+    cost = route_costs(prob, dec, st.objective, st.penalty)
+    order = np.argsort(cost, kind="stable")
+    H, cost = H[order], cost[order]
+    dec = _take(dec, order)
+    n_keep = min(P - 1, max(1, int(round(st.keep_rate * P))))
+    n_new = P - n_keep
+    mu = st.emigration * (1.0 - np.arange(P) / (P - 1))
+    lam = 1.0 - mu
+    pick = mu / mu.sum() if mu.sum() > 0 else np.full(P, 1.0 / P)
+    # roulette wheel on mu as a 8192-entry lookup table (quantisation 1/8192)
+    roulette = np.minimum(np.searchsorted(np.cumsum(pick), (np.arange(8192) + 0.5) / 8192, side="right"), P - 1)
+    mrate = st.max_mutation * np.arange(P) / (P - 1)
+    history = [float(cost[0])]
+    best_cost, stall, it = float(cost[0]), 0, 0
+    cols = np.arange(N)
+    rows_new = np.arange(n_keep, P)              # the habitats replaced each generation
+    ls_cache: dict = {}
+    # decode bias per new habitat (improved method): a mix of greedy and exploratory decodes
+    row_bias = st.bias * np.array(st.bias_mix)[np.arange(n_new) % len(st.bias_mix)]
+    for it in range(1, st.iterations + 1):
+        # migration into the non-elite habitats: SIV k of habitat i (rank i) immigrates with
+        # probability lambda_i from an emigrant chosen by roulette on mu
+        lam_n = lam[rows_new][:, None]
+        mig = rng.random((n_new, N)) < lam_n
+        src = roulette[rng.integers(0, roulette.size, size=(n_new, N))]   # roulette on mu
+        newH = np.where(mig, H[src, cols[None, :]], H[rows_new])
+        if st.mutation_scope == "siv":
+            mut = rng.random((n_new, N)) < mrate[rows_new][:, None]
+        else:   # "habitat": a habitat mutates with probability m_k; then each SIV with prob 1/sqrt(N)
+            mut = (rng.random((n_new, 1)) < mrate[rows_new][:, None]) & (rng.random((n_new, N)) < 1.0 / math.sqrt(N))
+        newH = np.where(mut, rng.uniform(-100.0, 100.0, size=(n_new, N)), newH)
+        ndec = decode(prob, newH, improved, fastest, row_bias if improved else 0.0)
+        ncost = route_costs(prob, ndec, st.objective, st.penalty)
+        H = np.concatenate([H[:n_keep], newH])
+        cost = np.concatenate([cost[:n_keep], ncost])
+        dec = _cat(_take(dec, np.arange(n_keep)), ndec)
+        order = np.argsort(cost, kind="stable")
+        H, cost, dec = H[order], cost[order], _take(dec, order)
+        if use_ls and (it % st.ls_every == 0 or it == st.iterations):
+            _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, cache=ls_cache)
+            order = np.argsort(cost, kind="stable")
+            H, cost, dec = H[order], cost[order], _take(dec, order)
+        history.append(float(cost[0]))
+        if cost[0] < best_cost - 1e-12:
+            best_cost, stall = float(cost[0]), 0
+        else:
+            stall += 1
+        if st.stall_iterations and stall >= st.stall_iterations:
+            break
+        if time.perf_counter() - t0 > st.time_limit:
+            break
+    if use_ls:
+        _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, kicks=st.ils_final, cache=ls_cache)
+        order = np.argsort(cost, kind="stable")
+        H, cost, dec = H[order], cost[order], _take(dec, order)
+    if use_ls and dec.time[0] <= prob.budget + _TOL:
+        pol = polish_time_use(prob, _route_of(dec, 0)[0])
+        h = encode_route(pol, N, rng, st.bias)[None, :]
+        d1 = decode(prob, h, True, fastest, 0.0)
+        c1 = route_costs(prob, d1, st.objective, st.penalty)
+        if c1[0] < cost[0]:
+            dec, cost = _cat(d1, _take(dec, np.arange(1, P))), np.concatenate([c1, cost[1:]])
+    nodes, edges = _route_of(dec, 0)
+    solver = "bbo+ls" if use_ls else ("bbo" if improved else "bbo-paper")
+    return BBOResult(nodes, edges, float(dec.time[0]), float(dec.priority[0]), float(cost[0]), it,
+                     solver, history)
+
+
+def _ls_best(prob, H, cost, dec, st, rng, fastest, top: int = 2, kicks: int | None = None,
+             cache: dict | None = None) -> None:
+    """Local search on the best ``top`` distinct feasible routes (among the 40 best habitats);
+    improved ones are re-encoded in place. ``cache`` maps a route to its local-search result."""
+    seen = set()
+    done = 0
+    for i in range(min(H.shape[0], st.ls_scan)):
+        if done >= top:
+            break
+        if i and cost[i] == cost[i - 1] and dec.length[i] == dec.length[i - 1] and \
+                np.array_equal(dec.routes[i], dec.routes[i - 1]):
+            continue
+        nodes, _ = _route_of(dec, i)
+        key = tuple(nodes)
+        if key in seen or dec.time[i] > prob.budget + _TOL:
+            continue
+        seen.add(key)
+        done += 1
+        if cache is not None and key in cache:
+            new = cache[key]
+        else:
+            new = local_search(prob, nodes)
+            if cache is not None:
+                cache[key] = new
+        n_kicks = st.ils_kicks if kicks is None else kicks
+        if n_kicks and done == 1:
+            new = _ils(prob, new, rng, n_kicks)
+        if new == nodes:
+            continue
+        h = encode_route(new, prob.n, rng, st.bias)[None, :]
+        d1 = decode(prob, h, True, fastest, 0.0)
+        c1 = route_costs(prob, d1, st.objective, st.penalty)
+        if c1[0] < cost[i]:
+            H[i] = h[0]
+            cost[i] = c1[0]
+            for nm in ("routes", "edges"):
+                getattr(dec, nm)[i] = getattr(d1, nm)[0]
+            for nm in ("length", "time", "priority", "inv_rho"):
+                getattr(dec, nm)[i] = getattr(d1, nm)[0]
+
+
+def _route_value(prob: Problem, r: list[int]) -> tuple[float, float]:
+    a, b = np.asarray(r[:-1]), np.asarray(r[1:])
+    return float(prob.p_val[a, b].sum()), float(prob.t_val[a, b].sum())
+
+
+def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int) -> list[int]:
+    """Iterated local search: remove a random inner segment (1 to L/4 nodes), re-run the local
+    search, keep the result when its priority is not lower (then it is the new incumbent)."""
+    best = route
+    bp, bt = _route_value(prob, best)
+    for _ in range(kicks):
+        L = len(best)
+        if L <= 3:
+            break
+        k = int(rng.integers(1, max(1, (L - 2) // 4) + 1))
+        i = int(rng.integers(1, L - 1 - k + 1))
+        cand = best[:i] + best[i + k:]
+        a, b = cand[i - 1], cand[i]
+        if not np.isfinite(prob.t_val[a, b]):
+            continue
+        cand = local_search(prob, cand)
+        p, t = _route_value(prob, cand)
+        if t <= prob.budget + _TOL and (p > bp + 1e-12 or (abs(p - bp) <= 1e-12 and t < bt)):
+            best, bp, bt = cand, p, t
+    return best
+
+
+def _take(d: Decoded, idx: np.ndarray) -> Decoded:
+    return Decoded(d.routes[idx], d.edges[idx], d.length[idx], d.time[idx], d.priority[idx], d.inv_rho[idx])
+
+
+def _cat(a: Decoded, b: Decoded) -> Decoded:
+    return Decoded(*(np.concatenate([getattr(a, f), getattr(b, f)]) for f in
+                     ("routes", "edges", "length", "time", "priority", "inv_rho")))

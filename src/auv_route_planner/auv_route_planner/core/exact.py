@@ -1,0 +1,200 @@
+"""Exact route planning: a MILP of the same problem solved by HiGHS (``scipy.optimize.milp``).
+
+Directed-edge flow formulation of a simple start->target path (the edges into the start and out of
+the target are already removed by :func:`build_problem`):
+
+    max  sum_e rho_e x_e                                    (collected priority)
+    s.t. out(start) = 1, in(target) = 1
+         in(v) = out(v) <= 1                 for every other node v   (flow, at most one visit)
+         sum_e t_e x_e <= T_available                       (eq. 5/6 budget)
+         u_j >= u_i + 1 - N (1 - x_e)        for every edge e = (i, j)  (MTZ subtour elimination)
+         x_ij + x_ji <= 1                    (2-cycle cuts, redundant but tightening)
+         x_e in {0, 1}, u_start = 0, u_v in [0, N - 1]
+
+Edges that cannot be on any feasible route (shortest time start->i + t_e + shortest time j->target
+> budget) are dropped before solving. Returns the optimum, or under the time limit the incumbent and
+HiGHS's proven dual bound (so every answer carries an optimality gap). The exact mode maximises
+priority only (no eq. 6 tie-break).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import coo_matrix
+
+from .problem import Problem
+
+__all__ = ["ExactResult", "solve_exact"]
+
+
+@dataclass
+class ExactResult:
+    """``nodes``/``edges`` (indices; empty when no incumbent), priority, time [s], proven upper
+    bound on the priority (inf when none), ``optimal`` (proven), ``status`` text, wall time [s]."""
+
+    nodes: list[int]
+    edges: list[int]
+    priority: float
+    time: float
+    bound: float
+    optimal: bool
+    status: str
+    wall_time: float
+
+
+def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e-7,
+                formulation: str = "mtz") -> ExactResult:
+    """Solve ``prob`` exactly (module docstring) within ``time_limit`` [s].
+
+    ``formulation``: ``"cuts"`` solves the flow model without subtour constraints and
+    adds generalised subtour-elimination cuts ``sum_{e in E(S)} x_e <= sum_{v in S} y_v - y_k``
+    for every subtour S found, re-solving until the solution is a simple path (each relaxed optimum
+    is a valid upper bound; when time runs out the s->t path part of the last solution is the
+    incumbent). ``"mtz"`` (default) solves the complete MTZ model once (``"mtz-lifted"``: with the
+    Desrochers-Laporte lifting; usually slower here).
+    """
+    t0 = time.perf_counter()
+    g = prob.graph
+    B = prob.budget
+    s, tgt, N = prob.start, prob.target, prob.n
+    e_idx = np.flatnonzero(prob.usable)
+    src, dst, t = g.edge_src[e_idx], g.edge_dst[e_idx], prob.times[e_idx]
+    keep = prob.dfs[src] + t + prob.dtt[dst] <= B + 1e-9
+    e_idx, src, dst, t = e_idx[keep], src[keep], dst[keep], t[keep]
+    rho = g.priority[e_idx]
+    K = e_idx.size
+    if K == 0 or not np.isfinite(prob.dtt[s]) or prob.dtt[s] > B:
+        return ExactResult([], [], 0.0, 0.0, 0.0, True, "infeasible", time.perf_counter() - t0)
+    if formulation not in ("mtz", "mtz-lifted", "cuts"):
+        raise ValueError(f"formulation must be mtz, mtz-lifted or cuts, got {formulation!r}")
+    mtz = formulation.startswith("mtz")
+    # variables: x (K), y (N: node v entered), [u (N) for MTZ]
+    nv = K + N + (N if mtz else 0)
+    rows, cols, vals, lo, hi = [], [], [], [], []
+    r = 0
+
+    def add(cidx, cval, lb, ub):
+        nonlocal r
+        rows.extend(cidx if False else [r] * len(cidx))
+        cols.extend(int(c) for c in cidx)
+        vals.extend(float(v) for v in cval)
+        lo.append(lb)
+        hi.append(ub)
+        r += 1
+
+    k_all = np.arange(K)
+    for v in range(N):
+        ins = k_all[dst == v]
+        outs = k_all[src == v]
+        b = -1.0 if v == s else (1.0 if v == tgt else 0.0)
+        # in - out = b
+        add(list(ins) + list(outs), [1.0] * ins.size + [-1.0] * outs.size, b, b)
+        # y_v = in(v)  (y_start = 0)
+        add(list(ins) + [K + v], [1.0] * ins.size + [-1.0], 0.0, 0.0)
+    add(list(k_all), list(t), -np.inf, B)
+    pair: dict = {}
+    for k in range(K):
+        pair.setdefault((int(src[k]), int(dst[k])), []).append(k)
+    for (i, j), ks in pair.items():
+        if i < j and (j, i) in pair:
+            back = pair[(j, i)]
+            add(ks + back, [1.0] * (len(ks) + len(back)), 0.0, 1.0)
+    if mtz:
+        U = K + N
+        for k in range(K) if formulation == "mtz" else ():
+            i, j = int(src[k]), int(dst[k])
+            add([U + i, U + j, k], [1.0, -1.0, float(N)], -np.inf, float(N - 1))
+        # Desrochers-Laporte lifted MTZ: u_i - u_j + (N-1) x_ij + (N-3) x_ji <= N - 2
+        for (i, j), ks in (pair.items() if formulation == "mtz-lifted" else ()):
+            back = pair.get((j, i), []) if i != s and j != s else []
+            add([U + i, U + j] + ks + back, [1.0, -1.0] + [float(N - 1)] * len(ks)
+                + [float(N - 3)] * len(back), -np.inf, float(N - 2))
+        for v in range(N):       # y_v <= u_v <= (N-1) y_v
+            if v != s and formulation == "mtz-lifted":
+                add([U + v, K + v], [1.0, -1.0], 0.0, np.inf)
+                add([U + v, K + v], [1.0, -float(N - 1)], -np.inf, 0.0)
+    c = np.concatenate([-rho, np.zeros(nv - K)])
+    integrality = np.concatenate([np.ones(K + N), np.zeros(nv - K - N)])
+    lb = np.zeros(nv)
+    ub = np.concatenate([np.ones(K + N), np.full(nv - K - N, N - 1.0)])
+    ub[K + s] = 0.0
+    if mtz:
+        ub[K + N + s] = 0.0
+    # integral priorities: the optimum is proven once bound - incumbent < 1, so a relative gap of
+    # 0.99 / (largest possible objective) is exact and lets HiGHS stop much earlier
+    integral = bool(np.all(np.abs(rho - np.round(rho)) < 1e-9))
+    if integral:
+        top = float(np.sort(rho)[::-1][:max(1, N - 1)].sum())
+        if top > 0:
+            mip_rel_gap = max(mip_rel_gap, 0.99 / max(top, 1.0))
+    bound = math.inf
+    best: tuple[list[int], list[int]] | None = None
+    status = "time limit"
+    optimal = False
+    while True:
+        remaining = time_limit - (time.perf_counter() - t0)
+        if remaining <= 1e-3:
+            break
+        A = coo_matrix((vals, (rows, cols)), shape=(r, nv)).tocsr()
+        res = milp(c, integrality=integrality, bounds=Bounds(lb, ub),
+                   constraints=LinearConstraint(A, np.array(lo), np.array(hi)),
+                   options={"time_limit": remaining, "mip_rel_gap": mip_rel_gap, "disp": False})
+        if res.status == 2:
+            return ExactResult([], [], 0.0, 0.0, 0.0, True, "infeasible", time.perf_counter() - t0)
+        dual = getattr(res, "mip_dual_bound", None)
+        if dual is not None and np.isfinite(dual):
+            d = -float(dual)
+            bound = min(bound, math.floor(d + 1e-6) if integral else d)
+        if res.x is None:
+            status = f"no incumbent ({res.message})"
+            break
+        chosen = np.flatnonzero(res.x[:K] > 0.5)
+        nxt = {int(src[k]): int(k) for k in chosen}
+        nodes, edges = [s], []
+        while nodes[-1] != tgt and nodes[-1] in nxt and len(nodes) <= N:
+            k = nxt[nodes[-1]]
+            edges.append(int(e_idx[k]))
+            nodes.append(int(dst[k]))
+        if nodes[-1] == tgt:
+            pr = float(g.priority[edges].sum())
+            if best is None or pr > float(g.priority[best[1]].sum()):
+                best = (nodes, edges)
+        on_path = set(nodes)
+        cycles = []
+        left = {int(src[k]) for k in chosen} - on_path
+        while left:
+            v0 = left.pop()
+            cyc = [v0]
+            v = int(dst[nxt[v0]])
+            while v != v0 and v in nxt and len(cyc) <= N:
+                left.discard(v)
+                cyc.append(v)
+                v = int(dst[nxt[v]])
+            cycles.append(cyc)
+        if not cycles:
+            inc = float(g.priority[best[1]].sum()) if best is not None else -math.inf
+            optimal = res.status == 0 or (integral and bound <= inc + 1e-9)
+            status = "optimal" if optimal else "time limit (incumbent)"
+            break
+        for cyc in cycles:          # GSEC: x(E(S)) <= y(S) - y_k, for each k in S
+            S = set(cyc)
+            inner = [int(k) for k in k_all if int(src[k]) in S and int(dst[k]) in S]
+            for kk in cyc:
+                add(inner + [K + v for v in cyc if v != kk], [1.0] * len(inner) + [-1.0] * (len(cyc) - 1),
+                    -np.inf, 0.0)
+        if res.status != 0:   # time limit hit with subtours: keep the path part as the incumbent
+            status = "time limit (incumbent)"
+            break
+    wall = time.perf_counter() - t0
+    if best is None:
+        return ExactResult([], [], 0.0, 0.0, bound, False, status, wall)
+    nodes, edges = best
+    prio = float(g.priority[edges].sum())
+    if optimal:
+        bound = prio
+    return ExactResult(nodes, edges, prio, float(prob.times[edges].sum()), max(bound, prio), optimal,
+                       status, wall)

@@ -1,0 +1,225 @@
+"""Node ``route_planner``: the ``plan_route`` service (paper section 3 / 5), route and graph markers.
+
+Loads the waypoint graph named by ``graph_file`` (default: the installed mission graph
+``share/auv_route_planner/config/mission_graph.geojson``). A bad file does not stop the node: it
+starts, logs the loader's message and answers every request with ``NO_GRAPH`` and that message.
+
+Serves ``plan_route`` (auv_interfaces/srv/PlanRoute) in its own mutually exclusive callback group
+under a MultiThreadedExecutor, so planning never blocks the other callbacks. Publishes, after every
+successful plan, ``route`` (auv_interfaces/Route; reliable, transient local, depth 1) and
+``route_planner/route_markers``; ``route_planner/graph_markers`` once at start (both MarkerArray,
+reliable, transient local, depth 1). Every bad request gets its error code and message; the
+callback never raises.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+
+from auv_interfaces.msg import Route
+from auv_interfaces.srv import PlanRoute
+from visualization_msgs.msg import MarkerArray
+
+from .conversions import fill_response, graph_markers, request_from_msg, route_markers
+from .core.graph import GraphError, WaypointGraph, load_geojson
+from .core.planner import PlannerConfig, RouteResult, RouteStatus, plan_route
+
+_F, _I, _S = "float", "int", "str"
+
+#: name, default, type, description (with unit), range
+PARAMS = [
+    ("graph_file", "", _S, "GeoJSON waypoint graph; '' = installed config/mission_graph.geojson [-]", None),
+    ("solver", "bbo", _S, "default solver: 'bbo', 'exact' or 'auto' [-]", None),
+    ("objective", "priority", _S, "'priority' (max priority, eq. 6 tie-break) or 'paper' (eq. 17) [-]", None),
+    ("method", "improved", _S, "BBO variant: 'improved' or 'paper' [-]", None),
+    ("population", 150, _I, "BBO habitats nPop [-]", (2, 5000)),
+    ("iterations", 300, _I, "BBO iterations Iter_max [-]", (1, 100000)),
+    ("keep_rate", 0.6, _F, "BBO habitat keep rate (elitism) [-]", (0.0, 0.99)),
+    ("emigration", 0.2, _F, "BBO maximum emigration rate E (lambda = 1 - mu) [-]", (0.01, 1.0)),
+    ("mutation", 0.8, _F, "BBO maximum mutation rate m_max (eq. 3) [-]", (0.0, 1.0)),
+    ("seed", 0, _I, "RNG seed used when a request's seed is -1 [-]", (0, 2 ** 31 - 1)),
+    ("speed", 3.0, _F, "vehicle speed V_AUV for eq. 4 edge times [m/s]", (0.01, 50.0)),
+    ("time_limit", 10.0, _F, "solver wall-time limit when a request's is 0 [s]", (0.01, 3600.0)),
+    ("auto_time_limit", 1.0, _F, "exact-solver limit tried first by solver 'auto' [s]", (0.01, 3600.0)),
+    ("frame_id", "map", _S, "frame of the route points and markers (graph frame) [-]", None),
+]
+
+_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Node parameters, read once (see PARAMS)."""
+
+    graph_file: str
+    planner: PlannerConfig
+    seed: int
+    frame_id: str
+
+
+def default_graph_file() -> str:
+    """The installed mission graph (ament index share directory), or '' when not installed."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return str(Path(get_package_share_directory("auv_route_planner")) / "config" / "mission_graph.geojson")
+    except Exception:  # noqa: BLE001 - package not installed (e.g. run from source)
+        return ""
+
+
+class RoutePlannerNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("route_planner", **kwargs)
+        for name, default, typ, desc, rng in PARAMS:
+            d = ParameterDescriptor(description=desc)
+            if rng is not None and typ == _F:
+                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]))]
+            elif rng is not None and typ == _I:
+                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
+            self.declare_parameter(name, default, d)
+        g = {n: self.get_parameter(n).value for n, *_ in PARAMS}
+        self.cfg = NodeConfig(
+            graph_file=str(g["graph_file"]) or default_graph_file(),
+            planner=PlannerConfig(solver=g["solver"], objective=g["objective"], method=g["method"],
+                                  population=int(g["population"]), iterations=int(g["iterations"]),
+                                  keep_rate=float(g["keep_rate"]), emigration=float(g["emigration"]),
+                                  max_mutation=float(g["mutation"]), time_limit=float(g["time_limit"]),
+                                  auto_time_limit=float(g["auto_time_limit"]), speed=float(g["speed"])),
+            seed=int(g["seed"]), frame_id=str(g["frame_id"]) or "map")
+        self.graph: WaypointGraph | None = None
+        self.graph_error = ""
+        self._load_graph()
+        self._lock = threading.Lock()
+        self.route_id = 0
+        self.requests = 0
+        self.failures = 0
+        self._cb_plan = MutuallyExclusiveCallbackGroup()
+        self.pub_route = self.create_publisher(Route, "route", _LATCHED)
+        self.pub_graph_markers = self.create_publisher(MarkerArray, "route_planner/graph_markers", _LATCHED)
+        self.pub_route_markers = self.create_publisher(MarkerArray, "route_planner/route_markers", _LATCHED)
+        self.srv = self.create_service(PlanRoute, "plan_route", self._on_plan, callback_group=self._cb_plan)
+        if self.graph is not None:
+            self.pub_graph_markers.publish(graph_markers(self.graph, self._header()))
+        self.get_logger().info(
+            f"route_planner ready: graph {'OK' if self.graph is not None else 'MISSING'} "
+            f"({self.cfg.graph_file or '<none>'}), solver {self.cfg.planner.solver}, "
+            f"objective {self.cfg.planner.objective}, method {self.cfg.planner.method}")
+
+    # ------------------------------------------------------------------ helpers
+    def _load_graph(self) -> None:
+        if not self.cfg.graph_file:
+            self.graph_error = "no graph_file given and no installed mission graph found"
+        else:
+            try:
+                self.graph = load_geojson(self.cfg.graph_file)
+            except GraphError as exc:
+                self.graph_error = f"graph not loaded: {exc}"
+        if self.graph is None:
+            self.get_logger().error(self.graph_error)
+        else:
+            self.get_logger().info(f"graph {self.cfg.graph_file}: {self.graph.n_nodes} nodes, "
+                                   f"{self.graph.n_edges} edges, {int(self.graph.has_task.sum())} tasks")
+
+    def _header(self) -> Header:
+        return Header(stamp=self.get_clock().now().to_msg(), frame_id=self.cfg.frame_id)
+
+    # ------------------------------------------------------------------ service
+    def _on_plan(self, request, response):
+        """plan_route callback: never raises; every failure is an error code + message."""
+        self.requests += 1
+        header = self._header()
+        try:
+            return self._plan(request, response, header)
+        except Exception as exc:  # noqa: BLE001 - the callback must never raise
+            self.failures += 1
+            self.get_logger().error(f"plan_route internal error: {type(exc).__name__}: {exc}")
+            response.error_code = int(RouteStatus.INTERNAL_ERROR)
+            response.error_msg = f"internal error: {type(exc).__name__}: {exc}"
+            response.route = Route(header=header)
+            response.fastest_route = Route(header=header)
+            response.upper_bound = math.nan
+            response.optimality_gap = math.nan
+            return response
+
+    def _plan(self, request, response, header: Header):
+        pc = self.cfg.planner
+        req, solver, time_limit, seed, bad = request_from_msg(request, pc.speed)
+        if self.graph is None:
+            res = RouteResult(status=RouteStatus.NO_GRAPH, message=self.graph_error,
+                              available_time=_safe_float(request.available_time))
+        elif bad is not None:
+            res = RouteResult(status=bad[0], message=bad[1], available_time=_safe_float(request.available_time))
+        else:
+            cfg = pc
+            if solver is not None or time_limit is not None:
+                from dataclasses import replace
+                cfg = replace(pc, solver=solver or pc.solver, time_limit=time_limit or pc.time_limit)
+            rng = np.random.default_rng(self.cfg.seed if seed is None else seed)
+            res = plan_route(self.graph, req, cfg, rng)
+        times = None
+        if self.graph is not None and res.fastest.node_ids:
+            times = self.graph.edge_times(pc.speed, req.edge_time_overrides or None)
+        if res.ok:
+            with self._lock:
+                self.route_id += 1
+                rid = self.route_id
+        else:
+            rid = 0
+            self.failures += 1
+        fill_response(response, res, self.graph, rid, header, times)
+        if res.ok:
+            self.pub_route.publish(response.route)
+            self.pub_route_markers.publish(route_markers(response.route, header))
+            self.get_logger().info(
+                f"plan_route {req.start}->{req.target} budget {req.available_time:.1f} s: "
+                f"route #{rid} {'-'.join(map(str, res.node_ids))}, priority {res.priority:g}, "
+                f"{res.tasks} tasks, {res.route_time:.1f} s, {res.solver}, {res.planning_time:.3f} s")
+        else:
+            self.get_logger().warn(f"plan_route {request.start_id}->{request.target_id}: "
+                                   f"{res.status.name}: {res.message}")
+        return response
+
+
+def _safe_float(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def main(args=None) -> None:
+    """Jazzy main: spin the node under a MultiThreadedExecutor."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = RoutePlannerNode()
+        except ValueError as exc:   # a bad string parameter (solver, objective, method)
+            rclpy.logging.get_logger("route_planner").fatal(f"bad parameter: {exc}")
+            raise SystemExit(2) from exc
+        executor = MultiThreadedExecutor(num_threads=2)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""BBO decode and operators: property test over random graphs, determinism, local search."""
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from auv_route_planner.core.bbo import BBOSettings, decode, encode_route, local_search, run_bbo
+from auv_route_planner.core.generate import make_paper_graph
+from auv_route_planner.core.graph import WaypointGraph
+from auv_route_planner.core.planner import _fastest_from_problem
+from auv_route_planner.core.problem import build_problem
+
+
+def _random_graph(seed: int, n: int, density: float, multi: bool) -> WaypointGraph:
+    g = make_paper_graph(n, np.random.default_rng(seed), edge_density=density, task_density=0.7)
+    if not multi or g.n_edges == 0:
+        return g
+    rng = np.random.default_rng(seed + 1)
+    k = max(1, g.n_edges // 3)
+    pick = rng.choice(g.n_edges, size=k, replace=False)
+    src = np.concatenate([g.edge_src, g.edge_src[pick]])
+    dst = np.concatenate([g.edge_dst, g.edge_dst[pick]])
+    prio = np.concatenate([g.priority, rng.integers(0, 10, k).astype(float)])
+    dur = np.concatenate([g.duration, rng.uniform(0, 900, k)])
+    ids = np.arange(src.size) + 5000
+    return WaypointGraph.build(g.node_ids, g.positions, ids, g.node_ids[src], g.node_ids[dst], prio, dur)
+
+
+def _check_route(g, prob, nodes, edges):
+    assert nodes[0] == prob.start and nodes[-1] == prob.target
+    assert len(set(nodes)) == len(nodes)                       # no node twice
+    assert len(edges) == len(nodes) - 1 and len(set(edges)) == len(edges)
+    for a, b, e in zip(nodes[:-1], nodes[1:], edges):          # along existing, usable edges
+        assert e >= 0 and prob.usable[e]
+        assert g.edge_src[e] == a and g.edge_dst[e] == b
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 25), density=st.floats(0.05, 1.0),
+       budget=st.floats(500.0, 60_000.0), multi=st.booleans(), aware=st.booleans(),
+       bias=st.sampled_from([0.0, 5.0]), pop=st.integers(1, 12))
+def test_decoded_routes_are_simple_paths(seed, n, density, budget, multi, aware, bias, pop):
+    g = _random_graph(seed, n, density, multi)
+    excl = np.arange(0, g.n_edges, 7)
+    prob = build_problem(g, 0, n - 1, budget, g.edge_times(3.0), excl)
+    fn, fe, ft = _fastest_from_problem(prob)
+    if not fn:
+        return
+    H = np.random.default_rng(seed).uniform(-100, 100, (pop, n))
+    dec = decode(prob, H, aware, (fn, fe), bias)
+    times = prob.times
+    for i in range(pop):
+        L = int(dec.length[i])
+        nodes = dec.routes[i, :L].tolist()
+        edges = dec.edges[i, :L - 1].tolist()
+        _check_route(g, prob, nodes, edges)
+        assert (dec.routes[i, L:] == -1).all()
+        assert np.isclose(dec.time[i], times[edges].sum())
+        assert np.isclose(dec.priority[i], g.priority[edges].sum())
+        if aware and ft <= budget:
+            assert dec.time[i] <= budget + 1e-6             # budget-aware decode never overruns
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(4, 20), budget=st.floats(3000.0, 40_000.0))
+def test_local_search_keeps_feasible_simple_paths(seed, n, budget):
+    g = make_paper_graph(n, np.random.default_rng(seed), edge_density=0.5)
+    prob = build_problem(g, 0, n - 1, budget, g.edge_times(3.0))
+    fn, fe, ft = _fastest_from_problem(prob)
+    if not fn or ft > budget:
+        return
+    r = local_search(prob, fn)
+    assert r[0] == 0 and r[-1] == n - 1 and len(set(r)) == len(r)
+    a, b = np.array(r[:-1]), np.array(r[1:])
+    assert np.isfinite(prob.t_val[a, b]).all()
+    assert prob.t_val[a, b].sum() <= budget + 1e-6
+    assert prob.p_val[a, b].sum() >= prob.p_val[np.array(fn[:-1]), np.array(fn[1:])].sum() - 1e-9
+    # the encoded habitat decodes back to the same route
+    h = encode_route(r, n, np.random.default_rng(0))[None, :]
+    d = decode(prob, h, True, (fn, fe), 5.0)
+    assert d.routes[0, :d.length[0]].tolist() == r
+
+
+def test_run_bbo_deterministic_and_history_monotone():
+    g = make_paper_graph(25, np.random.default_rng(9), edge_density=0.5)
+    prob = build_problem(g, 0, 24, 15000.0, g.edge_times(3.0))
+    fn, fe, _ = _fastest_from_problem(prob)
+    for method, scope in (("improved", "habitat"), ("paper", "siv")):
+        s = BBOSettings(population=30, iterations=40, method=method, mutation_scope=scope)
+        a = run_bbo(prob, s, np.random.default_rng(5), seeds=[(fn, fe)])
+        b = run_bbo(prob, s, np.random.default_rng(5), seeds=[(fn, fe)])
+        assert a.nodes == b.nodes and a.edges == b.edges and a.history == b.history
+        assert all(y <= x + 1e-9 for x, y in zip(a.history, a.history[1:]))   # elitism
+        _check_route(g, prob, a.nodes, a.edges)
