@@ -141,13 +141,17 @@ def truth_to_msg(truth: Truth, frame_id: str = "map") -> ObstacleTracks:
             position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
             velocity=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
             radius=float(truth.radii[i]), radius_sigma=0.0, covariance=[0.0] * 36,
-            age=0.0, hits=0, misses=0, confirmed=True))
+            process_noise=0.0, position_diffusion=0.0, age=0.0, hits=0, misses=0, confirmed=True))
     return msg
 
 
 def tracks_to_msg(tracks: TrackArrays, stats: EstimatorStats | None = None,
                   frame_id: str = "map") -> ObstacleTracks:
-    """ObstacleTracks of the estimator's TrackArrays (+ drop counters)."""
+    """ObstacleTracks of the estimator's TrackArrays (+ drop counters).
+
+    Each track carries the filter's own noise model: ``process_noise`` = q_a [m^2/s^3] and
+    ``position_diffusion`` = the eq. 11 random walk [m^2/s] (``TrackArrays.diffusion``).
+    """
     msg = ObstacleTracks()
     msg.header.stamp = sec_to_stamp(tracks.t_ref)
     msg.header.frame_id = frame_id
@@ -159,6 +163,8 @@ def tracks_to_msg(tracks: TrackArrays, stats: EstimatorStats | None = None,
             velocity=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])),
             radius=float(tracks.radius[i]), radius_sigma=float(tracks.radius_sigma[i]),
             covariance=[float(x) for x in tracks.covariance[i].reshape(36)],
+            process_noise=float(tracks.process_noise[i]),
+            position_diffusion=float(tracks.diffusion[i]),
             age=float(tracks.age[i]), hits=int(tracks.hits[i]), misses=int(tracks.misses[i]),
             confirmed=bool(tracks.confirmed[i])))
     if stats is not None:
@@ -169,7 +175,11 @@ def tracks_to_msg(tracks: TrackArrays, stats: EstimatorStats | None = None,
 
 
 def msg_tracks_to_arrays(msg: ObstacleTracks) -> TrackArrays:
-    """TrackArrays of an ObstacleTracks message (process noise/diffusion set to 0)."""
+    """TrackArrays of an ObstacleTracks message (inverse of :func:`tracks_to_msg`).
+
+    ``process_noise``/``diffusion`` are the messages' ``process_noise``/``position_diffusion``
+    as given (0 or NaN when the producer did not fill them).
+    """
     tr = msg.tracks
     n = len(tr)
     if n == 0:
@@ -181,7 +191,8 @@ def msg_tracks_to_arrays(msg: ObstacleTracks) -> TrackArrays:
         velocity=np.array([[t.velocity.x, t.velocity.y, t.velocity.z] for t in tr]),
         covariance=np.array([np.asarray(t.covariance, float).reshape(6, 6) for t in tr]),
         radius=np.array([t.radius for t in tr]), radius_sigma=np.array([t.radius_sigma for t in tr]),
-        process_noise=np.zeros(n), diffusion=np.zeros(n),
+        process_noise=np.array([t.process_noise for t in tr], dtype=float),
+        diffusion=np.array([t.position_diffusion for t in tr], dtype=float),
         kind=np.array([t.kind for t in tr], dtype=np.int64), age=np.array([t.age for t in tr]),
         hits=np.array([t.hits for t in tr], dtype=np.int64),
         misses=np.array([t.misses for t in tr], dtype=np.int64),

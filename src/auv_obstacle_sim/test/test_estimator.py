@@ -242,3 +242,31 @@ def test_confirmation_needs_m_of_n():
     assert tm.tracks(confirmed_only=True).n == 0 and tm.tracks().n == 1
     tm.process(_manual_ping(3.0, [[60.0, 10.0, 50.0]], ping_id=3))
     assert tm.tracks(confirmed_only=True).n == 1
+
+
+def test_static_track_stays_consistent_while_coasting():
+    """A static obstacle does not move, so its default process noise is 0 and the 6-dof NEES of
+    a coasting track keeps its value (with q_a = 1e-8 the mean fell from 6.0 to 3.1 after 120 s:
+    too conservative, the static-benchmark NEES-band miss)."""
+    from scipy.stats import chi2
+    from auv_obstacle_sim.core.estimator import KIND_STATIC_KNOWN, KIND_STATIC_UNCERTAIN
+
+    p0 = np.array([60.0, 10.0, 50.0])
+    truth = _truth(p0)
+    for kind in (KIND_STATIC_KNOWN, KIND_STATIC_UNCERTAIN):
+        nees_last, nees_coast = [], []
+        for run in range(40):
+            rng = np.random.default_rng(run)
+            tm = TrackManager(TrackManagerConfig(default_kind=kind))
+            for k in range(30):  # the vehicle passes by at 3 m/s, then the track coasts
+                tm.process(ALL_ROUND.ping(float(k), Pose([3.0 * k, 0.0, 50.0]), truth, rng, k))
+            for t, acc in ((tm.last_stamp, nees_last), (tm.last_stamp + 120.0, nees_coast)):
+                tr = tm.tracks(confirmed_only=True, t=t)
+                assert tr.n == 1
+                e = np.concatenate([tr.position[0] - p0, tr.velocity[0]])
+                acc.append(float(e @ np.linalg.solve(tr.covariance[0], e)))
+        nees_last, nees_coast = np.array(nees_last), np.array(nees_coast)
+        assert 4.5 < nees_last.mean() < 7.5
+        assert nees_coast.mean() > 0.9 * nees_last.mean()
+        in_band = (nees_coast >= chi2.ppf(0.025, 6)) & (nees_coast <= chi2.ppf(0.975, 6))
+        assert in_band.mean() >= 0.85

@@ -15,7 +15,8 @@ from auv_interfaces.msg import ObstacleTracks, PathReport
 from .core.obstacles import DEFAULT_K_SIGMA, RADIUS_BOUND_SIGMAS, ObstacleField, ObstacleKind
 from .core.planner import PathResult
 
-__all__ = ["time_to_sec", "sec_to_time", "point_to_array", "tracks_to_field", "result_to_path",
+__all__ = ["time_to_sec", "sec_to_time", "point_to_array", "track_noise", "tracks_to_field",
+           "result_to_path",
            "path_to_arrays", "result_to_report", "markers_for", "STATIC_KINDS"]
 
 STATIC_KINDS = (int(ObstacleKind.STATIC_KNOWN), int(ObstacleKind.STATIC_UNCERTAIN))
@@ -41,6 +42,28 @@ def point_to_array(p: Point) -> np.ndarray:
     return np.array([p.x, p.y, p.z], dtype=float)
 
 
+def track_noise(process_noise: float, position_diffusion: float, static: bool,
+                fallback_process_noise: float = 1e-4, fallback_process_noise_static: float = 0.0,
+                fallback_diffusion: float = 0.0) -> tuple[float, float] | None:
+    """(q_a [m^2/s^3], diffusion [m^2/s]) to predict one track with; None when malformed.
+
+    The estimator's own noise model (``ObstacleTrack.process_noise``/``position_diffusion``) is
+    used as given. The fallbacks (``fallback_process_noise_static`` for static kinds,
+    ``fallback_process_noise`` otherwise; ``fallback_diffusion`` for non-static kinds, 0 for
+    static ones) replace a field that is NaN, or both fields when both are 0/NaN (a producer
+    that does not fill them). Negative or infinite values are malformed.
+    """
+    q, d = float(process_noise), float(position_diffusion)
+    if q < 0.0 or d < 0.0 or math.isinf(q) or math.isinf(d):
+        return None
+    unfilled = (math.isnan(q) or q == 0.0) and (math.isnan(d) or d == 0.0)
+    if unfilled or math.isnan(q):
+        q = fallback_process_noise_static if static else fallback_process_noise
+    if unfilled or math.isnan(d):
+        d = 0.0 if static else fallback_diffusion
+    return q, d
+
+
 def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
                     k_radius: float = RADIUS_BOUND_SIGMAS, process_noise: float = 1e-4,
                     process_noise_static: float = 0.0, confirmed_only: bool = True,
@@ -48,9 +71,13 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
     """ObstacleTracks -> (ObstacleField, header time [s], number of malformed tracks dropped).
 
     Tracks with non-finite or negative values are dropped (and counted); unconfirmed tracks are
-    skipped when ``confirmed_only``. Process noise (white-noise acceleration, m^2/s^3) per track:
-    ``process_noise_static`` for static kinds, ``process_noise`` otherwise; position random walk
-    ``diffusion`` [m^2/s] (eq. 11) for the non-static kinds.
+    skipped when ``confirmed_only``. Each track is predicted with the estimator's own noise model,
+    ``ObstacleTrack.process_noise`` (white-noise acceleration q_a, m^2/s^3) and
+    ``position_diffusion`` (position random walk, eq. 11, m^2/s), via
+    ``ObstacleField.from_tracks(..., process_noise=..., diffusion=...)``. Only for a track whose
+    fields are not given (NaN, or both 0) the arguments are the fallback (see
+    :func:`track_noise`): ``process_noise_static`` for static kinds, ``process_noise`` otherwise;
+    ``diffusion`` [m^2/s] for the non-static kinds (0 for static ones).
     """
     t_ref = time_to_sec(msg.header.stamp)
     pos, vel, cov, rad, rsig, q, kinds, ids, dif = [], [], [], [], [], [], [], [], []
@@ -70,20 +97,25 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
         if np.any(np.diag(cm) < 0):
             dropped += 1
             continue
+        static = int(tr.kind) in STATIC_KINDS
+        noise = track_noise(tr.process_noise, tr.position_diffusion, static, process_noise,
+                            process_noise_static, diffusion)
+        if noise is None:
+            dropped += 1
+            continue
         pos.append(p)
         vel.append(v)
         cov.append(cm)
         rad.append(tr.radius)
         rsig.append(tr.radius_sigma)
         kinds.append(int(tr.kind) if int(tr.kind) in ObstacleKind._value2member_map_ else 0)
-        static = int(tr.kind) in STATIC_KINDS
-        q.append(process_noise_static if static else process_noise)
-        dif.append(0.0 if static else diffusion)
+        q.append(noise[0])
+        dif.append(noise[1])
         ids.append(int(tr.track_id))
     if not pos:
         return ObstacleField.empty(), t_ref, dropped
     field = ObstacleField.from_tracks(t_ref, np.array(pos), np.array(vel), np.array(cov),
-                                      np.array(rad), np.array(rsig), np.array(q),
+                                      np.array(rad), np.array(rsig), process_noise=np.array(q),
                                       kinds=np.array(kinds), ids=np.array(ids), k_sigma=k_sigma,
                                       k_radius=k_radius, diffusion=np.array(dif))
     return field, t_ref, dropped

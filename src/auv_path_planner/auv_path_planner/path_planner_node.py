@@ -1,6 +1,8 @@
 """Node ``path_planner``: the ``plan_path`` service, path reports, markers, mid-leg replanning.
 
-Subscribes ``obstacles/tracks`` (auv_interfaces/ObstacleTracks) and ``odom`` (nav_msgs/Odometry);
+Subscribes ``obstacles/tracks`` (auv_interfaces/ObstacleTracks; each track is predicted with the
+estimator's own ``process_noise``/``position_diffusion``, the ``track_*`` parameters being only the
+fallback for tracks that do not carry them) and ``odom`` (nav_msgs/Odometry);
 serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
 (auv_interfaces/PathReport, one per plan), ``path_planner/markers`` (MarkerArray) and
 ``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
@@ -56,12 +58,17 @@ PARAMS = [
     ("depth_floor", 100.0, _F, "deepest allowed depth [m]", (1.0, 11000.0)),
     ("penalty", 100.0, _F, "cost per metre of violation [s/m]", (0.0, 1e9)),
     ("past_tolerance", 5.0, _F, "accepted age of a request's departure time [s]", (0.0, 1e6)),
-    ("track_process_noise", 1e-4, _F, "white-noise acceleration of moving/unknown tracks [m^2/s^3]",
-     (0.0, 100.0)),
-    ("track_process_noise_static", 0.0, _F, "white-noise acceleration of static tracks [m^2/s^3]",
-     (0.0, 100.0)),
+    ("track_process_noise", 1e-4, _F,
+     "FALLBACK white-noise acceleration of moving/unknown tracks, used only for a track whose "
+     "process_noise/position_diffusion fields are NaN or both 0 (otherwise the estimator's "
+     "own value is used) [m^2/s^3]", (0.0, 100.0)),
+    ("track_process_noise_static", 0.0, _F,
+     "FALLBACK white-noise acceleration of static tracks, used only for a track whose "
+     "process_noise/position_diffusion fields are NaN or both 0 [m^2/s^3]", (0.0, 100.0)),
     ("track_position_diffusion", 0.09, _F,
-     "position random walk of moving/unknown tracks (eq. 11, q^2) [m^2/s]", (0.0, 100.0)),
+     "FALLBACK position random walk (eq. 11, q^2) of moving/unknown tracks, used only for a "
+     "track whose position_diffusion is NaN or whose two noise fields are both 0 [m^2/s]",
+     (0.0, 100.0)),
     ("confirmed_only", True, _B, "plan around confirmed tracks only [-]", None),
     ("replan_checks", True, _B, "check the active leg against new tracks and replan [-]", None),
     ("replan_rate", 1.0, _F, "rate of the active-leg checks [Hz]", (0.01, 100.0)),
@@ -171,10 +178,13 @@ class PathPlannerNode(Node):
 
     def _on_tracks(self, msg: ObstacleTracks) -> None:
         try:
+            # per-track noise from the message; the track_* parameters are the fallback only
             field, _, dropped = tracks_to_field(
-                msg, self.cfg.k_sigma, self.cfg.k_radius, self.cfg.track_process_noise,
-                self.cfg.track_process_noise_static, self.cfg.confirmed_only,
-                self.cfg.track_position_diffusion)
+                msg, self.cfg.k_sigma, self.cfg.k_radius,
+                process_noise=self.cfg.track_process_noise,
+                process_noise_static=self.cfg.track_process_noise_static,
+                confirmed_only=self.cfg.confirmed_only,
+                diffusion=self.cfg.track_position_diffusion)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.tracks_dropped += 1
             self.get_logger().warning(f"obstacles/tracks message dropped: {exc}",

@@ -80,8 +80,11 @@ class TrackManagerConfig:
     process_noise: float = 1e-4            # [m^2/s^3] default white-acceleration density q_a
     position_diffusion: float = 0.09       # [m^2/s] default random-walk position diffusion (eq. 11 q^2)
     # per-kind overrides ((kind, q_a [m^2/s^3], diffusion [m^2/s]), ...); new tracks get
-    # ``default_kind`` (the sonar cannot tell kinds; configure the kind you expect)
-    noise_by_kind: tuple = ((KIND_STATIC_KNOWN, 1e-8, 0.0), (KIND_STATIC_UNCERTAIN, 1e-8, 0.0),
+    # ``default_kind`` (the sonar cannot tell kinds; configure the kind you expect). Static and
+    # quasi-static obstacles have a fixed centre (only the quasi-static radius varies), so their
+    # true motion noise is exactly 0: any q_a > 0 inflates the covariance of a coasting track in
+    # the direction the data pin down best (x - v dt) and makes it too conservative.
+    noise_by_kind: tuple = ((KIND_STATIC_KNOWN, 0.0, 0.0), (KIND_STATIC_UNCERTAIN, 0.0, 0.0),
                             (KIND_MOVING, 1e-5, 0.09), (KIND_DRIFTING, 1e-5, 0.09))
     default_kind: int = KIND_UNKNOWN       # kind given to new tracks (selects the noise)
     gate_probability: float = 0.99999      # [-] chi-square (3 dof) gate probability (d2 < 25.9)
@@ -188,10 +191,11 @@ class TrackArrays:
 
     ``position [N,3]`` [m], ``velocity [N,3]`` [m/s], ``covariance [N,6,6]``, ``radius [N]`` and
     ``radius_sigma [N]`` [m] (estimate uncertainty and estimated true radius variation),
-    ``process_noise [N]`` [m^2/s^3] (white-acceleration q_a; the position diffusion of the
-    filter is in ``diffusion [N]`` [m^2/s], which ``from_tracks`` does not take): the arguments of
+    ``process_noise [N]`` [m^2/s^3] (white-acceleration q_a the filter used) and ``diffusion
+    [N]`` [m^2/s] (its eq. 11 position random walk): the arguments of
     ``ObstacleField.from_tracks`` (see :meth:`from_tracks_kwargs`); plus ``ids``, ``kind``,
-    ``age`` [s], ``hits``, ``misses``, ``confirmed``.
+    ``age`` [s], ``hits``, ``misses``, ``confirmed``. ``process_noise`` and ``diffusion`` travel
+    in ``ObstacleTrack.process_noise`` / ``position_diffusion``.
     """
 
     t_ref: float
@@ -215,11 +219,12 @@ class TrackArrays:
         return int(self.ids.size)
 
     def from_tracks_kwargs(self) -> dict:
-        """Keyword arguments for ``ObstacleField.from_tracks``."""
+        """Keyword arguments for ``ObstacleField.from_tracks`` (the filter's own noise model:
+        ``process_noise`` q_a [m^2/s^3] and ``diffusion`` [m^2/s] per track)."""
         return dict(t_ref=self.t_ref, positions=self.position, velocities=self.velocity,
                     covariances=self.covariance, radii=self.radius,
                     radius_sigmas=self.radius_sigma, process_noise=self.process_noise,
-                    kinds=self.kind, ids=self.ids)
+                    kinds=self.kind, ids=self.ids, diffusion=self.diffusion)
 
     def to_field(self, **kwargs):
         """``ObstacleField.from_tracks`` of these tracks (kwargs: k_sigma, k_radius)."""
@@ -522,7 +527,7 @@ class TrackManager:
         """Current tracks as arrays at the last ping stamp, or predicted to ``t`` [s] if later.
 
         The prediction uses ``auv_path_planner.core.obstacles.predict_tracks`` (the one track
-        predictor) plus the filter's position diffusion.
+        predictor) with the filter's q_a and position diffusion.
         """
         sel = [tr for tr in self._tracks if tr.confirmed or not confirmed_only]
         t_ref = self._last_stamp if self._last_stamp is not None else 0.0
@@ -533,9 +538,8 @@ class TrackManager:
         x0 = np.array([tr.kf.x[:, 0] for tr in sel])
         p0 = np.array([tr.kf.P for tr in sel])
         t_tr = np.array([tr.t for tr in sel])
-        x, ps = predict_tracks(t_tr, x0, p0, np.array([tr.q for tr in sel]), t_ref)
-        dts = np.maximum(t_ref - t_tr, 0.0)
-        ps[:, :3, :3] += (np.array([tr.diff for tr in sel]) * dts)[:, None, None] * np.eye(3)
+        x, ps = predict_tracks(t_tr, x0, p0, np.array([tr.q for tr in sel]), t_ref,
+                               diffusion=np.array([tr.diff for tr in sel]))
         rv = np.array([tr.radius_var + tr.spread_var
                        + self.config.radius_process_noise * max(t_ref - tr.t, 0.0) for tr in sel])
         return TrackArrays(
