@@ -3,6 +3,12 @@
 This node runs with ``use_sim_time: false``: a wall-clock timer at ``clock_rate`` Hz advances the
 simulated time by ``time_scale / clock_rate`` seconds per tick, publishes ``/clock``, steps the
 vehicle and publishes ``odom`` stamped with the simulated time. Every other node uses sim time.
+
+While the vehicle holds position AND the mission manager says it is planning (``mission/status``
+state PLANNING_ROUTE, PLANNING_PATH or REPLANNING), the clock runs at ``idle_time_scale``
+(default 1: real time) instead, so that planning costs the mission time it would cost on the
+vehicle (a 2 s route plan costs 2 s of the budget, not 2 s x 200). Holding for a task, or
+without a mission manager, runs at ``time_scale``.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+
+from auv_interfaces.msg import MissionStatus
 
 from .conversions import path_to_points, sec_to_stamp, stats_to_diagnostics, vehicle_state_to_odom
 from .core.vehicle import VehicleConfig, VehicleFollower
@@ -38,6 +46,7 @@ class VehicleSimParams:
     initial_yaw: float
     speed: float
     time_scale: float
+    idle_time_scale: float
     clock_rate: float
     start_time: float
     publish_clock: bool
@@ -68,6 +77,9 @@ class VehicleSimNode(Node):
                                             floating_point_range=_fr(0.01, 20.0)))
         d("time_scale", 200.0, ParameterDescriptor(
             description="simulated seconds per wall second [-]", floating_point_range=_fr(0.01, 10000.0)))
+        d("idle_time_scale", 1.0, ParameterDescriptor(
+            description="simulated seconds per wall second while the vehicle holds position "
+                        "(waiting for a plan) [-]", floating_point_range=_fr(0.01, 10000.0)))
         d("clock_rate", 100.0, ParameterDescriptor(
             description="wall-clock rate of /clock and odom ticks [Hz]", floating_point_range=_fr(1.0, 1000.0)))
         d("start_time", 0.0, ParameterDescriptor(
@@ -84,7 +96,7 @@ class VehicleSimNode(Node):
             pos = [0.0, 0.0, 0.0]
         self.params = VehicleSimParams(tuple(float(x) for x in pos), float(g("initial_yaw")),
                                        float(g("speed")), float(g("time_scale")),
-                                       float(g("clock_rate")), float(g("start_time")),
+                                       float(g("idle_time_scale")), float(g("clock_rate")), float(g("start_time")),
                                        bool(g("publish_clock")), bool(g("follow_times")),
                                        str(g("frame_id")), str(g("child_frame_id")))
         p = self.params
@@ -92,6 +104,8 @@ class VehicleSimNode(Node):
                                        VehicleConfig(speed=p.speed, follow_times=p.follow_times),
                                        t0=p.start_time)
         self.sim_time = p.start_time
+        self.moving = False    # following a path
+        self.planning = False  # the mission manager waits for a planner (mission/status)
         self.paths_received = 0
         self.paths_dropped = 0
         self.ticks = 0
@@ -100,8 +114,11 @@ class VehicleSimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, "odom", ODOM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(Path, "local_path", self._on_path, LATCHED, callback_group=group)
+        self.create_subscription(MissionStatus, "mission/status", self._on_status, LATCHED,
+                                 callback_group=group)
         self.create_timer(1.0 / p.clock_rate, self._tick, callback_group=group)
-        self.get_logger().info(f"vehicle_sim: {p.speed} m/s, time scale {p.time_scale}x, "
+        self.get_logger().info(f"vehicle_sim: {p.speed} m/s, time scale {p.time_scale}x (holding: "
+                               f"{p.idle_time_scale}x), "
                                f"clock {p.clock_rate} Hz, start {p.initial_position}")
 
     def _on_path(self, msg: Path) -> None:
@@ -110,19 +127,27 @@ class VehicleSimNode(Node):
             if len(pts) == 0:
                 raise ValueError("empty path")
             self.vehicle.set_path(pts, times)
+            self.moving = True
             self.paths_received += 1
             self.get_logger().info(f"following a new path of {len(pts)} points")
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.paths_dropped += 1
             self.get_logger().warning(f"local_path dropped ({self.paths_dropped}): {exc}")
 
+    def _on_status(self, msg: MissionStatus) -> None:
+        self.planning = msg.state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
+                                      MissionStatus.STATE_REPLANNING)
+
     def _tick(self) -> None:
         try:
-            dt = self.params.time_scale / self.params.clock_rate
+            holding_for_plan = self.planning and not self.moving
+            scale = self.params.idle_time_scale if holding_for_plan else self.params.time_scale
+            dt = scale / self.params.clock_rate
             self.sim_time += dt
             if self.params.publish_clock:
                 self.clock_pub.publish(Clock(clock=sec_to_stamp(self.sim_time)))
             state = self.vehicle.step(dt)
+            self.moving = not state.done
             self.odom_pub.publish(vehicle_state_to_odom(state, self.sim_time, self.params.frame_id,
                                                         self.params.child_frame_id))
             self.ticks += 1

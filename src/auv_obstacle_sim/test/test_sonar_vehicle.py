@@ -126,6 +126,28 @@ def test_vehicle_joins_a_path_from_its_position_and_pitch_sign():
     assert s.path_length == pytest.approx(10 + math.hypot(10, 10))
 
 
+def test_vehicle_joins_a_replanned_path_ahead_not_at_its_stale_start():
+    v = VehicleFollower([0, 0, 10], config=VehicleConfig(speed=3.0))
+    v.set_path([[0, 0, 10], [300, 0, 10]])
+    v.step(20.0)                                    # 60 m along
+    v.set_path([[30, 0, 10], [150, 40, 10], [300, 0, 10]])  # replanned from where it was at 30 m
+    s = v.state()
+    # joined at the projection (57, 9) of the vehicle (60, 0) onto the first segment, 0.225 of
+    # the way along it, not 30 m back at the stale start (30, 0)
+    first_leg = math.dist([30, 0, 10], [150, 40, 10])
+    expected = math.dist([60, 0], [57, 9]) + 0.775 * first_leg + math.dist([150, 40, 10], [300, 0, 10])
+    assert s.path_length == pytest.approx(expected)
+    s = v.step(10.0)                                # 9.5 m to join, then on along the new path
+    assert s.pose.position[0] > 70.0
+
+
+def test_vehicle_does_not_shortcut_a_path_that_loops_back():
+    v = VehicleFollower([0, 0, 0], config=VehicleConfig(speed=1.0))
+    loop = [[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 5, 0], [0, 200, 0]]
+    v.set_path(loop)
+    assert v.state().path_length == pytest.approx(100 + 100 + math.dist([100, 100], [0, 5]) + 195)
+
+
 def test_vehicle_follow_times_and_bad_input():
     v = VehicleFollower([0, 0, 0], config=VehicleConfig(follow_times=True))
     v.set_path([[0, 0, 0], [10, 0, 0]], times=[100.0, 110.0])   # 1 m/s

@@ -5,8 +5,10 @@ along the polyline of the path at ``speed`` [m/s] (default 3 m/s, the paper's), 
 the direction of the current segment (NED yaw = atan2(east, north)), its pitch the climb angle
 (positive nose up, i.e. decreasing depth). When the path is done it holds the last point.
 
-A new path starts from the vehicle's current position: if the first path point is farther than
-``join_tolerance`` [m], the vehicle first flies straight to it. Optionally (``follow_times``) the
+A new path starts from the vehicle's current position: the part of the path the vehicle has
+already flown past (a path replanned mid-leg starts where the vehicle was when the planner read
+its position) is skipped by joining the path at its point nearest to the vehicle; if that point
+is farther than ``join_tolerance`` [m], the vehicle first flies straight to it. Optionally (``follow_times``) the
 vehicle follows the path's per-point times instead (position interpolated in time, clamped to the
 path's time span; the first stamp is taken relative to the time the path was set).
 """
@@ -101,6 +103,7 @@ class VehicleFollower:
             if tms.size != len(pts) or not np.all(np.isfinite(tms)) or np.any(np.diff(tms) < 0):
                 raise ValueError("VehicleFollower.set_path: times must be finite, non-decreasing, one per point")
         idx_map = np.arange(len(pts))
+        pts, tms, idx_map = self._skip_passed_part(pts, tms, idx_map)
         if np.linalg.norm(pts[0] - self._pos) <= self.config.join_tolerance:
             pts = pts.copy()
             pts[0] = self._pos
@@ -119,6 +122,37 @@ class VehicleFollower:
         self._done = self._cum[-1] <= 0.0
         self._vel = np.zeros(3)
         self._update_attitude(0)
+
+    def _skip_passed_part(self, pts: np.ndarray, tms: np.ndarray | None, idx_map: np.ndarray):
+        """Drop the beginning of a path the vehicle has already flown past.
+
+        A path replanned mid-leg starts where the vehicle was when the planner read its position;
+        by the time the path arrives the vehicle has moved on along (nearly) the same curve. The
+        vehicle joins the new path at its point nearest to the vehicle, searched only within an
+        arc length of twice the distance to the path's first point (so a path that loops back near
+        its start is never short-cut).
+        """
+        if len(pts) < 2:
+            return pts, tms, idx_map
+        reach = 2.0 * float(np.linalg.norm(pts[0] - self._pos)) + self.config.join_tolerance
+        seg = np.diff(pts, axis=0)
+        seg_len2 = np.einsum("ij,ij->i", seg, seg)
+        cum = np.concatenate([[0.0], np.cumsum(np.sqrt(seg_len2))])
+        frac = np.clip(np.einsum("ij,ij->i", self._pos - pts[:-1], seg) / np.maximum(seg_len2, 1e-12), 0.0, 1.0)
+        proj = pts[:-1] + frac[:, None] * seg
+        s_proj = cum[:-1] + frac * np.sqrt(seg_len2)
+        dist = np.linalg.norm(proj - self._pos, axis=1)
+        dist[s_proj > reach] = np.inf
+        k = int(np.argmin(dist))
+        if not np.isfinite(dist[k]) or (k == 0 and frac[0] == 0.0):
+            return pts, tms, idx_map
+        new_pts = np.vstack([proj[k], pts[k + 1:]])
+        new_idx = np.concatenate([[idx_map[k]], idx_map[k + 1:]])
+        new_tms = None
+        if tms is not None:
+            t_proj = tms[k] + frac[k] * (tms[k + 1] - tms[k])
+            new_tms = np.concatenate([[t_proj], tms[k + 1:]])
+        return new_pts, new_tms, new_idx
 
     def _update_attitude(self, seg_i: int) -> None:
         if len(self._pts) < 2:
