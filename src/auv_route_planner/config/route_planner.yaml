@@ -1,10 +1,10 @@
 # Parameters of the route_planner node (auv_route_planner). Units in brackets.
-route_planner:
+/**/route_planner:
   ros__parameters:
     graph_file: ""            # GeoJSON waypoint graph; "" = installed config/mission_graph.geojson [-]
     solver: "bbo"             # default solver: bbo | exact | auto [-]
     objective: "priority"     # priority (max priority, eq. 6 tie-break) | paper (eq. 17 hybrid cost) [-]
-    method: "improved"        # BBO variant: improved (budget-aware decode + local search) | paper [-]
+    method: "improved"        # BBO variant: improved (budget-aware decode + local search) | strong (improved + stronger local search) | paper [-]
     population: 150           # BBO habitats nPop, 2..5000 (paper 6B: 150) [-]
     iterations: 300           # BBO iterations Iter_max, 1..100000 (paper 6B: 300) [-]
     keep_rate: 0.6            # fraction of best habitats kept each generation, 0..0.99 (paper: 0.6) [-]
