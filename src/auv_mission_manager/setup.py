@@ -11,6 +11,8 @@ version = re.search(r"<version>([^<]+)</version>", (_here / "package.xml").read_
 
 # Console scripts: executable name -> module:function. Each is installed to lib/auv_mission_manager.
 ENTRY_POINTS = [
+    "mission_manager = auv_mission_manager.mission_manager_node:main",
+    "mission_sim = auv_mission_manager.mission_sim:main",
 ]
 
 setup(

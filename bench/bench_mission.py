@@ -1,0 +1,172 @@
+"""Benchmark of the mission manager (issue 6 targets; paper section 6C, Table 2, Fig. 13-14).
+
+1. Offline 10-mission study (core/offline.py: the mission state machine against the real route
+   planner, path planner, world, sonar, estimator and vehicle cores), seeds 1..10 on the paper's
+   scenario (40 WPs, 1320 edges, 10800 s, WP1 -> WP40, 3 m/s):
+   - share of missions ending at the destination within the budget (target 100 %);
+   - mean remaining time / budget (target <= 1 %; paper 52.1 s of 10800 s = 0.48 %);
+   - collected priority / hindsight optimum per mission (target mean >= 90 %). The hindsight
+     optimum is the best route on the edge times actually flown (measured overrides), by the route
+     planner's exact mode (MILP, time limited: the best of its incumbent and a BBO run on the same
+     times is used, and the MILP's proven bound is printed so the ratio's worst case is visible).
+2. If the node graph runs (every executable installed): one mission through the ROS graph
+   (wall time, target <= 90 s) and the plan_route service round trip excluding planning time
+   (client-side request->response minus the planner's reported planning_time; target p99 <= 10 ms).
+
+Never fails on timing. ``--quick``: 3 missions with reduced planner settings, no ROS mission.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+
+def offline_study(n: int, quick: bool) -> list[dict]:
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO, hindsight_optimum, load_mission_graph, run_offline_mission
+    from auv_mission_manager.mission_sim import default_graph_file
+
+    sc = replace(DEFAULT_SCENARIO, graph_file=default_graph_file())
+    if quick:
+        sc = replace(sc, route_population=60, route_iterations=80, path_population=30, path_iterations=40)
+    graph = load_mission_graph(sc)
+    rows = []
+    for seed in range(1, n + 1):
+        r = run_offline_mission(sc, graph=graph, seed=seed)
+        s = r.summary()
+        h = hindsight_optimum(graph, sc, r.measured, time_limit=2.0 if quick else 6.0)
+        s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"], hindsight_exact=h["exact"],
+                 hindsight_bbo=h["bbo"])
+        rows.append(s)
+        print(f"  mission {seed:2d}: {'ok ' if s['success'] else 'FAIL'} remaining {s['remaining_time']:7.1f} s  "
+              f"priority {s['priority']:6.1f} / hindsight {h['priority']:6.1f} (bound {h['bound']:.1f})  "
+              f"replans {s['replans']}  true-collision steps {s['collision_steps']}  wall {s['wall_time']:.1f} s",
+              flush=True)
+    return rows, graph, sc
+
+
+def ros_checks(sc, graph, quick: bool) -> dict:
+    """One ROS mission + route-service round trip; {} when the graph cannot run here."""
+    out: dict = {}
+    try:
+        from auv_mission_manager.bringup import Bringup, DomainClaim, NodeSpec, executable_path
+        for pkg, exe in (("auv_route_planner", "route_planner"), ("auv_path_planner", "path_planner"),
+                         ("auv_obstacle_sim", "sonar_sim"), ("auv_obstacle_sim", "vehicle_sim"),
+                         ("auv_obstacle_sim", "obstacle_estimator"), ("auv_mission_manager", "mission_manager")):
+            executable_path(pkg, exe)
+    except Exception as exc:  # noqa: BLE001
+        out["skipped"] = f"node graph not runnable: {exc}"
+        return out
+    import tempfile
+
+    import rclpy
+    from auv_interfaces.srv import PlanRoute
+    from auv_route_planner.core.graph import write_geojson
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_mission_"))
+    gfile = sc.graph_file or str(tmp / "mission_graph.geojson")
+    if not sc.graph_file:
+        write_geojson(graph, gfile)
+    # route-service round trip
+    try:
+        with DomainClaim() as dom, Bringup([NodeSpec("auv_route_planner", "route_planner",
+                                                     params={"graph_file": gfile, "seed": 1})],
+                                           domain_id=dom.id, log_dir=tmp / "rt_logs") as b:
+            rclpy.init(domain_id=dom.id)
+            try:
+                node = rclpy.create_node("bench_mission_rt")
+                from auv_mission_manager.mission_sim import _wait_graph
+                _wait_graph(b, node, ["/plan_route"], [], 30.0)
+                cli = node.create_client(PlanRoute, "plan_route")
+                cli.wait_for_service(timeout_sec=10.0)
+                over = []
+                n = 30 if quick else 200
+                for i in range(n):
+                    req = PlanRoute.Request(start_id=sc.start_id, target_id=sc.target_id, available_time=3000.0,
+                                            solver="bbo", seed=i)
+                    t0 = time.perf_counter()
+                    fut = cli.call_async(req)
+                    while not fut.done():
+                        rclpy.spin_once(node, timeout_sec=0.01)
+                    dt = time.perf_counter() - t0
+                    resp = fut.result()
+                    over.append(dt - float(resp.planning_time))
+                over = np.array(over) * 1000.0
+                out.update(rt_p50_ms=float(np.percentile(over, 50)), rt_p99_ms=float(np.percentile(over, 99)),
+                           rt_calls=n)
+                node.destroy_node()
+            finally:
+                rclpy.try_shutdown()
+    except Exception as exc:  # noqa: BLE001
+        out["rt_error"] = str(exc)
+    if quick:
+        return out
+    # one mission through the node graph
+    try:
+        from auv_mission_manager.mission_sim import run_ros_mission
+        with DomainClaim() as dom:
+            s, log, _ = run_ros_mission(replace(sc, seed=1), graph, gfile, tmp / "ros_mission", 200.0, dom.id, quiet=True)
+        out.update(ros_success=s["success"], ros_wall=s["wall_time"], ros_remaining=s["remaining_time"],
+                   ros_reason=s["reason"], ros_replans=s["replans"])
+    except Exception as exc:  # noqa: BLE001
+        out["ros_error"] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="mission manager benchmark")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--missions", type=int, default=None)
+    ap.add_argument("--no-ros", action="store_true")
+    a = ap.parse_args(argv)
+    n = a.missions or (3 if a.quick else 10)
+    t0 = time.perf_counter()
+    print(f"bench_mission: offline study, {n} missions{' (quick settings)' if a.quick else ''}", flush=True)
+    rows, graph, sc = offline_study(n, a.quick)
+    ok = [r for r in rows if r["success"] and r["remaining_time"] >= 0]
+    rem = np.array([r["remaining_time"] for r in rows])
+    ratios = np.array([r["priority"] / r["hindsight_priority"] if r["hindsight_priority"] > 0 else math.nan for r in rows])
+    bound_ratios = np.array([r["priority"] / r["hindsight_bound"] if r["hindsight_bound"] and math.isfinite(r["hindsight_bound"]) and r["hindsight_bound"] > 0 else math.nan for r in rows])
+    res = {} if a.no_ros else ros_checks(sc, graph, a.quick)
+    print()
+    print(f"{'figure':<58} {'measured':>14} {'target / baseline':>26}")
+    print("-" * 100)
+    print(f"{'missions at the destination within budget':<58} {100.0 * len(ok) / len(rows):13.0f}% {'100 %':>26}")
+    print(f"{'mean remaining time [s]':<58} {rem.mean():14.1f} {'<= 108 s (paper 52.1 s)':>26}")
+    print(f"{'mean remaining time / budget':<58} {100 * rem.mean() / sc.budget:13.2f}% {'<= 1 % (paper 0.48 %)':>26}")
+    print(f"{'mean priority / hindsight best (exact incumbent or BBO)':<58} {100 * np.nanmean(ratios):13.1f}% {'>= 90 %':>26}")
+    print(f"{'min  priority / hindsight best':<58} {100 * np.nanmin(ratios):13.1f}% {'':>26}")
+    if np.isfinite(bound_ratios).any():
+        print(f"{'mean priority / MILP proven bound (worst case)':<58} {100 * np.nanmean(bound_ratios):13.1f}% {'':>26}")
+    print(f"{'mean replans per mission':<58} {np.mean([r['replans'] for r in rows]):14.1f} {'paper: 2 (3 route calls)':>26}")
+    print(f"{'mean planning CPU per mission [s] (route + path)':<58} "
+          f"{np.mean([r['cpu_route'] + r['cpu_path'] for r in rows]):14.2f} {'paper ~380 s':>26}")
+    print(f"{'missions with a true collision (ground truth)':<58} {sum(r['collision_steps'] > 0 for r in rows):14d} {'0':>26}")
+    if "skipped" in res:
+        print(f"{'ROS checks':<58} {'skipped':>14}   {res['skipped'][:60]}")
+    else:
+        if "rt_p99_ms" in res:
+            print(f"{'plan_route round trip minus planning, p50 [ms]':<58} {res['rt_p50_ms']:14.2f} {'':>26}")
+            print(f"{'plan_route round trip minus planning, p99 [ms]':<58} {res['rt_p99_ms']:14.2f} {'<= 10 ms':>26}")
+        elif "rt_error" in res:
+            print(f"{'plan_route round trip':<58} {'error':>14}   {res['rt_error'][:60]}")
+        if "ros_wall" in res:
+            print(f"{'one mission through the ROS graph, wall [s]':<58} {res['ros_wall']:14.1f} {'<= 90 s':>26}")
+            print(f"{'  ROS mission success / remaining [s]':<58} {str(res['ros_success']) + ' / ' + format(res['ros_remaining'], '.1f'):>14}")
+        elif "ros_error" in res:
+            print(f"{'one mission through the ROS graph':<58} {'error':>14}   {res['ros_error'][:60]}")
+    print()
+    print("per mission:")
+    from auv_mission_manager.report import study_table
+    print(study_table(rows))
+    print(f"\nbench_mission: {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

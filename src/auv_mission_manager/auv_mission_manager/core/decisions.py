@@ -1,0 +1,217 @@
+"""Pure decision functions of the mission manager (paper section 5, Fig. 5 and 7).
+
+Time accounting (all in mission seconds, the simulation / ROS clock):
+
+* ``elapsed = now - t_start``; ``remaining = budget - elapsed``. The clock is the single source
+  of truth: flying, performing tasks and any wait for a planner all consume mission time.
+* A leg is one directed edge ``q_ij`` of the route. Its **expected time** is the route planner's
+  edge time ``t_ij = d_ij / v + delta_ij`` (eq. 4), or a measured override.
+* Its **actual time** = the flight time actually flown from ``WP^i`` to ``WP^j`` (arrival minus
+  departure, measured on the clock) + the task duration ``delta_ij`` spent on the edge.
+  The paper subtracts ``T_path-flight`` from ``T_Available`` after each leg (Table 2 B); here the
+  task time is part of the leg, so a leg on a clear corridor has actual ~= expected.
+* The measured actual time of a flown edge becomes an *override* for the route planner
+  (``WaypointGraph.edge_times(overrides=...)`` semantics: flight + task duration).
+
+Every function here is pure (no clock, no state) and has its own tests.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "replan_tolerance", "should_replan", "must_divert", "update_remaining", "leg_actual_time",
+    "edges_to_exclude", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
+    "validate_route",
+]
+
+
+def replan_tolerance(expected_time: float, rel_tol: float, abs_tol: float) -> float:
+    """Allowed overrun [s] of a leg before the replan flag is raised: ``max(abs_tol, rel_tol * T_exp)``."""
+    return max(float(abs_tol), float(rel_tol) * max(float(expected_time), 0.0))
+
+
+def should_replan(flight_time: float, expected_time: float, tolerance: float) -> bool:
+    """Paper section 5: raise the replan flag when the leg's actual time exceeds its expected time.
+
+    Args:
+        flight_time: actual time of the leg [s] (flight flown + task duration).
+        expected_time: the route's expected time of the leg [s] (eq. 4 or override).
+        tolerance: allowed overrun [s], >= 0 (see :func:`replan_tolerance`).
+
+    Returns:
+        True when ``flight_time > expected_time + tolerance``. A non-finite flight time (a leg
+        that could not be measured) always asks for a replan; a non-finite expected time too.
+    """
+    if not (math.isfinite(flight_time) and math.isfinite(expected_time)):
+        return True
+    return float(flight_time) > float(expected_time) + max(0.0, float(tolerance))
+
+
+def must_divert(remaining_time: float, fastest_time_to_target: float, margin: float) -> bool:
+    """On-time termination first: go directly to the destination when there is no room left.
+
+    Returns True when ``fastest_time_to_target + margin > remaining_time`` (the fastest way to the
+    destination no longer fits the remaining time plus a safety margin), or when the target is
+    unreachable (``inf``) or any input is NaN.
+    """
+    if not (math.isfinite(remaining_time) and not math.isnan(fastest_time_to_target)):
+        return True
+    return float(fastest_time_to_target) + max(0.0, float(margin)) > float(remaining_time)
+
+
+def update_remaining(budget: float, t_start: float, now: float) -> float:
+    """Remaining mission time [s] = budget - (now - t_start)."""
+    return float(budget) - (float(now) - float(t_start))
+
+
+def leg_actual_time(flight_time: float, task_duration: float) -> float:
+    """Actual time of a leg [s] = flight time flown + task duration spent on the edge."""
+    return float(flight_time) + float(task_duration)
+
+
+def edges_to_exclude(visited_edges: Iterable[int], blocked_edges: Iterable[int] = ()) -> tuple[int, ...]:
+    """Edges the next route may not use: the visited ones (paper section 5: "the passed edges get
+    eliminated from the operation network") plus edges found blocked (no collision-free path).
+    Sorted, unique."""
+    return tuple(sorted({int(e) for e in visited_edges} | {int(e) for e in blocked_edges}))
+
+
+def rest_of_route_time(leg_times: Sequence[float], next_leg_index: int) -> float:
+    """Expected time [s] of the legs of a route from ``next_leg_index`` on."""
+    return float(sum(float(t) for t in leg_times[next_leg_index:]))
+
+
+def route_fits(route_time: float, remaining_time: float, margin: float = 0.0) -> bool:
+    """True when a route of ``route_time`` [s] can be executed: ``route_time + margin <= remaining``.
+    Never execute a route that does not fit (non-finite inputs never fit)."""
+    if not (math.isfinite(route_time) and math.isfinite(remaining_time)):
+        return False
+    return float(route_time) + max(0.0, float(margin)) <= float(remaining_time) + 1e-9
+
+
+def fastest_route_nodes(
+    graph,
+    start_id: int,
+    target_id: int,
+    speed: float,
+    excluded_edges: Iterable[int] = (),
+    overrides: Mapping[int, float] | None = None,
+    transit_only: bool = True,
+) -> tuple[float, list[int], list[int]]:
+    """Fastest start-to-target route through ``graph`` (a :class:`WaypointGraph`), Dijkstra.
+
+    Args:
+        graph: the waypoint graph (``node_ids``, ``edge_ids``, ``edge_src``, ``edge_dst``,
+            ``length``, ``duration`` arrays; node/edge index lookups).
+        speed: vehicle speed [m/s].
+        excluded_edges: edge ids that may not be used.
+        overrides: {edge_id: measured time [s]} replacing the nominal time (flight + task).
+            With ``transit_only`` the override's task share is removed (time - delta, >= d/v).
+        transit_only: True -> edge time = d/v (go directly, tasks skipped: the divert case);
+            False -> d/v + delta (eq. 4).
+
+    Returns:
+        ``(time [s], node ids, edge ids)``; ``(inf, [], [])`` when the target is unreachable,
+        ``(0, [start], [])`` when start == target.
+    """
+    start_id, target_id = int(start_id), int(target_id)
+    if not (graph.has_node(start_id) and graph.has_node(target_id)):
+        return math.inf, [], []
+    if start_id == target_id:
+        return 0.0, [start_id], []
+    excl = {int(e) for e in excluded_edges}
+    times = graph.length / float(speed)
+    if not transit_only:
+        times = times + graph.duration
+    times = np.array(times, dtype=float)
+    for eid, t in (overrides or {}).items():
+        if graph.has_edge(eid):
+            k = graph.edge_index(eid)
+            t = float(t)
+            if transit_only:
+                t = max(t - float(graph.duration[k]), float(graph.length[k]) / float(speed))
+            times[k] = t
+    n = graph.n_nodes
+    adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for k in range(graph.n_edges):
+        if int(graph.edge_ids[k]) in excl:
+            continue
+        adj[int(graph.edge_src[k])].append((int(graph.edge_dst[k]), k))
+    s, g = graph.node_index(start_id), graph.node_index(target_id)
+    dist = [math.inf] * n
+    prev_edge = [-1] * n
+    dist[s] = 0.0
+    heap = [(0.0, s)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u]:
+            continue
+        if u == g:
+            break
+        for v, k in adj[u]:
+            nd = d + times[k]
+            if nd < dist[v] - 1e-12:
+                dist[v] = nd
+                prev_edge[v] = k
+                heapq.heappush(heap, (nd, v))
+    if not math.isfinite(dist[g]):
+        return math.inf, [], []
+    edges: list[int] = []
+    nodes = [g]
+    u = g
+    while u != s:
+        k = prev_edge[u]
+        edges.append(k)
+        u = int(graph.edge_src[k])
+        nodes.append(u)
+    nodes.reverse()
+    edges.reverse()
+    return float(dist[g]), [int(graph.node_ids[i]) for i in nodes], [int(graph.edge_ids[k]) for k in edges]
+
+
+def route_cost(route_time: float, available_time: float, priorities: Sequence[float]) -> float:
+    """Normalised route cost after the paper's eq. 17 (without the compute-time term):
+
+    ``|T_route - T_available| / T_available + mean(1 / rho)`` over the route's tasks (rho > 0).
+    Dimensionless, lower is better; comparable across calls like Table 2 A's "Route Cost".
+    """
+    if not (math.isfinite(available_time) and available_time > 0):
+        return math.nan
+    term = abs(float(route_time) - float(available_time)) / float(available_time)
+    inv = [1.0 / float(p) for p in priorities if float(p) > 0]
+    return term + (float(np.mean(inv)) if inv else 0.0)
+
+
+def validate_route(
+    graph,
+    node_ids: Sequence[int],
+    edge_ids: Sequence[int],
+    start_id: int,
+    target_id: int,
+    excluded_edges: Iterable[int] = (),
+) -> str | None:
+    """Check a planner's route before executing it. Returns None when it is a simple path from
+    ``start_id`` to ``target_id`` along existing, non-excluded edges; else the reason."""
+    node_ids = [int(n) for n in node_ids]
+    edge_ids = [int(e) for e in edge_ids]
+    if not node_ids or node_ids[0] != int(start_id) or node_ids[-1] != int(target_id):
+        return f"route {node_ids} does not go from {start_id} to {target_id}"
+    if len(edge_ids) != len(node_ids) - 1:
+        return f"route has {len(node_ids)} nodes but {len(edge_ids)} edges"
+    if len(set(node_ids)) != len(node_ids) or len(set(edge_ids)) != len(edge_ids):
+        return "route repeats a node or an edge"
+    excl = {int(e) for e in excluded_edges}
+    for i, eid in enumerate(edge_ids):
+        if not graph.has_edge(eid):
+            return f"route uses unknown edge {eid}"
+        if eid in excl:
+            return f"route uses excluded edge {eid}"
+        k = graph.edge_index(eid)
+        if int(graph.node_ids[graph.edge_src[k]]) != node_ids[i] or int(graph.node_ids[graph.edge_dst[k]]) != node_ids[i + 1]:
+            return f"edge {eid} does not join {node_ids[i]} -> {node_ids[i + 1]}"
+    return None

@@ -1,0 +1,239 @@
+"""The paper's Table 2 mission log: (A) global-route calls, (B) local-path calls.
+
+Saved as one JSON document (``MissionLog.to_json`` / ``from_json``) and two CSV files
+(``<stem>_routes.csv`` and ``<stem>_paths.csv``, ``save_csv`` / ``load_csv``); printed with
+``format_tables``. Units: times in seconds, cost dimensionless (route) or seconds (path).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["RouteCallRow", "PathCallRow", "MissionLog"]
+
+
+@dataclass
+class RouteCallRow:
+    """One row of Table 2 A (a route-planner call, or a direct route computed for a divert).
+
+    Attributes:
+        call_no: route call number in the mission (1-based).
+        route_id: id of the route this call produced (0 when none).
+        start, target: node ids.
+        tasks: number of tasks on the route; weight: their total priority.
+        cost: normalised route cost (eq. 17 without compute term, see decisions.route_cost).
+        cpu_time: planning time reported by the planner [s].
+        available_time: budget the route was requested with [s].
+        route_time: expected time of the route [s].
+        valid: the route was accepted for execution.
+        sequence: node ids of the route.
+        source: "planner" (plan_route call) or "divert" (direct route, no planner call).
+        reason: why the call was made ("initial", "overrun", ...) and, when rejected, why.
+        error_code: planner error code (0 = success, see PlanRoute.srv), -1 for a timeout.
+        solver: solver used as reported by the planner.
+        gap: optimality gap (NaN when unknown).
+        mission_time: mission time of the answer [s since the mission start].
+    """
+
+    call_no: int
+    route_id: int
+    start: int
+    target: int
+    tasks: int
+    weight: float
+    cost: float
+    cpu_time: float
+    available_time: float
+    route_time: float
+    valid: bool
+    sequence: list[int] = field(default_factory=list)
+    source: str = "planner"
+    reason: str = ""
+    error_code: int = 0
+    solver: str = ""
+    gap: float = math.nan
+    mission_time: float = 0.0
+
+
+@dataclass
+class PathCallRow:
+    """One row of Table 2 B (a path-planner call for a leg, or a mid-leg replan).
+
+    Attributes:
+        route_id: route the leg belongs to; call_no: path call number within that route.
+        edge_id, start, end: the leg (edge id and its end nodes).
+        violation: collision/depth violation of the planned path (0 = free).
+        cost: path cost [s] (flight time + penalties, eq. 15-16).
+        cpu_time: planning time [s].
+        planned_flight_time: flight time of the planned path [s].
+        flight_time: flight time actually flown [s] (NaN until the leg ends).
+        task_time: task duration performed on the edge [s].
+        actual_time: flight_time + task_time [s] (the leg's actual time).
+        expected_time: the route's expected time of the leg [s].
+        available_time: remaining mission time after the leg [s].
+        replan_flag: the leg overran and a new route was requested.
+        midleg: this row is a mid-leg replan (path planner replanned during the leg).
+        valid: the planner's path was collision free.
+        divert: the leg was flown as part of a direct return (tasks skipped).
+    """
+
+    route_id: int
+    call_no: int
+    edge_id: int
+    start: int
+    end: int
+    violation: float
+    cost: float
+    cpu_time: float
+    planned_flight_time: float
+    flight_time: float = math.nan
+    task_time: float = 0.0
+    actual_time: float = math.nan
+    expected_time: float = math.nan
+    available_time: float = math.nan
+    replan_flag: bool = False
+    midleg: bool = False
+    valid: bool = True
+    divert: bool = False
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(v, list):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def _from_json_value(tp: Any, v: Any) -> Any:
+    if v is None and tp in (float, "float"):
+        return math.nan
+    if v in ("inf", "-inf") and tp in (float, "float"):
+        return float(v)
+    return v
+
+
+def _coerce(cls, key: str, raw: str) -> Any:
+    tp = {f.name: f.type for f in dataclasses.fields(cls)}[key]
+    tp = tp if isinstance(tp, str) else getattr(tp, "__name__", str(tp))
+    if tp == "int":
+        return int(raw)
+    if tp == "float":
+        return float(raw) if raw not in ("", "nan", "None") else math.nan
+    if tp == "bool":
+        return raw in ("1", "True", "true", "yes")
+    if tp.startswith("list"):
+        return [int(x) for x in raw.split("-") if x != ""]
+    return raw
+
+
+@dataclass
+class MissionLog:
+    """Table 2 of one mission: route calls (A) and path calls (B), plus free-form metadata."""
+
+    routes: list[RouteCallRow] = field(default_factory=list)
+    paths: list[PathCallRow] = field(default_factory=list)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    # ---------------------------------------------------------------- JSON
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "meta": {k: _jsonable(v) for k, v in self.meta.items()},
+            "routes": [{k: _jsonable(v) for k, v in dataclasses.asdict(r).items()} for r in self.routes],
+            "paths": [{k: _jsonable(v) for k, v in dataclasses.asdict(p).items()} for p in self.paths],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MissionLog":
+        def rows(kind, items):
+            types = {f.name: f.type for f in dataclasses.fields(kind)}
+            return [kind(**{k: _from_json_value(types[k], v) for k, v in it.items() if k in types})
+                    for it in items]
+        return cls(rows(RouteCallRow, d.get("routes", [])), rows(PathCallRow, d.get("paths", [])),
+                   dict(d.get("meta", {})))
+
+    def to_json(self, path: str | Path | None = None, indent: int = 2) -> str:
+        text = json.dumps(self.to_dict(), indent=indent)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_json(cls, text_or_path: str | Path) -> "MissionLog":
+        p = Path(text_or_path) if not str(text_or_path).lstrip().startswith("{") else None
+        text = p.read_text() if p is not None else str(text_or_path)
+        return cls.from_dict(json.loads(text))
+
+    # ---------------------------------------------------------------- CSV
+    def save_csv(self, stem: str | Path) -> tuple[Path, Path]:
+        """Write ``<stem>_routes.csv`` and ``<stem>_paths.csv``; returns both paths.
+        Route sequences are written as ``1-24-7``."""
+        stem = Path(stem)
+        out = []
+        for suffix, kind, rows in (("_routes.csv", RouteCallRow, self.routes),
+                                   ("_paths.csv", PathCallRow, self.paths)):
+            p = stem.with_name(stem.name + suffix)
+            names = [f.name for f in dataclasses.fields(kind)]
+            with open(p, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(names)
+                for r in rows:
+                    vals = []
+                    for n in names:
+                        v = getattr(r, n)
+                        vals.append("-".join(str(x) for x in v) if isinstance(v, list) else
+                                    (repr(v) if isinstance(v, float) else v))
+                    w.writerow(vals)
+            out.append(p)
+        return out[0], out[1]
+
+    @classmethod
+    def load_csv(cls, stem: str | Path) -> "MissionLog":
+        stem = Path(stem)
+        parts = []
+        for suffix, kind in (("_routes.csv", RouteCallRow), ("_paths.csv", PathCallRow)):
+            with open(stem.with_name(stem.name + suffix), newline="") as fh:
+                parts.append([kind(**{k: _coerce(kind, k, v) for k, v in row.items()})
+                              for row in csv.DictReader(fh)])
+        return cls(parts[0], parts[1])
+
+    # ---------------------------------------------------------------- tables
+    def format_tables(self) -> str:
+        """Table 2 A and B as fixed-width text."""
+        def f(v, nd=1):
+            if isinstance(v, bool):
+                return "Yes" if v else "No"
+            if isinstance(v, float):
+                return "nan" if math.isnan(v) else f"{v:.{nd}f}"
+            return str(v)
+
+        a_head = ["Call", "Start", "Target", "Tasks", "Weight", "Cost", "T_CPU", "T_Avail",
+                  "T_Route", "Valid", "Source", "Sequence / reason"]
+        a_rows = [[f(r.call_no), f(r.start), f(r.target), f(r.tasks), f(r.weight, 1), f(r.cost, 3),
+                   f(r.cpu_time, 3), f(r.available_time), f(r.route_time), f(r.valid), r.source,
+                   ("-".join(str(x) for x in r.sequence) or "-") + (f"  ({r.reason})" if r.reason else "")]
+                  for r in self.routes]
+        b_head = ["Route", "PP", "Edge", "Leg", "Violation", "Cost", "T_CPU", "T_plan", "T_flight",
+                  "T_task", "T_actual", "T_Expected", "T_Avail", "Replan", "Mid", "Divert"]
+        b_rows = [[f(p.route_id), f(p.call_no), f(p.edge_id), f"{p.start}-{p.end}",
+                   f"{p.violation:.6f}" if math.isfinite(p.violation) else f(p.violation),
+                   f(p.cost), f(p.cpu_time, 3), f(p.planned_flight_time), f(p.flight_time),
+                   f(p.task_time), f(p.actual_time), f(p.expected_time), f(p.available_time),
+                   "1" if p.replan_flag else "0", "1" if p.midleg else "0", "1" if p.divert else "0"]
+                  for p in self.paths]
+
+        def table(title, head, rows):
+            w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
+            lines = [title, "  ".join(h.rjust(w[i]) for i, h in enumerate(head)),
+                     "  ".join("-" * x for x in w)]
+            lines += ["  ".join(c.rjust(w[i]) if i < len(head) - 1 else c for i, c in enumerate(r))
+                      for r in rows]
+            return "\n".join(lines)
+
+        return (table("Table 2 A. Global route calls", a_head, a_rows) + "\n\n"
+                + table("Table 2 B. Local path calls", b_head, b_rows))

@@ -1,0 +1,520 @@
+"""Offline mission: the SAME :class:`MissionStateMachine` driven synchronously in one process.
+
+The driver executes the machine's commands against the real cores, stepping simulated time:
+
+* ``RequestRoute``  -> ``auv_route_planner.core.planner.plan_route`` (BBO / exact / auto).
+* ``RequestPath``   -> ``auv_path_planner.core.planner.plan_path`` with an ``ObstacleField`` made
+  of the estimator's confirmed tracks (``TrackManager.tracks(...).to_field()``) plus the leg's
+  STATIC_KNOWN obstacles (the "offline map" of the paper's first obstacle kind).
+* ``FlyPath``       -> ``VehicleFollower`` steps of ``dt`` seconds; every step the leg's ground-truth
+  ``World`` is pinged by the ``SonarModel`` and the pings feed the ``TrackManager``. Every
+  ``replan_check_interval`` the rest of the active path is checked against the predicted
+  keep-outs of the tracks; when it is cut, the rest of the leg is replanned from the vehicle's
+  position (what the ``path_planner`` node does) and handed to the machine as ``MidLegReplan``.
+  Arrival = within ``arrival_radius`` of the leg goal (or end of the path) -> ``LegArrived``.
+* ``PerformTask``   -> the clock advances by the task duration (vehicle holding) -> ``TaskCompleted``.
+
+Obstacles are placed per leg with ``World.add_leg`` (eq. 13, the one scenario generator), when
+the leg is first requested, with ``t0`` = its departure time, so moving ones cross the leg in the
+operating window. Each leg corridor has its own ``World`` (the sonar only ever sees the obstacles
+of the corridor it flies; this keeps 10^4 simulation steps per mission cheap).
+
+Planning is instantaneous in mission time here (the ROS graph pays planning on the clock).
+Determinism: every random stream is spawned from ``numpy.random.default_rng(seed)``; the
+machine's ``trace`` (every decision, with mission times) is identical for the same seed.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import state_machine as smod
+from .log import MissionLog
+from .state_machine import (
+    Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig, MissionResultInfo,
+    MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath,
+    RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick)
+
+__all__ = ["MissionScenario", "OfflineMissionResult", "run_offline_mission", "route_info_from_result",
+           "path_info_from_result", "load_mission_graph", "hindsight_optimum", "DEFAULT_SCENARIO"]
+
+
+@dataclass(frozen=True)
+class MissionScenario:
+    """A mission scenario (the main job's ``--scenario`` JSON file has these keys).
+
+    Attributes:
+        name: label.
+        graph_file: GeoJSON mission graph; "" = the route planner's installed mission graph, or
+            (when not installed) a generated paper graph (``graph_nodes``/``graph_edges``/``graph_seed``).
+        graph_nodes, graph_edges, graph_seed: generated graph (paper 6C: 40 nodes, 1320 edges).
+        start_id, target_id: mission start / destination waypoints (paper: 1 and 40).
+        budget: mission available time T_Available [s] (paper 10800).
+        speed: vehicle speed [m/s] (paper 3).
+        seed: mission seed (obstacles, sonar, planners).
+        obstacle_kinds: leg scenario kinds drawn per leg ("static", "moving", "current").
+        obstacle_leg_probability: probability that a leg corridor gets obstacles [0, 1].
+        obstacles_per_leg: (min, max) obstacles on a leg that gets obstacles.
+        dt: simulation step [s]; replan_check_interval: mid-leg path check period [s].
+        midleg_horizon: only a cut of the active path within this many seconds ahead triggers a
+            mid-leg replan [s]; midleg_min_interval: minimum time between mid-leg replans [s].
+        max_track_sigma: confirmed tracks whose largest position sigma now exceeds this are
+            left out of the planner's field [m].
+        arrival_radius: leg done within this distance of the leg goal [m].
+        sonar_max_range: sonar range [m]; sonar_fov_deg: horizontal field of view [deg].
+        route_solver: route planner solver ("bbo", "exact", "auto"); route_time_limit [s].
+        route_population, route_iterations: BBO settings (paper 150, 300).
+        path_population, path_iterations: path BBO settings (paper 50, 100).
+        replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction:
+            MissionConfig fields.
+    """
+
+    name: str = "paper-6C"
+    graph_file: str = ""
+    graph_nodes: int = 40
+    graph_edges: int = 1320
+    graph_seed: int = 1
+    start_id: int = 1
+    target_id: int = 40
+    budget: float = 10800.0
+    speed: float = 3.0
+    seed: int = 1
+    obstacle_kinds: tuple = ("static", "moving", "current")
+    obstacle_leg_probability: float = 0.5
+    obstacles_per_leg: tuple = (2, 6)
+    dt: float = 1.0
+    replan_check_interval: float = 5.0
+    midleg_horizon: float = 180.0
+    midleg_min_interval: float = 15.0
+    max_track_sigma: float = 20.0
+    arrival_radius: float = 5.0
+    sonar_max_range: float = 400.0
+    sonar_fov_deg: float = 130.0
+    route_solver: str = "bbo"
+    route_time_limit: float = 5.0
+    route_population: int = 150
+    route_iterations: int = 300
+    path_population: int = 50
+    path_iterations: int = 100
+    replan_rel_tol: float = 0.01
+    replan_abs_tol: float = 5.0
+    divert_margin: float = 30.0
+    route_reserve: float = 0.0
+    route_reserve_fraction: float = 0.04
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "obstacle_kinds", tuple(self.obstacle_kinds))
+        object.__setattr__(self, "obstacles_per_leg", tuple(int(v) for v in self.obstacles_per_leg))
+        for name in ("budget", "speed", "dt", "replan_check_interval", "arrival_radius",
+                     "sonar_max_range", "route_time_limit"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"MissionScenario.{name} must be finite and > 0, got {v}")
+        if not 0.0 <= self.obstacle_leg_probability <= 1.0:
+            raise ValueError("MissionScenario.obstacle_leg_probability must be in [0, 1]")
+        lo, hi = self.obstacles_per_leg
+        if not 0 <= lo <= hi:
+            raise ValueError("MissionScenario.obstacles_per_leg must be (min, max) with 0 <= min <= max")
+        for k in self.obstacle_kinds:
+            if k not in ("static", "moving", "current"):
+                raise ValueError(f"MissionScenario.obstacle_kinds: unknown kind {k!r}")
+        self.mission_config()
+
+    def mission_config(self) -> MissionConfig:
+        return MissionConfig(speed=self.speed, replan_rel_tol=self.replan_rel_tol,
+                             replan_abs_tol=self.replan_abs_tol, divert_margin=self.divert_margin,
+                             route_reserve=self.route_reserve,
+                             route_reserve_fraction=self.route_reserve_fraction)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["obstacle_kinds"] = list(self.obstacle_kinds)
+        d["obstacles_per_leg"] = list(self.obstacles_per_leg)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "MissionScenario":
+        names = {f.name for f in fields(cls)}
+        bad = set(d) - names
+        if bad:
+            raise ValueError(f"mission scenario: unknown field {sorted(bad)[0]!r}")
+        return cls(**d)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "MissionScenario":
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read mission scenario: {exc}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: mission scenario must be a JSON object")
+        try:
+            return cls.from_dict(data)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+
+DEFAULT_SCENARIO = MissionScenario()
+
+
+def load_mission_graph(scenario: MissionScenario, default_file: str | Path | None = None):
+    """The scenario's WaypointGraph: its ``graph_file``, else ``default_file``, else generated."""
+    from auv_route_planner.core.graph import load_geojson
+    f = scenario.graph_file or (str(default_file) if default_file else "")
+    if f:
+        return load_geojson(f)
+    from auv_route_planner.core.generate import make_paper_graph
+    return make_paper_graph(scenario.graph_nodes, np.random.default_rng(scenario.graph_seed),
+                            n_edges=scenario.graph_edges, name="generated-mission-graph")
+
+
+# ---------------------------------------------------------------------------- conversions
+def route_info_from_result(res) -> RouteInfo | None:
+    """RouteInfo from an ``auv_route_planner.core.planner.RouteResult`` (None without a route)."""
+    if not res.node_ids:
+        return None
+    return RouteInfo(node_ids=tuple(int(n) for n in res.node_ids), edge_ids=tuple(int(e) for e in res.edge_ids),
+                     leg_times=tuple(float(t) for t in res.leg_times), route_time=float(res.route_time),
+                     priority=float(res.priority), n_tasks=int(res.tasks), valid=bool(res.valid),
+                     available_time=float(res.available_time), cpu_time=float(res.planning_time),
+                     solver=str(res.solver), gap=float(res.gap))
+
+
+def path_info_from_result(res) -> PathInfo:
+    """PathInfo from an ``auv_path_planner.core.planner.PathResult``."""
+    return PathInfo(points=np.asarray(res.points, float), times=np.asarray(res.times, float),
+                    flight_time=float(res.flight_time), length=float(res.length),
+                    violation=float(res.violation), valid=bool(res.valid), cost=float(res.cost),
+                    cpu_time=float(res.planning_time), min_clearance=float(res.min_clearance),
+                    history=res.history)
+
+
+# ---------------------------------------------------------------------------- result
+@dataclass
+class OfflineMissionResult:
+    """Everything one offline mission produced.
+
+    ``result``: the machine's result; ``log``: Table 2; ``trace``: the machine's decisions;
+    ``route_requests``: every RequestRoute issued; ``replan_flags``: every RaiseReplanFlag;
+    ``legs``: per flown leg a dict (edge, nodes, planned paths, flown track, obstacle specs,
+    min true clearance [m], collision steps); ``route_histories``/``path_histories``: planner
+    convergence; ``measured``: edge id -> actual time [s]; ``cpu_route``/``cpu_path``: planning
+    CPU [s]; ``wall_time`` [s]; ``min_clearance``: smallest true clearance over the mission [m].
+    """
+
+    scenario: MissionScenario
+    result: MissionResultInfo
+    log: MissionLog
+    trace: list[str]
+    route_requests: list[RequestRoute]
+    replan_flags: list[RaiseReplanFlag]
+    legs: list[dict]
+    route_histories: list[list[float]]
+    path_histories: list[dict]
+    routes: list[RouteInfo]
+    measured: dict[int, float]
+    cpu_route: float
+    cpu_path: float
+    wall_time: float
+    min_clearance: float
+    collision_steps: int
+    visited_edges: list[int] = field(default_factory=list)
+    blocked_edges: list[int] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        r = self.result
+        return {
+            "success": r.success, "reason": r.reason, "final_route": list(r.final_route),
+            "tasks_done": list(r.tasks_done), "n_tasks": len(r.tasks_done),
+            "priority": r.priority_collected, "elapsed_time": r.elapsed_time,
+            "remaining_time": r.remaining_time, "route_calls": r.route_calls,
+            "path_calls": r.path_calls, "replans": r.replans, "cpu_route": self.cpu_route,
+            "cpu_path": self.cpu_path, "wall_time": self.wall_time,
+            "min_true_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
+            "collision_steps": self.collision_steps, "seed": self.scenario.seed,
+            "budget": self.scenario.budget,
+        }
+
+
+# ---------------------------------------------------------------------------- driver
+class _OfflineDriver:
+    def __init__(self, graph, scenario: MissionScenario, rng: np.random.Generator) -> None:
+        from auv_obstacle_sim.core.estimator import TrackManager
+        from auv_obstacle_sim.core.sonar import SonarModel
+        from auv_obstacle_sim.core.vehicle import VehicleConfig, VehicleFollower
+        from auv_path_planner.core.planner import PathPlannerConfig
+        from auv_route_planner.core.planner import PlannerConfig
+
+        self.graph = graph
+        self.sc = scenario
+        seeds = rng.integers(0, 2 ** 63 - 1, size=6)
+        self.rng_route = np.random.default_rng(seeds[0])
+        self.rng_path = np.random.default_rng(seeds[1])
+        self.rng_world = np.random.default_rng(seeds[2])
+        self.rng_sonar = np.random.default_rng(seeds[3])
+        self.rng_place = np.random.default_rng(seeds[4])
+        self.route_cfg = PlannerConfig(solver=scenario.route_solver, population=scenario.route_population,
+                                       iterations=scenario.route_iterations, speed=scenario.speed,
+                                       time_limit=scenario.route_time_limit)
+        self.path_cfg = PathPlannerConfig(speed=scenario.speed, population=scenario.path_population,
+                                          iterations=scenario.path_iterations)
+        self.sonar = SonarModel(max_range=scenario.sonar_max_range,
+                                horizontal_fov=math.radians(scenario.sonar_fov_deg))
+        self.tracker = TrackManager()
+        start = graph.positions[graph.node_index(scenario.start_id)]
+        self.vehicle = VehicleFollower(start, config=VehicleConfig(speed=scenario.speed))
+        self.t = 0.0
+        self.worlds: dict[int, Any] = {}
+        self.known: dict[int, Any] = {}          # edge -> ObstacleField of STATIC_KNOWN obstacles
+        self.sm = MissionStateMachine(graph, scenario.mission_config())
+        self.ping_id = 0
+        self.route_requests: list[RequestRoute] = []
+        self.flags: list[RaiseReplanFlag] = []
+        self.legs: list[dict] = []
+        self.route_hist: list[list[float]] = []
+        self.path_hist: list[dict] = []
+        self.routes: list[RouteInfo] = []
+        self.cpu_route = 0.0
+        self.cpu_path = 0.0
+        self.min_clear = math.inf
+        self.collisions = 0
+        self.finished = False
+        self._last_midleg = -math.inf
+
+    # ---------------------------------------------------------------- world
+    def _world_for(self, edge_id: int, a, b):
+        from auv_obstacle_sim.core.world import World
+        from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind
+        if edge_id not in self.worlds:
+            w = World((), rng=np.random.default_rng(self.rng_world.integers(0, 2 ** 63 - 1)))
+            lo, hi = self.sc.obstacles_per_leg
+            if self.rng_place.random() < self.sc.obstacle_leg_probability and hi > 0 and self.sc.obstacle_kinds:
+                kind = self.sc.obstacle_kinds[int(self.rng_place.integers(len(self.sc.obstacle_kinds)))]
+                n = int(self.rng_place.integers(lo, hi + 1))
+                w.add_leg(a, b, kind, n, rng=self.rng_place, depart_time=self.t, speed=self.sc.speed)
+            self.worlds[edge_id] = w
+            self.known[edge_id] = ObstacleField.from_specs(
+                [s for s in w.specs if s.kind == ObstacleKind.STATIC_KNOWN])
+        return self.worlds[edge_id]
+
+    def _field(self, edge_id: int):
+        from auv_path_planner.core.obstacles import ObstacleField
+        tr = self.tracker.tracks(confirmed_only=True, t=self.t)
+        f = tr.to_field() if tr.n else ObstacleField.empty()
+        if len(f):
+            # tracks whose position is no longer known (coasted, sigma above the limit) are
+            # dropped: their growing keep-outs would block the whole neighbourhood
+            sig = np.sqrt(np.maximum(np.linalg.eigvalsh(np.asarray(tr.covariance)[:, :3, :3])[:, -1], 0.0))
+            keep = sig <= self.sc.max_track_sigma
+            f = f.subset(keep) if not keep.all() else f
+        known = self.known.get(edge_id)
+        return f + known if known is not None and len(known) else f
+
+    # ---------------------------------------------------------------- commands
+    def run(self, start_id: int, target_id: int, budget: float) -> None:
+        pending = list(self.sm.handle(GoalReceived(self.t, start_id, target_id, budget)))
+        while pending and not self.finished:
+            cmd = pending.pop(0)
+            pending.extend(self._execute(cmd))
+
+    def _execute(self, cmd) -> list:
+        if isinstance(cmd, RequestRoute):
+            return self._route(cmd)
+        if isinstance(cmd, RequestPath):
+            return self._path(cmd)
+        if isinstance(cmd, FlyPath):
+            return self._fly(cmd)
+        if isinstance(cmd, PerformTask):
+            self.t = max(self.t, float(cmd.until))
+            self.vehicle.step(float(cmd.duration))
+            return self.sm.handle(TaskCompleted(self.t))
+        if isinstance(cmd, RaiseReplanFlag):
+            self.flags.append(cmd)
+            return []
+        if isinstance(cmd, StopVehicle):
+            self.vehicle.set_path([self.vehicle.position])
+            return []
+        if isinstance(cmd, Finish):
+            self.finished = True
+            return []
+        return []
+
+    def _route(self, cmd: RequestRoute) -> list:
+        from auv_route_planner.core.planner import RouteRequest, plan_route
+        self.route_requests.append(cmd)
+        req = RouteRequest(start=cmd.start_id, target=cmd.target_id, available_time=cmd.available_time,
+                           speed=self.sc.speed, excluded_edge_ids=tuple(cmd.excluded_edge_ids),
+                           edge_time_overrides=dict(zip(cmd.override_edge_ids, cmd.override_edge_times)))
+        res = plan_route(self.graph, req, self.route_cfg, self.rng_route)
+        self.cpu_route += float(res.planning_time)
+        self.route_hist.append(list(getattr(res, "history", []) or []))
+        info = route_info_from_result(res)
+        if info is not None and int(res.status) == 0:
+            self.routes.append(info)
+        return self.sm.handle(RouteAnswer(self.t, cmd.request_id, int(res.status), res.message,
+                                          route=info if int(res.status) == 0 else None,
+                                          cpu_time=float(res.planning_time)))
+
+    def _plan(self, start, goal, edge_id: int):
+        from auv_path_planner.core.planner import plan_path
+        res = plan_path(start, goal, self.t, self._field(edge_id), self.path_cfg, self.rng_path)
+        self.cpu_path += float(res.planning_time)
+        self.path_hist.append({k: np.asarray(v).tolist() for k, v in (res.history or {}).items()})
+        return res
+
+    def _path(self, cmd: RequestPath) -> list:
+        self._world_for(cmd.edge_id, cmd.start, cmd.goal)
+        try:
+            res = self._plan(cmd.start, cmd.goal, cmd.edge_id)
+        except ValueError as exc:
+            return self.sm.handle(PathAnswer(self.t, cmd.request_id, 1, str(exc)))
+        code = 0 if res.valid else smod.ERR_NO_COLLISION_FREE_PATH
+        return self.sm.handle(PathAnswer(self.t, cmd.request_id, code, res.reason,
+                                         path=path_info_from_result(res)))
+
+    def _fly(self, cmd: FlyPath) -> list:
+        """Fly until the leg goal is reached (or the machine stops the flight)."""
+        self.vehicle.set_path(cmd.path.points)
+        if cmd.midleg:
+            self._leg["plans"].append(np.asarray(cmd.path.points).tolist())
+            return []                      # the flight loop that got the replan keeps going
+        world = self.worlds[cmd.edge_id]
+        goal = np.asarray(cmd.goal, float)
+        t_dep = self.t
+        self._leg = leg = {"edge_id": cmd.edge_id, "start": cmd.start_id, "end": cmd.end_id,
+                           "t_depart": t_dep, "plans": [np.asarray(cmd.path.points).tolist()],
+                           "track": [self.vehicle.position.tolist()],
+                           "obstacles": [s.to_dict() for s in world.specs], "min_clearance": math.inf,
+                           "collision_steps": 0, "midleg_replans": 0}
+        self.legs.append(leg)
+        dt = self.sc.dt
+        speed = self.sc.speed
+        next_check = self.t + self.sc.replan_check_interval
+        n_obs = len(world)
+        reach = self.sonar.max_range + 250.0
+        while True:
+            st = self.vehicle.state()
+            left = max(st.path_length - st.distance_along, 0.0)
+            h = min(dt, left / speed) if left > 0 else dt
+            st = self.vehicle.step(h)
+            self.t += h
+            pos = st.pose.position
+            if n_obs:
+                truth = world.truth_at(self.t)
+                d = np.linalg.norm(truth.positions - pos, axis=1)
+                clear = float(np.min(d - truth.radii))
+                leg["min_clearance"] = min(leg["min_clearance"], clear)
+                if clear < 0:
+                    leg["collision_steps"] += 1
+                if float(np.min(d)) < reach or len(self.tracker):
+                    self.ping_id += 1
+                    ping = self.sonar.ping(self.t, st.pose, truth, self.rng_sonar, self.ping_id)
+                    self.tracker.process(ping, now=self.t)
+            if len(leg["track"]) < 2000 and (int(self.t) % 20 == 0):
+                leg["track"].append(pos.tolist())
+            dist_goal = float(np.linalg.norm(pos - goal))
+            if dist_goal <= self.sc.arrival_radius or st.done:
+                leg["track"].append(pos.tolist())
+                cmds = self.sm.handle(LegArrived(self.t, flight_time=self.t - t_dep))
+                self.min_clear = min(self.min_clear, leg["min_clearance"])
+                self.collisions += leg["collision_steps"]
+                return cmds
+            out = self.sm.handle(Tick(self.t))
+            if out:
+                return out
+            if self.t >= next_check and n_obs:
+                next_check = self.t + self.sc.replan_check_interval
+                out = self._check_midleg(cmd.edge_id, pos, goal)
+                if out is not None:
+                    leg["midleg_replans"] += 1
+                    rest = [c for c in out if not (isinstance(c, FlyPath) and c.midleg)]
+                    for c in out:
+                        if isinstance(c, FlyPath) and c.midleg:
+                            self._fly(c)
+                    if rest:
+                        return rest
+
+    def _check_midleg(self, edge_id: int, pos: np.ndarray, goal: np.ndarray):
+        """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
+        from auv_obstacle_sim.core.estimator import TrackManager  # noqa: F401 (documented dependency)
+        field = self._field(edge_id)
+        if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
+            return None
+        st = self.vehicle.state()
+        pts = np.asarray(self.vehicle._pts)        # the follower's active polyline
+        cum = np.asarray(self.vehicle._cum)
+        s0 = st.distance_along
+        total = float(cum[-1])
+        if total - s0 < 1.0:
+            return None
+        s = np.arange(s0, total, 10.0)
+        s = np.append(s, total)
+        samples = np.stack([np.interp(s, cum, pts[:, i]) for i in range(3)], axis=1)
+        times = self.t + (s - s0) / self.sc.speed
+        clear = field.clearance(samples, times)
+        ahead = times <= self.t + self.sc.midleg_horizon
+        if not np.any(ahead) or float(np.min(clear[ahead])) >= 0.0:
+            return None
+        if self.t - self._last_midleg < self.sc.midleg_min_interval:
+            return None
+        self._last_midleg = self.t
+        try:
+            res = self._plan(pos, goal, edge_id)
+        except ValueError:
+            return None
+        if not res.valid:
+            # keep the active path unless the new one is less in conflict with the predictions
+            from auv_path_planner.core.planner import evaluate_path
+            cur_viol = evaluate_path(samples, self.t, field, self.path_cfg)[1]
+            if float(res.violation) >= float(cur_viol):
+                return None
+        return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
+
+
+def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None,
+                        seed: int | None = None) -> OfflineMissionResult:
+    """Run one mission of ``scenario`` (seed override optional) offline and return everything.
+
+    Same scenario and seed -> same mission, decision for decision (``trace``)."""
+    if seed is not None:
+        scenario = replace(scenario, seed=int(seed))
+    if graph is None:
+        graph = load_mission_graph(scenario)
+    wall0 = time.perf_counter()
+    drv = _OfflineDriver(graph, scenario, np.random.default_rng(scenario.seed))
+    drv.sm.log.meta.update(mode="offline", scenario=scenario.name, seed=scenario.seed)
+    drv.run(scenario.start_id, scenario.target_id, scenario.budget)
+    sm = drv.sm
+    return OfflineMissionResult(
+        scenario=scenario, result=sm.result(), log=sm.log, trace=list(sm.trace),
+        route_requests=drv.route_requests, replan_flags=drv.flags, legs=drv.legs,
+        route_histories=drv.route_hist, path_histories=drv.path_hist, routes=drv.routes,
+        measured=dict(sm.measured), cpu_route=drv.cpu_route, cpu_path=drv.cpu_path,
+        wall_time=time.perf_counter() - wall0, min_clearance=drv.min_clear,
+        collision_steps=drv.collisions, visited_edges=list(sm.visited_edges),
+        blocked_edges=list(sm.blocked_edges))
+
+
+def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],
+                      time_limit: float = 10.0, rng_seed: int = 0) -> dict:
+    """The hindsight optimum: the best route from start to target on the edge times actually
+    flown (``measured`` overrides, nominal eq. 4 elsewhere) within the budget, by the route
+    planner's exact mode (MILP, time-limited; its proven bound is reported) and, as a lower
+    bound when the MILP stops on an incumbent, the BBO on the same times. Returns
+    ``{"priority": best known, "bound": proven upper bound or NaN, "exact": ..., "bbo": ...}``."""
+    from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
+    req = RouteRequest(scenario.start_id, scenario.target_id, scenario.budget, speed=scenario.speed,
+                       edge_time_overrides=dict(measured))
+    ex = plan_route(graph, req, PlannerConfig(solver="exact", time_limit=time_limit, speed=scenario.speed),
+                    np.random.default_rng(rng_seed))
+    bb = plan_route(graph, req, PlannerConfig(solver="bbo", speed=scenario.speed), np.random.default_rng(rng_seed))
+    pe = float(ex.priority) if int(ex.status) == 0 else 0.0
+    pb = float(bb.priority) if int(bb.status) == 0 else 0.0
+    return {"priority": max(pe, pb), "bound": float(ex.upper_bound), "exact": pe, "bbo": pb,
+            "exact_gap": float(ex.gap), "exact_solver": ex.solver}

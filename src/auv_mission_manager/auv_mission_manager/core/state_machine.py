@@ -1,0 +1,922 @@
+"""Event-driven mission state machine (paper section 5, Fig. 5 and 7). Pure: no rclpy, no clock.
+
+The machine consumes :class:`Event` objects (each carrying the mission clock ``now`` [s]) and
+returns lists of :class:`Command` objects that a *driver* executes: the ROS node
+(``mission_manager_node``) asynchronously, the offline mission (``core.offline``) synchronously
+against the planner and simulator cores. Both drivers use this one class, so they share every
+decision.
+
+States (values equal ``auv_interfaces/msg/MissionStatus`` ``STATE_*``)::
+
+    IDLE --Goal--> PLANNING_ROUTE --RouteAnswer ok--> PLANNING_PATH --PathAnswer ok--> FOLLOWING
+    FOLLOWING --LegArrived [task]--> FOLLOWING (PerformTask) --TaskCompleted--> (waypoint decision)
+    waypoint decision:
+        at destination                         -> DONE
+        leg overran (should_replan)            -> REPLANNING (RaiseReplanFlag + RequestRoute)
+        rest of route no longer fits           -> REPLANNING (RaiseReplanFlag + RequestRoute)
+        otherwise                              -> PLANNING_PATH (next leg)
+    whenever a new route is needed: fastest way unreachable / over remaining -> FAILED;
+        must_divert (no room for tasks)        -> direct route (fastest, tasks skipped), no planner call
+    REPLANNING --RouteAnswer ok--> PLANNING_PATH
+    RouteAnswer error / timeout / infeasible / over remaining -> direct route (or FAILED)
+    PathAnswer error or no collision-free path (after retries) -> edge blocked -> new route
+    Tick: remaining < 0 or a leg far over its expected time -> FAILED (StopVehicle)
+    Cancel (any active state) -> ABORTED (StopVehicle)
+    terminal states DONE / FAILED / ABORTED accept a new Goal (the machine is reset).
+
+Answers carry the ``request_id`` of the command they answer; stale answers (a timed-out request
+answered late, a replanned path of a leg already done) are ignored and counted in ``dropped``.
+
+Time accounting: see :mod:`auv_mission_manager.core.decisions`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import IntEnum
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import decisions as dec
+from .log import MissionLog, PathCallRow, RouteCallRow
+
+__all__ = [
+    "State", "MissionConfig", "RouteInfo", "PathInfo", "MissionStatusInfo", "MissionResultInfo",
+    "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
+    "MidLegReplan", "BudgetChanged", "Tick", "Cancel",
+    "Command", "RequestRoute", "RequestPath", "FlyPath", "PerformTask", "RaiseReplanFlag",
+    "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_NO_FEASIBLE_ROUTE",
+    "ERR_NO_COLLISION_FREE_PATH",
+]
+
+ERR_TIMEOUT = -1                   # driver-side: no answer within timeout after all retries
+ERR_NO_FEASIBLE_ROUTE = 5          # PlanRoute.srv NO_FEASIBLE_ROUTE
+ERR_NO_COLLISION_FREE_PATH = 2     # PlanPath.srv NO_COLLISION_FREE_PATH
+
+
+class State(IntEnum):
+    """Mission states; values equal ``MissionStatus.STATE_*``."""
+
+    IDLE = 0
+    PLANNING_ROUTE = 1
+    PLANNING_PATH = 2
+    FOLLOWING = 3
+    REPLANNING = 4
+    DONE = 5
+    FAILED = 6
+    ABORTED = 7
+
+
+TERMINAL = (State.DONE, State.FAILED, State.ABORTED)
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Decision parameters of the mission manager.
+
+    Attributes:
+        speed: vehicle speed v [m/s] (eq. 4), > 0.
+        replan_rel_tol: relative leg overrun tolerated before the replan flag [-], >= 0.
+        replan_abs_tol: absolute leg overrun tolerated before the replan flag [s], >= 0.
+        divert_margin: on-time termination margin [s], >= 0: divert when
+            fastest-to-destination + margin > remaining (when a new route is needed).
+        route_reserve: time withheld from the route planner's budget [s], >= 0
+            (covers planning waits and small overruns; available = remaining - reserve).
+        route_reserve_fraction: fraction of the remaining time also withheld [-], in [0, 0.5]
+            (slack for obstacle detours; it shrinks as the mission nears its end).
+        path_retries: extra plan_path attempts for a leg after an error / no collision-free path.
+        max_path_failures: consecutive legs without a usable path before the mission fails.
+        leg_timeout_factor: a leg fails when it lasts longer than factor * expected +
+            leg_timeout_abs [s] (vehicle stuck), > 1.
+        leg_timeout_abs: see above [s], >= 0.
+        override_reverse_edges: also send the measured time of a flown corridor as an override
+            for the reverse edge (j -> i) in the next route request.
+        accept_violation: on the last attempt for a leg, a path the planner marks not collision
+            free is still flown when its violation is at most this [m] (typically the vehicle
+            waits at a waypoint just inside a predicted keep-out - radius + k-sigma margin - and
+            the least-violation path is the way out); 0 = only collision-free paths.
+        escape_violation: after ``max_path_failures`` consecutive legs without a usable path, the
+            least-violation path of the last leg is flown when its violation is at most this [m]
+            (an escape, noted in the trace); otherwise the mission fails with the reason.
+    """
+
+    speed: float = 3.0
+    replan_rel_tol: float = 0.01
+    replan_abs_tol: float = 5.0
+    divert_margin: float = 30.0
+    route_reserve: float = 0.0
+    route_reserve_fraction: float = 0.0
+    path_retries: int = 1
+    max_path_failures: int = 3
+    leg_timeout_factor: float = 3.0
+    leg_timeout_abs: float = 600.0
+    override_reverse_edges: bool = True
+    accept_violation: float = 15.0
+    escape_violation: float = 60.0
+
+    def __post_init__(self) -> None:
+        for name in ("speed",):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"MissionConfig.{name} must be finite and > 0, got {v}")
+        for name in ("replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
+                     "leg_timeout_abs", "accept_violation", "escape_violation"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"MissionConfig.{name} must be finite and >= 0, got {v}")
+        if not (0.0 <= self.route_reserve_fraction <= 0.5):
+            raise ValueError(f"MissionConfig.route_reserve_fraction must be in [0, 0.5], got {self.route_reserve_fraction}")
+        if not (math.isfinite(self.leg_timeout_factor) and self.leg_timeout_factor > 1):
+            raise ValueError(f"MissionConfig.leg_timeout_factor must be > 1, got {self.leg_timeout_factor}")
+        if self.path_retries < 0:
+            raise ValueError(f"MissionConfig.path_retries must be >= 0, got {self.path_retries}")
+        if self.max_path_failures < 1:
+            raise ValueError(f"MissionConfig.max_path_failures must be >= 1, got {self.max_path_failures}")
+
+
+# ------------------------------------------------------------------------------------ payloads
+@dataclass(frozen=True, eq=False)
+class RouteInfo:
+    """A planned route as the machine needs it (from PlanRoute or the route planner core).
+
+    ``leg_times`` [s] per edge (eq. 4 or override); ``route_time`` their sum [s];
+    ``priority`` total task priority; ``cpu_time`` planning time [s]."""
+
+    node_ids: tuple[int, ...]
+    edge_ids: tuple[int, ...]
+    leg_times: tuple[float, ...]
+    route_time: float
+    priority: float = 0.0
+    n_tasks: int = 0
+    valid: bool = True
+    available_time: float = math.nan
+    cpu_time: float = 0.0
+    planner_route_id: int = 0
+    solver: str = ""
+    gap: float = math.nan
+
+
+@dataclass(frozen=True, eq=False)
+class PathInfo:
+    """A planned local path: ``points`` (N, 3) [m], ``times`` (N,) absolute passing times [s]."""
+
+    points: np.ndarray
+    times: np.ndarray
+    flight_time: float
+    length: float
+    violation: float = 0.0
+    valid: bool = True
+    cost: float = math.nan
+    cpu_time: float = 0.0
+    min_clearance: float = math.inf
+    history: Any = None          # planner convergence history (offline plots), optional
+
+
+# ------------------------------------------------------------------------------------ events
+@dataclass(frozen=True, eq=False)
+class Event:
+    now: float                    # mission clock [s] (ROS time in seconds / sim time)
+
+
+@dataclass(frozen=True, eq=False)
+class GoalReceived(Event):
+    start_id: int
+    target_id: int
+    budget: float
+
+
+@dataclass(frozen=True, eq=False)
+class RouteAnswer(Event):
+    request_id: int
+    error_code: int               # 0 success, PlanRoute.srv codes, ERR_TIMEOUT
+    message: str = ""
+    route: RouteInfo | None = None
+    cpu_time: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class PathAnswer(Event):
+    request_id: int
+    error_code: int               # 0 success, PlanPath.srv codes, ERR_TIMEOUT
+    message: str = ""
+    path: PathInfo | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class LegArrived(Event):
+    """The vehicle is within the arrival radius of the leg goal. ``flight_time`` [s] measured
+    (NaN: the machine uses now - departure)."""
+
+    flight_time: float = math.nan
+
+
+@dataclass(frozen=True, eq=False)
+class TaskCompleted(Event):
+    pass
+
+
+@dataclass(frozen=True, eq=False)
+class MidLegReplan(Event):
+    """The path planner replanned the rest of the active leg (new/moved obstacle)."""
+
+    path: PathInfo = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class BudgetChanged(Event):
+    budget: float = math.nan      # new total mission budget [s]
+
+
+@dataclass(frozen=True, eq=False)
+class Tick(Event):
+    pass
+
+
+@dataclass(frozen=True, eq=False)
+class Cancel(Event):
+    reason: str = "cancelled"
+
+
+# ------------------------------------------------------------------------------------ commands
+@dataclass(frozen=True, eq=False)
+class Command:
+    pass
+
+
+@dataclass(frozen=True, eq=False)
+class RequestRoute(Command):
+    request_id: int
+    call_no: int
+    start_id: int
+    target_id: int
+    available_time: float
+    excluded_edge_ids: tuple[int, ...]
+    override_edge_ids: tuple[int, ...]
+    override_edge_times: tuple[float, ...]
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class RequestPath(Command):
+    request_id: int
+    route_no: int
+    call_no: int
+    edge_id: int
+    start_id: int
+    end_id: int
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    departure_time: float
+    expected_time: float
+    attempt: int
+
+
+@dataclass(frozen=True, eq=False)
+class FlyPath(Command):
+    edge_id: int
+    start_id: int
+    end_id: int
+    goal: tuple[float, float, float]
+    path: PathInfo
+    midleg: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class PerformTask(Command):
+    edge_id: int
+    duration: float               # [s]
+    until: float                  # mission time when the task is done [s]
+
+
+@dataclass(frozen=True, eq=False)
+class RaiseReplanFlag(Command):
+    at_node_id: int
+    edge_id: int
+    flight_time: float
+    expected_time: float
+    remaining_time: float
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class StopVehicle(Command):
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class Finish(Command):
+    success: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class MissionStatusInfo:
+    """Mirror of ``MissionStatus.msg``."""
+
+    state: State
+    state_name: str
+    current_node_id: int
+    next_node_id: int
+    budget: float
+    elapsed_time: float
+    remaining_time: float
+    route_calls: int
+    path_calls: int
+    replans: int
+    tasks_done: int
+    priority_collected: float
+    route: tuple[int, ...]
+    visited: tuple[int, ...]
+    message: str
+
+
+@dataclass(frozen=True)
+class MissionResultInfo:
+    """Mirror of the ExecuteMission result."""
+
+    success: bool
+    reason: str
+    final_route: tuple[int, ...]
+    tasks_done: tuple[int, ...]          # edge ids of completed tasks
+    priority_collected: float
+    elapsed_time: float
+    remaining_time: float
+    route_calls: int
+    path_calls: int
+    replans: int
+
+
+# ------------------------------------------------------------------------------------ machine
+class MissionStateMachine:
+    """The mission logic. ``handle(event) -> list[Command]``; never raises on a bad event
+    (it is dropped and counted in ``dropped``).
+
+    Args:
+        graph: the mission's ``WaypointGraph`` (auv_route_planner.core.graph), used for node
+            positions, task data and the on-time-termination decisions (fastest way home).
+        config: decision parameters.
+    """
+
+    def __init__(self, graph, config: MissionConfig | None = None) -> None:
+        self.graph = graph
+        self.config = config or MissionConfig()
+        self._reset()
+        self.state = State.IDLE
+
+    # ------------------------------------------------------------------ bookkeeping
+    def _reset(self) -> None:
+        self.state = State.IDLE
+        self.start_id = 0
+        self.target_id = 0
+        self.budget = math.nan
+        self.t0 = 0.0
+        self.now = 0.0
+        self.current = 0
+        self.visited_nodes: list[int] = []
+        self.visited_edges: list[int] = []
+        self.blocked_edges: list[int] = []
+        self.tasks_done: list[int] = []
+        self.priority = 0.0
+        self.measured: dict[int, float] = {}        # edge id -> actual leg time [s]
+        self.route: RouteInfo | None = None
+        self.route_no = 0
+        self.leg = 0
+        self.diverting = False
+        self.path_call_no = 0
+        self.route_calls = 0
+        self.path_calls = 0
+        self.replans = 0
+        self._req = 0
+        self._pending_id = -1
+        self._pending_route_req: RequestRoute | None = None
+        self._attempt = 0
+        self._path_failures = 0
+        self._departure = math.nan
+        self._arrival = math.nan
+        self._flight = math.nan
+        self._in_task = False
+        self._task_performed = False
+        self._t_request = 0.0
+        self._path_delays: list[float] = []
+        self._route_rejections = 0
+        self._route_delays: list[float] = []
+        self._leg_row: PathCallRow | None = None
+        self.reason = ""
+        self.message = ""
+        self.success = False
+        self.dropped = 0
+        self.trace: list[str] = []
+        self.log = MissionLog()
+
+    @property
+    def remaining(self) -> float:
+        """Remaining mission time [s] at the last event."""
+        if not math.isfinite(self.budget):
+            return math.nan
+        return dec.update_remaining(self.budget, self.t0, self.now)
+
+    @property
+    def path_delay(self) -> float:
+        """Median mission time [s] of the recent plan_path calls (0 offline: planning is free)."""
+        return float(np.median(self._path_delays)) if self._path_delays else 0.0
+
+    @property
+    def route_delay(self) -> float:
+        """Median mission time [s] of the recent plan_route calls (0 offline)."""
+        return float(np.median(self._route_delays)) if self._route_delays else 0.0
+
+    def planning_reserve(self) -> float:
+        """Time [s] withheld from a route request: ``route_reserve`` +
+        ``route_reserve_fraction`` x remaining (slack for detours, shrinking toward the end of
+        the mission) + the planning waits: median route-call delay + median path-call delay for
+        every leg of the last route, capped at a quarter of the remaining time (planning happens
+        on the mission clock in the ROS graph; the waits are zero offline)."""
+        n_legs = len(self.route.edge_ids) if self.route is not None else 10
+        rem = self.remaining
+        if not (math.isfinite(rem) and rem > 0):
+            return self.config.route_reserve
+        frac = self.config.route_reserve_fraction * rem
+        waits = min(self.route_delay + n_legs * self.path_delay, 0.25 * rem)
+        return self.config.route_reserve + frac + waits
+
+    @property
+    def elapsed(self) -> float:
+        return self.now - self.t0 if self.state != State.IDLE else 0.0
+
+    def _pos(self, node_id: int) -> tuple[float, float, float]:
+        p = self.graph.positions[self.graph.node_index(node_id)]
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+    def _edge(self, edge_id: int) -> int:
+        return self.graph.edge_index(edge_id)
+
+    def _note(self, text: str) -> None:
+        self.message = text
+        self.trace.append(f"t={self.now - self.t0:.3f} {self.state.name}: {text}")
+
+    def _next_id(self) -> int:
+        self._req += 1
+        self._pending_id = self._req
+        return self._req
+
+    # ------------------------------------------------------------------ public
+    def validate_goal(self, start_id: int, target_id: int, budget: float) -> str | None:
+        """Reason a goal cannot be accepted, or None."""
+        try:
+            budget = float(budget)
+        except (TypeError, ValueError):
+            return f"budget {budget!r} is not a number"
+        if not (math.isfinite(budget) and budget > 0):
+            return f"budget must be finite and > 0 s, got {budget}"
+        for name, nid in (("start", start_id), ("target", target_id)):
+            if not self.graph.has_node(int(nid)):
+                return f"unknown {name} waypoint {nid}"
+        if int(start_id) == int(target_id):
+            return f"start and target are the same waypoint {start_id}"
+        return None
+
+    def handle(self, event: Event) -> list[Command]:
+        """Consume one event; return the commands to execute (in order)."""
+        try:
+            now = float(event.now)
+            if not math.isfinite(now):
+                self.dropped += 1
+                return []
+            if self.state != State.IDLE and now < self.now:
+                now = self.now                      # the clock never runs backwards here
+            if isinstance(event, GoalReceived):
+                return self._on_goal(event, now)
+            if self.state == State.IDLE or self.state in TERMINAL:
+                self.dropped += 1
+                return []
+            self.now = now
+            handler = {
+                RouteAnswer: self._on_route, PathAnswer: self._on_path, LegArrived: self._on_arrived,
+                TaskCompleted: self._on_task_done, MidLegReplan: self._on_midleg,
+                BudgetChanged: self._on_budget, Tick: self._on_tick, Cancel: self._on_cancel,
+            }.get(type(event))
+            if handler is None:
+                self.dropped += 1
+                return []
+            return handler(event)
+        except Exception as exc:  # noqa: BLE001 - a bug must end the mission with a stated reason
+            if self.state in TERMINAL or self.state == State.IDLE:
+                self.dropped += 1
+                return []
+            return self._fail(f"internal error: {type(exc).__name__}: {exc}")
+
+    def status(self) -> MissionStatusInfo:
+        nxt = self.current
+        if self.route is not None and self.state in (State.PLANNING_PATH, State.FOLLOWING) \
+                and self.leg < len(self.route.node_ids) - 1:
+            nxt = self.route.node_ids[self.leg + 1]
+        rem = self.remaining
+        return MissionStatusInfo(
+            state=self.state, state_name=self.state.name, current_node_id=self.current,
+            next_node_id=nxt, budget=self.budget if math.isfinite(self.budget) else 0.0,
+            elapsed_time=self.elapsed, remaining_time=rem if math.isfinite(rem) else 0.0,
+            route_calls=self.route_calls, path_calls=self.path_calls, replans=self.replans,
+            tasks_done=len(self.tasks_done), priority_collected=self.priority,
+            route=tuple(self.route.node_ids) if self.route else (), visited=tuple(self.visited_nodes),
+            message=self.message)
+
+    def result(self) -> MissionResultInfo:
+        return MissionResultInfo(
+            success=self.success, reason=self.reason, final_route=tuple(self.visited_nodes),
+            tasks_done=tuple(self.tasks_done), priority_collected=self.priority,
+            elapsed_time=self.elapsed, remaining_time=self.remaining, route_calls=self.route_calls,
+            path_calls=self.path_calls, replans=self.replans)
+
+    # ------------------------------------------------------------------ handlers
+    def _on_goal(self, ev: GoalReceived, now: float) -> list[Command]:
+        if self.state not in TERMINAL and self.state != State.IDLE:
+            self.dropped += 1
+            return []
+        self._reset()
+        self.now = self.t0 = now
+        why = self.validate_goal(ev.start_id, ev.target_id, ev.budget)
+        if why is not None:
+            self.budget = float(ev.budget) if isinstance(ev.budget, (int, float)) else math.nan
+            self.state = State.PLANNING_ROUTE
+            return self._fail(f"goal rejected: {why}", stop=False)
+        self.start_id, self.target_id, self.budget = int(ev.start_id), int(ev.target_id), float(ev.budget)
+        self.current = self.start_id
+        self.visited_nodes = [self.start_id]
+        self.state = State.PLANNING_ROUTE
+        self.log.meta.update(start=self.start_id, target=self.target_id, budget=self.budget)
+        self._note(f"goal {self.start_id} -> {self.target_id}, budget {self.budget:.1f} s")
+        return self._need_route("initial", replan=False)
+
+    def _fastest(self, start: int, extra_excl: Sequence[int] = ()) -> tuple[float, list[int], list[int]]:
+        excl = dec.edges_to_exclude(self.visited_edges, list(self.blocked_edges) + list(extra_excl))
+        return dec.fastest_route_nodes(self.graph, start, self.target_id, self.config.speed,
+                                       excluded_edges=excl, overrides=self.measured, transit_only=True)
+
+    def _overrides(self) -> tuple[tuple[int, ...], tuple[float, ...]]:
+        ov: dict[int, float] = {}
+        excl = set(self.visited_edges) | set(self.blocked_edges)
+        for eid, t in self.measured.items():
+            ov[eid] = t
+            if self.config.override_reverse_edges:
+                k = self._edge(eid)
+                src, dst = int(self.graph.node_ids[self.graph.edge_src[k]]), int(self.graph.node_ids[self.graph.edge_dst[k]])
+                flight = t - float(self.graph.duration[k])
+                for kr in self.graph.edges_between(dst, src):
+                    rid = self._edge_id_from(kr)
+                    if rid in excl or rid in ov:
+                        continue
+                    ov[rid] = max(flight, 0.0) + float(self.graph.duration[self._edge(rid)])
+        ids = tuple(sorted(ov))
+        return ids, tuple(float(ov[i]) for i in ids)
+
+    def _edge_id_from(self, k) -> int:
+        """``edges_between`` returns edge indices; map to an edge id."""
+        return int(self.graph.edge_ids[int(k)])
+
+    def _need_route(self, reason: str, replan: bool = True) -> list[Command]:
+        rem = self.remaining
+        fastest, _, _ = self._fastest(self.current)
+        if not math.isfinite(fastest):
+            return self._fail(f"destination {self.target_id} unreachable from {self.current} "
+                              f"without the visited/blocked edges")
+        if fastest > rem:
+            return self._fail(f"cannot reach destination {self.target_id} within the budget: "
+                              f"fastest {fastest:.1f} s > remaining {rem:.1f} s")
+        if dec.must_divert(rem, fastest, self.config.divert_margin):
+            return self._start_divert(f"{reason}; on-time termination: fastest {fastest:.1f} s + margin "
+                                      f"{self.config.divert_margin:.1f} s > remaining {rem:.1f} s")
+        available = max(rem - self.planning_reserve(), 0.0)
+        if not dec.route_fits(fastest, available):
+            return self._start_divert(f"{reason}; the planning reserve leaves {available:.1f} s, "
+                                      f"fastest {fastest:.1f} s")
+        self.route_calls += 1
+        ids, times = self._overrides()
+        cmd = RequestRoute(
+            request_id=self._next_id(), call_no=self.route_calls, start_id=self.current,
+            target_id=self.target_id, available_time=available,
+            excluded_edge_ids=dec.edges_to_exclude(self.visited_edges, self.blocked_edges),
+            override_edge_ids=ids, override_edge_times=times, reason=reason)
+        self._pending_route_req = cmd
+        self._t_request = self.now
+        self.state = State.REPLANNING if replan else State.PLANNING_ROUTE
+        self._note(f"route call {cmd.call_no} from {cmd.start_id}, available {cmd.available_time:.1f} s, "
+                   f"{len(cmd.excluded_edge_ids)} excluded ({reason})")
+        return [cmd]
+
+    def _start_divert(self, reason: str) -> list[Command]:
+        rem = self.remaining
+        t, nodes, edges = self._fastest(self.current)
+        if not math.isfinite(t):
+            return self._fail(f"destination {self.target_id} unreachable from {self.current}")
+        if t > rem:
+            return self._fail(f"cannot reach destination {self.target_id} within the budget: "
+                              f"fastest {t:.1f} s > remaining {rem:.1f} s")
+        legs = []
+        for eid in edges:
+            k = self._edge(eid)
+            m = self.measured.get(eid)
+            base = float(self.graph.length[k]) / self.config.speed
+            legs.append(max(m - float(self.graph.duration[k]), base) if m is not None else base)
+        info = RouteInfo(node_ids=tuple(nodes), edge_ids=tuple(edges), leg_times=tuple(legs),
+                         route_time=float(sum(legs)), priority=0.0, n_tasks=0, valid=True,
+                         available_time=rem, solver="divert")
+        self.log.routes.append(RouteCallRow(
+            call_no=len(self.log.routes) + 1, route_id=self.route_no + 1, start=self.current,
+            target=self.target_id, tasks=0, weight=0.0, cost=dec.route_cost(info.route_time, rem, []),
+            cpu_time=0.0, available_time=rem, route_time=info.route_time, valid=True,
+            sequence=list(nodes), source="divert", reason=reason, mission_time=self.elapsed))
+        self.diverting = True
+        self._note(f"direct route {'-'.join(map(str, nodes))} ({t:.1f} s): {reason}")
+        return self._accept_route(info)
+
+    def _accept_route(self, info: RouteInfo) -> list[Command]:
+        self.route = info
+        self.route_no += 1
+        self.leg = 0
+        self.path_call_no = 0
+        return self._next_leg()
+
+    def _next_leg(self) -> list[Command]:
+        assert self.route is not None
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        self._attempt = 0
+        return self._request_path(eid, a, b)
+
+    def _request_path(self, eid: int, a: int, b: int) -> list[Command]:
+        assert self.route is not None
+        self.path_call_no += 1
+        self.path_calls += 1
+        self.state = State.PLANNING_PATH
+        self._t_request = self.now
+        cmd = RequestPath(
+            request_id=self._next_id(), route_no=self.route_no, call_no=self.path_call_no, edge_id=eid,
+            start_id=a, end_id=b, start=self._pos(a), goal=self._pos(b), departure_time=self.now,
+            expected_time=float(self.route.leg_times[self.leg]), attempt=self._attempt)
+        self._note(f"path call {self.route_no}.{self.path_call_no} edge {eid} ({a}-{b}) attempt {self._attempt}")
+        return [cmd]
+
+    def _on_route(self, ev: RouteAnswer) -> list[Command]:
+        if self.state not in (State.PLANNING_ROUTE, State.REPLANNING) or ev.request_id != self._pending_id:
+            self.dropped += 1
+            return []
+        req = self._pending_route_req
+        assert req is not None
+        self._pending_id = -1
+        self._route_delays = (self._route_delays + [self.now - self._t_request])[-5:]
+        r = ev.route
+        rem = self.remaining
+        row = RouteCallRow(
+            call_no=len(self.log.routes) + 1, route_id=0, start=req.start_id, target=req.target_id,
+            tasks=int(r.n_tasks) if r else 0, weight=float(r.priority) if r else 0.0,
+            cost=dec.route_cost(r.route_time, req.available_time,
+                                [float(self.graph.priority[self._edge(e)]) for e in r.edge_ids
+                                 if self.graph.has_edge(e) and self.graph.has_task[self._edge(e)]])
+            if r else math.nan,
+            cpu_time=float(ev.cpu_time), available_time=req.available_time,
+            route_time=float(r.route_time) if r else math.nan, valid=False,
+            sequence=list(r.node_ids) if r else [], source="planner", reason=req.reason,
+            error_code=int(ev.error_code), solver=r.solver if r else "", gap=r.gap if r else math.nan,
+            mission_time=self.elapsed)
+        self.log.routes.append(row)
+        problem = None
+        if ev.error_code != 0 or r is None:
+            problem = f"route planner error {ev.error_code}: {ev.message or 'no route'}"
+        elif not r.valid:
+            problem = "route marked invalid by the planner"
+        else:
+            problem = dec.validate_route(self.graph, r.node_ids, r.edge_ids, self.current, self.target_id,
+                                         dec.edges_to_exclude(self.visited_edges, self.blocked_edges))
+            if problem is None and len(r.leg_times) != len(r.edge_ids):
+                problem = "route leg times do not match its edges"
+            if problem is None and not dec.route_fits(float(sum(r.leg_times)), rem):
+                problem = (f"route time {sum(r.leg_times):.1f} s exceeds the remaining {rem:.1f} s")
+        if problem is not None:
+            row.reason = f"{req.reason}; rejected: {problem}"
+            self._note(f"route call {req.call_no} rejected: {problem}")
+            if "exceeds the remaining" in problem and self._route_rejections < 1:
+                self._route_rejections += 1
+                return self._need_route(f"{req.reason}; retry with a larger planning reserve",
+                                        replan=self.state == State.REPLANNING)
+            return self._start_divert(f"route call {req.call_no} unusable ({problem})")
+        row.valid = True
+        self._route_rejections = 0
+        row.route_id = self.route_no + 1
+        self.diverting = False
+        self._note(f"route {row.route_id} accepted: {'-'.join(map(str, r.node_ids))} "
+                   f"({r.route_time:.1f} s, priority {r.priority:.1f})")
+        return self._accept_route(r)
+
+    def _on_path(self, ev: PathAnswer) -> list[Command]:
+        if self.state != State.PLANNING_PATH or ev.request_id != self._pending_id:
+            self.dropped += 1
+            return []
+        self._pending_id = -1
+        self._path_delays = (self._path_delays + [self.now - self._t_request])[-5:]
+        assert self.route is not None
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        p = ev.path
+        last_try = self._attempt >= self.config.path_retries
+        usable = (ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
+                  and math.isfinite(p.flight_time)
+                  and (p.valid or (last_try and math.isfinite(p.violation)
+                                   and p.violation <= self.config.accept_violation)))
+        if p is not None:
+            self.log.paths.append(PathCallRow(
+                route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
+                violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
+                planned_flight_time=float(p.flight_time), expected_time=float(self.route.leg_times[self.leg]),
+                valid=bool(p.valid), divert=self.diverting))
+        if not usable:
+            why = ev.message or ("no collision-free path" if p is not None else f"error {ev.error_code}")
+            if self._attempt < self.config.path_retries:
+                self._attempt += 1
+                self._note(f"path for edge {eid} unusable ({why}); retry")
+                return self._request_path(eid, a, b)
+            self._path_failures += 1
+            escape = (self._path_failures >= self.config.max_path_failures and p is not None
+                      and math.isfinite(p.flight_time) and math.isfinite(p.violation)
+                      and p.violation <= self.config.escape_violation)
+            if self._path_failures >= self.config.max_path_failures and not escape:
+                return self._fail(f"no usable path for {self._path_failures} consecutive legs (last: edge {eid}: {why})")
+        if not usable and escape:
+            # every way out of this waypoint cuts a predicted keep-out (typically the vehicle waits
+            # inside the k-sigma margin of a track): fly the least-violation path rather than stop
+            self._note(f"escape: flying edge {eid} with violation {p.violation:.1f} m after "
+                       f"{self._path_failures} legs without a collision-free path")
+        elif not usable:
+            self.blocked_edges.append(eid)
+            self.replans += 1
+            reason = f"edge {eid} ({a}-{b}) blocked: {why}"
+            cmds: list[Command] = [RaiseReplanFlag(a, eid, math.nan, float(self.route.leg_times[self.leg]),
+                                                   self.remaining, reason)]
+            return cmds + self._need_route(reason)
+        self._path_failures = 0
+        k = self._edge(eid)
+        task = 0.0 if self.diverting else float(self.graph.duration[k])
+        if not self.diverting:
+            after = self.remaining - (p.flight_time + task)
+            f_after, _, _ = self._fastest(b, extra_excl=[eid])
+            if b != self.target_id and not dec.route_fits(f_after, after):
+                self.log.paths[-1].valid = False
+                return self._start_divert(
+                    f"leg {a}-{b} would take {p.flight_time + task:.1f} s leaving {after:.1f} s, "
+                    f"fastest onward {f_after:.1f} s")
+        self._leg_row = self.log.paths[-1]
+        self._departure = self.now
+        self._flight = math.nan
+        self._in_task = False
+        self.state = State.FOLLOWING
+        self._note(f"flying edge {eid} ({a}-{b}), planned {p.flight_time:.1f} s, expected "
+                   f"{self.route.leg_times[self.leg]:.1f} s")
+        return [FlyPath(eid, a, b, self._pos(b), p)]
+
+    def _on_midleg(self, ev: MidLegReplan) -> list[Command]:
+        if self.state != State.FOLLOWING or self._in_task or ev.path is None:
+            self.dropped += 1
+            return []
+        assert self.route is not None
+        p = ev.path
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        self.path_calls += 1
+        self.path_call_no += 1
+        predicted = (self.now - self._departure) + float(p.flight_time)
+        self.log.paths.append(PathCallRow(
+            route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
+            violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
+            planned_flight_time=predicted, expected_time=float(self.route.leg_times[self.leg]),
+            midleg=True, valid=bool(p.valid), divert=self.diverting))
+        self._note(f"mid-leg replan of edge {eid}: predicted flight {predicted:.1f} s")
+        return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+
+    def _on_arrived(self, ev: LegArrived) -> list[Command]:
+        if self.state != State.FOLLOWING or self._in_task:
+            self.dropped += 1
+            return []
+        assert self.route is not None
+        flight = float(ev.flight_time)
+        if not math.isfinite(flight) or flight < 0:
+            flight = self.now - self._departure
+        self._flight = flight
+        self._arrival = self.now
+        eid = self.route.edge_ids[self.leg]
+        k = self._edge(eid)
+        self._task_performed = False
+        if not self.diverting and self.graph.has_task[k]:
+            d = float(self.graph.duration[k])
+            b = self.route.node_ids[self.leg + 1]
+            onward = 0.0 if b == self.target_id else self._fastest(b)[0]
+            margin = 0.0 if b == self.target_id else self.config.divert_margin
+            if not dec.route_fits(d + onward, self.remaining, margin):
+                # on-time termination first: a task that would leave no time to get home is skipped
+                self._note(f"task on edge {eid} ({d:.1f} s) skipped: remaining {self.remaining:.1f} s, "
+                           f"fastest onward {onward:.1f} s")
+                return self._leg_done(0.0)
+            self._task_performed = True
+            if d <= 0:
+                return self._leg_done(0.0)
+            self._in_task = True
+            self._note(f"arrived at {self.route.node_ids[self.leg + 1]} after {flight:.1f} s; task on edge {eid} ({d:.1f} s)")
+            return [PerformTask(eid, d, self.now + d)]
+        return self._leg_done(0.0)
+
+    def _on_task_done(self, ev: TaskCompleted) -> list[Command]:
+        if self.state != State.FOLLOWING or not self._in_task:
+            self.dropped += 1
+            return []
+        self._in_task = False
+        return self._leg_done(max(self.now - self._arrival, 0.0))
+
+    def _leg_done(self, task_time: float) -> list[Command]:
+        assert self.route is not None
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        k = self._edge(eid)
+        performed = self._task_performed
+        actual = dec.leg_actual_time(self._flight, task_time)
+        expected = float(self.route.leg_times[self.leg])
+        self.visited_edges.append(eid)
+        self.visited_nodes.append(b)
+        self.current = b
+        if performed:
+            self.tasks_done.append(eid)
+            self.priority += float(self.graph.priority[k])
+        # measured time of the edge (flight + task duration, WaypointGraph override semantics)
+        self.measured[eid] = self._flight + float(self.graph.duration[k])
+        rem = self.remaining
+        row = self._leg_row
+        if row is not None:
+            row.flight_time, row.task_time, row.actual_time, row.available_time = self._flight, task_time, actual, rem
+        tol = dec.replan_tolerance(expected, self.config.replan_rel_tol, self.config.replan_abs_tol)
+        over = dec.should_replan(actual, expected, tol)
+        self._note(f"leg {a}-{b} done: actual {actual:.1f} s (flight {self._flight:.1f} + task {task_time:.1f}) "
+                   f"vs expected {expected:.1f} s, remaining {rem:.1f} s{' OVERRUN' if over else ''}")
+        if b == self.target_id:
+            if rem < 0:
+                return self._fail(f"reached destination {b} {-rem:.1f} s over the budget", stop=True)
+            self.state = State.DONE
+            self.success = True
+            self.reason = f"reached destination {b} with {rem:.1f} s remaining"
+            self._note(self.reason)
+            return [Finish(True, self.reason)]
+        if rem < 0:
+            return self._fail(f"budget exhausted at waypoint {b} ({rem:.1f} s)")
+        if over:
+            if row is not None:
+                row.replan_flag = not self.diverting
+            if not self.diverting:
+                self.replans += 1
+                reason = f"leg {a}-{b} overran: {actual:.1f} s > expected {expected:.1f} s + {tol:.1f} s"
+                return [RaiseReplanFlag(b, eid, actual, expected, rem, reason)] + self._need_route(reason)
+            return self._start_divert(f"direct leg {a}-{b} overran, recomputed")
+        legs_left = len(self.route.edge_ids) - (self.leg + 1)
+        rest = dec.rest_of_route_time(self.route.leg_times, self.leg + 1) + legs_left * self.path_delay
+        if not dec.route_fits(rest, rem):
+            reason = f"rest of route {rest:.1f} s no longer fits remaining {rem:.1f} s"
+            if self.diverting:
+                return self._start_divert(reason)
+            self.replans += 1
+            return [RaiseReplanFlag(b, eid, actual, expected, rem, reason)] + self._need_route(reason)
+        self.leg += 1
+        return self._next_leg()
+
+    def _on_budget(self, ev: BudgetChanged) -> list[Command]:
+        b = float(ev.budget)
+        if not math.isfinite(b) or b < 0:
+            self.dropped += 1
+            return []
+        self.budget = b
+        self._note(f"budget changed to {b:.1f} s (remaining {self.remaining:.1f} s)")
+        if self.remaining < 0:
+            return self._fail(f"budget cut to {b:.1f} s is already used up")
+        return []
+
+    def _on_tick(self, ev: Tick) -> list[Command]:
+        if self.remaining < 0:
+            return self._fail(f"budget exhausted ({self.remaining:.1f} s) in state {self.state.name}")
+        if self.state == State.FOLLOWING and not self._in_task and self.route is not None:
+            exp = float(self.route.leg_times[self.leg])
+            limit = self.config.leg_timeout_factor * exp + self.config.leg_timeout_abs
+            if self.now - self._departure > limit:
+                return self._fail(f"leg {self.route.node_ids[self.leg]}-{self.route.node_ids[self.leg + 1]} "
+                                  f"not done after {self.now - self._departure:.1f} s (limit {limit:.1f} s)")
+        return []
+
+    def _on_cancel(self, ev: Cancel) -> list[Command]:
+        self.state = State.ABORTED
+        self.success = False
+        self.reason = f"aborted: {ev.reason}"
+        self._note(self.reason)
+        self._pending_id = -1
+        return [StopVehicle(self.reason), Finish(False, self.reason)]
+
+    def _fail(self, reason: str, stop: bool = True) -> list[Command]:
+        self.state = State.FAILED
+        self.success = False
+        self.reason = reason
+        self._pending_id = -1
+        self._note(f"FAILED: {reason}")
+        return ([StopVehicle(reason)] if stop else []) + [Finish(False, reason)]

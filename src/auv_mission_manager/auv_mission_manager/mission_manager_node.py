@@ -1,0 +1,499 @@
+"""Node ``mission_manager``: the ROS driver of :class:`MissionStateMachine` (asynchronous).
+
+Action server ``execute_mission``; clients ``plan_route`` / ``plan_path`` (call_async, timeouts,
+retries); publishes ``local_path`` (the one commander of the vehicle), ``mission/status``,
+``mission/replan_flag``; subscribes ``odom``, ``path_planner/replanned_path`` and
+``mission/set_budget`` (std_msgs/Float64: a new total budget, e.g. a budget cut). Every state
+machine call happens under one lock; callbacks never block (a steady-clock timer drives
+timeouts, task completion, ticks and feedback).
+"""
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from pathlib import Path as FsPath
+
+import numpy as np
+import rclpy
+from action_msgs.msg import GoalStatus  # noqa: F401  (documented dependency)
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from std_msgs.msg import Float64
+
+from auv_interfaces.action import ExecuteMission
+from auv_interfaces.msg import MissionStatus, ReplanFlag
+from auv_interfaces.srv import PlanPath, PlanRoute
+
+from . import conversions as conv
+from .core import state_machine as smod
+from .core.state_machine import (
+    BudgetChanged, Cancel, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    MissionStateMachine, PathAnswer, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
+    RouteAnswer, StopVehicle, TaskCompleted, Tick)
+
+NODE_NAME = "mission_manager"
+
+
+def _latched(depth: int) -> QoSProfile:
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    graph_file: str
+    arrival_radius: float
+    route_timeout: float
+    path_timeout: float
+    service_retries: int
+    tick_period: float
+    report_dir: str
+    route_solver: str
+    route_time_limit: float
+    seed: int
+    frame_id: str
+    mission: MissionConfig
+
+
+_FLOAT = "float"
+_INT = "int"
+_PARAMS = [
+    # name, default, type, description, (lo, hi)
+    ("graph_file", "", "str", "mission graph GeoJSON; empty = the route planner's installed mission_graph.geojson", None),
+    ("speed", 3.0, _FLOAT, "vehicle speed v [m/s] (eq. 4)", (0.01, 50.0)),
+    ("replan_rel_tol", 0.01, _FLOAT, "relative leg overrun tolerated before the replan flag [-]", (0.0, 10.0)),
+    ("replan_abs_tol", 5.0, _FLOAT, "absolute leg overrun tolerated before the replan flag [s]", (0.0, 10000.0)),
+    ("divert_margin", 30.0, _FLOAT, "on-time termination margin: go directly when fastest + margin > remaining [s]", (0.0, 100000.0)),
+    ("route_reserve", 60.0, _FLOAT, "time withheld from the route planner's budget (planning waits) [s]", (0.0, 100000.0)),
+    ("route_reserve_fraction", 0.04, _FLOAT, "fraction of the remaining time also withheld from plan_route (detour slack) [-]", (0.0, 0.5)),
+    ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
+    ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
+    ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),
+    ("leg_timeout_abs", 600.0, _FLOAT, "see leg_timeout_factor [s]", (0.0, 100000.0)),
+    ("override_reverse_edges", True, "bool", "send a flown corridor's measured time also for its reverse edge [-]", None),
+    ("accept_violation", 15.0, _FLOAT, "on the last attempt a path with at most this violation is flown even if not collision free [m]", (0.0, 1000.0)),
+    ("escape_violation", 60.0, _FLOAT, "after max_path_failures legs, a path with at most this violation is flown as an escape [m]", (0.0, 1000.0)),
+    ("arrival_radius", 10.0, _FLOAT, "leg done within this distance of the leg goal [m]", (0.1, 1000.0)),
+    ("route_timeout", 20.0, _FLOAT, "wall time to wait for a plan_route answer before a retry [s]", (0.1, 600.0)),
+    ("path_timeout", 10.0, _FLOAT, "wall time to wait for a plan_path answer before a retry [s]", (0.1, 600.0)),
+    ("service_retries", 2, _INT, "extra service calls after a timeout [-]", (0, 20)),
+    ("tick_period", 0.05, _FLOAT, "steady-clock period of the supervision timer [s]", (0.005, 5.0)),
+    ("report_dir", "", "str", "directory for the Table 2 log (JSON + CSV); empty = do not write", None),
+    ("route_solver", "", "str", "solver asked of plan_route: bbo | exact | auto | '' (planner's parameter)", None),
+    ("route_time_limit", 0.0, _FLOAT, "solver time limit asked of plan_route, 0 = planner's parameter [s]", (0.0, 600.0)),
+    ("seed", -1, _INT, "seed sent to the planners, -1 = their parameter [-]", (-1, 2 ** 31 - 1)),
+    ("frame_id", "map", "str", "world frame of paths and status", None),
+]
+
+
+class MissionManagerNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.cfg = self._read_params()
+        self._lock = threading.RLock()
+        self._cb_services = ReentrantCallbackGroup()
+        self._cb_action = ReentrantCallbackGroup()
+        self._cb_timer = MutuallyExclusiveCallbackGroup()
+        self._cb_topics = MutuallyExclusiveCallbackGroup()
+        self.graph = None
+        self.graph_error = ""
+        self._load_graph()
+        self.sm = MissionStateMachine(self.graph, self.cfg.mission) if self.graph is not None else None
+        self.pub_status = self.create_publisher(MissionStatus, "mission/status", _latched(1))
+        self.pub_flag = self.create_publisher(ReplanFlag, "mission/replan_flag", _latched(10))
+        self.pub_path = self.create_publisher(Path, "local_path", _latched(1))
+        self.create_subscription(Odometry, "odom", self._on_odom, QoSProfile(depth=10), callback_group=self._cb_topics)
+        self.create_subscription(Path, "path_planner/replanned_path", self._on_replanned, QoSProfile(depth=10),
+                                 callback_group=self._cb_topics)
+        self.create_subscription(Float64, "mission/set_budget", self._on_budget, _latched(1),
+                                 callback_group=self._cb_topics)
+        self.cli_route = self.create_client(PlanRoute, "plan_route", callback_group=self._cb_services)
+        self.cli_path = self.create_client(PlanPath, "plan_path", callback_group=self._cb_services)
+        self._action = ActionServer(self, ExecuteMission, "execute_mission", execute_callback=self._execute,
+                                    goal_callback=self._on_goal_request, cancel_callback=self._on_cancel_request,
+                                    callback_group=self._cb_action)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.cfg.tick_period, self._on_timer, callback_group=self._cb_timer, clock=self._steady)
+        self._pending: dict | None = None          # in-flight service call
+        self._leg_goal: np.ndarray | None = None
+        self._depart = math.nan
+        self._task_until = math.nan
+        self._position: np.ndarray | None = None
+        self._goal_handle = None
+        self._done: Future | None = None
+        self._last_status = -1.0
+        self._mission_no = 0
+        self.dropped_odom = 0
+        self._moving_at = 0.0
+        self._recovered_at = -math.inf
+        self.dropped_paths = 0
+        if self.graph is not None:
+            self.get_logger().info(f"mission graph: {self.graph.n_nodes} nodes, {self.graph.n_edges} edges")
+        self._publish_status()
+
+    # ------------------------------------------------------------------ setup
+    def _read_params(self) -> NodeConfig:
+        vals = {}
+        for name, default, kind, desc, rng in _PARAMS:
+            d = ParameterDescriptor(description=desc)
+            if kind == _FLOAT and rng:
+                d.floating_point_range = [FloatingPointRange(from_value=float(rng[0]), to_value=float(rng[1]))]
+            if kind == _INT and rng:
+                d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
+            vals[name] = self.declare_parameter(name, default, d).value
+        mission = MissionConfig(
+            speed=float(vals["speed"]), replan_rel_tol=float(vals["replan_rel_tol"]),
+            replan_abs_tol=float(vals["replan_abs_tol"]), divert_margin=float(vals["divert_margin"]),
+            route_reserve=float(vals["route_reserve"]), route_reserve_fraction=float(vals["route_reserve_fraction"]),
+            path_retries=int(vals["path_retries"]),
+            max_path_failures=int(vals["max_path_failures"]), leg_timeout_factor=float(vals["leg_timeout_factor"]),
+            leg_timeout_abs=float(vals["leg_timeout_abs"]), override_reverse_edges=bool(vals["override_reverse_edges"]),
+            accept_violation=float(vals["accept_violation"]), escape_violation=float(vals["escape_violation"]))
+        return NodeConfig(
+            graph_file=str(vals["graph_file"]), arrival_radius=float(vals["arrival_radius"]),
+            route_timeout=float(vals["route_timeout"]), path_timeout=float(vals["path_timeout"]),
+            service_retries=int(vals["service_retries"]), tick_period=float(vals["tick_period"]),
+            report_dir=str(vals["report_dir"]), route_solver=str(vals["route_solver"]),
+            route_time_limit=float(vals["route_time_limit"]), seed=int(vals["seed"]),
+            frame_id=str(vals["frame_id"]), mission=mission)
+
+    def _load_graph(self) -> None:
+        from auv_route_planner.core.graph import load_geojson
+        f = self.cfg.graph_file
+        try:
+            if not f:
+                from ament_index_python.packages import get_package_share_directory
+                f = str(FsPath(get_package_share_directory("auv_route_planner")) / "config" / "mission_graph.geojson")
+            self.graph = load_geojson(f)
+        except Exception as exc:  # noqa: BLE001 - reported, goals rejected
+            self.graph_error = f"cannot load mission graph '{f}': {exc}"
+            self.get_logger().error(self.graph_error)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # ------------------------------------------------------------------ action
+    def _on_goal_request(self, goal) -> GoalResponse:
+        try:
+            if self.sm is None:
+                self.get_logger().warn(f"goal rejected: {self.graph_error}")
+                return GoalResponse.REJECT
+            why = self.sm.validate_goal(goal.start_id, goal.target_id, goal.budget)
+            with self._lock:
+                busy = self._done is not None and not self._done.done()
+            if busy:
+                why = "a mission is already running"
+            if why:
+                self.get_logger().warn(f"goal rejected: {why}")
+                return GoalResponse.REJECT
+            return GoalResponse.ACCEPT
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"goal check failed: {exc}")
+            return GoalResponse.REJECT
+
+    def _on_cancel_request(self, goal_handle) -> CancelResponse:
+        try:
+            with self._lock:
+                if self.sm is not None and self._goal_handle is goal_handle:
+                    self._dispatch(Cancel(self._now(), reason="cancelled by the client"))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"cancel failed: {exc}")
+        return CancelResponse.ACCEPT
+
+    async def _execute(self, goal_handle):
+        result = ExecuteMission.Result()
+        done = Future()
+        with self._lock:
+            self._goal_handle = goal_handle
+            self._done = done
+            self._mission_no += 1
+            g = goal_handle.request
+            self._dispatch(GoalReceived(self._now(), int(g.start_id), int(g.target_id), float(g.budget)))
+        await done
+        with self._lock:
+            res = self.sm.result()
+            conv.fill_result(result, res, self.graph)
+            self._write_report()
+            state = self.sm.state
+            self._goal_handle = None
+        if state == smod.State.ABORTED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif res.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    # ------------------------------------------------------------------ dispatch
+    def _dispatch(self, event) -> None:
+        """Feed one event to the machine and execute its commands (caller holds the lock)."""
+        pending = list(self.sm.handle(event))
+        while pending:
+            cmd = pending.pop(0)
+            try:
+                pending.extend(self._run(cmd))
+            except Exception as exc:  # noqa: BLE001 - a driver error ends the mission with a reason
+                self.get_logger().error(f"command {type(cmd).__name__} failed: {exc}")
+        self._publish_status()
+
+    def _run(self, cmd) -> list:
+        now = self._now()
+        if isinstance(cmd, RequestRoute):
+            req = PlanRoute.Request()
+            req.start_id, req.target_id = int(cmd.start_id), int(cmd.target_id)
+            req.available_time = float(cmd.available_time)
+            req.excluded_edge_ids = [int(e) for e in cmd.excluded_edge_ids]
+            req.override_edge_ids = [int(e) for e in cmd.override_edge_ids]
+            req.override_edge_times = [float(t) for t in cmd.override_edge_times]
+            req.solver = self.cfg.route_solver
+            req.time_limit = self.cfg.route_time_limit
+            req.seed = self.cfg.seed
+            self._call("route", self.cli_route, req, cmd.request_id, self.cfg.route_timeout)
+            self.get_logger().info(f"plan_route #{cmd.call_no}: {cmd.start_id}->{cmd.target_id} "
+                                   f"available {cmd.available_time:.1f} s, {len(cmd.excluded_edge_ids)} excluded ({cmd.reason})")
+            return []
+        if isinstance(cmd, RequestPath):
+            req = PlanPath.Request()
+            req.start, req.goal = conv.point(cmd.start), conv.point(cmd.goal)
+            req.departure_time = conv.sec_to_time(0.0)      # zero = the planner's now (the call takes time)
+            req.expected_time = float(cmd.expected_time)
+            req.edge_id = int(cmd.edge_id)
+            req.seed = -1 if self.cfg.seed < 0 else self.cfg.seed + int(cmd.attempt)
+            self._call("path", self.cli_path, req, cmd.request_id, self.cfg.path_timeout)
+            return []
+        if isinstance(cmd, FlyPath):
+            self._leg_goal = np.asarray(cmd.goal, float)
+            if not cmd.midleg:
+                self._depart = now
+            self.pub_path.publish(conv.path_msg(cmd.path, now, self.cfg.frame_id))
+            return []
+        if isinstance(cmd, PerformTask):
+            self._task_until = float(cmd.until)
+            return []
+        if isinstance(cmd, RaiseReplanFlag):
+            self.pub_flag.publish(conv.replan_flag_msg(cmd, self.get_clock().now().to_msg(), self.cfg.frame_id))
+            self.get_logger().info(f"replan flag at {cmd.at_node_id}: {cmd.reason}")
+            return []
+        if isinstance(cmd, StopVehicle):
+            self._leg_goal = None
+            if self._position is not None:
+                self.pub_path.publish(conv.hold_path_msg(self._position, now, self.cfg.frame_id))
+            return []
+        if isinstance(cmd, Finish):
+            self._leg_goal = None
+            self._pending = None
+            self.get_logger().info(f"mission finished: success={cmd.success}: {cmd.reason}")
+            if self._done is not None and not self._done.done():
+                self._done.set_result(cmd.success)
+            return []
+        return []
+
+    def _call(self, kind: str, client, req, request_id: int, timeout: float, attempt: int = 0) -> None:
+        """Start a service call; it is sent as soon as the server is matched (a request sent
+        before DDS matched client and server is lost), the timeout runs from the call."""
+        steady = self._steady.now().nanoseconds * 1e-9
+        self._pending = {"kind": kind, "client": client, "req": req, "id": request_id, "future": None,
+                         "deadline": steady + timeout, "timeout": timeout, "attempt": attempt, "t_sent": steady}
+        self._send_if_ready(self._pending)
+
+    def _send_if_ready(self, p: dict) -> None:
+        if p["future"] is not None or not p["client"].service_is_ready():
+            return
+        fut = p["client"].call_async(p["req"])
+        p["future"] = fut
+        kind, rid = p["kind"], p["id"]
+        fut.add_done_callback(lambda f, kind=kind, rid=rid: self._on_response(kind, rid, f))
+
+    def _on_response(self, kind: str, request_id: int, fut) -> None:
+        try:
+            with self._lock:
+                p = self._pending
+                if p is None or p["id"] != request_id or p["future"] is not fut:
+                    return                      # a timed-out call answered late
+                self._pending = None
+                try:
+                    resp = fut.result()
+                except Exception as exc:  # noqa: BLE001
+                    resp, err = None, str(exc)
+                now = self._now()
+                if kind == "route":
+                    if resp is None:
+                        self._dispatch(RouteAnswer(now, request_id, smod.ERR_TIMEOUT, f"plan_route failed: {err}"))
+                        return
+                    info = conv.route_info_from_msg(resp.route, resp.planning_time, resp.solver_used,
+                                                    resp.optimality_gap)
+                    self._dispatch(RouteAnswer(now, request_id, int(resp.error_code), resp.error_msg,
+                                               route=info if resp.error_code == 0 else None,
+                                               cpu_time=float(resp.planning_time)))
+                else:
+                    if resp is None:
+                        self._dispatch(PathAnswer(now, request_id, smod.ERR_TIMEOUT, f"plan_path failed: {err}"))
+                        return
+                    info = conv.path_info_from_msg(resp.path, resp.violation, resp.valid, resp.cost,
+                                                   resp.planning_time, resp.min_clearance, resp.flight_time,
+                                                   resp.length)
+                    self._dispatch(PathAnswer(now, request_id, int(resp.error_code), resp.error_msg, path=info))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"{kind} response handling failed: {exc}")
+
+    # ------------------------------------------------------------------ inputs
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            p = msg.pose.pose.position
+            pos = np.array([p.x, p.y, p.z], float)
+            if not np.all(np.isfinite(pos)):
+                self.dropped_odom += 1
+                return
+            v = msg.twist.twist.linear
+            speed = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
+            with self._lock:
+                self._position = pos
+                steady = self._steady.now().nanoseconds * 1e-9
+                if not (math.isfinite(speed) and speed < 1e-3):
+                    self._moving_at = steady
+                if self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None \
+                        or math.isfinite(self._task_until):
+                    return
+                dist = float(np.linalg.norm(pos - self._leg_goal))
+                stopped = steady - self._moving_at > 2.0
+                if stopped and dist > self.cfg.arrival_radius and steady - self._recovered_at > 5.0:
+                    # the vehicle stopped short of the leg goal (a path that does not end there):
+                    # send it straight to the goal
+                    self._recovered_at = steady
+                    now = self._now()
+                    self.get_logger().warn(f"vehicle stopped {dist:.1f} m from the leg goal; sending it there")
+                    self.pub_path.publish(conv.path_msg(smod.PathInfo(
+                        np.stack([pos, self._leg_goal]), np.array([now, now + dist / self.cfg.mission.speed]),
+                        dist / self.cfg.mission.speed, dist), now, self.cfg.frame_id))
+                    return
+                if dist <= self.cfg.arrival_radius:
+                    now = self._now()
+                    self._leg_goal = None
+                    self._dispatch(LegArrived(now, flight_time=now - self._depart))
+        except Exception as exc:  # noqa: BLE001
+            self.dropped_odom += 1
+            self.get_logger().warn(f"odom dropped: {exc}")
+
+    def _on_replanned(self, msg: Path) -> None:
+        try:
+            info = conv.path_info_from_msg(msg)
+            with self._lock:
+                if info is None or self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None:
+                    self.dropped_paths += 1
+                    return
+                if float(np.linalg.norm(info.points[-1] - self._leg_goal)) > 4 * self.cfg.arrival_radius:
+                    self.dropped_paths += 1      # not for the active leg
+                    return
+                self._dispatch(MidLegReplan(self._now(), path=info))
+        except Exception as exc:  # noqa: BLE001
+            self.dropped_paths += 1
+            self.get_logger().warn(f"replanned path dropped: {exc}")
+
+    def _on_budget(self, msg: Float64) -> None:
+        try:
+            with self._lock:
+                if self.sm is not None:
+                    self._dispatch(BudgetChanged(self._now(), budget=float(msg.data)))
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().warn(f"budget message dropped: {exc}")
+
+    def _on_timer(self) -> None:
+        try:
+            with self._lock:
+                if self.sm is None:
+                    return
+                steady = self._steady.now().nanoseconds * 1e-9
+                p = self._pending
+                if p is not None and p["future"] is None:
+                    self._send_if_ready(p)
+                if p is not None and steady > p["deadline"] and (p["future"] is None or not p["future"].done()):
+                    if p["future"] is not None:
+                        p["client"].remove_pending_request(p["future"])
+                    if p["attempt"] < self.cfg.service_retries:
+                        self.get_logger().warn(f"plan_{p['kind']} timed out; retry {p['attempt'] + 1}")
+                        self._call(p["kind"], p["client"], p["req"], p["id"], p["timeout"], p["attempt"] + 1)
+                    else:
+                        self._pending = None
+                        ev = RouteAnswer if p["kind"] == "route" else PathAnswer
+                        self._dispatch(ev(self._now(), p["id"], smod.ERR_TIMEOUT,
+                                          f"plan_{p['kind']} timed out after {p['attempt'] + 1} calls"))
+                now = self._now()
+                if math.isfinite(self._task_until) and now >= self._task_until:
+                    self._task_until = math.nan
+                    self._dispatch(TaskCompleted(now))
+                if self.sm.state in (smod.State.PLANNING_ROUTE, smod.State.PLANNING_PATH,
+                                     smod.State.FOLLOWING, smod.State.REPLANNING):
+                    out = list(self.sm.handle(Tick(now)))
+                    if out:
+                        while out:
+                            out.extend(self._run(out.pop(0)))
+                        self._publish_status()
+                if steady - self._last_status >= 1.0:
+                    self._publish_status()
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().error(f"timer failed: {exc}")
+
+    # ------------------------------------------------------------------ outputs
+    def _publish_status(self) -> None:
+        if self.sm is None:
+            st = smod.MissionStatusInfo(smod.State.IDLE, "IDLE", 0, 0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0, (), (),
+                                        self.graph_error)
+        else:
+            st = self.sm.status()
+        msg = conv.status_msg(st, self.get_clock().now().to_msg(), self.cfg.frame_id)
+        self.pub_status.publish(msg)
+        self._last_status = self._steady.now().nanoseconds * 1e-9
+        gh = self._goal_handle
+        if gh is not None:
+            try:
+                fb = ExecuteMission.Feedback()
+                fb.status = msg
+                gh.publish_feedback(fb)
+            except Exception:  # noqa: BLE001 - goal already finished
+                pass
+
+    def _write_report(self) -> None:
+        log = self.sm.log
+        r = self.sm.result()
+        log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
+                        priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans)
+        text = log.format_tables()
+        self.get_logger().info("Table 2 log\n" + text)
+        if not self.cfg.report_dir:
+            return
+        try:
+            d = FsPath(self.cfg.report_dir)
+            d.mkdir(parents=True, exist_ok=True)
+            stem = d / f"mission_{self._mission_no:03d}"
+            log.to_json(stem.with_suffix(".json"))
+            log.save_csv(stem)
+        except OSError as exc:
+            self.get_logger().error(f"cannot write report to {self.cfg.report_dir}: {exc}")
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MissionManagerNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

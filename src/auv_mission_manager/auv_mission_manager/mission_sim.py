@@ -1,0 +1,314 @@
+"""The main job ``mission_sim``: a simulated mission on the embedded default scenario.
+
+ROS mode (default): starts route_planner, path_planner, sonar_sim, vehicle_sim,
+obstacle_estimator and mission_manager as processes (``bringup.Bringup``), sends the
+``execute_mission`` goal with an rclpy action client, shows progress, prints the Table 2 log and a
+summary, writes a report folder, exits 0 on success.
+
+``--offline``: the same missions through ``core.offline`` (the same state machine, the planner
+and simulator cores in one process, no ROS). ``--missions N`` runs the paper's study (Fig. 13,
+Fig. 14, summary table) with seeds seed .. seed+N-1.
+
+Exit codes: 0 every mission succeeded, 1 a mission failed, 2 bad arguments / scenario,
+3 the node graph did not come up or a node died.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from .core.log import MissionLog
+from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
+from . import report
+
+
+def default_graph_file() -> str:
+    """The route planner's installed mission graph, or "" when it is not installed."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        p = Path(get_package_share_directory("auv_route_planner")) / "config" / "mission_graph.geojson"
+        return str(p) if p.is_file() else ""
+    except Exception:  # noqa: BLE001
+        return ""
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="mission_sim", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", help="mission scenario JSON (keys of MissionScenario); default: the paper's 6C")
+    ap.add_argument("--seed", type=int, default=None, help="mission seed (default: the scenario's)")
+    ap.add_argument("--time-scale", type=float, default=200.0, help="simulated seconds per wall second (ROS mode)")
+    ap.add_argument("--missions", type=int, default=1, help="number of missions (seeds seed..seed+N-1)")
+    ap.add_argument("--offline", action="store_true", help="run without ROS through core/offline.py")
+    ap.add_argument("--report-dir", default="mission_report", help="report folder")
+    ap.add_argument("--hindsight", action="store_true", help="offline: also compute the hindsight optimum")
+    ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    ap.add_argument("--quiet", action="store_true", help="less progress output")
+    a = ap.parse_args(argv)
+    if a.missions < 1:
+        ap.error("--missions must be >= 1")
+    if not (math.isfinite(a.time_scale) and a.time_scale > 0):
+        ap.error("--time-scale must be > 0")
+    return a
+
+
+def load_scenario(a: argparse.Namespace) -> MissionScenario:
+    sc = MissionScenario.from_file(a.scenario) if a.scenario else DEFAULT_SCENARIO
+    if a.seed is not None:
+        sc = replace(sc, seed=int(a.seed))
+    if not sc.graph_file:
+        sc = replace(sc, graph_file=default_graph_file())
+    return sc
+
+
+def print_summary(summary: dict, log: MissionLog) -> None:
+    print(log.format_tables())
+    print()
+    print("Summary")
+    print(f"  success          : {summary['success']} ({summary['reason']})")
+    print(f"  final route      : {'-'.join(str(n) for n in summary['final_route'])}")
+    print(f"  tasks / priority : {summary['n_tasks']} / {summary['priority']:.1f}")
+    print(f"  mission time     : {summary['elapsed_time']:.1f} s of {summary['budget']:.1f} s "
+          f"(remaining {summary['remaining_time']:.1f} s)")
+    print(f"  calls            : {summary['route_calls']} route, {summary['path_calls']} path, "
+          f"{summary['replans']} replans")
+    print(f"  CPU              : route {summary['cpu_route']:.2f} s, path {summary['cpu_path']:.2f} s, "
+          f"wall {summary['wall_time']:.1f} s")
+
+
+# ------------------------------------------------------------------------------ offline
+def run_offline(a: argparse.Namespace, sc: MissionScenario) -> int:
+    graph = load_mission_graph(sc)
+    out = Path(a.report_dir)
+    rows, logs, ok = [], [], True
+    for i in range(a.missions):
+        seed = sc.seed + i
+        res = run_offline_mission(sc, graph=graph, seed=seed)
+        s = res.summary()
+        if a.hindsight:
+            h = hindsight_optimum(graph, sc, res.measured)
+            s["hindsight_priority"], s["hindsight_bound"] = h["priority"], h["bound"]
+        rows.append(s)
+        logs.append(res.log)
+        ok &= bool(s["success"])
+        sub = out if a.missions == 1 else out / f"mission_{i + 1:02d}"
+        report.write_mission_report(sub, graph, res.log, s, res.legs, res.route_histories, res.path_histories)
+        if a.missions == 1 or not a.quiet:
+            print(f"--- mission {i + 1}/{a.missions} (seed {seed}) ---")
+            print_summary(s, res.log) if a.missions == 1 else print(
+                f"  {'ok' if s['success'] else 'FAILED'}: {s['reason']}; priority {s['priority']:.1f}, "
+                f"remaining {s['remaining_time']:.1f} s, replans {s['replans']}, wall {s['wall_time']:.1f} s")
+    if a.missions > 1:
+        report.write_study_report(out, rows, logs)
+        print(report.study_table(rows))
+    print(f"report: {out.resolve()}")
+    return 0 if ok else 1
+
+
+# ------------------------------------------------------------------------------ ROS
+def _specs(sc: MissionScenario, graph_file: str, report_dir: Path, time_scale: float, seed: int, start_pos):
+    from .bringup import NodeSpec, installed_config
+
+    def cfg(pkg, name):
+        try:
+            return str(installed_config(pkg, f"{name}.yaml"))
+        except FileNotFoundError:
+            return None
+    kind = sc.obstacle_kinds[seed % len(sc.obstacle_kinds)] if sc.obstacle_kinds else "moving"
+    n_obs = int(round(sc.obstacle_leg_probability * 0.5 * (sc.obstacles_per_leg[0] + sc.obstacles_per_leg[1])))
+    return [
+        NodeSpec("auv_obstacle_sim", "vehicle_sim", cfg("auv_obstacle_sim", "vehicle_sim"),
+                 {"initial_position": [float(v) for v in start_pos], "time_scale": float(time_scale),
+                  "speed": float(sc.speed)}),
+        NodeSpec("auv_route_planner", "route_planner", cfg("auv_route_planner", "route_planner"),
+                 {"graph_file": graph_file, "seed": int(seed), "speed": float(sc.speed), "use_sim_time": True}),
+        NodeSpec("auv_path_planner", "path_planner", cfg("auv_path_planner", "path_planner"),
+                 {"seed": int(seed), "use_sim_time": True}),
+        NodeSpec("auv_obstacle_sim", "sonar_sim", cfg("auv_obstacle_sim", "sonar_sim"),
+                 {"seed": int(seed), "obstacles_per_leg": n_obs, "scenario_kind": kind,
+                  "vehicle_speed": float(sc.speed), "use_sim_time": True}),
+        NodeSpec("auv_obstacle_sim", "obstacle_estimator", cfg("auv_obstacle_sim", "obstacle_estimator"),
+                 {"use_sim_time": True}),
+        NodeSpec("auv_mission_manager", "mission_manager", cfg("auv_mission_manager", "mission_manager"),
+                 {"graph_file": graph_file, "report_dir": str(report_dir), "speed": float(sc.speed),
+                  "replan_rel_tol": sc.replan_rel_tol, "replan_abs_tol": sc.replan_abs_tol,
+                  "divert_margin": sc.divert_margin, "use_sim_time": True}),
+    ]
+
+
+def _wait_graph(b, node, services, topics, timeout: float) -> None:
+    """Spin until the services and topics exist (a dead node raises NodeDied)."""
+    import rclpy
+    from .bringup import NotReady
+    t0 = time.monotonic()
+    while True:
+        b.check_alive()
+        have_s = {n for n, _ in node.get_service_names_and_types()}
+        have_t = {n for n, _ in node.get_topic_names_and_types()}
+        missing = [s for s in services if s not in have_s] + [t for t in topics if t not in have_t]
+        if not missing:
+            return
+        if time.monotonic() - t0 > timeout:
+            raise NotReady(f"after {timeout:.0f} s the graph still lacks {missing}; logs in {b.log_dir}")
+        rclpy.spin_once(node, timeout_sec=0.1)
+
+
+def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time_scale: float,
+                    domain_id: int, quiet: bool = False) -> tuple[dict, MissionLog, list[dict]]:
+    """One mission through the node graph. Returns (summary, Table 2 log, legs for the plots)."""
+    import numpy as np
+    import rclpy
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.action import ActionClient
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from auv_interfaces.action import ExecuteMission
+    from auv_interfaces.msg import ObstacleTracks
+
+    from .bringup import Bringup
+    from .conversions import time_to_sec
+
+    out.mkdir(parents=True, exist_ok=True)
+    mm_dir = out / "mission_manager"
+    start_pos = graph.positions[graph.node_index(sc.start_id)]
+    specs = _specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos)
+    wall0 = time.monotonic()
+    legs: list[dict] = []
+    truth: dict[int, dict] = {}
+    rclpy.init(domain_id=domain_id)
+    try:
+        with Bringup(specs, domain_id=domain_id, log_dir=out / "logs") as b:
+            node = rclpy.create_node("mission_sim")
+            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+            def on_path(msg):
+                pts = [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]
+                if len(pts) > 1:
+                    legs.append({"plans": [pts], "track": [], "obstacles": [], "t": time_to_sec(msg.header.stamp)})
+
+            def on_truth(msg):
+                for tr in msg.tracks:
+                    truth.setdefault(int(tr.track_id), {"position": [tr.position.x, tr.position.y, tr.position.z],
+                                                        "radius": float(tr.radius)})
+            node.create_subscription(PathMsg, "local_path", on_path, latched)
+            node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10))
+            # (the action server is awaited with the action client below)
+            _wait_graph(b, node, ["/plan_route", "/plan_path"], ["/clock", "/odom"], 60.0)
+            client = ActionClient(node, ExecuteMission, "execute_mission")
+            if not client.wait_for_server(timeout_sec=20.0):
+                raise RuntimeError("execute_mission action server not available")
+            last = {"t": 0.0}
+
+            def on_fb(fb):
+                st = fb.feedback.status
+                now = time.monotonic()
+                if not quiet and now - last["t"] > 2.0:
+                    last["t"] = now
+                    print(f"  [{now - wall0:6.1f} s] {st.state_name:<14} at {st.current_node_id:>3} -> "
+                          f"{st.next_node_id:>3}  remaining {st.remaining_time:8.1f} s  route calls "
+                          f"{st.route_calls}  path calls {st.path_calls}  replans {st.replans}  "
+                          f"tasks {st.tasks_done}", flush=True)
+            goal = ExecuteMission.Goal(start_id=sc.start_id, target_id=sc.target_id, budget=float(sc.budget))
+            send = client.send_goal_async(goal, feedback_callback=on_fb)
+            deadline = time.monotonic() + 60.0 + 3.0 * sc.budget / time_scale
+            while not send.done():
+                rclpy.spin_once(node, timeout_sec=0.1)
+                b.check_alive()
+                if time.monotonic() > deadline:
+                    raise TimeoutError("goal not answered")
+            gh = send.result()
+            if not gh.accepted:
+                raise RuntimeError("mission goal rejected by mission_manager")
+            res_f = gh.get_result_async()
+            while not res_f.done():
+                rclpy.spin_once(node, timeout_sec=0.1)
+                b.check_alive()
+                if time.monotonic() > deadline:
+                    gh.cancel_goal_async()
+                    raise TimeoutError(f"mission not finished after {deadline - wall0:.0f} s wall")
+            r = res_f.result().result
+            # let the manager write its report
+            t_end = time.monotonic() + 5.0
+            while time.monotonic() < t_end and not list(mm_dir.glob("mission_*.json")):
+                rclpy.spin_once(node, timeout_sec=0.1)
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    wall = time.monotonic() - wall0
+    files = sorted(mm_dir.glob("mission_*.json"))
+    log = MissionLog.from_json(files[-1]) if files else MissionLog()
+    obstacles = list(truth.values())
+    for lg in legs:
+        lg["obstacles"] = obstacles
+    summary = {
+        "success": bool(r.success), "reason": r.reason, "final_route": list(r.final_route),
+        "tasks_done": [int(t.edge_id) for t in r.tasks_done], "n_tasks": len(r.tasks_done),
+        "priority": float(r.priority_collected), "elapsed_time": float(r.elapsed_time),
+        "remaining_time": float(r.remaining_time), "route_calls": int(r.route_calls),
+        "path_calls": int(r.path_calls), "replans": int(r.replans),
+        "cpu_route": float(sum(x.cpu_time for x in log.routes)),
+        "cpu_path": float(sum(x.cpu_time for x in log.paths)), "wall_time": wall,
+        "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",
+    }
+    return summary, log, legs
+
+
+def run_ros(a: argparse.Namespace, sc: MissionScenario) -> int:
+    from .bringup import DomainClaim, NodeDied, NotReady
+    from auv_route_planner.core.graph import write_geojson
+
+    out = Path(a.report_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    graph = load_mission_graph(sc)
+    graph_file = sc.graph_file
+    if not graph_file:                       # generated graph: hand the same file to the nodes
+        graph_file = str((out / "mission_graph.geojson").resolve())
+        write_geojson(graph, graph_file)
+    rows, logs, ok = [], [], True
+    for i in range(a.missions):
+        msc = replace(sc, seed=sc.seed + i)
+        sub = out if a.missions == 1 else out / f"mission_{i + 1:02d}"
+        print(f"--- mission {i + 1}/{a.missions} (seed {msc.seed}, time scale {a.time_scale:g}x) ---", flush=True)
+        try:
+            if a.domain_id is not None:
+                s, log, legs = run_ros_mission(msc, graph, graph_file, sub.resolve(), a.time_scale, a.domain_id, a.quiet)
+            else:
+                with DomainClaim() as dom:
+                    s, log, legs = run_ros_mission(msc, graph, graph_file, sub.resolve(), a.time_scale, dom.id, a.quiet)
+        except (NodeDied, NotReady, TimeoutError, RuntimeError, FileNotFoundError) as exc:
+            print(f"mission_sim: the node graph failed: {exc}", file=sys.stderr)
+            return 3
+        rows.append(s)
+        logs.append(log)
+        ok &= s["success"]
+        report.write_mission_report(sub, graph, log, s, legs)
+        print_summary(s, log)
+    if a.missions > 1:
+        report.write_study_report(out, rows, logs)
+        print(report.study_table(rows))
+    print(f"report: {out.resolve()}")
+    return 0 if ok else 1
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    try:
+        sc = load_scenario(a)
+    except ValueError as exc:
+        print(f"mission_sim: {exc}", file=sys.stderr)
+        return 2
+    return run_offline(a, sc) if a.offline else run_ros(a, sc)
+
+
+def _entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    _entry()

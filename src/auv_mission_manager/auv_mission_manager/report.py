@@ -1,0 +1,258 @@
+"""Report folder of a mission / a study: JSON, CSV and PNG plots (matplotlib Agg)."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .core.log import MissionLog
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _jsonable(o: Any):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    if isinstance(o, (np.floating, float)):
+        f = float(o)
+        return f if math.isfinite(f) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    return o
+
+
+def write_json(path: Path, data: Any) -> None:
+    Path(path).write_text(json.dumps(_jsonable(data), indent=2))
+
+
+def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path) -> None:
+    """The graph, every accepted route (dashed) and the route actually flown (bold); replanned
+    parts start where a later route starts."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    pos = {int(n): graph.positions[i] for i, n in enumerate(graph.node_ids)}
+    src = graph.positions[graph.edge_src]
+    dst = graph.positions[graph.edge_dst]
+    for a, b in zip(src[:: max(1, len(src) // 400)], dst[:: max(1, len(src) // 400)]):
+        ax.plot([a[1], b[1]], [a[0], b[0]], color="0.88", lw=0.4, zorder=0)
+    xy = graph.positions
+    ax.scatter(xy[:, 1], xy[:, 0], s=14, c="k", zorder=3)
+    for n, p in pos.items():
+        ax.annotate(str(n), (p[1], p[0]), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    colors = plt.cm.tab10.colors
+    for i, r in enumerate([r for r in log.routes if r.valid]):
+        pts = np.array([pos[n] for n in r.sequence if n in pos])
+        if len(pts) > 1:
+            ax.plot(pts[:, 1], pts[:, 0], "--", color=colors[i % 10], lw=1.2,
+                    label=f"route {r.route_id} ({r.source}, from {r.start})")
+    fr = np.array([pos[n] for n in final_route if n in pos])
+    if len(fr) > 1:
+        ax.plot(fr[:, 1], fr[:, 0], "-", color="crimson", lw=2.5, alpha=0.7, label="flown")
+    ax.set_xlabel("y east [m]")
+    ax.set_ylabel("x north [m]")
+    ax.set_title("Route on the mission graph (dashed: planned routes; red: flown)")
+    ax.legend(fontsize=7, loc="best")
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
+    """Each leg's local path(s) among its obstacles (true radius circles at placement time)."""
+    plt = _plt()
+    legs = list(legs)[:max_legs]
+    if not legs:
+        return
+    n = len(legs)
+    cols = min(4, n)
+    rows = int(math.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.4 * rows), squeeze=False)
+    for ax, leg in zip(axes.ravel(), legs):
+        for ob in leg.get("obstacles", []):
+            p = ob.get("position", [0, 0, 0])
+            r = float(ob.get("radius", 0.0))
+            ax.add_patch(plt.Circle((p[1], p[0]), r, color="tab:gray", alpha=0.35))
+        for k, pl in enumerate(leg.get("plans", [])):
+            pl = np.asarray(pl, float)
+            if len(pl):
+                ax.plot(pl[:, 1], pl[:, 0], "-", lw=0.8 if k else 1.2,
+                        color="tab:blue" if k == 0 else "tab:orange", alpha=0.8)
+        tr = np.asarray(leg.get("track", []), float)
+        if len(tr):
+            ax.plot(tr[:, 1], tr[:, 0], ":", color="k", lw=1.0)
+        ax.set_title(f"{leg.get('start')}-{leg.get('end')} (edge {leg.get('edge_id')}), "
+                     f"{len(leg.get('plans', [])) - 1} replans", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_aspect("equal", adjustable="datalim")
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown; grey: obstacles)",
+                 fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def plot_leg_times(log: MissionLog, out: Path) -> None:
+    """Actual vs expected time of every flown leg; replan flags marked."""
+    plt = _plt()
+    rows = [p for p in log.paths if not p.midleg and math.isfinite(p.actual_time)]
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    if rows:
+        x = np.arange(len(rows))
+        ax.bar(x - 0.2, [p.expected_time for p in rows], 0.4, label="expected (route)")
+        ax.bar(x + 0.2, [p.actual_time for p in rows], 0.4, label="actual (flight + task)")
+        for i, p in enumerate(rows):
+            if p.replan_flag:
+                ax.annotate("replan", (i + 0.2, p.actual_time), ha="center", fontsize=7, color="crimson")
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"{p.start}-{p.end}" for p in rows], rotation=60, fontsize=7)
+    ax.set_ylabel("leg time [s]")
+    ax.set_title("Actual vs expected leg times")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def plot_convergence(route_histories: Sequence[Sequence[float]], path_histories: Sequence[dict],
+                     log: MissionLog, out: Path) -> None:
+    """Convergence of both planners: BBO best cost per iteration when the planner reports its
+    history, else the planning time of every call from the log."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    rh = [h for h in route_histories if h]
+    if rh:
+        for i, h in enumerate(rh):
+            a1.plot(h, lw=1, label=f"call {i + 1}")
+        a1.set_xlabel("iteration")
+        a1.set_ylabel("best route cost")
+        a1.legend(fontsize=7)
+    else:
+        a1.bar(np.arange(len(log.routes)) + 1, [r.cpu_time for r in log.routes])
+        a1.set_xlabel("route call")
+        a1.set_ylabel("planning time [s]")
+        a1.set_title("(route planner history not reported)", fontsize=7)
+    a1.set_title("Route planner", loc="left")
+    ph = [h for h in path_histories if h and "best_cost" in h]
+    if ph:
+        for h in ph[:40]:
+            a2.plot(np.asarray(h["best_cost"]) / max(float(h["best_cost"][-1]), 1e-9), lw=0.6, alpha=0.6)
+        a2.set_yscale("log")
+        a2.set_xlabel("iteration")
+        a2.set_ylabel("best cost / final best cost")
+    else:
+        a2.bar(np.arange(len(log.paths)) + 1, [p.cpu_time for p in log.paths])
+        a2.set_xlabel("path call")
+        a2.set_ylabel("planning time [s]")
+    a2.set_title("Path planner", loc="left")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def write_mission_report(out_dir: Path, graph, log: MissionLog, summary: dict, legs: Sequence[dict] = (),
+                         route_histories: Sequence = (), path_histories: Sequence = (), stem: str = "mission") -> list[Path]:
+    """JSON (log + summary), CSV (Table 2 A/B) and the four PNG plots of one mission."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log.meta.update({k: v for k, v in summary.items() if k not in ("tasks_done",)})
+    files = [out_dir / f"{stem}_log.json", out_dir / f"{stem}_summary.json"]
+    log.to_json(files[0])
+    write_json(files[1], summary)
+    files += list(log.save_csv(out_dir / stem))
+    plots = [(plot_route, (graph, log, summary.get("final_route", [])), "route.png"),
+             (plot_legs, (legs,), "legs.png"), (plot_leg_times, (log,), "leg_times.png"),
+             (plot_convergence, (route_histories, path_histories, log), "convergence.png")]
+    for fn, args, name in plots:
+        p = out_dir / f"{stem}_{name}"
+        try:
+            fn(*args, p)
+            if p.exists():
+                files.append(p)
+        except Exception as exc:  # noqa: BLE001 - a plot must not lose the mission's data
+            print(f"warning: plot {name} failed: {exc}")
+    return files
+
+
+def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[MissionLog]) -> list[Path]:
+    """The 10-experiment study: Fig. 13 (mission time vs budget, CPU time per experiment),
+    Fig. 14 (cost spread of both planners per experiment), summary JSON/CSV."""
+    plt = _plt()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    write_json(out_dir / "study_summary.json", list(rows))
+    files.append(out_dir / "study_summary.json")
+    import csv
+    keys = [k for k in rows[0].keys() if not isinstance(rows[0][k], (list, dict))] if rows else []
+    with open(out_dir / "study_summary.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)
+    files.append(out_dir / "study_summary.csv")
+    x = np.arange(1, len(rows) + 1)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    a1.plot(x, [r["elapsed_time"] for r in rows], "o-", label="mission time")
+    a1.plot(x, [r["budget"] for r in rows], "r--", label="T_Available")
+    a1.set_xlabel("experiment")
+    a1.set_ylabel("time [s]")
+    a1.set_title("Fig. 13(a) mission time vs budget")
+    a1.legend(fontsize=8)
+    a2.bar(x - 0.2, [r["cpu_route"] for r in rows], 0.4, label="route planner")
+    a2.bar(x + 0.2, [r["cpu_path"] for r in rows], 0.4, label="path planner")
+    a2.set_xlabel("experiment")
+    a2.set_ylabel("CPU time [s]")
+    a2.set_title("Fig. 13(b) planning CPU time")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig13_mission_time.png", dpi=110)
+    plt.close(fig)
+    files.append(out_dir / "fig13_mission_time.png")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    rc = [[r.cost for r in lg.routes if r.valid and math.isfinite(r.cost)] or [math.nan] for lg in logs]
+    pc = [[p.cost / max(p.planned_flight_time, 1e-9) for p in lg.paths if not p.midleg and math.isfinite(p.cost)]
+          or [math.nan] for lg in logs]
+    a1.boxplot(rc)
+    a1.set_title("Fig. 14 route cost spread (eq. 17, normalised)")
+    a1.set_xlabel("experiment")
+    a2.boxplot(pc)
+    a2.set_title("Fig. 14 path cost / flight time")
+    a2.set_xlabel("experiment")
+    a2.set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig14_cost_spread.png", dpi=110)
+    plt.close(fig)
+    files.append(out_dir / "fig14_cost_spread.png")
+    return files
+
+
+def study_table(rows: Sequence[dict]) -> str:
+    """Summary table of a study (one line per mission + the mean)."""
+    head = ["exp", "seed", "ok", "T_mission", "T_remain", "tasks", "priority", "optimum", "ratio",
+            "routes", "paths", "replans", "cpu_route", "cpu_path", "wall"]
+    lines = ["  ".join(f"{h:>9}" for h in head)]
+    for i, r in enumerate(rows, 1):
+        opt = r.get("hindsight_priority", math.nan)
+        ratio = r["priority"] / opt if opt and math.isfinite(opt) and opt > 0 else math.nan
+        vals = [i, r.get("seed", ""), "yes" if r["success"] else "NO", f"{r['elapsed_time']:.1f}",
+                f"{r['remaining_time']:.1f}", r["n_tasks"], f"{r['priority']:.1f}",
+                f"{opt:.1f}" if math.isfinite(opt) else "-", f"{ratio:.3f}" if math.isfinite(ratio) else "-",
+                r["route_calls"], r["path_calls"], r["replans"], f"{r['cpu_route']:.2f}", f"{r['cpu_path']:.2f}",
+                f"{r['wall_time']:.1f}"]
+        lines.append("  ".join(f"{str(v):>9}" for v in vals))
+    return "\n".join(lines)

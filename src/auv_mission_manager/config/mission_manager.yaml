@@ -1,0 +1,28 @@
+# Parameters of the mission_manager node (auv_mission_manager). Units per line.
+/**:
+  ros__parameters:
+    graph_file: ""                 # mission graph GeoJSON; "" = auv_route_planner share/config/mission_graph.geojson
+    speed: 3.0                     # vehicle speed v [m/s] (eq. 4)
+    replan_rel_tol: 0.01           # relative leg overrun tolerated before the replan flag [-]
+    replan_abs_tol: 5.0            # absolute leg overrun tolerated before the replan flag [s]
+    divert_margin: 30.0            # go directly when fastest-to-destination + margin > remaining [s]
+    route_reserve: 60.0            # time withheld from plan_route's budget for planning waits [s]
+    route_reserve_fraction: 0.04   # fraction of the remaining time also withheld (detour slack) [-]
+    path_retries: 1                # extra plan_path attempts for a leg without a usable path [-]
+    max_path_failures: 3           # consecutive legs without a usable path before the mission fails [-]
+    leg_timeout_factor: 3.0        # a leg fails after factor * expected + leg_timeout_abs [-]
+    leg_timeout_abs: 600.0         # see leg_timeout_factor [s]
+    override_reverse_edges: true   # measured corridor time also overrides the reverse edge [-]
+    accept_violation: 15.0         # last attempt: a path with at most this violation is flown anyway [m]
+    escape_violation: 60.0         # after max_path_failures legs: least-violation path flown up to this [m]
+    arrival_radius: 10.0           # leg done within this distance of the leg goal [m]
+    route_timeout: 20.0            # wall time per plan_route call before a retry [s]
+    path_timeout: 10.0             # wall time per plan_path call before a retry [s]
+    service_retries: 2             # extra service calls after a timeout [-]
+    tick_period: 0.05              # steady-clock supervision timer period [s]
+    report_dir: ""                 # Table 2 log directory (JSON + CSV); "" = not written [path]
+    route_solver: ""               # solver asked of plan_route: bbo | exact | auto | "" (planner's parameter)
+    route_time_limit: 0.0          # solver time limit asked of plan_route; 0 = planner's parameter [s]
+    seed: -1                       # seed sent to the planners; -1 = their parameter [-]
+    frame_id: "map"                # world frame of paths and status
+    use_sim_time: true             # ROS time from /clock (vehicle_sim) [-]

@@ -1,0 +1,82 @@
+"""Pure decision functions (no rclpy)."""
+import math
+
+import pytest
+
+from auv_mission_manager.core import decisions as d
+
+
+def test_should_replan_overrun_only():
+    assert not d.should_replan(100.0, 100.0, 0.0)
+    assert not d.should_replan(104.9, 100.0, 5.0)
+    assert d.should_replan(105.1, 100.0, 5.0)
+    assert not d.should_replan(90.0, 100.0, 0.0)          # underrun never replans
+    assert d.should_replan(math.nan, 100.0, 5.0)          # unmeasured leg -> replan
+    assert d.should_replan(100.0, math.inf, 5.0)
+    assert d.should_replan(100.5, 100.0, -3.0)
+
+
+def test_replan_tolerance():
+    assert d.replan_tolerance(1000.0, 0.01, 5.0) == pytest.approx(10.0)
+    assert d.replan_tolerance(100.0, 0.01, 5.0) == pytest.approx(5.0)
+    assert d.replan_tolerance(-1.0, 0.01, 5.0) == pytest.approx(5.0)
+
+
+def test_must_divert():
+    assert not d.must_divert(1000.0, 800.0, 100.0)
+    assert not d.must_divert(1000.0, 900.0, 100.0)        # exactly fits
+    assert d.must_divert(1000.0, 900.1, 100.0)
+    assert d.must_divert(1000.0, math.inf, 0.0)           # unreachable
+    assert d.must_divert(math.nan, 10.0, 0.0)
+    assert d.must_divert(1000.0, math.nan, 0.0)
+
+
+def test_remaining_and_leg_time():
+    assert d.update_remaining(10800.0, 5.0, 1005.0) == pytest.approx(9800.0)
+    assert d.leg_actual_time(1532.7, 120.0) == pytest.approx(1652.7)
+
+
+def test_edges_to_exclude_sorted_unique():
+    assert d.edges_to_exclude([5, 3, 5], [9, 3]) == (3, 5, 9)
+    assert d.edges_to_exclude([]) == ()
+
+
+def test_route_fits_and_rest():
+    assert d.route_fits(100.0, 100.0)
+    assert not d.route_fits(100.1, 100.0)
+    assert not d.route_fits(90.0, 100.0, margin=20.0)
+    assert not d.route_fits(math.nan, 100.0)
+    assert d.rest_of_route_time([10.0, 20.0, 30.0], 1) == pytest.approx(50.0)
+    assert d.rest_of_route_time([10.0], 1) == 0.0
+
+
+def test_fastest_route(graph):
+    t, nodes, edges = d.fastest_route_nodes(graph, 1, 5, 1.0, excluded_edges=[15])
+    assert t == pytest.approx(300.0) and nodes[0] == 1 and nodes[-1] == 5
+    t, nodes, edges = d.fastest_route_nodes(graph, 1, 5, 1.0, excluded_edges=[15, 25])
+    assert (t, nodes, edges) == (pytest.approx(300.0), [1, 2, 3, 5], [12, 23, 35])
+    # with task durations (eq. 4) the direct edge wins
+    t, nodes, _ = d.fastest_route_nodes(graph, 1, 5, 1.0, transit_only=False)
+    assert nodes == [1, 5] and t == pytest.approx(300.0)
+    # an override slows 2->5 down: 1-2-3-5 beats 1-2-5 without the direct edge
+    t, nodes, _ = d.fastest_route_nodes(graph, 1, 5, 1.0, excluded_edges=[15], overrides={25: 500.0})
+    assert nodes == [1, 2, 3, 5]
+    assert d.fastest_route_nodes(graph, 5, 1, 1.0)[0] == math.inf
+    assert d.fastest_route_nodes(graph, 1, 99, 1.0)[0] == math.inf
+    assert d.fastest_route_nodes(graph, 3, 3, 1.0) == (0.0, [3], [])
+
+
+def test_validate_route(graph):
+    assert d.validate_route(graph, [1, 2, 5], [12, 25], 1, 5) is None
+    assert "excluded" in d.validate_route(graph, [1, 2, 5], [12, 25], 1, 5, excluded_edges=[12])
+    assert d.validate_route(graph, [2, 5], [25], 1, 5) is not None
+    assert d.validate_route(graph, [1, 2, 5], [12], 1, 5) is not None
+    assert d.validate_route(graph, [1, 2, 5], [12, 99], 1, 5) is not None
+    assert d.validate_route(graph, [1, 2, 5], [12, 35], 1, 5) is not None   # wrong edge ends
+    assert d.validate_route(graph, [1, 2, 1, 5], [12, 21, 15], 1, 5) is not None  # repeated node
+
+
+def test_route_cost():
+    assert d.route_cost(10000.0, 10000.0, []) == 0.0
+    assert d.route_cost(9000.0, 10000.0, [2.0, 4.0]) == pytest.approx(0.1 + 0.375)
+    assert math.isnan(d.route_cost(1.0, 0.0, []))

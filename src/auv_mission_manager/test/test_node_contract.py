@@ -1,0 +1,193 @@
+"""In-process contract test of the mission_manager node with fake planners and a fake vehicle.
+
+Domain 41. The fake vehicle "arrives" as soon as it gets a local_path, except on edge 12 where it
+arrives 3 s late (an overrun): the manager must raise the replan flag and call plan_route from
+waypoint 2 with the remaining time and the visited edge excluded.
+"""
+import math
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from auv_interfaces.action import ExecuteMission  # noqa: E402
+from auv_interfaces.msg import MissionStatus, ReplanFlag, Route  # noqa: E402
+from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
+from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
+
+DOMAIN = 41
+SPEED = 50.0
+
+
+def graph():
+    pos = {1: (0, 0, 10), 2: (100, 0, 10), 3: (200, 0, 10), 5: (300, 0, 10)}
+    edges = [(12, 1, 2, 5.0), (23, 2, 3, 1.0), (35, 3, 5, 3.0), (25, 2, 5, 0.0), (15, 1, 5, 0.0)]
+    ids = sorted(pos)
+    return WaypointGraph.build(ids, [pos[i] for i in ids], [e[0] for e in edges], [e[1] for e in edges],
+                               [e[2] for e in edges], [e[3] for e in edges], [0.0] * len(edges),
+                               [e[3] > 0 for e in edges])
+
+
+def route_msg(g, nodes, edges, budget):
+    r = Route()
+    r.node_ids, r.edge_ids = nodes, edges
+    r.leg_times = [float(g.length[g.edge_index(e)]) / SPEED for e in edges]
+    r.route_time = float(sum(r.leg_times))
+    r.priority = float(sum(g.priority[g.edge_index(e)] for e in edges))
+    r.available_time = budget
+    r.valid = True
+    return r
+
+
+@pytest.fixture
+def ros(tmp_path):
+    os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
+    rclpy.init(domain_id=DOMAIN)
+    g = graph()
+    gfile = tmp_path / "g.geojson"
+    write_geojson(g, gfile)
+    from auv_mission_manager.mission_manager_node import MissionManagerNode
+    mm = MissionManagerNode(parameter_overrides=[
+        Parameter("graph_file", value=str(gfile)), Parameter("speed", value=SPEED),
+        Parameter("arrival_radius", value=1.0), Parameter("replan_abs_tol", value=0.5),
+        Parameter("replan_rel_tol", value=0.0), Parameter("divert_margin", value=0.0),
+        Parameter("route_reserve", value=0.0), Parameter("report_dir", value=str(tmp_path / "rep"))])
+    h = rclpy.create_node("contract_helper")
+    rec = {"route_reqs": [], "path_reqs": [], "flags": [], "status": []}
+    pos = {"p": np.array([0.0, 0.0, 10.0])}
+    odom_pub = h.create_publisher(Odometry, "odom", 10)
+
+    def plan_route(req, resp):
+        rec["route_reqs"].append(req)
+        if req.start_id == 1:
+            resp.route = route_msg(g, [1, 2, 3, 5], [12, 23, 35], req.available_time)
+        else:
+            resp.route = route_msg(g, [int(req.start_id), 5], [25 if req.start_id == 2 else 35], req.available_time)
+        resp.planning_time = 0.001
+        return resp
+
+    def plan_path(req, resp):
+        rec["path_reqs"].append(req)
+        a = np.array([req.start.x, req.start.y, req.start.z])
+        b = np.array([req.goal.x, req.goal.y, req.goal.z])
+        t0 = req.departure_time.sec + 1e-9 * req.departure_time.nanosec
+        L = float(np.linalg.norm(b - a))
+        from auv_mission_manager.conversions import path_msg
+        from auv_mission_manager.core.state_machine import PathInfo
+        resp.path = path_msg(PathInfo(np.stack([a, b]), np.array([t0, t0 + L / SPEED]), L / SPEED, L), t0)
+        resp.valid, resp.flight_time, resp.length = True, L / SPEED, L
+        return resp
+
+    h.create_service(PlanRoute, "plan_route", plan_route)
+    h.create_service(PlanPath, "plan_path", plan_path)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pending = {"timer": None}
+
+    def arrive(p):
+        pos["p"] = p
+        o = Odometry()
+        o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = map(float, p)
+        odom_pub.publish(o)
+
+    def on_path(msg):
+        if len(msg.poses) < 2:
+            return
+        end = msg.poses[-1].pose.position
+        p = np.array([end.x, end.y, end.z])
+        start = msg.poses[0].pose.position
+        late = abs(start.x - 0.0) < 1e-6 and abs(end.x - 100.0) < 1e-6   # edge 12 overruns
+        if late:
+            def fire():
+                pending["timer"].cancel()
+                arrive(p)
+            pending["timer"] = h.create_timer(3.0, fire)
+        else:
+            arrive(p)
+
+    h.create_subscription(Path, "local_path", on_path, latched)
+    h.create_subscription(ReplanFlag, "mission/replan_flag", lambda m: rec["flags"].append(m),
+                          QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                     durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    h.create_subscription(MissionStatus, "mission/status", lambda m: rec["status"].append(m), latched)
+    client = ActionClient(h, ExecuteMission, "execute_mission")
+    ex = MultiThreadedExecutor(num_threads=4)
+    ex.add_node(mm)
+    ex.add_node(h)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path}
+    ex.shutdown()
+    mm.destroy_node()
+    h.destroy_node()
+    rclpy.try_shutdown()
+
+
+def wait(fut, timeout):
+    t_end = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < t_end:
+        time.sleep(0.01)   # the executor thread spins; this only polls the future
+    assert fut.done(), "timed out"
+    return fut.result()
+
+
+def send(client, start, target, budget):
+    assert client.wait_for_server(timeout_sec=10.0)
+    return wait(client.send_goal_async(ExecuteMission.Goal(start_id=start, target_id=target, budget=budget)), 10.0)
+
+
+def test_bad_goals_are_rejected(ros):
+    assert not send(ros["client"], 99, 5, 100.0).accepted
+    assert not send(ros["client"], 1, 5, float("nan")).accepted
+    assert not send(ros["client"], 1, 5, 0.0).accepted
+    assert not send(ros["client"], 1, 1, 100.0).accepted
+
+
+def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    res = wait(gh.get_result_async(), 60.0).result
+    rec = ros["rec"]
+    assert res.success, res.reason
+    assert list(res.final_route) == [1, 2, 5]
+    assert len(rec["route_reqs"]) == 2
+    first, second = rec["route_reqs"]
+    assert (first.start_id, first.target_id) == (1, 5) and list(first.excluded_edge_ids) == []
+    assert second.start_id == 2 and list(second.excluded_edge_ids) == [12]
+    assert second.available_time < 100.0 - 2.5            # about 3 s of the budget were used
+    assert 12 in list(second.override_edge_ids)
+    assert len(rec["flags"]) == 1 and rec["flags"][0].at_node_id == 2 and rec["flags"][0].edge_id == 12
+    assert rec["flags"][0].flight_time > rec["flags"][0].expected_time
+    assert [t.edge_id for t in res.tasks_done] == [12]
+    assert res.replans == 1 and res.route_calls == 2
+    t_end = time.monotonic() + 5.0
+    while time.monotonic() < t_end and not (rec["status"] and rec["status"][-1].state == MissionStatus.STATE_DONE):
+        time.sleep(0.01)
+    assert rec["status"][-1].state == MissionStatus.STATE_DONE
+    assert list((ros["tmp"] / "rep").glob("mission_*.json"))
+
+
+def test_cancel_aborts_the_mission_and_stops_the_vehicle(ros):
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    t_end = time.monotonic() + 10.0      # wait until the vehicle flies the (late) first leg
+    while time.monotonic() < t_end and not (ros["rec"]["status"] and
+                                            ros["rec"]["status"][-1].state == MissionStatus.STATE_FOLLOWING):
+        time.sleep(0.01)
+    wait(gh.cancel_goal_async(), 10.0)
+    res = wait(gh.get_result_async(), 20.0)
+    from action_msgs.msg import GoalStatus
+    assert res.status == GoalStatus.STATUS_CANCELED
+    assert not res.result.success and "cancel" in res.result.reason
+    t_end = time.monotonic() + 5.0
+    while time.monotonic() < t_end and ros["rec"]["status"][-1].state != MissionStatus.STATE_ABORTED:
+        time.sleep(0.01)
+    assert ros["rec"]["status"][-1].state == MissionStatus.STATE_ABORTED

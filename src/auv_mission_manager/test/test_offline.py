@@ -1,0 +1,55 @@
+"""Offline mission: the state machine against the real cores; same seed -> same decisions."""
+import dataclasses
+
+import pytest
+
+from auv_mission_manager.core.offline import MissionScenario, load_mission_graph, run_offline_mission
+
+# reduced planner settings keep the test short; the decisions are the machine's, unchanged
+SMALL = MissionScenario(name="test", graph_nodes=25, graph_edges=300, graph_seed=4, target_id=25,
+                        budget=8000.0, route_population=40, route_iterations=40, path_population=20,
+                        path_iterations=25, obstacle_leg_probability=0.7, obstacles_per_leg=(2, 4))
+
+
+@pytest.fixture(scope="module")
+def graph():
+    return load_mission_graph(SMALL)
+
+
+def test_same_seed_same_mission_decision_for_decision(graph):
+    a = run_offline_mission(SMALL, graph=graph, seed=11)
+    b = run_offline_mission(SMALL, graph=graph, seed=11)
+    assert a.trace == b.trace
+    assert len(a.trace) > 5
+    assert a.result == b.result
+    assert [r.sequence for r in a.log.routes] == [r.sequence for r in b.log.routes]
+    assert [(p.edge_id, p.flight_time) for p in a.log.paths] == [(p.edge_id, p.flight_time) for p in b.log.paths]
+
+
+def test_mission_ends_at_destination_or_with_stated_failure_never_overrun(graph):
+    for seed in (1, 2, 3):
+        r = run_offline_mission(SMALL, graph=graph, seed=seed)
+        res = r.result
+        assert res.reason
+        if res.success:
+            assert res.final_route[-1] == SMALL.target_id
+            assert res.remaining_time >= 0.0
+        # no executed route ever exceeded the remaining time when it was accepted
+        for row in r.log.routes:
+            if row.valid:
+                assert row.route_time <= row.available_time + 1e-6 or row.source == "divert"
+        # every route request after the first starts where the vehicle was, with the visited edges excluded
+        assert r.route_requests[0].start_id == SMALL.start_id
+        assert r.route_requests[0].excluded_edge_ids == ()
+        for req in r.route_requests[1:]:
+            # the start is the waypoint reached after the visited edges excluded in the request
+            k = len([e for e in req.excluded_edge_ids if e in r.visited_edges])
+            assert set(req.excluded_edge_ids) == set(r.visited_edges[:k]) | (set(req.excluded_edge_ids) & set(r.blocked_edges))
+            assert req.start_id == res.final_route[k]
+            assert req.available_time <= SMALL.budget
+
+
+def test_different_seed_changes_the_mission(graph):
+    a = run_offline_mission(SMALL, graph=graph, seed=1)
+    b = run_offline_mission(SMALL, graph=graph, seed=2)
+    assert a.trace != b.trace

@@ -1,0 +1,350 @@
+"""State machine transitions (pure, scripted answers). Graph: conftest.small_graph, v = 1 m/s."""
+import math
+
+import numpy as np
+import pytest
+
+from auv_mission_manager.core import state_machine as sm
+from auv_mission_manager.core.state_machine import (
+    Cancel, BudgetChanged, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
+    RouteAnswer, RouteInfo, State, StopVehicle, TaskCompleted, Tick)
+
+CFG = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1.0, divert_margin=30.0)
+
+
+def route(graph, nodes, edges):
+    k = [graph.edge_index(e) for e in edges]
+    legs = tuple(float(graph.length[i] + graph.duration[i]) for i in k)
+    return RouteInfo(tuple(nodes), tuple(edges), legs, float(sum(legs)),
+                     priority=float(sum(graph.priority[i] for i in k)),
+                     n_tasks=int(sum(bool(graph.has_task[i]) for i in k)))
+
+
+def straight(cmd: RequestPath, flight=None):
+    a, b = np.array(cmd.start), np.array(cmd.goal)
+    length = float(np.linalg.norm(b - a))
+    ft = length if flight is None else float(flight)
+    return PathInfo(points=np.stack([a, b]), times=np.array([cmd.departure_time, cmd.departure_time + ft]),
+                    flight_time=ft, length=length, cost=ft, cpu_time=0.01)
+
+
+def one(cmds, kind):
+    got = [c for c in cmds if isinstance(c, kind)]
+    assert len(got) == 1, cmds
+    return got[0]
+
+
+def fly_leg(m, cmd_path, t_depart, flight):
+    """Answer a path request, arrive after ``flight`` s, perform a task if asked.
+    Returns (commands after the leg, time at the end of the leg)."""
+    cmds = m.handle(PathAnswer(t_depart, cmd_path.request_id, 0, path=straight(cmd_path)))
+    one(cmds, FlyPath)
+    assert m.state == State.FOLLOWING
+    t = t_depart + flight
+    cmds = m.handle(LegArrived(t, flight_time=flight))
+    task = [c for c in cmds if isinstance(c, PerformTask)]
+    if task:
+        t = task[0].until
+        cmds = m.handle(TaskCompleted(t))
+    return cmds, t
+
+
+def test_nominal_mission_reaches_destination(graph):
+    m = MissionStateMachine(graph, CFG)
+    cmds = m.handle(GoalReceived(0.0, 1, 5, 400.0))
+    req = one(cmds, RequestRoute)
+    assert m.state == State.PLANNING_ROUTE
+    assert (req.start_id, req.target_id, req.available_time, req.excluded_edge_ids) == (1, 5, 400.0, ())
+    r = route(graph, [1, 2, 3, 5], [12, 23, 35])
+    cmds = m.handle(RouteAnswer(0.0, req.request_id, 0, route=r, cpu_time=0.2))
+    p = one(cmds, RequestPath)
+    assert m.state == State.PLANNING_PATH
+    assert (p.edge_id, p.start_id, p.end_id, p.expected_time) == (12, 1, 2, 110.0)
+    t = 0.0
+    for _ in range(3):
+        cmds, t = fly_leg(m, p, t, m.graph.length[m.graph.edge_index(p.edge_id)])
+        if m.state == State.DONE:
+            break
+        p = one(cmds, RequestPath)
+    assert m.state == State.DONE
+    fin = one(cmds, Finish)
+    assert fin.success
+    res = m.result()
+    assert res.final_route == (1, 2, 3, 5)
+    assert res.tasks_done == (12, 35)
+    assert res.priority_collected == pytest.approx(8.0)
+    assert res.remaining_time == pytest.approx(400.0 - 315.0)
+    assert res.replans == 0 and res.route_calls == 1 and res.path_calls == 3
+    assert len(m.log.routes) == 1 and len(m.log.paths) == 3
+    assert all(not row.replan_flag for row in m.log.paths)
+    assert m.log.paths[-1].available_time == pytest.approx(85.0)
+
+
+def start_mission(graph, budget=400.0, cfg=CFG):
+    m = MissionStateMachine(graph, cfg)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, budget)), RequestRoute)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 2, 3, 5], [12, 23, 35]))),
+            RequestPath)
+    return m, p
+
+
+def test_overrun_raises_flag_and_requests_route_from_current_waypoint(graph):
+    m, p = start_mission(graph)
+    cmds, t = fly_leg(m, p, 0.0, 150.0)            # actual 150 + 10 task = 160 > 110 expected
+    flag = one(cmds, RaiseReplanFlag)
+    req = one(cmds, RequestRoute)
+    assert cmds.index(flag) < cmds.index(req)
+    assert (flag.at_node_id, flag.edge_id) == (2, 12)
+    assert flag.flight_time == pytest.approx(160.0) and flag.expected_time == pytest.approx(110.0)
+    assert m.state == State.REPLANNING
+    assert req.start_id == 2 and req.target_id == 5
+    assert req.available_time == pytest.approx(400.0 - 160.0)
+    assert req.excluded_edge_ids == (12,)
+    ov = dict(zip(req.override_edge_ids, req.override_edge_times))
+    assert ov[12] == pytest.approx(160.0)           # measured flight + task duration
+    assert ov[21] == pytest.approx(150.0)           # reverse corridor, no task
+    assert m.log.paths[0].replan_flag and m.replans == 1
+    # the new route is executed from waypoint 2
+    cmds = m.handle(RouteAnswer(t, req.request_id, 0, route=route(graph, [2, 5], [25])))
+    p2 = one(cmds, RequestPath)
+    assert (p2.edge_id, p2.start_id, p2.departure_time) == (25, 2, t)
+    cmds, t = fly_leg(m, p2, t, 200.0)
+    assert m.state == State.DONE and one(cmds, Finish).success
+    assert m.result().final_route == (1, 2, 5)
+
+
+def test_divert_when_no_room_left(graph):
+    m, p = start_mission(graph)
+    cmds, t = fly_leg(m, p, 0.0, 180.0)            # actual 190 -> remaining 210 < 200 + 30
+    one(cmds, RaiseReplanFlag)
+    assert not [c for c in cmds if isinstance(c, RequestRoute)]     # no planner call: go directly
+    p2 = one(cmds, RequestPath)
+    assert p2.edge_id == 25
+    assert m.diverting and m.log.routes[-1].source == "divert"
+    cmds, t = fly_leg(m, p2, t, 200.0)
+    # the 10 s task of leg 1-2 was skipped (10 + 200 onward + 30 margin > 220 s remaining)
+    assert m.state == State.DONE and m.result().remaining_time == pytest.approx(20.0)
+    assert m.result().tasks_done == ()
+
+
+def test_budget_cut_midleg_fails_with_reason_not_overrun(graph):
+    m, p = start_mission(graph)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    assert m.handle(BudgetChanged(50.0, budget=250.0)) == []
+    cmds = m.handle(LegArrived(100.0, flight_time=100.0))
+    # remaining 150 s, fastest way 2 -> 5 is 200 s: the task is skipped, stated failure, vehicle stopped
+    assert not [c for c in cmds if isinstance(c, PerformTask)]
+    assert m.state == State.FAILED
+    one(cmds, StopVehicle)
+    fin = one(cmds, Finish)
+    assert not fin.success and "cannot reach" in fin.reason
+    assert not [c for c in cmds if isinstance(c, (FlyPath, RequestPath))]
+
+
+def test_budget_cut_midleg_direct_return(graph):
+    # budget cut to 302 s during leg 1: at waypoint 2 (t = 100 s) 202 s remain; the task (10 s +
+    # 200 s home + 30 s margin) is skipped; the rest of the route needs 205 s, the fastest way
+    # home 200 s (+30 s margin > 202): go directly, no planner call
+    m, p = start_mission(graph)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    m.handle(BudgetChanged(50.0, budget=302.0))
+    cmds = m.handle(LegArrived(100.0, flight_time=100.0))
+    assert not [c for c in cmds if isinstance(c, PerformTask)]
+    one(cmds, RaiseReplanFlag)
+    assert not [c for c in cmds if isinstance(c, RequestRoute)]
+    p2 = one(cmds, RequestPath)
+    assert m.diverting and p2.start_id == 2
+    t = 100.0
+    while m.state == State.PLANNING_PATH:
+        pr = one(cmds, RequestPath)
+        cmds, t = fly_leg(m, pr, t, m.graph.length[m.graph.edge_index(pr.edge_id)])
+    assert m.state == State.DONE and one(cmds, Finish).success
+    assert m.result().remaining_time == pytest.approx(2.0)
+    assert m.result().tasks_done == ()             # tasks skipped: no time for them
+    # continuing is chosen when the rest still fits
+    m2, p = start_mission(graph)
+    m2.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    m2.handle(BudgetChanged(50.0, budget=360.0))
+    one(m2.handle(LegArrived(100.0, flight_time=100.0)), PerformTask)
+    cmds = m2.handle(TaskCompleted(110.0))
+    assert one(cmds, RequestPath).edge_id == 23 and not m2.diverting
+
+
+def test_route_over_remaining_is_never_executed(graph):
+    m = MissionStateMachine(graph, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    # the "planner" returns a route that takes 500 s: rejected, direct route instead
+    long = route(graph, [1, 2, 3, 5], [12, 23, 35])
+    long = RouteInfo(long.node_ids, long.edge_ids, (300.0, 100.0, 100.0), 500.0)
+    cmds = m.handle(RouteAnswer(0.0, req.request_id, 0, route=long))
+    # first: one retry (the planning reserve may have been too small), never execution
+    req2 = one(cmds, RequestRoute)
+    assert not [c for c in cmds if isinstance(c, (RequestPath, FlyPath))]
+    assert m.log.routes[0].valid is False
+    cmds = m.handle(RouteAnswer(0.0, req2.request_id, 0, route=long))
+    p = one(cmds, RequestPath)
+    assert m.diverting and m.log.routes[0].valid is False and "exceeds" in m.log.routes[0].reason
+    assert m.route.route_time <= m.remaining
+    assert p.edge_id in (15, 12)
+
+
+@pytest.mark.parametrize("code", [sm.ERR_TIMEOUT, sm.ERR_NO_FEASIBLE_ROUTE, 7])
+def test_route_errors_fall_back_to_direct_route(graph, code):
+    m = MissionStateMachine(graph, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    cmds = m.handle(RouteAnswer(1.0, req.request_id, code, message="boom"))
+    one(cmds, RequestPath)
+    assert m.diverting and m.log.routes[0].error_code == code
+
+
+def test_invalid_goals_fail_with_reason(graph):
+    m = MissionStateMachine(graph, CFG)
+    assert "unknown start" in m.validate_goal(99, 5, 100.0)
+    assert "unknown target" in m.validate_goal(1, 99, 100.0)
+    assert "budget" in m.validate_goal(1, 5, math.nan)
+    assert "budget" in m.validate_goal(1, 5, 0.0)
+    assert "same" in m.validate_goal(1, 1, 10.0)
+    assert m.validate_goal(1, 5, 10.0) is None
+    cmds = m.handle(GoalReceived(0.0, 1, 5, -5.0))
+    assert m.state == State.FAILED and not one(cmds, Finish).success
+    cmds = m.handle(GoalReceived(0.0, 1, 5, 100.0))    # fastest 300 s > 100 s budget
+    assert m.state == State.FAILED and "cannot reach" in one(cmds, Finish).reason
+
+
+def test_cancel_aborts(graph):
+    m, p = start_mission(graph)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    cmds = m.handle(Cancel(20.0))
+    assert m.state == State.ABORTED
+    one(cmds, StopVehicle)
+    assert not one(cmds, Finish).success
+    assert m.handle(LegArrived(100.0, 100.0)) == [] and m.dropped == 1
+
+
+def test_stale_and_unexpected_answers_are_dropped(graph):
+    m = MissionStateMachine(graph, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    assert m.handle(RouteAnswer(0.0, req.request_id + 7, 0, route=route(graph, [1, 5], [15]))) == []
+    assert m.handle(LegArrived(1.0)) == []
+    assert m.handle(TaskCompleted(1.0)) == []
+    assert m.handle(Tick(math.nan)) == []
+    assert m.dropped == 4 and m.state == State.PLANNING_ROUTE
+
+
+def test_blocked_edge_after_path_retries_replans_without_it(graph):
+    m, p = start_mission(graph, cfg=MissionConfig(speed=1.0, path_retries=1, divert_margin=0.0))
+    bad = PathInfo(np.zeros((2, 3)), np.zeros(2), 100.0, 100.0, violation=30.0, valid=False)
+    cmds = m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+    p2 = one(cmds, RequestPath)
+    assert p2.edge_id == 12 and p2.attempt == 1
+    cmds = m.handle(PathAnswer(0.0, p2.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+    one(cmds, RaiseReplanFlag)
+    req = one(cmds, RequestRoute)
+    assert req.start_id == 1 and 12 in req.excluded_edge_ids
+    assert m.state == State.REPLANNING
+
+
+def test_tick_budget_exhausted_and_leg_timeout(graph):
+    m, p = start_mission(graph)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    assert m.handle(Tick(50.0)) == []
+    cmds = m.handle(Tick(401.0))
+    assert m.state == State.FAILED and "budget exhausted" in one(cmds, Finish).reason
+    m, p = start_mission(graph, budget=5000.0,
+                         cfg=MissionConfig(speed=1.0, leg_timeout_factor=2.0, leg_timeout_abs=10.0))
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    cmds = m.handle(Tick(231.0))                    # > 2 * 110 + 10
+    assert m.state == State.FAILED and "not done" in one(cmds, Finish).reason
+
+
+def test_midleg_replan_is_flown_and_logged(graph):
+    m, p = start_mission(graph)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    newp = straight(p, flight=80.0)
+    cmds = m.handle(MidLegReplan(40.0, path=newp))
+    fly = one(cmds, FlyPath)
+    assert fly.midleg and fly.edge_id == 12
+    assert m.log.paths[-1].midleg and m.log.paths[-1].planned_flight_time == pytest.approx(120.0)
+    cmds = m.handle(LegArrived(125.0, flight_time=125.0))
+    cmds = m.handle(TaskCompleted(135.0))
+    one(cmds, RaiseReplanFlag)                      # 135 > 110 + 1
+
+
+def test_detour_that_would_strand_the_vehicle_diverts(graph):
+    m, p = start_mission(graph, budget=330.0)
+    # planned path 1->2 of 300 s (huge detour): 330 - 310 = 20 s left, fastest onward 200 s
+    cmds = m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p, flight=300.0)))
+    p2 = one(cmds, RequestPath)
+    assert m.diverting and p2.start_id == 1
+
+
+def test_new_goal_after_terminal_resets(graph):
+    m, p = start_mission(graph)
+    m.handle(Cancel(1.0))
+    one(m.handle(GoalReceived(5.0, 1, 5, 400.0)), RequestRoute)
+    assert m.state == State.PLANNING_ROUTE and m.t0 == 5.0 and m.log.routes == []
+
+
+def test_task_that_would_overrun_is_skipped_and_mission_ends_on_time(graph):
+    # route 1-2-5: at waypoint 2 the task (10 s) still fits; at 5 (destination) no task edge.
+    # Budget 315: route 1-2-3-5 needs 315 s; a 10 s slower flight of leg 3-5 leaves 0 s for its 5 s task
+    m, p = start_mission(graph, budget=315.0, cfg=MissionConfig(speed=1.0, replan_abs_tol=20.0, divert_margin=0.0))
+    cmds, t = fly_leg(m, p, 0.0, 100.0)               # 1-2 + task: t = 110
+    p = one(cmds, RequestPath)
+    cmds, t = fly_leg(m, p, t, 100.0)                 # 2-3: t = 210
+    p = one(cmds, RequestPath)
+    m.handle(PathAnswer(t, p.request_id, 0, path=straight(p)))
+    cmds = m.handle(LegArrived(t + 103.0, flight_time=103.0))   # 313 s used, 2 s left < 5 s task
+    assert not [c for c in cmds if isinstance(c, PerformTask)]
+    fin = one(cmds, Finish)
+    assert fin.success and m.state == State.DONE
+    assert m.result().tasks_done == (12,)
+    assert m.result().remaining_time == pytest.approx(2.0)
+
+
+def test_small_violation_is_flown_only_on_the_last_attempt(graph):
+    m, p = start_mission(graph, cfg=MissionConfig(speed=1.0, path_retries=1, accept_violation=5.0))
+    near = straight(p)
+    near = PathInfo(near.points, near.times, near.flight_time, near.length, violation=2.0, valid=False)
+    p2 = one(m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=near)), RequestPath)
+    assert p2.attempt == 1                                  # first attempt: retry
+    cmds = m.handle(PathAnswer(0.0, p2.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=near))
+    assert one(cmds, FlyPath).edge_id == 12 and m.state == State.FOLLOWING
+    assert m.log.paths[-1].valid is False                   # logged as not collision free
+
+
+def test_planning_delays_are_reserved_in_route_requests(graph):
+    m, p = start_mission(graph, budget=1000.0)
+    # the path answer comes 7 s of mission time after the request (planning on the clock)
+    cmds, t = fly_leg(m, p, 7.0, 200.0)                       # leg 1-2 overruns
+    req = one(cmds, RequestRoute)
+    assert m.path_delay == pytest.approx(7.0)
+    # remaining 1000 - 217 = 783; reserve = 3 legs * 7 s path delay (+ 0 route delay)
+    assert req.available_time == pytest.approx(783.0 - 3 * 7.0)
+
+
+def test_reserve_fraction_shrinks_the_route_budget(graph):
+    m = MissionStateMachine(graph, MissionConfig(speed=1.0, route_reserve=10.0, route_reserve_fraction=0.1))
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    assert req.available_time == pytest.approx(400.0 - 10.0 - 40.0)
+    with pytest.raises(ValueError, match="route_reserve_fraction"):
+        MissionConfig(route_reserve_fraction=0.9)
+
+
+def test_escape_after_repeated_path_failures_else_stated_failure(graph):
+    for viol, escapes in ((40.0, True), (80.0, False)):
+        m, p = start_mission(graph, cfg=MissionConfig(speed=1.0, path_retries=0, max_path_failures=2,
+                                                      accept_violation=5.0, escape_violation=60.0))
+        bad = straight(p)
+        bad = PathInfo(bad.points, bad.times, bad.flight_time, bad.length, violation=viol, valid=False)
+        cmds = m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+        req = one(cmds, RequestRoute)                     # first failed leg: edge blocked, new route
+        assert 12 in req.excluded_edge_ids
+        p2 = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 5], [15]))), RequestPath)
+        cmds = m.handle(PathAnswer(0.0, p2.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+        if escapes:
+            assert one(cmds, FlyPath).edge_id == 15 and m.state == State.FOLLOWING
+            assert any("escape" in line for line in m.trace)
+        else:
+            assert m.state == State.FAILED and "no usable path" in one(cmds, Finish).reason
