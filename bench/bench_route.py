@@ -5,7 +5,8 @@
     21200/32400/39600/45360 s, v = 3 m/s), one seeded graph per size: BBO at the paper's settings
     (population 150, 300 iterations, keep 0.6, emigration 0.2, max mutation 0.8), median planning
     time over a few seeds, priority, tasks, route time / budget, violation; the paper's own method
-    (``method=paper``, ``objective=paper`` = eq. 17) on the same graph; the exact MILP's value or
+    (``method=paper``, ``objective=paper`` = eq. 17) on the same graph; ``method=strong`` (median over
+    the same seeds); the exact MILP's value or
     proven bound on the same instance and the BBO's gap to it; the paper's CPU time.
 (a2) 20 seeded instances of 20-40 nodes (edge density 0.5, budget 15000 s): BBO priority vs the
     proven optimum (exact MILP, time-limited; instances the MILP does not prove are compared with
@@ -103,29 +104,35 @@ def part_a(quick: bool) -> None:
         g = make_paper_graph(n, np.random.default_rng(1000 + n), n_edges=m)
         req = RouteRequest(1, n, budget)
         runs = [solve(g, req, PlannerConfig(time_limit=60.0), s) for s in seeds]
+        strong = [solve(g, req, PlannerConfig(method="strong", time_limit=60.0), s) for s in seeds]
         pap = solve(g, req, PlannerConfig(method="paper", objective="paper", time_limit=60.0), 0)
         pap_p = solve(g, req, PlannerConfig(method="paper", objective="priority", time_limit=60.0), 0)
         ex = solve(g, req, PlannerConfig(solver="exact", time_limit=ex_limit))
         bound = ex.upper_bound if ex.ok else math.nan
-        best_known = max([r.priority for r in runs] + ([ex.priority] if ex.ok else []))
+        best_known = max([r.priority for r in runs + strong] + ([ex.priority] if ex.ok else []))
+        st_p = statistics.median(r.priority for r in strong)
+        st_c = statistics.median(cpu(r) for r in strong)
         med_t = statistics.median(r.planning_time for r in runs)
         med_c = statistics.median(cpu(r) for r in runs)
         med_p = statistics.median(r.priority for r in runs)
         r0 = runs[0]
-        viol = max(0.0, max(r.route_time - budget for r in runs)) / budget
+        viol = max(0.0, max(r.route_time - budget for r in runs + strong)) / budget
         gap = 100 * (bound - med_p) / bound if math.isfinite(bound) and bound > 0 else math.nan
         rows.append([n, g.n_edges, f(med_t, 3), f(med_c, 3), PAPER_CPU[n], f(med_p, 0), r0.tasks,
                      f"{r0.route_time:.0f}/{budget:.0f}", f(viol, 3),
                      f"{pap.priority:.0f}/{pap.tasks}", f"{pap_p.priority:.0f}", PAPER_WEIGHT[n],
                      f"{ex.priority:.0f}" if ex.ok else "n/a", f(bound, 0),
                      "yes" if ex.ok and ex.gap == 0.0 else "no", f(ex.planning_time, 2), f(gap, 2),
-                     f(100 * med_p / best_known, 1)])
+                     f(100 * med_p / best_known, 1), f(st_p, 0), f(st_c, 3), f(100 * st_p / best_known, 1)])
     table(rows, ["nodes", "edges", "bbo_wall_med[s]", "bbo_cpu_med[s]", "paper_cpu[s]", "bbo_prio", "tasks", "T_route/T_avail",
                  "violation", "eq17_prio/tasks", "paper_dec_prio", "paper_weight", "exact_prio", "exact_bound",
-                 "proven", "exact_t[s]", "gap_to_bound[%]", "bbo/best[%]"])
+                 "proven", "exact_t[s]", "gap_to_bound[%]", "bbo/best[%]", "strong_prio", "strong_cpu[s]",
+                 "strong/best[%]"])
     print("  target: BBO <= 0.5 s median on 100 nodes / 4886 edges; violation 0.\n"
           "  eq17_prio/tasks: paper method + eq. 17 objective; paper_dec_prio: paper method with the\n"
-          "  priority objective; paper_weight: Table 1 'Total Weight' (different random graph and task draw).")
+          "  priority objective; paper_weight: Table 1 'Total Weight' (different random graph and task draw);\n"
+          "  strong_*: method=strong (improved + drop-and-add, bridging-edge ILS kicks, threshold-accepting\n"
+          "  ILS walk), median over the same seeds; best = best of all runs and the exact incumbent.")
 
 
 def part_a2(quick: bool) -> None:
@@ -295,8 +302,11 @@ def main(argv: list[str] | None = None) -> int:
     parts = a.part or ["a", "a2", "b", "c"]
     t0 = time.perf_counter()
     for p in parts:
+        print(f"\n[load average before part {p}: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on "
+              f"{os.cpu_count()} CPUs; wall times are inflated when it exceeds the CPU count]")
         {"a": part_a, "a2": part_a2, "b": part_b, "c": part_c}[p](a.quick)
-    print(f"\nbench_route: {time.perf_counter() - t0:.1f} s wall")
+    print(f"\nbench_route: {time.perf_counter() - t0:.1f} s wall; load average at the end "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
 

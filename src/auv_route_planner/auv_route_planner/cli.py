@@ -1,7 +1,7 @@
 """Command-line tools ``plan_route`` and ``make_graph`` (installed executables of this package).
 
 ``plan_route --graph FILE --start ID --target ID --budget SECONDS [--speed M_S]
-[--solver bbo|exact|auto] [--objective priority|paper] [--method improved|paper] [--seed N]
+[--solver bbo|exact|auto] [--objective priority|paper] [--method improved|strong|paper] [--seed N]
 [--population N] [--iterations N] [--keep-rate R] [--mutation M] [--exclude-edges ID,ID]
 [--override-edges ID:SEC,ID:SEC] [--time-limit S] [--json]``
 

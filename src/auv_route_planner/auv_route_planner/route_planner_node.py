@@ -42,7 +42,7 @@ PARAMS = [
     ("graph_file", "", _S, "GeoJSON waypoint graph; '' = installed config/mission_graph.geojson [-]", None),
     ("solver", "bbo", _S, "default solver: 'bbo', 'exact' or 'auto' [-]", None),
     ("objective", "priority", _S, "'priority' (max priority, eq. 6 tie-break) or 'paper' (eq. 17) [-]", None),
-    ("method", "improved", _S, "BBO variant: 'improved' or 'paper' [-]", None),
+    ("method", "improved", _S, "BBO variant: 'improved', 'strong' (improved + stronger local search) or 'paper' [-]", None),
     ("population", 150, _I, "BBO habitats nPop [-]", (2, 5000)),
     ("iterations", 300, _I, "BBO iterations Iter_max [-]", (1, 100000)),
     ("keep_rate", 0.6, _F, "BBO habitat keep rate (elitism) [-]", (0.0, 0.99)),

@@ -1,7 +1,8 @@
 """Biogeography-Based Optimisation of the route (paper section 2 and 3), vectorised over habitats.
 
 Habitat = node-priority vector h in [-100, 100]^N (paper section 3). Decode (all habitats at once,
-one route step per numpy step, masked argmax over a dense (P, N) representation): start at the start
+one route step per numpy step, argmax over a dense (P, k+1) float32 score table with adjacency folded
+in as -inf and a sentinel "no move" column, see :func:`_decode_tables`): start at the start
 node; the next node is the highest-priority unvisited neighbour; visited nodes (and so their edges)
 are removed; the route ends when the target is chosen. A route that dead-ends is closed at the target
 "as the paper does": it is cut back to its last node that has an edge to the target, and the target
@@ -17,7 +18,7 @@ Two methods:
   the subgraph of nodes that can lie on a feasible route); a decode bias ``bias * Q[c, v]``
   (Q = 100 * edge priority per second, normalised; 3 of 4 new habitats use ``bias``, the 4th 0.3x);
   the initial population seeded with the local-searched fastest route; a local search (insertion,
-  replacement, relocation, directed 2-opt, removal) on the 3 best routes every ``ls_every``
+  replacement, relocation, directed 2-opt, removal; optional drop-and-add, ``drop_add``) on the 3 best routes every ``ls_every``
   generations plus ``ils_kicks`` iterated-local-search kicks on the best, whose results are encoded
   back into habitats; a final eq. 6 polish; mutation per habitat (probability m_k, then each SIV
   with probability 1/sqrt(N)).
@@ -69,6 +70,9 @@ class BBOSettings:
     ils_kicks: int = 5
     ils_final: int = 5
     ls_scan: int = 40
+    drop_add: bool = False
+    ils_valid_cut: bool = False
+    ils_tau: float = 0.0
 
     def __post_init__(self) -> None:
         if self.population < 2 or self.iterations < 1:
@@ -81,13 +85,16 @@ class BBOSettings:
     @classmethod
     def from_config(cls, cfg, time_limit: float | None = None) -> "BBOSettings":
         """From a :class:`PlannerConfig`."""
+        strong = cfg.method == "strong"
+        method = "improved" if strong else cfg.method
         return cls(population=int(cfg.population), iterations=int(cfg.iterations),
                    keep_rate=float(cfg.keep_rate), emigration=float(cfg.emigration),
                    max_mutation=float(cfg.max_mutation), stall_iterations=int(cfg.stall_iterations),
                    time_limit=float(cfg.time_limit if time_limit is None else time_limit),
-                   objective=cfg.objective, method=cfg.method, penalty=float(cfg.penalty),
+                   objective=cfg.objective, method=method, penalty=float(cfg.penalty),
                    ls_every=int(cfg.ls_every),
-                   mutation_scope="habitat" if cfg.method == "improved" else "siv")
+                   mutation_scope="habitat" if method == "improved" else "siv",
+                   drop_add=strong, ils_valid_cut=strong, ils_tau=0.01 if strong else 0.0)
 
 
 @dataclass
@@ -119,133 +126,195 @@ class Decoded:
 
 
 def _decode_tables(prob: Problem) -> dict:
-    """Per-problem float32 tables for the decode (cached on the problem object)."""
-    tab = getattr(prob, "_decode_tables", None)
-    if tab is None:
+    """Per-problem decode tables (cached on the problem object), one set per decode kind.
+
+    Layout (``"aware"`` = budget-aware decode on the subgraph of nodes that can lie on a feasible
+    route, ``"plain"`` = the paper's decode on all nodes): local column 0 is a *sentinel* (the
+    "no move" choice: every candidate masked -> ``argmax`` returns 0) and columns 1..k are the
+    nodes ``glob[1:]``. ``W`` (k+1, k+1) float64 is the step threshold: candidate v of current node
+    c is masked when ``W[c, v] > la`` (aware: ``t_fast[c, v] + dtt[v]`` against the remaining budget
+    la; plain: 0 / inf adjacency against la = 1); rows 0 (sentinel) and target are all inf so a
+    finished habitat keeps choosing the sentinel at no cost. ``Q`` (k+1, k+1) float32 is the decode
+    bias 100 * (priority / time) / max; ``Tf``/``Tv`` flat (k+1)^2 float64 are fastest / most
+    valuable edge times (column 0 = 0); ``dtt`` (k+1,) times-to-target.
+    """
+    tabs = getattr(prob, "_decode_tables", None)
+    if tabs is None:
         with np.errstate(invalid="ignore", divide="ignore"):
             q = np.where(np.isfinite(prob.t_val), prob.p_val / np.maximum(prob.t_val, 1e-9), 0.0)
         qmax = float(q.max()) if q.size and q.max() > 0 else 1.0
-        W = prob.t_fast + prob.dtt[None, :]
-        Q = (100.0 * q / qmax).astype(np.float32)
-        # nodes that can lie on a feasible route (time from start + time to target <= budget);
-        # the budget-aware decode can never select any other node, so it works on this subgraph
+        Qfull = (100.0 * q / qmax).astype(np.float32)
         ok = prob.dfs + prob.dtt <= prob.budget + _TOL
         ok[[prob.start, prob.target]] = True
-        keep = np.flatnonzero(ok)
-        ix = np.ix_(keep, keep)
-        loc = np.full(prob.n, -1, dtype=np.int64)
-        loc[keep] = np.arange(keep.size)
-        tab = {"W": W, "Q": Q, "ADJ": np.isfinite(prob.t_fast), "multi": prob.multigraph,
-               "keep": keep, "sub": {"W": W[ix], "Q": Q[ix], "Tf": prob.t_fast[ix], "Tv": prob.t_val[ix],
-                                     "dtt": prob.dtt[keep], "s": int(loc[prob.start]),
-                                     "g": int(loc[prob.target])}}
-        object.__setattr__(prob, "_decode_tables", tab)
-    return tab
+        tabs = {}
+        for kind, keep in (("aware", np.flatnonzero(ok)), ("plain", np.arange(prob.n))):
+            k = keep.size
+            loc = np.full(prob.n, -1, dtype=np.int64)
+            loc[keep] = np.arange(1, k + 1)
+            ix = np.ix_(keep, keep)
+            W = np.full((k + 1, k + 1), np.inf)
+            if kind == "aware":
+                W[1:, 1:] = prob.t_fast[ix] + prob.dtt[keep][None, :]
+            else:
+                W[1:, 1:] = np.where(np.isfinite(prob.t_fast[ix]), 0.0, np.inf)
+            g = int(loc[prob.target])
+            W[g, :] = np.inf
+            Q = np.zeros((k + 1, k + 1), dtype=np.float32)
+            Q[1:, 1:] = Qfull[ix]
+            # adjacency folded into the scores: -inf where there is no usable edge (and in the
+            # sentinel / target rows, so a finished habitat always picks the sentinel)
+            adj = np.isfinite(W)
+            A0 = np.where(adj, np.float32(0.0), np.float32(-np.inf)).astype(np.float32)
+            Qa = np.where(adj, Q, np.float32(-np.inf)).astype(np.float32)
+            # the budget mask is needed only when some candidate of c exceeds the remaining budget
+            Wmax = np.where(adj, W, -np.inf).max(axis=1)
+            Tf = np.zeros((k + 1, k + 1))
+            Tv = np.zeros((k + 1, k + 1))
+            Tf[1:, 1:] = prob.t_fast[ix]
+            Tv[1:, 1:] = prob.t_val[ix]
+            Tf[:, 0] = 0.0
+            Tv[:, 0] = 0.0
+            dtt = np.zeros(k + 1)
+            dtt[1:] = prob.dtt[keep]
+            tabs[kind] = {"keep": keep, "glob": np.concatenate([[-1], keep]).astype(np.int64),
+                          "W": W, "Q": Q, "Qa": Qa, "A0": A0, "Wmax": Wmax, "Qs": {},
+                          "w_all": float(Wmax.max()),
+                          "Tf": Tf.ravel(), "Tv": Tv.ravel(), "dtt": dtt,
+                          "s": int(loc[prob.start]), "g": g}
+        tabs["multi"] = prob.multigraph
+        object.__setattr__(prob, "_decode_tables", tabs)
+    return tabs
 
 
 def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list[int], list[int]],
            bias: float | np.ndarray = 0.0) -> Decoded:
     """Decode habitats H (P, N) into simple start->target routes (module docstring).
 
-    All habitats advance one node per numpy step (masked argmax over the (P, N) priorities); a
-    habitat leaves the active set when it reaches the target or dead-ends (then :func:`_close_dead`
-    closes it). ``bias`` (improved method) adds ``bias * Q[c, v]`` to the habitat priority of
+    All habitats advance one node per numpy step: a masked argmax over the (P, k+1) scores
+    (:func:`_decode_tables` layout; visited nodes hold -inf, over-budget / non-adjacent candidates
+    are masked to -inf; a habitat with no candidate picks the sentinel column 0 and is finished).
+    Finished habitats stay in the arrays at no cost and the active set is compacted only when it
+    has shrunk by half. Dead-ended habitats are closed by :func:`_close_dead`. ``bias`` (improved
+    method; ignored by the plain decode) adds ``bias * Q[c, v]`` to the habitat priority of
     candidate v, Q = 100 * (priority / time of the edge c->v) / max over the graph.
     """
     P, N = H.shape
-    B = prob.budget
-    tab = _decode_tables(prob)
-    ADJ, multi = tab["ADJ"], tab["multi"]
-    if budget_aware:       # local indices of the feasible subgraph (module docstring of _decode_tables)
-        sub = tab["sub"]
-        keep_nodes = tab["keep"]
-        W, Qt, Tf, Tv, dtt, s, g = sub["W"], sub["Q"], sub["Tf"], sub["Tv"], sub["dtt"], sub["s"], sub["g"]
-        Ha = np.array(H[:, keep_nodes], dtype=np.float32)
-    else:
-        keep_nodes = None
-        W, Qt, Tf, Tv, dtt, s, g = tab["W"], tab["Q"], prob.t_fast, prob.t_val, prob.dtt, prob.start, prob.target
-        Ha = np.array(H, dtype=np.float32, copy=True)
-    n_loc = Ha.shape[1]
-    bias_rows = None
-    if np.ndim(bias):
-        bias_rows = np.asarray(bias, dtype=np.float32).reshape(-1)
-        Qb = Qt if np.any(bias_rows) else None
-    else:
-        Qb = (Qt * np.float32(bias)) if bias else None
-    routes = np.full((P, N), -1, dtype=np.int64)
-    use_val = np.ones((P, N), dtype=bool)     # leg k uses the most valuable parallel edge
-    routes[:, 0] = prob.start
-    # state of the active habitats, compacted only when some finish
+    tabs = _decode_tables(prob)
+    multi = tabs["multi"] and budget_aware
+    tab = tabs["aware" if budget_aware else "plain"]
+    keep, glob, W, g, s = tab["keep"], tab["glob"], tab["W"], tab["g"], tab["s"]
+    nc = keep.size + 1
+    Ha = np.empty((P, nc), dtype=np.float32)
+    Ha[:, 1:] = H[:, keep]
+    Ha[:, 0] = -np.inf
     Ha[:, s] = -np.inf
-    scaled = bias_rows is not None and Qb is not None and bool(np.all(bias_rows > 0))
-    if scaled:   # argmax(h + b Q) == argmax(h / b + Q) for b > 0: one multiply per decode, not per step
-        Ha /= bias_rows[:, None]
-    la = np.full(P, B + _TOL)                 # remaining budget [s] (+ tolerance)
-    idx = np.arange(P)
-    c = np.full(P, s, dtype=np.int64)
-    done = np.zeros(P, dtype=bool)
-    ar = np.arange(P)
-    neg = np.float32(-np.inf)
-    hist_rows: list[np.ndarray] = []
-    hist_nodes: list[np.ndarray] = []
-    hist_step: list[int] = []
-    for step in range(1, n_loc):
-        A = idx.size
-        if A == 0:
-            break
-        if budget_aware:
+    Qb = tab["A0"]                    # additive score row of the current node (adjacency only)
+    brow = None
+    if budget_aware:
+        if np.ndim(bias):
+            b = np.asarray(bias, dtype=np.float32).reshape(-1)
+            if np.all(b > 0):   # argmax(h + b Q) == argmax(h / b + Q) for b > 0
+                Ha /= b[:, None]
+                Qb = tab["Qa"]
+            elif np.any(b):
+                brow = b
+        elif bias:
+            key = float(bias)
+            Qb = tab["Qs"].get(key)
             if Qb is None:
-                sc = Ha.copy()
-            elif bias_rows is None or scaled:
-                sc = Ha + Qb.take(c, axis=0)
-            else:
-                sc = Qb.take(c, axis=0)
-                sc *= bias_rows[idx][:, None]
-                sc += Ha
-            np.putmask(sc, W.take(c, axis=0) > la[:, None], neg)
-        else:
-            sc = Ha.copy()
-            np.putmask(sc, ~ADJ.take(c, axis=0), neg)
+                Qb = tab["Qs"][key] = tab["Q"] * np.float32(bias) + tab["A0"]   # any sign of bias
+    Wmax = tab["Wmax"]
+    w_all = tab["w_all"]
+    la = np.full(P, (prob.budget + _TOL) if budget_aware else 1.0)
+    Tf, Tv, dtt = tab["Tf"], tab["Tv"], tab["dtt"]
+    Hf = Ha.reshape(-1)
+    rows = None                       # None = all P rows (no compaction yet)
+    base = np.arange(P) * nc
+    c = np.full(P, s, dtype=np.int64)
+    neg = np.float32(-np.inf)
+    seg_rows: list = []               # per compaction segment: (rows, first step, [nxt], [fits])
+    cur_n: list = []
+    cur_f: list = []
+    seg_start = 1
+    A = P
+    for step in range(1, nc - 1):
+        sc = Qb.take(c, axis=0)
+        sc += Ha
+        if brow is not None:
+            q = tab["Q"].take(c, axis=0)
+            q *= (brow if rows is None else brow[rows])[:, None]
+            sc += q
+        if budget_aware and la.min() < w_all:    # the budget may bind for some habitat
+            tmask = Wmax.take(c) > la
+            nt = np.count_nonzero(tmask)
+            if nt * 3 > A:
+                np.putmask(sc, W.take(c, axis=0) > la[:, None], neg)
+            elif nt:
+                tight = tmask.nonzero()[0]
+                ct = c.take(tight)
+                sub = sc.take(tight, axis=0)
+                np.putmask(sub, W.take(ct, axis=0) > la.take(tight)[:, None], neg)
+                sc[tight] = sub
         nxt = sc.argmax(axis=1)
-        arA = ar[:A]
-        has = sc[arA, nxt] > neg
-        fin = nxt == g
         if budget_aware:
+            cn = c * nc
+            cn += nxt
             if multi:
-                tv = Tv[c, nxt]
-                fits = tv + dtt[nxt] <= la
-                fits &= has
-                use_val[idx, step - 1] = fits
-                la = la - np.where(fits, tv, Tf[c, nxt])
+                fits = Tv.take(cn) + dtt.take(nxt) <= la
+                la -= np.where(fits, Tv.take(cn), Tf.take(cn))
+                cur_f.append(fits)
             else:
-                la = la - Tf[c, nxt]
-        Ha[arA, nxt] = neg
-        if has.all():
-            hist_rows.append(idx)
-            hist_nodes.append(nxt)
-            hist_step.append(step)
-            c = nxt
-            if fin.any():
-                done[idx[fin]] = True
-                stay = ~fin
-                idx, c, Ha, la = idx[stay], c[stay], Ha[stay], la[stay]
+                la -= Tf.take(cn)
+        Hf[base + nxt] = neg
+        cur_n.append(nxt)
+        c = nxt
+        act = np.count_nonzero(nxt)
+        if act == 0:
+            break
+        if act * 2 <= A and A > 4:   # compact the active set
+            seg_rows.append((rows, seg_start, cur_n, cur_f))
+            cur_n, cur_f, seg_start = [], [], step + 1
+            live = np.flatnonzero(nxt)
+            rows = live if rows is None else rows[live]
+            Ha = Ha[live]
+            Hf = Ha.reshape(-1)
+            c, la = c[live], la[live]
+            A = live.size
+            base = np.arange(A) * nc
+    seg_rows.append((rows, seg_start, cur_n, cur_f))
+    S = seg_rows[-1][1] + len(seg_rows[-1][2]) - 1        # last step recorded
+    M = np.zeros((P, S), dtype=np.int64)                  # local next node per step (0 = none)
+    U = np.ones((P, S), dtype=bool) if multi else None
+    for r_, st0, ln, lf in seg_rows:
+        if not ln:
+            continue
+        blk = np.stack(ln, axis=1)
+        sl = slice(st0 - 1, st0 - 1 + blk.shape[1])
+        if r_ is None:
+            M[:, sl] = blk
+            if multi:
+                U[:, sl] = np.stack(lf, axis=1)
         else:
-            hist_rows.append(idx[has])
-            hist_nodes.append(nxt[has])
-            hist_step.append(step)
-            done[idx[has & fin]] = True
-            stay = has & ~fin
-            idx, c, Ha, la = idx[stay], nxt[stay], Ha[stay], la[stay]
-    for r_, n_, st_ in zip(hist_rows, hist_nodes, hist_step):
-        routes[r_, st_] = n_ if keep_nodes is None else keep_nodes[n_]
-    Lm = (max(hist_step) + 1) if hist_step else 1          # route columns in use
+            M[r_, sl] = blk
+            if multi:
+                U[r_, sl] = np.stack(lf, axis=1)
+    used_cols = np.flatnonzero(M.any(axis=0))
+    S = int(used_cols[-1]) + 1 if used_cols.size else 0  # trim trailing all-sentinel steps
+    M = M[:, :S]
+    if multi:
+        U = U[:, :S]
+    done = (M == g).any(axis=1)
+    Lm = S + 1                                            # route columns in use
+    routes = np.full((P, N), -1, dtype=np.int64)
+    routes[:, 0] = prob.start
+    routes[:, 1:Lm] = glob[M]
     R = routes[:, :Lm]
     length = (R >= 0).sum(axis=1)
     a = np.where(R[:, :-1] >= 0, R[:, :-1], 0)
     b = np.where(R[:, 1:] >= 0, R[:, 1:], 0)
     valid = R[:, 1:] >= 0
-    if budget_aware:
-        e_used = np.where(use_val[:, :Lm - 1], prob.e_val[a, b], prob.e_fast[a, b])
+    if multi:
+        e_used = np.where(U[:, :Lm - 1], prob.e_val[a, b], prob.e_fast[a, b])
     else:
         e_used = prob.e_val[a, b]
     e_used = np.where(valid, e_used, -1)
@@ -372,33 +441,51 @@ def _two_opt_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray):
     return dT, dP, i, j
 
 
-def local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list[int]:
+def local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_add: bool = True) -> list[int]:
+    """Local search on a feasible route (node indices); returns a feasible simple route with at
+    least the same priority (see :func:`_local_search`)."""
     with np.errstate(invalid="ignore"):
-        return _local_search(prob, nodes, max_moves)
+        return _local_search(prob, nodes, max_moves, drop_add)
 
 
-def _relocate_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray):
+def _ls_tables(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """Contiguous transposes of ``t_val`` / ``p_val`` (column gathers become row gathers)."""
+    tab = getattr(prob, "_ls_tables", None)
+    if tab is None:
+        tab = (np.ascontiguousarray(prob.t_val.T), np.ascontiguousarray(prob.p_val.T))
+        object.__setattr__(prob, "_ls_tables", tab)
+    return tab
+
+
+def _relocate_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray, TT: np.ndarray, PT: np.ndarray):
     """(dT, dP, i, j) of moving inner node r[i] between r[j] and r[j+1] (j not i-1, i)."""
     L = r.size
     if L < 4:
         return None
-    i = np.arange(1, L - 1)
-    pre, mid, post = r[i - 1], r[i], r[i + 1]
+    pre, mid, post = r[:-2], r[1:-1], r[2:]
     remT = T[pre, post] - T[pre, mid] - T[mid, post]
     remP = Pm[pre, post] - Pm[pre, mid] - Pm[mid, post]
-    j = np.arange(0, L - 1)
-    a, b = r[j], r[j + 1]
-    insT = T[a][:, mid].T + T[mid][:, b] - T[a, b][None, :]          # (L-2, L-1)
-    insP = Pm[a][:, mid].T + Pm[mid][:, b] - Pm[a, b][None, :]
+    a, b = r[:-1], r[1:]
+    im_a, im_b = np.ix_(mid, a), np.ix_(mid, b)
+    insT = TT[im_a] + T[im_b] - T[a, b][None, :]          # (L-2, L-1)
+    insP = PT[im_a] + Pm[im_b] - Pm[a, b][None, :]
     dT = remT[:, None] + insT
     dP = remP[:, None] + insP
-    bad = (j[None, :] == i[:, None]) | (j[None, :] == i[:, None] - 1)
-    dT = np.where(bad, np.inf, dT)
+    np.putmask(dT, _relocate_bad(L), np.inf)
     return dT, dP
 
 
-def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list[int]:
+@functools.lru_cache(maxsize=512)
+def _relocate_bad(L: int) -> np.ndarray:
+    """(L-2, L-1) mask of the no-op relocations (j == i or j == i - 1), cached per route length."""
+    i = np.arange(1, L - 1)
+    j = np.arange(0, L - 1)
+    return (j[None, :] == i[:, None]) | (j[None, :] == i[:, None] - 1)
+
+
+def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_add: bool = True) -> list[int]:
     T, Pm = prob.t_val, prob.p_val
+    TT, PT = _ls_tables(prob)
     B = prob.budget
     r = np.asarray(nodes, dtype=np.int64)
     N = prob.n
@@ -410,8 +497,8 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list
         free = np.ones(N, dtype=bool)
         free[r] = False
         # (1) insertion of v between a_k and b_k
-        dT = T[a] + T[:, b].T - T[a, b][:, None]                 # (L-1, N)
-        dP = Pm[a] + Pm[:, b].T - Pm[a, b][:, None]
+        dT = T[a] + TT[b] - T[a, b][:, None]                     # (L-1, N)
+        dP = Pm[a] + PT[b] - Pm[a, b][:, None]
         okm = free[None, :] & (dT <= slack) & (dP > 1e-12)
         if okm.any():
             ratio = np.where(okm, dP / np.maximum(dT, 1e-6), -np.inf)
@@ -423,11 +510,11 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list
         pre, mid, post = r[:-2], r[1:-1], r[2:]
         base_t = T[pre, mid] + T[mid, post]
         base_p = Pm[pre, mid] + Pm[mid, post]
-        rT = T[pre] + T[:, post].T - base_t[:, None]                 # (L-2, N)
-        rP = Pm[pre] + Pm[:, post].T - base_p[:, None]
+        rT = T[pre] + TT[post] - base_t[:, None]                     # (L-2, N)
+        rP = Pm[pre] + PT[post] - base_p[:, None]
         okr = free[None, :] & (rT <= slack)
         d2 = _two_opt_deltas(T, Pm, r)
-        dr = _relocate_deltas(T, Pm, r)
+        dr = _relocate_deltas(T, Pm, r, TT, PT)
         # (2) priority-increasing replacement / relocation / 2-opt (best gain, then least time)
         best, move = 1e-12, None
         cand = np.where(okr & (rP > 1e-12), rP - 1e-9 * rT, -np.inf)
@@ -446,6 +533,8 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list
             k = int(np.argmax(c))
             if c[k] > best:
                 best, move = c[k], ("2opt", int(i2[k]), int(j2[k]))
+        if move is None and drop_add:
+            move = _drop_add_move(dT, dP, free, T[pre, post] - base_t, Pm[pre, post] - base_p, slack)
         if move is None:
             if saves >= 100:
                 break
@@ -485,9 +574,52 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400) -> list
             rest = np.delete(r, k)
             pos = v + 1 if v < k else v
             r = np.insert(rest, pos, node)
+        elif kind == "dropadd":          # remove r[j], insert v between r[k] and r[k+1] (original)
+            j, kk, node = v
+            rest = np.delete(r, j)
+            r = np.insert(rest, (kk if kk < j else kk - 1) + 1, node)
         else:
             r[k:v + 1] = r[k:v + 1][::-1]
     return [int(x) for x in r]
+
+
+def _drop_add_move(dT: np.ndarray, dP: np.ndarray, free: np.ndarray, remT: np.ndarray,
+                   remP: np.ndarray, slack: float):
+    """Best drop-and-add move: remove inner node r[j] (time change ``remT[j - 1]`` [s], priority
+    change ``remP[j - 1]``) and insert a free node v on another leg k (insertion deltas ``dT``/``dP``
+    (L-1, N)), with a net priority gain and the combined time within ``slack`` [s].
+
+    For every removal the best insertion that fits the freed time is found at once: insertion
+    candidates sorted by time with a running maximum of their priority gain, searched with the
+    per-removal threshold ``slack - remT``. A best insertion on a leg the removal destroys (k = j-1
+    or j) is skipped. Returns ``("dropadd", 0, (j, k, v))`` or None.
+    """
+    if remT.size == 0:
+        return None
+    ok = free[None, :] & (dP > 1e-12) & np.isfinite(dT)
+    ks, vs = np.nonzero(ok)
+    if ks.size == 0:
+        return None
+    t = dT[ks, vs]
+    o = np.argsort(t, kind="stable")
+    t, ks, vs = t[o], ks[o], vs[o]
+    p = dP[ks, vs]
+    run = np.maximum.accumulate(p)
+    arg = np.flatnonzero(np.r_[True, p[1:] > run[:-1]])          # where the running max changes
+    arg = arg[np.searchsorted(arg, np.arange(p.size), side="right") - 1]
+    thr = slack - remT                                           # time an insertion may add
+    pos = np.searchsorted(t, thr, side="right") - 1
+    valid = (pos >= 0) & np.isfinite(remT)
+    posc = np.where(valid, pos, 0)
+    bi = arg[posc]
+    gain = np.where(valid, run[posc] + remP, -np.inf)
+    j = np.arange(1, remT.size + 1)
+    gain = np.where((ks[bi] == j - 1) | (ks[bi] == j), -np.inf, gain)
+    jb = int(np.argmax(gain))
+    if not gain[jb] > 1e-12:
+        return None
+    b = int(bi[jb])
+    return ("dropadd", 0, (jb + 1, int(ks[b]), int(vs[b])))
 
 
 def polish_time_use(prob: Problem, nodes: list[int], max_moves: int = 50) -> list[int]:
@@ -542,7 +674,7 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
     use_ls = improved and st.objective == "priority"
     if improved:
         for j, (sn, _) in enumerate(seeds[: P // 2]):
-            H[j] = encode_route(local_search(prob, sn) if use_ls else sn, N, rng, st.bias)
+            H[j] = encode_route(local_search(prob, sn, drop_add=st.drop_add) if use_ls else sn, N, rng, st.bias)
     dec = decode(prob, H, improved, fastest, st.bias if improved else 0.0)
     cost = route_costs(prob, dec, st.objective, st.penalty)
     order = np.argsort(cost, kind="stable")
@@ -607,7 +739,8 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
         if c1[0] < cost[0]:
             dec, cost = _cat(d1, _take(dec, np.arange(1, P))), np.concatenate([c1, cost[1:]])
     nodes, edges = _route_of(dec, 0)
-    solver = "bbo+ls" if use_ls else ("bbo" if improved else "bbo-paper")
+    strong = st.drop_add or st.ils_valid_cut or st.ils_tau > 0
+    solver = ("bbo+ls-strong" if strong else "bbo+ls") if use_ls else ("bbo" if improved else "bbo-paper")
     return BBOResult(nodes, edges, float(dec.time[0]), float(dec.priority[0]), float(cost[0]), it,
                      solver, history)
 
@@ -633,12 +766,13 @@ def _ls_best(prob, H, cost, dec, st, rng, fastest, top: int = 2, kicks: int | No
         if cache is not None and key in cache:
             new = cache[key]
         else:
-            new = local_search(prob, nodes)
+            new = local_search(prob, nodes, drop_add=st.drop_add)
             if cache is not None:
                 cache[key] = new
         n_kicks = st.ils_kicks if kicks is None else kicks
         if n_kicks and done == 1:
-            new = _ils(prob, new, rng, n_kicks)
+            new = _ils(prob, new, rng, n_kicks, st.drop_add, st.ils_valid_cut, st.ils_tau,
+                       None if cache is None else cache.setdefault("_ils_walk", {}))
         if new == nodes:
             continue
         h = encode_route(new, prob.n, rng, st.bias)[None, :]
@@ -658,25 +792,52 @@ def _route_value(prob: Problem, r: list[int]) -> tuple[float, float]:
     return float(prob.p_val[a, b].sum()), float(prob.t_val[a, b].sum())
 
 
-def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int) -> list[int]:
-    """Iterated local search: remove a random inner segment (1 to L/4 nodes), re-run the local
-    search, keep the result when its priority is not lower (then it is the new incumbent)."""
+def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int,
+         drop_add: bool = True, valid_cut: bool = True, tau: float = 0.0,
+         state: dict | None = None) -> list[int]:
+    """Iterated local search: remove a random inner segment (1 to L/4 nodes; with ``valid_cut``
+    only among the segments whose removal leaves an existing bridging edge), re-run the local
+    search; returns the best route found (priority, then less time).
+
+    ``tau`` > 0 (threshold accepting): the walk moves to a feasible candidate whose priority is at
+    least ``(1 - tau)`` times the walk's current one, so it can leave a local optimum; with ``state``
+    (a dict kept by the caller) the walk continues across calls as long as the route passed in is
+    the best route the walk returned last time, and restarts from ``route`` otherwise. ``tau = 0``:
+    only improving (or equal priority, less time) candidates are accepted.
+    """
     best = route
     bp, bt = _route_value(prob, best)
+    cur, cp, ct = best, bp, bt
+    if state is not None and tau > 0 and state.get("best") == route and "cur" in state:
+        cur, cp, ct = state["cur"]
     for _ in range(kicks):
-        L = len(best)
+        L = len(cur)
         if L <= 3:
             break
         k = int(rng.integers(1, max(1, (L - 2) // 4) + 1))
-        i = int(rng.integers(1, L - 1 - k + 1))
-        cand = best[:i] + best[i + k:]
+        if valid_cut:   # only segments whose removal leaves an existing bridging edge
+            arr = np.asarray(cur)
+            ok = np.flatnonzero(np.isfinite(prob.t_val[arr[:L - 1 - k], arr[k + 1:]]))
+            if ok.size == 0:
+                continue
+            i = int(ok[rng.integers(0, ok.size)]) + 1
+        else:
+            i = int(rng.integers(1, L - 1 - k + 1))
+        cand = cur[:i] + cur[i + k:]
         a, b = cand[i - 1], cand[i]
         if not np.isfinite(prob.t_val[a, b]):
             continue
-        cand = local_search(prob, cand)
+        cand = local_search(prob, cand, drop_add=drop_add)
         p, t = _route_value(prob, cand)
-        if t <= prob.budget + _TOL and (p > bp + 1e-12 or (abs(p - bp) <= 1e-12 and t < bt)):
+        if t > prob.budget + _TOL:
+            continue
+        if p > cp + 1e-12 or (abs(p - cp) <= 1e-12 and t < ct) or (tau > 0 and p >= (1.0 - tau) * cp):
+            cur, cp, ct = cand, p, t
+        if p > bp + 1e-12 or (abs(p - bp) <= 1e-12 and t < bt):
             best, bp, bt = cand, p, t
+    if state is not None:
+        state["best"] = best
+        state["cur"] = (cur, cp, ct)
     return best
 
 

@@ -27,7 +27,7 @@ __all__ = ["RouteStatus", "RouteRequest", "FastestRoute", "RouteResult", "Planne
 
 SOLVERS = ("bbo", "exact", "auto")
 OBJECTIVES = ("priority", "paper")
-METHODS = ("improved", "paper")
+METHODS = ("improved", "paper", "strong")
 
 
 class RouteStatus(enum.IntEnum):
@@ -145,7 +145,9 @@ class PlannerConfig:
             otherwise, carrying the exact bound when one was computed).
         objective: ``"priority"`` (max priority, tie-break eq. 6 use of the budget) or ``"paper"``
             (eq. 17 hybrid cost with a large violation penalty).
-        method: BBO variant: ``"improved"`` (budget-aware decode + local search + seeding) or
+        method: BBO variant: ``"improved"`` (budget-aware decode + local search + seeding),
+            ``"strong"`` (improved + drop-and-add move, bridging-edge ILS kicks and a
+            threshold-accepting ILS walk: better on long routes, ~1.4x the CPU time) or
             ``"paper"`` (the paper's decode and operators only).
         population: habitats (paper 6B: 150), >= 2.
         iterations: generations (paper 6B: 300), >= 1.
