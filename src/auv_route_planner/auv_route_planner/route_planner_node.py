@@ -24,7 +24,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_system_default
+from rclpy.service_introspection import ServiceIntrospectionState
 from std_msgs.msg import Header
 
 from auv_interfaces.msg import Route
@@ -53,7 +54,12 @@ PARAMS = [
     ("time_limit", 10.0, _F, "solver wall-time limit when a request's is 0 [s]", (0.01, 3600.0)),
     ("auto_time_limit", 1.0, _F, "exact-solver limit tried first by solver 'auto' [s]", (0.01, 3600.0)),
     ("frame_id", "map", _S, "frame of the route points and markers (graph frame) [-]", None),
+    ("service_introspection", "off", _S, "plan_route service introspection on plan_route/_service_event: "
+     "'off', 'metadata' or 'contents' (requests and responses, for tests and audits) [-]", None),
 ]
+
+_INTROSPECTION = {"off": ServiceIntrospectionState.OFF, "metadata": ServiceIntrospectionState.METADATA,
+                  "contents": ServiceIntrospectionState.CONTENTS}
 
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -111,6 +117,13 @@ class RoutePlannerNode(Node):
         self.pub_graph_markers = self.create_publisher(MarkerArray, "route_planner/graph_markers", _LATCHED)
         self.pub_route_markers = self.create_publisher(MarkerArray, "route_planner/route_markers", _LATCHED)
         self.srv = self.create_service(PlanRoute, "plan_route", self._on_plan, callback_group=self._cb_plan)
+        introspection = str(g["service_introspection"])
+        if introspection not in _INTROSPECTION:
+            raise ValueError(f"parameter service_introspection must be one of {sorted(_INTROSPECTION)}, "
+                             f"got '{introspection}'")
+        if introspection != "off":
+            self.srv.configure_introspection(self.get_clock(), qos_profile_system_default,
+                                             _INTROSPECTION[introspection])
         if self.graph is not None:
             self.pub_graph_markers.publish(graph_markers(self.graph, self._header()))
         self.get_logger().info(

@@ -15,3 +15,4 @@
     time_limit: 10.0          # solver wall-time limit when a request's time_limit is 0, 0.01..3600 [s]
     auto_time_limit: 1.0      # exact-solver limit tried first by solver auto, 0.01..3600 [s]
     frame_id: "map"           # frame of route points and markers (the graph's frame) [-]
+    service_introspection: "off"  # plan_route/_service_event: off | metadata | contents [-]
