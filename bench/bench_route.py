@@ -11,7 +11,7 @@
 (a2) 20 seeded instances of 20-40 nodes (edge density 0.5, budget 15000 s): BBO priority vs the
     proven optimum (exact MILP, time-limited; instances the MILP does not prove are compared with
     its bound, which under-states the BBO ratio); exact-mode solve times on 20-node instances.
-(b) Public orienteering sets in /work/shared/bench: Tsiligirides 1-3 and Chao 64/66 (node prize ->
+(b) Public orienteering sets in ../shared/bench (AUV_BENCH_DIR): Tsiligirides 1-3 and Chao 64/66 (node prize ->
     task on every edge into that node, delta = 0, v = 1, Euclidean travel times, start = file line
     2, end = line 3) and the arc-orienteering multigraph set (arc cost = edge time, arc score =
     priority, start vertex 0, end vertex n-1), each vs best_known.csv.
@@ -39,7 +39,9 @@ from auv_route_planner.core.generate import PAPER_TABLE1_BUDGETS, PAPER_TABLE1_S
 from auv_route_planner.core.graph import WaypointGraph, load_geojson
 from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
 
-BENCH = Path(os.environ.get("AUV_BENCH_DIR", "/work/shared/bench"))
+# The public benchmark sets live in the team's shared folder beside the checkout (../shared/bench);
+# AUV_BENCH_DIR points elsewhere.
+BENCH = Path(os.environ.get("AUV_BENCH_DIR", Path(__file__).resolve().parents[2] / "shared" / "bench"))
 PAPER_CPU = {20: 12.558, 50: 16.177, 80: 22.432, 100: 27.487}
 PAPER_WEIGHT = {20: 40, 50: 55, 80: 63, 100: 78}
 
