@@ -1,0 +1,203 @@
+"""System tests of the mission: the main job's node graph as OS processes (route_planner,
+path_planner, sonar_sim, vehicle_sim, obstacle_estimator, mission_manager) with simulated sonar,
+each test on its own ROS_DOMAIN_ID. Everything is asserted from what crosses the ROS graph
+(topics, the action, the plan_route service traffic seen through ROS 2 service introspection),
+never from the manager's own log.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from service_msgs.msg import ServiceEventInfo
+from std_msgs.msg import Float64
+
+from auv_interfaces.action import ExecuteMission
+from auv_interfaces.msg import MissionStatus, ReplanFlag, Route
+from auv_interfaces.srv import PlanRoute
+from auv_mission_manager.bringup import Bringup
+from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
+from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs
+from auv_route_planner.core.planner import fastest_route
+
+pytestmark = pytest.mark.system
+
+LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TIME_SCALE = 200.0
+
+
+@dataclass
+class Observed:
+    """Everything the probe saw, in arrival order (index = arrival sequence number)."""
+
+    seq: int = 0
+    statuses: list = field(default_factory=list)       # (seq, MissionStatus)
+    flags: list = field(default_factory=list)          # (seq, ReplanFlag)
+    routes: list = field(default_factory=list)         # (seq, Route)
+    route_requests: list = field(default_factory=list)  # (seq, PlanRoute.Request), as the server got them
+
+    def add(self, bucket: list, msg) -> None:
+        self.seq += 1
+        bucket.append((self.seq, msg))
+
+
+class MissionGraph:
+    """The main job's node graph for one test, plus the probe's subscriptions and action client."""
+
+    def __init__(self, probe, domain_id: int, log_dir: Path, obstacles_per_leg=None):
+        self.node = probe
+        self.scenario = DEFAULT_SCENARIO
+        if obstacles_per_leg is not None:
+            self.scenario = replace(self.scenario, obstacles_per_leg=obstacles_per_leg,
+                                    obstacle_leg_probability=1.0)
+        self.graph_file = default_graph_file()
+        self.graph = load_mission_graph(self.scenario, self.graph_file)
+        start = self.graph.positions[self.graph.node_index(self.scenario.start_id)]
+        specs = mission_node_specs(self.scenario, self.graph_file, log_dir / "report", TIME_SCALE,
+                                   self.scenario.seed, start,
+                                   overrides={"route_planner": {"service_introspection": "contents"}})
+        self.bringup = Bringup(specs, domain_id=domain_id, log_dir=log_dir)
+        self.seen = Observed()
+        probe.create_subscription(MissionStatus, "/mission/status",
+                                  lambda m: self.seen.add(self.seen.statuses, m), LATCHED)
+        probe.create_subscription(ReplanFlag, "/mission/replan_flag",
+                                  lambda m: self.seen.add(self.seen.flags, m), LATCHED)
+        probe.create_subscription(Route, "/route", lambda m: self.seen.add(self.seen.routes, m), LATCHED)
+        probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event", self._on_event, 100)
+        self.budget_pub = probe.create_publisher(Float64, "/mission/set_budget", LATCHED)
+        self.client = ActionClient(probe, ExecuteMission, "/execute_mission")
+
+    def _on_event(self, event) -> None:
+        if event.info.event_type == ServiceEventInfo.REQUEST_RECEIVED and event.request:
+            self.seen.add(self.seen.route_requests, event.request[0])
+
+    def __enter__(self) -> "MissionGraph":
+        self.bringup.__enter__()
+        self.bringup.wait_ready(self.node, services=["/plan_route", "/plan_path"],
+                                topics=["/clock", "/odom", "/plan_route/_service_event"], timeout=30.0)
+        assert self.client.wait_for_server(timeout_sec=20.0), "execute_mission action server not available"
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.client.destroy()
+        self.bringup.__exit__(*exc)
+
+    def spin_until(self, predicate, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            self.bringup.check_alive()
+            assert time.monotonic() < deadline, f"timed out after {timeout:.0f} s waiting for {what}"
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def send_goal(self, budget: float | None = None):
+        goal = ExecuteMission.Goal(start_id=self.scenario.start_id, target_id=self.scenario.target_id,
+                                   budget=float(budget if budget is not None else self.scenario.budget))
+        future = self.client.send_goal_async(goal)
+        self.spin_until(future.done, 20.0, "the goal to be answered")
+        handle = future.result()
+        assert handle.accepted, "mission goal rejected"
+        return handle.get_result_async()
+
+    def mission_timeout(self, budget: float) -> float:
+        return 60.0 + 2.0 * budget / TIME_SCALE
+
+    def edge_id(self, u: int, v: int) -> int:
+        g = self.graph
+        iu, iv = g.node_index(u), g.node_index(v)
+        for k in range(len(g.edge_ids)):
+            if int(g.edge_src[k]) == iu and int(g.edge_dst[k]) == iv:
+                return int(g.edge_ids[k])
+        raise KeyError(f"no edge {u}->{v}")
+
+
+def _route_time_of(seen: Observed, node_ids: tuple) -> float:
+    times = [r.route_time for _, r in seen.routes if tuple(r.node_ids) == node_ids]
+    assert times, f"route {node_ids} flown but never published on /route"
+    return times[-1]
+
+
+def test_default_mission_completes_and_never_flies_an_over_budget_route(probe, ros_domain, log_dir):
+    """(a) the default mission ends at the destination within the budget; (c) every route the
+    manager adopts fits the remaining time at the moment it adopts it."""
+    with MissionGraph(probe, ros_domain, log_dir) as mg:
+        budget = mg.scenario.budget
+        result_future = mg.send_goal()
+        mg.spin_until(result_future.done, mg.mission_timeout(budget), "the mission result")
+        result = result_future.result().result
+        assert result.success, result.reason
+        mg.spin_until(lambda: any(st.state == MissionStatus.STATE_DONE for _, st in mg.seen.statuses),
+                      10.0, "the DONE status")
+
+    assert list(result.final_route)[0] == mg.scenario.start_id
+    assert list(result.final_route)[-1] == mg.scenario.target_id
+    assert 0.0 < result.elapsed_time <= budget
+    assert result.remaining_time == pytest.approx(budget - result.elapsed_time, abs=1e-6)
+    assert len(result.final_route) >= 3 and result.priority_collected > 0
+
+    adopted = {}
+    for _, st in mg.seen.statuses:
+        route = tuple(st.route)
+        if st.state == MissionStatus.STATE_FOLLOWING and len(route) >= 2 and route not in adopted:
+            adopted[route] = st.remaining_time
+    assert adopted, "no route was ever followed"
+    for route, remaining in adopted.items():
+        assert _route_time_of(mg.seen, route) <= remaining + 1e-6, (
+            f"route {route} adopted with {remaining:.1f} s left but needs {_route_time_of(mg.seen, route):.1f} s")
+
+
+def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_waypoint(probe, ros_domain, log_dir):
+    """(b) an obstacle field on every leg makes a leg overrun; the replan flag is raised and the
+    manager's next action is a plan_route call from the waypoint where the flag was raised, with
+    at most the remaining time, excluding every edge flown so far."""
+    with MissionGraph(probe, ros_domain, log_dir, obstacles_per_leg=(8, 10)) as mg:
+        mg.send_goal()
+        mg.spin_until(lambda: any(f.replan for _, f in mg.seen.flags), mg.mission_timeout(mg.scenario.budget),
+                      "a replan flag")
+        flag_seq, flag = next((s, f) for s, f in mg.seen.flags if f.replan)
+        mg.spin_until(lambda: any(s > flag_seq for s, _ in mg.seen.route_requests), 30.0,
+                      "the plan_route call after the flag")
+        visited = next(list(st.visited) for s, st in reversed(mg.seen.statuses) if s <= flag_seq + 5)
+
+    requests_before = [r for s, r in mg.seen.route_requests if s < flag_seq]
+    assert requests_before, "the initial route request was not observed"
+    next_seq, request = next((s, r) for s, r in mg.seen.route_requests if s > flag_seq)
+    # the next call is the route call: no new route was published in between (no other planning)
+    assert not [s for s, _ in mg.seen.routes if flag_seq < s < next_seq]
+    assert request.start_id == flag.at_node_id == visited[-1]
+    assert request.target_id == mg.scenario.target_id
+    assert 0.0 < request.available_time <= flag.remaining_time + 1e-6
+    assert request.available_time >= 0.8 * flag.remaining_time   # a reserve, not a different budget
+    flown = {mg.edge_id(u, v) for u, v in zip(visited, visited[1:])}
+    assert flown and flown <= set(request.excluded_edge_ids), (
+        f"flown edges {sorted(flown)} not all excluded: {sorted(request.excluded_edge_ids)}")
+    assert flag.edge_id in flown
+
+
+def test_budget_cut_mid_mission_ends_by_direct_return_or_stated_failure(probe, ros_domain, log_dir):
+    """(d) cutting the budget mid-mission never ends in a silent overrun."""
+    with MissionGraph(probe, ros_domain, log_dir) as mg:
+        result_future = mg.send_goal()
+        # wait until the first leg is flown, then cut the budget to what a direct return needs
+        mg.spin_until(lambda: any(len(st.visited) >= 2 for _, st in mg.seen.statuses),
+                      mg.mission_timeout(mg.scenario.budget), "the first leg")
+        status = next(st for _, st in reversed(mg.seen.statuses) if len(st.visited) >= 2)
+        here = status.visited[-1]
+        fastest = fastest_route(mg.graph, here, mg.scenario.target_id, speed=mg.scenario.speed).time
+        assert math.isfinite(fastest)
+        new_budget = status.elapsed_time + 1.3 * fastest + 300.0
+        mg.budget_pub.publish(Float64(data=new_budget))
+        mg.spin_until(result_future.done, mg.mission_timeout(new_budget), "the mission result")
+        result = result_future.result().result
+
+    assert result.elapsed_time <= new_budget + 1e-6, (
+        f"overran the cut budget: {result.elapsed_time:.1f} s > {new_budget:.1f} s ({result.reason})")
+    if result.success:
+        assert list(result.final_route)[-1] == mg.scenario.target_id
+    else:
+        assert result.reason, "a failed mission must state its reason"
