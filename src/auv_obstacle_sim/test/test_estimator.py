@@ -270,3 +270,23 @@ def test_static_track_stays_consistent_while_coasting():
         assert nees_coast.mean() > 0.9 * nees_last.mean()
         in_band = (nees_coast >= chi2.ppf(0.025, 6)) & (nees_coast <= chi2.ppf(0.975, 6))
         assert in_band.mean() >= 0.85
+
+
+def test_to_field_caps_the_sigma_growth_for_planning():
+    """TrackArrays.to_field (the planner's field in the offline mission) uses the 60 s
+    receding-horizon cap; from_tracks_kwargs (evaluation/NEES) stays uncapped."""
+    import math as _m
+
+    from auv_path_planner.core.obstacles import DEFAULT_TRACK_SIGMA_HORIZON, ObstacleField
+    from auv_obstacle_sim.core.estimator import TrackArrays
+    P = np.diag([4.0, 4.0, 4.0, 2.25, 2.25, 2.25])[None]
+    z = np.zeros(1)
+    tr = TrackArrays(0.0, np.array([1]), np.array([[0.0, 0.0, 30.0]]), np.zeros((1, 3)), P,
+                     np.array([50.0]), z + 1.0, z + 1e-5, z + 0.09, np.zeros(1, np.int64), z, np.ones(1, np.int64),
+                     np.zeros(1, np.int64), np.ones(1, bool))
+    f = tr.to_field()
+    assert f.sigma_horizon[0] == DEFAULT_TRACK_SIGMA_HORIZON == 60.0
+    assert np.isclose(f.sigma(500.0)[0], f.sigma(60.0)[0])
+    raw = ObstacleField.from_tracks(**tr.from_tracks_kwargs())
+    assert raw.sigma(500.0)[0] > 5 * f.sigma(500.0)[0]
+    assert _m.isinf(tr.to_field(sigma_horizon=_m.inf).sigma_horizon[0])

@@ -12,7 +12,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_interfaces.msg import ObstacleTracks, PathReport
 
-from .core.obstacles import DEFAULT_K_SIGMA, RADIUS_BOUND_SIGMAS, ObstacleField, ObstacleKind
+from .core.obstacles import (DEFAULT_K_SIGMA, DEFAULT_TRACK_SIGMA_HORIZON, RADIUS_BOUND_SIGMAS,
+                             ObstacleField, ObstacleKind)
 from .core.planner import PathResult
 
 __all__ = ["time_to_sec", "sec_to_time", "point_to_array", "track_noise", "tracks_to_field",
@@ -67,7 +68,8 @@ def track_noise(process_noise: float, position_diffusion: float, static: bool,
 def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
                     k_radius: float = RADIUS_BOUND_SIGMAS, process_noise: float = 1e-4,
                     process_noise_static: float = 0.0, confirmed_only: bool = True,
-                    diffusion: float = 0.0) -> tuple[ObstacleField, float, int]:
+                    diffusion: float = 0.0,
+                    sigma_horizon: float = DEFAULT_TRACK_SIGMA_HORIZON) -> tuple[ObstacleField, float, int]:
     """ObstacleTracks -> (ObstacleField, header time [s], number of malformed tracks dropped).
 
     Tracks with non-finite or negative values are dropped (and counted); unconfirmed tracks are
@@ -77,7 +79,8 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
     ``ObstacleField.from_tracks(..., process_noise=..., diffusion=...)``. Only for a track whose
     fields are not given (NaN, or both 0) the arguments are the fallback (see
     :func:`track_noise`): ``process_noise_static`` for static kinds, ``process_noise`` otherwise;
-    ``diffusion`` [m^2/s] for the non-static kinds (0 for static ones).
+    ``diffusion`` [m^2/s] for the non-static kinds (0 for static ones). ``sigma_horizon`` [s]:
+    receding-horizon cap of the sigma growth (``ObstacleField.from_tracks``; inf = none).
     """
     t_ref = time_to_sec(msg.header.stamp)
     pos, vel, cov, rad, rsig, q, kinds, ids, dif = [], [], [], [], [], [], [], [], []
@@ -117,7 +120,8 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
     field = ObstacleField.from_tracks(t_ref, np.array(pos), np.array(vel), np.array(cov),
                                       np.array(rad), np.array(rsig), process_noise=np.array(q),
                                       kinds=np.array(kinds), ids=np.array(ids), k_sigma=k_sigma,
-                                      k_radius=k_radius, diffusion=np.array(dif))
+                                      k_radius=k_radius, diffusion=np.array(dif),
+                                      sigma_horizon=sigma_horizon)
     return field, t_ref, dropped
 
 

@@ -58,6 +58,10 @@ PARAMS = [
     ("depth_floor", 100.0, _F, "deepest allowed depth [m]", (1.0, 11000.0)),
     ("penalty", 100.0, _F, "cost per metre of violation [s/m]", (0.0, 1e9)),
     ("past_tolerance", 5.0, _F, "accepted age of a request's departure time [s]", (0.0, 1e6)),
+    ("exit_keepout", True, _B, "when the start lies inside a predicted keep-out, plan an exit against "
+     "that keep-out shrunk to just exclude the start (never deeper) instead of failing [-]", None),
+    ("exit_margin", 1.0, _F, "exit mode: the start lies this far outside the shrunk keep-out [m]",
+     (0.0, 1000.0)),
     ("track_process_noise", 1e-4, _F,
      "FALLBACK white-noise acceleration of moving/unknown tracks, used only for a track whose "
      "process_noise/position_diffusion fields are NaN or both 0 (otherwise the estimator's "
@@ -69,6 +73,8 @@ PARAMS = [
      "FALLBACK position random walk (eq. 11, q^2) of moving/unknown tracks, used only for a "
      "track whose position_diffusion is NaN or whose two noise fields are both 0 [m^2/s]",
      (0.0, 100.0)),
+    ("track_sigma_horizon", 60.0, _F, "tracks' position sigma stops growing this long after the "
+     "tracks' stamp (receding-horizon cap; replans re-extend it) [s]", (0.0, 1e6)),
     ("confirmed_only", True, _B, "plan around confirmed tracks only [-]", None),
     ("replan_checks", True, _B, "check the active leg against new tracks and replan [-]", None),
     ("replan_rate", 1.0, _F, "rate of the active-leg checks [Hz]", (0.01, 100.0)),
@@ -88,6 +94,7 @@ class NodeConfig:
     track_process_noise: float
     track_process_noise_static: float
     track_position_diffusion: float
+    track_sigma_horizon: float
     confirmed_only: bool
     replan_checks: bool
     replan_rate: float
@@ -125,11 +132,13 @@ class PathPlannerNode(Node):
                 refine_iterations=g["refine_iterations"], check_spacing=g["check_spacing"],
                 output_spacing=g["output_spacing"], population=g["population"],
                 iterations=g["iterations"], keep=g["keep"], mutation=g["mutation"],
-                method=g["method"], depth_floor=g["depth_floor"], penalty=g["penalty"]),
+                method=g["method"], depth_floor=g["depth_floor"], penalty=g["penalty"],
+                exit_keepout=bool(g["exit_keepout"]), exit_margin=g["exit_margin"]),
             seed=int(g["seed"]), k_sigma=g["k_sigma"], k_radius=g["k_radius"],
             past_tolerance=g["past_tolerance"], track_process_noise=g["track_process_noise"],
             track_process_noise_static=g["track_process_noise_static"],
             track_position_diffusion=g["track_position_diffusion"],
+            track_sigma_horizon=g["track_sigma_horizon"],
             confirmed_only=bool(g["confirmed_only"]), replan_checks=bool(g["replan_checks"]),
             replan_rate=g["replan_rate"], frame_id=str(g["frame_id"]))
         self._lock = threading.Lock()
@@ -184,7 +193,8 @@ class PathPlannerNode(Node):
                 process_noise=self.cfg.track_process_noise,
                 process_noise_static=self.cfg.track_process_noise_static,
                 confirmed_only=self.cfg.confirmed_only,
-                diffusion=self.cfg.track_position_diffusion)
+                diffusion=self.cfg.track_position_diffusion,
+                sigma_horizon=self.cfg.track_sigma_horizon)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.tracks_dropped += 1
             self.get_logger().warning(f"obstacles/tracks message dropped: {exc}",

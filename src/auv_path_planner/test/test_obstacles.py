@@ -6,7 +6,7 @@ import pytest
 
 from auv_path_planner.core.obstacles import (RADIUS_BOUND_SIGMAS, ObstacleField, ObstacleKind,
                                              ObstacleSpec, predict_tracks)
-from auv_path_planner.core.scenario import (Scenario, ScenarioError, leg_frame, load_scenario,
+from auv_path_planner.core.scenario import (Scenario, ScenarioConfig, ScenarioError, leg_frame, load_scenario,
                                             make_leg_scenario, save_scenario)
 
 
@@ -215,3 +215,54 @@ def test_track_prediction_with_diffusion():
     f = ObstacleField.from_tracks(0.0, x0[:, :3], x0[:, 3:], P0, [10.0], [0.0], 0.0,
                                   diffusion=0.09, k_sigma=1.0)
     assert f.sigma(np.array([100.0]))[0, 0] == pytest.approx(np.sqrt(P[0, 0, 0]))
+
+
+@pytest.mark.parametrize("kind", ["static", "moving", "current"])
+def test_short_leg_never_puts_a_waypoint_inside_an_obstacle(kind):
+    """Regression (offline mission study): on a 320 m leg large obstacles cannot clear the
+    waypoints; they used to be accepted anyway, so the vehicle started inside them."""
+    a, b = np.array([0.0, 0.0, 40.0]), np.array([320.0, 30.0, 45.0])
+    t_flight = float(np.linalg.norm(b - a)) / 3.0
+    cfg_old = ScenarioConfig(drop_unplaceable=False)
+    dropped = old_inside = 0
+    for seed in range(40):
+        specs = make_leg_scenario(kind, a, b, 6, np.random.default_rng(seed), t0=10.0)
+        dropped += 6 - len(specs)
+        assert len({s.obstacle_id for s in specs}) == len(specs)
+        if specs:
+            f = ObstacleField.from_specs(specs)
+            assert np.all(f.clearance(a, 10.0) > 0), seed
+            assert np.all(f.clearance(b, 10.0 + t_flight) > 0), seed
+        old = ObstacleField.from_specs(make_leg_scenario(kind, a, b, 6, np.random.default_rng(seed),
+                                                         cfg_old, t0=10.0))
+        old_inside += int(np.any(old.clearance(a, 10.0) < 0) or np.any(old.clearance(b, 10.0 + t_flight) < 0))
+    assert dropped > 0 and old_inside > 0   # the situation really occurs without the fix
+
+
+def test_long_leg_keeps_every_obstacle():
+    specs = make_leg_scenario("moving", (0, 0, 30), (5000, 1000, 60), 20, np.random.default_rng(2))
+    assert len(specs) == 20
+
+
+def test_sigma_horizon_caps_the_growth_of_young_tracks():
+    """Regression (offline mission study: 209 of 217 invalid plans had the leg goal inside a
+    young track's keep-out at arrival, 300-1560 m around a 50-120 m obstacle)."""
+    P = np.diag([4.0, 4.0, 4.0, 2.25, 2.25, 2.25])[None]          # velocity sigma 1.5 m/s
+    args = (0.0, np.array([[600.0, 300.0, 30.0]]), np.zeros((1, 3)), P, [80.0], [1.0], [1e-5])
+    free = ObstacleField.from_tracks(*args, diffusion=[0.09])
+    capped = ObstacleField.from_tracks(*args, diffusion=[0.09], sigma_horizon=60.0)
+    t = np.array([0.0, 30.0, 60.0, 200.0, 400.0])
+    assert np.allclose(free.sigma(t)[:3], capped.sigma(t)[:3])     # unchanged within the horizon
+    assert np.allclose(capped.sigma(t)[3:], capped.sigma(60.0))     # constant after it
+    assert free.predict(400.0)[1][0] > 1500.0 and capped.predict(400.0)[1][0] < 400.0
+    # a 1200 m leg passing 300 m from it: the goal is inside the uncapped keep-out at arrival
+    from auv_path_planner.core.planner import PathPlannerConfig, plan_path
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([1200.0, 0.0, 30.0])
+    cfg = PathPlannerConfig(iterations=30)
+    assert not plan_path(a, b, 0.0, free, cfg, np.random.default_rng(0)).valid
+    assert plan_path(a, b, 0.0, capped, cfg, np.random.default_rng(0)).valid
+    # the cap survives subset / concatenate, and inf means no cap
+    both = ObstacleField.concatenate([capped, free])
+    assert list(both.sigma_horizon) == [60.0, np.inf] and both.subset([0]).sigma_horizon[0] == 60.0
+    with pytest.raises(ValueError):
+        ObstacleField.from_tracks(*args, sigma_horizon=-1.0)

@@ -243,3 +243,58 @@ def test_config_validation_names_field(kw, field):
 def test_bad_requests_raise(start, goal, dep, field):
     with pytest.raises(ValueError, match=field):
         plan_path(start, goal, dep, ObstacleField.empty(), FAST, np.random.default_rng(0))
+
+
+def _start_inside_field():
+    """A quasi-static obstacle whose keep-out (radius 100 + 3 x radius sigma 10 = 130 m) contains
+    the start, which lies 115 m from its centre (outside the 100 m body), between start and goal."""
+    return ObstacleField.from_specs([
+        ObstacleSpec(kind=ObstacleKind.STATIC_UNCERTAIN, position=(115.0, 0.0, 30.0), radius=100.0,
+                     radius_sigma=10.0, obstacle_id=7)])
+
+
+def test_start_inside_keepout_plans_a_valid_exit():
+    """Regression (mission engineer): a start inside a predicted keep-out used to give
+    valid=False forever, so the vehicle kept its old path into the obstacle."""
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([2000.0, 100.0, 30.0])
+    f = _start_inside_field()
+    assert f.clearance(a, 0.0)[0] < 0
+    old = plan_path(a, b, 0.0, f, PathPlannerConfig(iterations=40, exit_keepout=False), np.random.default_rng(1))
+    assert not old.valid
+    res = plan_path(a, b, 0.0, f, FAST, np.random.default_rng(1))
+    assert res.valid and res.exit_obstacles == (7,)
+    assert res.start_clearance < 0 and res.min_clearance < 0     # honest: the start is inside
+    # the exit never goes deeper than the start: distance to the predicted centre never
+    # drops below the start's (less the 1 m margin), and the path ends outside the keep-out
+    c, ko = f.predict(res.times)
+    d = np.linalg.norm(res.points - c[:, 0], axis=1)
+    d0 = float(np.linalg.norm(a - c[0, 0]))
+    assert np.all(d >= d0 - 1.0 - 1e-6)
+    assert f.clearance(res.points[-1], res.times[-1])[0] > 0
+    assert res.violation == 0.0
+
+
+def test_exit_mode_changes_nothing_when_the_start_is_clear():
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([3000.0, 0.0, 30.0])
+    f = ObstacleField.from_specs(make_leg_scenario("moving", a, b, 5, np.random.default_rng(4)))
+    assert np.all(f.clearance(a, 0.0) > 0)
+    r1 = plan_path(a, b, 0.0, f, FAST, np.random.default_rng(3))
+    r2 = plan_path(a, b, 0.0, f, PathPlannerConfig(iterations=40, exit_keepout=False), np.random.default_rng(3))
+    assert r1.exit_obstacles == () and np.array_equal(r1.points, r2.points) and r1.valid == r2.valid
+
+
+def test_exit_from_a_young_track_whose_keepout_outgrows_the_vehicle():
+    """Regression (mission seed 1 after the scenario fix): a fresh track (velocity sigma 1.5 m/s,
+    keep-out growing at 4.5 m/s > 3 m/s) 5 m from the vehicle: no path could leave its
+    keep-out, the replan was invalid and the vehicle flew on into the obstacle."""
+    P = np.diag([4.0, 4.0, 4.0, 2.25, 2.25, 2.25])[None]
+    f = ObstacleField.from_tracks(0.0, np.array([[125.0, 0.0, 30.0]]), np.array([[-0.8, 0.0, 0.0]]),
+                                  P, [120.0], [1.0], [1e-5], ids=[3], diffusion=[0.09])
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([1500.0, 50.0, 30.0])
+    assert f.clearance(a, 0.0)[0] < 0 and f.predict(10.0)[1][0] - f.predict(0.0)[1][0] > 30.0
+    res = plan_path(a, b, 0.0, f, FAST, np.random.default_rng(2))
+    assert res.valid and res.exit_obstacles == (3,)
+    c, _ = f.predict(res.times)
+    d = np.linalg.norm(res.points - c[:, 0], axis=1)
+    assert np.all(d >= np.linalg.norm(a - c[0, 0]) - 1.0 - 1e-6)
+    assert np.all(d - 120.0 > 0)          # never into the body itself

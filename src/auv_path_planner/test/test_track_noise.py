@@ -38,7 +38,7 @@ def test_message_roundtrip_uses_the_tracks_noise():
     back = deserialize_message(serialize_message(msg), ObstacleTracks)
     assert back.tracks[0].process_noise == 2e-4 and back.tracks[0].position_diffusion == 0.3
     f, t_ref, dropped = tracks_to_field(back, process_noise=7.0, process_noise_static=7.0,
-                                        diffusion=70.0)
+                                        diffusion=70.0, sigma_horizon=math.inf)  # uncapped growth
     assert dropped == 0 and t_ref == pytest.approx(50.0)
     ref = ObstacleField.from_tracks(
         50.0, [[100.0, 0.0, 50.0]] * 2, [[0.5, -0.2, 0.0]] * 2, np.array([COV, COV]),
@@ -81,7 +81,7 @@ def test_larger_diffusion_gives_a_larger_future_keepout():
     """Two tracks identical but for the estimator's position diffusion: same keep-out now, the
     one that diffuses more has the larger keep-out later (sigma^2 grows by d dt)."""
     msg = _msg([_track(1, q=1e-5, d=0.01), _track(2, q=1e-5, d=1.0)], t=50.0)
-    f, _, _ = tracks_to_field(msg, diffusion=0.09)
+    f, _, _ = tracks_to_field(msg, diffusion=0.09, sigma_horizon=math.inf)   # uncapped growth
     _, ko = f.predict(np.array([50.0, 60.0, 350.0]))
     assert ko[0, 0] == pytest.approx(ko[0, 1])
     assert ko[1, 1] > ko[1, 0] and ko[2, 1] > ko[2, 0]

@@ -227,8 +227,12 @@ class TrackArrays:
                     kinds=self.kind, ids=self.ids, diffusion=self.diffusion)
 
     def to_field(self, **kwargs):
-        """``ObstacleField.from_tracks`` of these tracks (kwargs: k_sigma, k_radius)."""
-        from auv_path_planner.core.obstacles import ObstacleField
+        """``ObstacleField.from_tracks`` of these tracks for planning (kwargs: k_sigma, k_radius,
+        sigma_horizon [s], default ``DEFAULT_TRACK_SIGMA_HORIZON`` = 60 s: the position sigma
+        stops growing 60 s after ``t_ref``, a receding-horizon cap that keeps a young track's
+        keep-out from swallowing the leg goal; pass ``sigma_horizon=math.inf`` for none)."""
+        from auv_path_planner.core.obstacles import DEFAULT_TRACK_SIGMA_HORIZON, ObstacleField
+        kwargs.setdefault("sigma_horizon", DEFAULT_TRACK_SIGMA_HORIZON)
         return ObstacleField.from_tracks(**self.from_tracks_kwargs(), **kwargs)
 
     @staticmethod

@@ -64,6 +64,9 @@ RADIUS_BOUND_SIGMAS = 3.0
 DEFAULT_K_SIGMA = 3.0
 #: Suggested white-noise-acceleration spectral density per kind [m^2/s^3] for Kalman tracks.
 DEFAULT_PROCESS_NOISE = {1: 0.0, 2: 0.0, 3: 1e-4, 4: 1e-4, 0: 1e-3}
+#: default receding-horizon cap [s] of the position-sigma growth of fields made from Kalman
+#: tracks for planning (``TrackArrays.to_field``, the path_planner node's ``track_sigma_horizon``)
+DEFAULT_TRACK_SIGMA_HORIZON = 60.0
 
 
 class ObstacleKind(IntEnum):
@@ -274,22 +277,28 @@ class ObstacleField:
     ids: np.ndarray
     radii: np.ndarray
     radius_sigmas: np.ndarray = field(default=None)  # type: ignore[assignment]
+    sigma_horizon: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         n = np.asarray(self.centres).reshape(-1, 3).shape[0]
         shapes = {"centres": (n, 3), "t_ref": (n,), "velocities": (n, 3), "base_radius": (n,),
                   "k_sigma": (n,), "var_coeffs": (n, 4), "kinds": (n,), "ids": (n,),
-                  "radii": (n,), "radius_sigmas": (n,)}
+                  "radii": (n,), "radius_sigmas": (n,), "sigma_horizon": (n,)}
         for name, shape in shapes.items():
             val = getattr(self, name)
             if val is None and name == "radius_sigmas":
                 val = np.zeros(n)
+            if val is None and name == "sigma_horizon":
+                val = np.full(n, np.inf)
             arr = np.array(val, dtype=np.int64 if name in ("kinds", "ids") else float)
             try:
                 arr = arr.reshape(shape)
             except ValueError:
                 raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}") from None
-            if arr.dtype == float and not np.all(np.isfinite(arr)):
+            if name == "sigma_horizon":
+                if np.any(np.isnan(arr)) or np.any(arr < 0):
+                    raise ValueError("sigma_horizon: must be >= 0 (inf = no cap)")
+            elif arr.dtype == float and not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name}: must be finite")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -350,7 +359,8 @@ class ObstacleField:
                     process_noise: np.ndarray | float, kinds: np.ndarray | None = None,
                     ids: np.ndarray | None = None, k_sigma: float = DEFAULT_K_SIGMA,
                     k_radius: float = RADIUS_BOUND_SIGMAS,
-                    diffusion: np.ndarray | float = 0.0) -> "ObstacleField":
+                    diffusion: np.ndarray | float = 0.0,
+                    sigma_horizon: np.ndarray | float = math.inf) -> "ObstacleField":
         """Field from Kalman tracks (constant-velocity prediction, see :func:`predict_tracks`).
 
         Args:
@@ -362,6 +372,12 @@ class ObstacleField:
             kinds: (N,) ObstacleKind values (default UNKNOWN); ids: (N,) track ids.
             k_sigma: multiplier of the largest position sigma; k_radius: of radius_sigma.
             diffusion: optional position random walk [m^2/s] (eq. 11), scalar or (N,).
+            sigma_horizon: the position sigma stops growing this long [s] after ``t_ref``
+                (scalar or (N,); inf = never). A receding-horizon cap: the keep-out of a young
+                track (velocity sigma ~1.5 m/s) grows at k_sigma x 1.5 m/s without it and covers
+                the leg goal at arrival (measured: 209 of 217 invalid mission plans, keep-outs
+                300-1560 m around 50-120 m obstacles). The caller must re-check and replan with
+                fresh tracks well within the horizon (the mid-leg checks do).
         """
         pos = np.asarray(positions, dtype=float).reshape(-1, 3)
         n = pos.shape[0]
@@ -393,7 +409,8 @@ class ObstacleField:
         return cls(
             centres=pos, t_ref=np.broadcast_to(np.asarray(t_ref, dtype=float), (n,)),
             velocities=vel, base_radius=r + k_radius * rs, k_sigma=np.full(n, float(k_sigma)),
-            var_coeffs=coeffs, kinds=kinds_arr, ids=ids_arr, radii=r, radius_sigmas=rs)
+            var_coeffs=coeffs, kinds=kinds_arr, ids=ids_arr, radii=r, radius_sigmas=rs,
+            sigma_horizon=np.broadcast_to(np.asarray(sigma_horizon, dtype=float), (n,)))
 
     @classmethod
     def concatenate(cls, fields: Sequence["ObstacleField"]) -> "ObstacleField":
@@ -402,7 +419,7 @@ class ObstacleField:
         if not fields:
             return cls.empty()
         names = ["centres", "t_ref", "velocities", "base_radius", "k_sigma", "var_coeffs",
-                 "kinds", "ids", "radii", "radius_sigmas"]
+                 "kinds", "ids", "radii", "radius_sigmas", "sigma_horizon"]
         return cls(**{nm: np.concatenate([getattr(f, nm) for f in fields]) for nm in names})
 
     def __add__(self, other: "ObstacleField") -> "ObstacleField":
@@ -414,13 +431,14 @@ class ObstacleField:
     def subset(self, index: np.ndarray) -> "ObstacleField":
         """Field of the obstacles selected by ``index`` (bool mask or integer indices)."""
         names = ["centres", "t_ref", "velocities", "base_radius", "k_sigma", "var_coeffs",
-                 "kinds", "ids", "radii", "radius_sigmas"]
+                 "kinds", "ids", "radii", "radius_sigmas", "sigma_horizon"]
         return ObstacleField(**{nm: getattr(self, nm)[index] for nm in names})
 
     # ------------------------------------------------------------------ queries
     def sigma(self, times: np.ndarray | float) -> np.ndarray:
         """Largest per-axis position sigma [m] at absolute times ``times`` (...,) -> (..., N)."""
-        dt = np.maximum(np.asarray(times, dtype=float)[..., None] - self.t_ref, 0.0)
+        dt = np.minimum(np.maximum(np.asarray(times, dtype=float)[..., None] - self.t_ref, 0.0),
+                        self.sigma_horizon)
         a = self.var_coeffs
         var = a[:, 0] + dt * (a[:, 1] + dt * (a[:, 2] + dt * a[:, 3]))
         return np.sqrt(np.maximum(var, 0.0))

@@ -12,6 +12,7 @@ valid = False and the reason; method "improved" then retries up to ``restarts`` 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -24,7 +25,7 @@ from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_cor
 from .cost import CostModel
 from .obstacles import ObstacleField
 
-__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "validate_request"]
+__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "validate_request", "exit_field"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ class PathPlannerConfig:
     depth_margin: float = 50.0         # corridor depth widening [m]
     detour_seeds: bool = True          # seed straight line + detours (improved) [-]
     restarts: int = 2                  # extra BBO runs when no collision-free path (improved) [-]
+    exit_keepout: bool = True          # plan an exit when the start lies inside a keep-out [-]
+    exit_margin: float = 1.0           # the start lies this far outside the shrunk keep-out [m]
 
     def __post_init__(self) -> None:
         pos = ("speed", "sample_spacing", "refine_spacing", "check_spacing", "output_spacing", "depth_floor")
@@ -65,7 +68,7 @@ class PathPlannerConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
         nonneg = ("penalty", "along_margin", "cross_frac", "cross_min", "depth_margin",
-                  "mutation_sigma")
+                  "mutation_sigma", "exit_margin")
         for name in nonneg:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
@@ -98,7 +101,10 @@ class PathResult:
     violation [m] (0 = collision free and within depth); valid; min_clearance [m] (inf without
     obstacles); cost [s]; planning_time [s] (wall time); history (per-iteration arrays, see
     BBOResult, with best_control_points (iterations+1, n+2, 3) the best path of every iteration);
-    reason ('' when valid); control_points (n+2, 3).
+    reason ('' when valid); control_points (n+2, 3); exit_obstacles: ids of the obstacles whose
+    predicted keep-out contained the start at departure (exit mode, see ``exit_field``);
+    start_clearance [m]: the start's clearance to the predicted keep-outs at departure (< 0 in
+    exit mode; inf without obstacles). ``min_clearance`` is always against the full keep-outs.
     """
 
     points: np.ndarray
@@ -115,6 +121,8 @@ class PathResult:
     control_points: np.ndarray | None = None
     method: str = "improved"
     evaluations: int = 0
+    exit_obstacles: tuple = ()
+    start_clearance: float = math.inf
 
     def to_dict(self, with_history: bool = True) -> dict:
         """JSON-ready dict."""
@@ -126,6 +134,8 @@ class PathResult:
             "min_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
             "cost": self.cost, "planning_time": self.planning_time, "reason": self.reason,
             "method": self.method, "evaluations": self.evaluations,
+            "exit_obstacles": list(self.exit_obstacles),
+            "start_clearance": self.start_clearance if math.isfinite(self.start_clearance) else None,
             "control_points": None if self.control_points is None else self.control_points.tolist(),
         }
         if with_history:
@@ -218,6 +228,36 @@ def _detour_seeds(corridor, field: ObstacleField, t_dep: float, cfg: PathPlanner
     return np.asarray(seeds)
 
 
+def exit_field(start: np.ndarray, departure_time: float, field: ObstacleField,
+               margin: float = 1.0) -> tuple[ObstacleField, tuple, float]:
+    """The field a path from a start inside a keep-out is planned against (exit mode).
+
+    A start inside an obstacle's predicted keep-out (e.g. a late detection, or a young track whose
+    velocity sigma makes its keep-out grow faster than the vehicle) makes every path violate it,
+    so the planner used to answer ``valid=False`` and the vehicle kept its old path into the
+    obstacle. Here each such obstacle's keep-out becomes a constant radius ``d0 - margin``
+    around its *predicted* (moving) centre, d0 [m] the start's distance to that centre at
+    departure (its sigma growth is not applied: a coasting young track would otherwise outgrow
+    any escape); every other obstacle is unchanged. A path valid against this field never gets
+    closer to those obstacles' predicted centres than the start was (less ``margin``): it leaves
+    instead of going deeper. Returns (field, ids of those obstacles, start clearance [m] against
+    the full field).
+    """
+    if not len(field):
+        return field, (), math.inf
+    c0 = field.clearance(np.asarray(start, float), float(departure_time))
+    inside = c0 < 0.0
+    if not inside.any():
+        return field, (), float(np.min(c0))
+    c, _ = field.predict(float(departure_time))
+    d0 = np.linalg.norm(np.asarray(start, float) - c, axis=-1)
+    base = np.where(inside, np.maximum(d0 - float(margin), 0.0), field.base_radius)
+    k = np.where(inside, 0.0, field.k_sigma)
+    var = np.where(inside[:, None], 0.0, field.var_coeffs)
+    shrunk = dataclasses.replace(field, base_radius=base, k_sigma=k, var_coeffs=var)
+    return shrunk, tuple(int(i) for i in field.ids[inside]), float(np.min(c0))
+
+
 def evaluate_path(points: np.ndarray, departure_time: float, field: ObstacleField,
                   config: PathPlannerConfig) -> tuple[float, float, float, float, float]:
     """Exact (cost, violation, flight_time, length, min_clearance) of one sampled path."""
@@ -239,6 +279,14 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     rng = rng if rng is not None else np.random.default_rng(0)
     a, b = validate_request(start, goal, departure_time, cfg)
     t_dep = float(departure_time)
+    full_field = field
+    exit_ids: tuple = ()
+    start_clear = math.inf
+    if len(field):
+        if cfg.exit_keepout:
+            field, exit_ids, start_clear = exit_field(a, t_dep, field, cfg.exit_margin)
+        else:
+            start_clear = float(np.min(field.clearance(a, t_dep)))
     corridor = make_corridor(a, b, int(cfg.n_control_points), cfg.depth_floor, cfg.along_margin,
                              cfg.cross_frac, cfg.cross_min, cfg.depth_margin)
     n_ctrl = int(cfg.n_control_points) + 2
@@ -310,6 +358,13 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     valid = bool(ex.violation[k] <= 0.0)
     if not valid:
         reason = _reason(pts[k], t_dep, field, cfg, float(ex.violation[k]))
+        if exit_ids:
+            reason = (f"start inside the keep-out of obstacle id(s) {', '.join(map(str, exit_ids))} "
+                      f"(clearance {start_clear:.1f} m), no exit found; " + reason)
+    min_clear = float(ex.min_clearance[k])
+    if exit_ids:
+        min_clear = float(np.min(full_field.clearance(pts[k], t_dep + arc_lengths(pts[k][None])[1][0]
+                                                      / cfg.speed)))
     p = pts[k]
     _, cum = arc_lengths(p[None])
     times = t_dep + cum[0] / cfg.speed
@@ -320,10 +375,10 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     planning_time = time.perf_counter() - t_start
     return PathResult(points=p[idx].copy(), times=times[idx].copy(), length=float(ex.length[k]),
                       flight_time=float(ex.flight_time[k]), violation=float(ex.violation[k]),
-                      valid=valid, min_clearance=float(ex.min_clearance[k]), cost=float(ex.cost[k]),
+                      valid=valid, min_clearance=min_clear, cost=float(ex.cost[k]),
                       planning_time=planning_time, history=history, reason=reason,
                       control_points=ctrl[k].copy(), method=cfg.method,
-                      evaluations=evaluations)
+                      evaluations=evaluations, exit_obstacles=exit_ids, start_clearance=start_clear)
 
 
 def _reason(pts: np.ndarray, t_dep: float, field: ObstacleField, cfg: PathPlannerConfig,

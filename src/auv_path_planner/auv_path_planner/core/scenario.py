@@ -29,8 +29,14 @@ error c = ``current_spread`` 0.1 of |Vc|.
 Kinds: 'static' = STATIC_KNOWN / STATIC_UNCERTAIN mix (``uncertain_fraction``), 'moving' = MOVING,
 'current' = MOVING / DRIFTING mix (``drifting_fraction``) with one current.
 
-Start and goal are kept out of every keep-out (planner prior with ``k_sigma``) near departure and
-arrival by rejection sampling (``max_tries``); after that the obstacle is accepted anyway.
+Start and goal are kept out of every keep-out (planner prior with ``k_sigma``, plus
+``endpoint_margin``) near departure and arrival by rejection sampling (``max_tries``). An obstacle
+that cannot be placed clear of both endpoints within ``max_tries`` (typically a large obstacle on a
+short leg: on a 320 m leg the cross-track offset is at most 48 m, so a 150 m obstacle always covers
+the line near a waypoint) is left out when ``drop_unplaceable`` (default): accepting it would put a
+waypoint inside, or a few metres from, an obstacle the vehicle cannot avoid at departure (in the
+offline mission study this was every ground-truth collision). The leg then gets fewer than
+``n_obstacles`` obstacles; ids stay ``first_id + i`` of the draw (gaps possible).
 Times are absolute mission seconds.
 """
 from __future__ import annotations
@@ -81,6 +87,7 @@ class ScenarioConfig:
     k_sigma: float = DEFAULT_K_SIGMA   # planner prior for the start/goal clearance check
     endpoint_margin: float = 20.0      # m of free water kept around start and goal
     max_tries: int = 50
+    drop_unplaceable: bool = True      # leave out an obstacle that cannot clear the endpoints
 
     def __post_init__(self) -> None:
         for name in ("radius_mean", "radius_sd", "radius_min", "radius_max", "position_sigma_rate",
@@ -144,14 +151,15 @@ def make_leg_scenario(kind: str, start: Sequence[float], goal: Sequence[float], 
     Args:
         kind: 'static' | 'moving' | 'current'.
         start, goal: waypoints [m] (NED).
-        n_obstacles: number of obstacles (>= 0).
+        n_obstacles: number of obstacles drawn (>= 0); with ``config.drop_unplaceable`` those
+            that cannot clear the start/goal within ``max_tries`` are left out.
         rng: random generator (the only source of randomness).
         config: generator parameters (defaults documented in ScenarioConfig).
         t0: absolute departure time [s]; every ObstacleSpec.t0 equals it.
         speed: vehicle speed [m/s] used for the passing times of the placement.
         first_id: obstacle ids are first_id, first_id + 1, ...
     Returns:
-        list of ObstacleSpec.
+        list of ObstacleSpec (at most ``n_obstacles``).
     """
     cfg = config or ScenarioConfig()
     if kind not in SCENARIO_KINDS:
@@ -203,6 +211,7 @@ def make_leg_scenario(kind: str, start: Sequence[float], goal: Sequence[float], 
             cur = current
             spread = cfg.current_spread
         spec = None
+        placed = False
         for _ in range(int(cfg.max_tries)):
             s = _truncnorm(rng, 0.5, cfg.along_sd, 0.0, 1.0)
             e = _truncnorm(rng, 0.0, cfg.cross_sd * max(lh, 1.0), -cfg.cross_max * max(lh, 1.0),
@@ -216,8 +225,10 @@ def make_leg_scenario(kind: str, start: Sequence[float], goal: Sequence[float], 
                                 position_sigma_rate=q, current=cur, current_spread=spread, t0=t0,
                                 obstacle_id=first_id + i)
             if _endpoints_clear(spec, a, b, t0, t_flight, cfg):
+                placed = True
                 break
-        specs.append(spec)  # type: ignore[arg-type]
+        if placed or not cfg.drop_unplaceable:
+            specs.append(spec)  # type: ignore[arg-type]
     return specs
 
 
