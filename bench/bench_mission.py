@@ -80,8 +80,7 @@ def ros_checks(sc, graph, quick: bool) -> dict:
             rclpy.init(domain_id=dom.id)
             try:
                 node = rclpy.create_node("bench_mission_rt")
-                from auv_mission_manager.mission_sim import _wait_graph
-                _wait_graph(b, node, ["/plan_route"], [], 30.0)
+                b.wait_ready(node, services=["/plan_route"], timeout=30.0)
                 cli = node.create_client(PlanRoute, "plan_route")
                 cli.wait_for_service(timeout_sec=10.0)
                 over = []

@@ -37,7 +37,7 @@ from .core import state_machine as smod
 from .core.state_machine import (
     BudgetChanged, Cancel, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
-    RouteAnswer, StopVehicle, TaskCompleted, Tick)
+    RouteAnswer, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
 NODE_NAME = "mission_manager"
 
@@ -51,6 +51,8 @@ def _latched(depth: int) -> QoSProfile:
 class NodeConfig:
     graph_file: str
     arrival_radius: float
+    stop_speed: float
+    stop_time: float
     route_timeout: float
     path_timeout: float
     service_retries: int
@@ -74,6 +76,8 @@ _PARAMS = [
     ("divert_margin", 30.0, _FLOAT, "on-time termination margin: go directly when fastest + margin > remaining [s]", (0.0, 100000.0)),
     ("route_reserve", 60.0, _FLOAT, "time withheld from the route planner's budget (planning waits) [s]", (0.0, 100000.0)),
     ("route_reserve_fraction", 0.04, _FLOAT, "fraction of the remaining time also withheld from plan_route (detour slack) [-]", (0.0, 0.5)),
+    ("reserve_prior_time", 3600.0, _FLOAT, "prior weight of route_reserve_fraction in the measured overrun ratio that sets the detour slack [s]", (0.0, 1e6)),
+    ("reclaim_slack", 60.0, _FLOAT, "ask plan_route again at a waypoint when the route leaves this much more unused time than when planned, 0 = never [s]", (0.0, 1e5)),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
     ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),
@@ -82,6 +86,8 @@ _PARAMS = [
     ("accept_violation", 15.0, _FLOAT, "on the last attempt a path with at most this violation is flown even if not collision free [m]", (0.0, 1000.0)),
     ("escape_violation", 60.0, _FLOAT, "after max_path_failures legs, a path with at most this violation is flown as an escape [m]", (0.0, 1000.0)),
     ("arrival_radius", 10.0, _FLOAT, "leg done within this distance of the leg goal [m]", (0.1, 1000.0)),
+    ("stop_speed", 0.05, _FLOAT, "odom speed below which the vehicle counts as stopped [m/s]", (0.0, 10.0)),
+    ("stop_time", 10.0, _FLOAT, "a vehicle that moved on its new path and then stayed stopped this long short of the leg goal gets a re-planned path [s] (mission/sim time)", (0.1, 10000.0)),
     ("route_timeout", 20.0, _FLOAT, "wall time to wait for a plan_route answer before a retry [s]", (0.1, 600.0)),
     ("path_timeout", 10.0, _FLOAT, "wall time to wait for a plan_path answer before a retry [s]", (0.1, 600.0)),
     ("service_retries", 2, _INT, "extra service calls after a timeout [-]", (0, 20)),
@@ -132,8 +138,10 @@ class MissionManagerNode(Node):
         self._last_status = -1.0
         self._mission_no = 0
         self.dropped_odom = 0
-        self._moving_at = 0.0
-        self._recovered_at = -math.inf
+        self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
+        self._started = False             # it moved since the last local_path was published
+        self._recovered_at = -math.inf    # mission time [s] of the last stop report
+        self.stop_recoveries = 0
         self.dropped_paths = 0
         if self.graph is not None:
             self.get_logger().info(f"mission graph: {self.graph.n_nodes} nodes, {self.graph.n_edges} edges")
@@ -153,12 +161,14 @@ class MissionManagerNode(Node):
             speed=float(vals["speed"]), replan_rel_tol=float(vals["replan_rel_tol"]),
             replan_abs_tol=float(vals["replan_abs_tol"]), divert_margin=float(vals["divert_margin"]),
             route_reserve=float(vals["route_reserve"]), route_reserve_fraction=float(vals["route_reserve_fraction"]),
+            reserve_prior_time=float(vals["reserve_prior_time"]), reclaim_slack=float(vals["reclaim_slack"]),
             path_retries=int(vals["path_retries"]),
             max_path_failures=int(vals["max_path_failures"]), leg_timeout_factor=float(vals["leg_timeout_factor"]),
             leg_timeout_abs=float(vals["leg_timeout_abs"]), override_reverse_edges=bool(vals["override_reverse_edges"]),
             accept_violation=float(vals["accept_violation"]), escape_violation=float(vals["escape_violation"]))
         return NodeConfig(
             graph_file=str(vals["graph_file"]), arrival_radius=float(vals["arrival_radius"]),
+            stop_speed=float(vals["stop_speed"]), stop_time=float(vals["stop_time"]),
             route_timeout=float(vals["route_timeout"]), path_timeout=float(vals["path_timeout"]),
             service_retries=int(vals["service_retries"]), tick_period=float(vals["tick_period"]),
             report_dir=str(vals["report_dir"]), route_solver=str(vals["route_solver"]),
@@ -273,6 +283,7 @@ class MissionManagerNode(Node):
             self._leg_goal = np.asarray(cmd.goal, float)
             if not cmd.midleg:
                 self._depart = now
+            self._path_published(now)
             self.pub_path.publish(conv.path_msg(cmd.path, now, self.cfg.frame_id))
             return []
         if isinstance(cmd, PerformTask):
@@ -285,6 +296,7 @@ class MissionManagerNode(Node):
         if isinstance(cmd, StopVehicle):
             self._leg_goal = None
             if self._position is not None:
+                self._path_published(now)
                 self.pub_path.publish(conv.hold_path_msg(self._position, now, self.cfg.frame_id))
             return []
         if isinstance(cmd, Finish):
@@ -295,6 +307,11 @@ class MissionManagerNode(Node):
                 self._done.set_result(cmd.success)
             return []
         return []
+
+    def _path_published(self, now: float) -> None:
+        """A new local_path restarts the stop detection: the vehicle must first move on it."""
+        self._started = False
+        self._moving_at = now
 
     def _call(self, kind: str, client, req, request_id: int, timeout: float, attempt: int = 0) -> None:
         """Start a service call; it is sent as soon as the server is matched (a request sent
@@ -356,26 +373,26 @@ class MissionManagerNode(Node):
             speed = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
             with self._lock:
                 self._position = pos
-                steady = self._steady.now().nanoseconds * 1e-9
-                if not (math.isfinite(speed) and speed < 1e-3):
-                    self._moving_at = steady
+                now = self._now()
+                if math.isfinite(speed) and speed >= self.cfg.stop_speed:
+                    self._moving_at = now
+                    self._started = True
                 if self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None \
                         or math.isfinite(self._task_until):
                     return
                 dist = float(np.linalg.norm(pos - self._leg_goal))
-                stopped = steady - self._moving_at > 2.0
-                if stopped and dist > self.cfg.arrival_radius and steady - self._recovered_at > 5.0:
-                    # the vehicle stopped short of the leg goal (a path that does not end there):
-                    # send it straight to the goal
-                    self._recovered_at = steady
-                    now = self._now()
-                    self.get_logger().warn(f"vehicle stopped {dist:.1f} m from the leg goal; sending it there")
-                    self.pub_path.publish(conv.path_msg(smod.PathInfo(
-                        np.stack([pos, self._leg_goal]), np.array([now, now + dist / self.cfg.mission.speed]),
-                        dist / self.cfg.mission.speed, dist), now, self.cfg.frame_id))
+                # stopped = moved on the path last published, then held for stop_time (mission time)
+                stopped = self._started and now - self._moving_at > self.cfg.stop_time
+                if stopped and dist > self.cfg.arrival_radius and now - self._recovered_at > self.cfg.stop_time:
+                    # short of the leg goal (a path that does not end there): never an unchecked
+                    # straight line; the state machine asks plan_path from here to the leg goal
+                    self._recovered_at = now
+                    self.stop_recoveries += 1
+                    self.get_logger().warn(f"vehicle stopped {dist:.1f} m from the leg goal for "
+                                           f"{now - self._moving_at:.1f} s; requesting a path from its position")
+                    self._dispatch(VehicleStopped(now, position=(float(pos[0]), float(pos[1]), float(pos[2]))))
                     return
                 if dist <= self.cfg.arrival_radius:
-                    now = self._now()
                     self._leg_goal = None
                     self._dispatch(LegArrived(now, flight_time=now - self._depart))
         except Exception as exc:  # noqa: BLE001

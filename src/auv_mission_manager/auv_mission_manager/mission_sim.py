@@ -45,7 +45,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--time-scale", type=float, default=200.0, help="simulated seconds per wall second (ROS mode)")
     ap.add_argument("--missions", type=int, default=1, help="number of missions (seeds seed..seed+N-1)")
     ap.add_argument("--offline", action="store_true", help="run without ROS through core/offline.py")
-    ap.add_argument("--report-dir", default="mission_report", help="report folder")
+    ap.add_argument("--report-dir", default="reports/mission", help="report folder (default reports/mission)")
     ap.add_argument("--hindsight", action="store_true", help="offline: also compute the hindsight optimum")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     ap.add_argument("--quiet", action="store_true", help="less progress output")
@@ -111,7 +111,26 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario) -> int:
 
 
 # ------------------------------------------------------------------------------ ROS
-def _specs(sc: MissionScenario, graph_file: str, report_dir: Path, time_scale: float, seed: int, start_pos):
+def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: str | Path, time_scale: float,
+                       seed: int, start_pos, overrides: dict[str, dict] | None = None) -> list:
+    """The node graph the main job starts, as ``bringup.NodeSpec`` objects (public: the system
+    tests start exactly this graph with their own parameters).
+
+    Args:
+        scenario: the mission scenario (speed, obstacle kinds/counts, mission tolerances).
+        graph_file: GeoJSON mission graph handed to route_planner and mission_manager.
+        report_dir: mission_manager's ``report_dir`` (Table 2 log JSON + CSV).
+        time_scale: vehicle_sim's clock factor [sim s / wall s].
+        seed: seed of the planners and the sonar simulator.
+        start_pos: (x, y, z) [m] initial vehicle position (the start waypoint).
+        overrides: {executable name: {parameter: value}} merged over the defaults, e.g.
+            ``{"mission_manager": {"divert_margin": 100.0}}``. An unknown executable name raises
+            ``ValueError``.
+
+    Returns:
+        ``[vehicle_sim, route_planner, path_planner, sonar_sim, obstacle_estimator,
+        mission_manager]`` with their installed parameter files (when installed).
+    """
     from .bringup import NodeSpec, installed_config
 
     def cfg(pkg, name):
@@ -119,48 +138,39 @@ def _specs(sc: MissionScenario, graph_file: str, report_dir: Path, time_scale: f
             return str(installed_config(pkg, f"{name}.yaml"))
         except FileNotFoundError:
             return None
+    sc = scenario
     kind = sc.obstacle_kinds[seed % len(sc.obstacle_kinds)] if sc.obstacle_kinds else "moving"
     n_obs = int(round(sc.obstacle_leg_probability * 0.5 * (sc.obstacles_per_leg[0] + sc.obstacles_per_leg[1])))
-    return [
-        NodeSpec("auv_obstacle_sim", "vehicle_sim", cfg("auv_obstacle_sim", "vehicle_sim"),
-                 {"initial_position": [float(v) for v in start_pos], "time_scale": float(time_scale),
-                  "speed": float(sc.speed)}),
-        NodeSpec("auv_route_planner", "route_planner", cfg("auv_route_planner", "route_planner"),
-                 {"graph_file": graph_file, "seed": int(seed), "speed": float(sc.speed), "use_sim_time": True}),
-        NodeSpec("auv_path_planner", "path_planner", cfg("auv_path_planner", "path_planner"),
-                 {"seed": int(seed), "use_sim_time": True}),
-        NodeSpec("auv_obstacle_sim", "sonar_sim", cfg("auv_obstacle_sim", "sonar_sim"),
-                 {"seed": int(seed), "obstacles_per_leg": n_obs, "scenario_kind": kind,
-                  "vehicle_speed": float(sc.speed), "use_sim_time": True}),
-        NodeSpec("auv_obstacle_sim", "obstacle_estimator", cfg("auv_obstacle_sim", "obstacle_estimator"),
-                 {"use_sim_time": True}),
-        NodeSpec("auv_mission_manager", "mission_manager", cfg("auv_mission_manager", "mission_manager"),
-                 {"graph_file": graph_file, "report_dir": str(report_dir), "speed": float(sc.speed),
-                  "replan_rel_tol": sc.replan_rel_tol, "replan_abs_tol": sc.replan_abs_tol,
-                  "divert_margin": sc.divert_margin, "use_sim_time": True}),
+    base = [
+        ("auv_obstacle_sim", "vehicle_sim",
+         {"initial_position": [float(v) for v in start_pos], "time_scale": float(time_scale),
+          "speed": float(sc.speed)}),
+        ("auv_route_planner", "route_planner",
+         {"graph_file": graph_file, "seed": int(seed), "speed": float(sc.speed), "use_sim_time": True}),
+        ("auv_path_planner", "path_planner", {"seed": int(seed), "use_sim_time": True}),
+        ("auv_obstacle_sim", "sonar_sim",
+         {"seed": int(seed), "obstacles_per_leg": n_obs, "scenario_kind": kind,
+          "vehicle_speed": float(sc.speed), "use_sim_time": True}),
+        ("auv_obstacle_sim", "obstacle_estimator", {"use_sim_time": True}),
+        ("auv_mission_manager", "mission_manager",
+         {"graph_file": graph_file, "report_dir": str(report_dir), "speed": float(sc.speed),
+          "replan_rel_tol": sc.replan_rel_tol, "replan_abs_tol": sc.replan_abs_tol,
+          "divert_margin": sc.divert_margin, "reserve_prior_time": sc.reserve_prior_time,
+          "reclaim_slack": sc.reclaim_slack, "use_sim_time": True}),
     ]
-
-
-def _wait_graph(b, node, services, topics, timeout: float) -> None:
-    """Spin until the services and topics exist (a dead node raises NodeDied)."""
-    import rclpy
-    from .bringup import NotReady
-    t0 = time.monotonic()
-    while True:
-        b.check_alive()
-        have_s = {n for n, _ in node.get_service_names_and_types()}
-        have_t = {n for n, _ in node.get_topic_names_and_types()}
-        missing = [s for s in services if s not in have_s] + [t for t in topics if t not in have_t]
-        if not missing:
-            return
-        if time.monotonic() - t0 > timeout:
-            raise NotReady(f"after {timeout:.0f} s the graph still lacks {missing}; logs in {b.log_dir}")
-        rclpy.spin_once(node, timeout_sec=0.1)
+    overrides = dict(overrides or {})
+    unknown = set(overrides) - {exe for _, exe, _ in base}
+    if unknown:
+        raise ValueError(f"mission_node_specs: unknown executable(s) in overrides: {sorted(unknown)}")
+    return [NodeSpec(pkg, exe, cfg(pkg, exe), {**params, **dict(overrides.get(exe, {}))})
+            for pkg, exe, params in base]
 
 
 def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time_scale: float,
-                    domain_id: int, quiet: bool = False) -> tuple[dict, MissionLog, list[dict]]:
-    """One mission through the node graph. Returns (summary, Table 2 log, legs for the plots)."""
+                    domain_id: int, quiet: bool = False,
+                    overrides: dict[str, dict] | None = None) -> tuple[dict, MissionLog, list[dict]]:
+    """One mission through the node graph (:func:`mission_node_specs`, ``overrides`` per
+    executable). Returns (summary, Table 2 log, legs for the plots)."""
     import numpy as np
     import rclpy
     from nav_msgs.msg import Path as PathMsg
@@ -176,7 +186,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     out.mkdir(parents=True, exist_ok=True)
     mm_dir = out / "mission_manager"
     start_pos = graph.positions[graph.node_index(sc.start_id)]
-    specs = _specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos)
+    specs = mission_node_specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos, overrides)
     wall0 = time.monotonic()
     legs: list[dict] = []
     truth: dict[int, dict] = {}
@@ -198,8 +208,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                                                         "radius": float(tr.radius)})
             node.create_subscription(PathMsg, "local_path", on_path, latched)
             node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10))
-            # (the action server is awaited with the action client below)
-            _wait_graph(b, node, ["/plan_route", "/plan_path"], ["/clock", "/odom"], 60.0)
+            b.wait_ready(node, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
+                         actions=["/execute_mission"], timeout=60.0)
             client = ActionClient(node, ExecuteMission, "execute_mission")
             if not client.wait_for_server(timeout_sec=20.0):
                 raise RuntimeError("execute_mission action server not available")

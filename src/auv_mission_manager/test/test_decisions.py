@@ -80,3 +80,18 @@ def test_route_cost():
     assert d.route_cost(10000.0, 10000.0, []) == 0.0
     assert d.route_cost(9000.0, 10000.0, [2.0, 4.0]) == pytest.approx(0.1 + 0.375)
     assert math.isnan(d.route_cost(1.0, 0.0, []))
+
+
+def test_simple_route_exclusions_block_every_edge_into_a_visited_waypoint(graph):
+    # flown 1 -> 2 (e12); visited {1, 2}: edges into 1 (e21) and into 2 (e12) are excluded, the
+    # blocked e35 too; edges leaving the current waypoint 2 (e23, e25) stay usable
+    ex = d.simple_route_exclusions(graph, [1, 2], [12], [35])
+    assert ex == (12, 21, 35)
+    assert 23 not in ex and 25 not in ex
+    # the reverse of every flown edge enters a visited waypoint, so it is always excluded
+    ex = d.simple_route_exclusions(graph, [1, 2, 3], [12, 23], [])
+    assert set(ex) == {12, 21, 23}
+    assert d.simple_route_exclusions(graph, [], [], []) == ()
+    # a route that respects the exclusions cannot revisit: 2 -> 1 -> 5 is rejected, 2 -> 5 is fine
+    assert d.validate_route(graph, [2, 1, 5], [21, 15], 2, 5, d.simple_route_exclusions(graph, [1, 2], [12])) is not None
+    assert d.validate_route(graph, [2, 5], [25], 2, 5, d.simple_route_exclusions(graph, [1, 2], [12])) is None

@@ -3,6 +3,7 @@ import dataclasses
 
 import pytest
 
+from auv_mission_manager.core.decisions import simple_route_exclusions
 from auv_mission_manager.core.offline import MissionScenario, load_mission_graph, run_offline_mission
 
 # reduced planner settings keep the test short; the decisions are the machine's, unchanged
@@ -38,14 +39,18 @@ def test_mission_ends_at_destination_or_with_stated_failure_never_overrun(graph)
         for row in r.log.routes:
             if row.valid:
                 assert row.route_time <= row.available_time + 1e-6 or row.source == "divert"
-        # every route request after the first starts where the vehicle was, with the visited edges excluded
+        # paper section 5: a waypoint appears at most once in the mission route
+        assert len(set(res.final_route)) == len(res.final_route), res.final_route
+        # every route request starts where the vehicle was; it excludes the flown edges and every
+        # edge into a waypoint visited before (the whole mission route stays simple)
         assert r.route_requests[0].start_id == SMALL.start_id
-        assert r.route_requests[0].excluded_edge_ids == ()
+        assert set(r.route_requests[0].excluded_edge_ids) == set(
+            simple_route_exclusions(graph, [SMALL.start_id], [], []))
         for req in r.route_requests[1:]:
-            # the start is the waypoint reached after the visited edges excluded in the request
-            k = len([e for e in req.excluded_edge_ids if e in r.visited_edges])
-            assert set(req.excluded_edge_ids) == set(r.visited_edges[:k]) | (set(req.excluded_edge_ids) & set(r.blocked_edges))
-            assert req.start_id == res.final_route[k]
+            k = res.final_route.index(req.start_id)
+            want = simple_route_exclusions(graph, res.final_route[:k + 1], r.visited_edges[:k], [])
+            assert set(want) <= set(req.excluded_edge_ids)
+            assert set(req.excluded_edge_ids) - set(want) <= set(r.blocked_edges)
             assert req.available_time <= SMALL.budget
 
 

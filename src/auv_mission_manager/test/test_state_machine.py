@@ -1,5 +1,6 @@
 """State machine transitions (pure, scripted answers). Graph: conftest.small_graph, v = 1 m/s."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from auv_mission_manager.core import state_machine as sm
 from auv_mission_manager.core.state_machine import (
     Cancel, BudgetChanged, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
-    RouteAnswer, RouteInfo, State, StopVehicle, TaskCompleted, Tick)
+    RouteAnswer, RouteInfo, State, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
 CFG = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1.0, divert_margin=30.0)
 
@@ -55,7 +56,8 @@ def test_nominal_mission_reaches_destination(graph):
     cmds = m.handle(GoalReceived(0.0, 1, 5, 400.0))
     req = one(cmds, RequestRoute)
     assert m.state == State.PLANNING_ROUTE
-    assert (req.start_id, req.target_id, req.available_time, req.excluded_edge_ids) == (1, 5, 400.0, ())
+    # the only edge into the start (21) is excluded: a route may not come back to a visited waypoint
+    assert (req.start_id, req.target_id, req.available_time, req.excluded_edge_ids) == (1, 5, 400.0, (21,))
     r = route(graph, [1, 2, 3, 5], [12, 23, 35])
     cmds = m.handle(RouteAnswer(0.0, req.request_id, 0, route=r, cpu_time=0.2))
     p = one(cmds, RequestPath)
@@ -99,8 +101,10 @@ def test_overrun_raises_flag_and_requests_route_from_current_waypoint(graph):
     assert flag.flight_time == pytest.approx(160.0) and flag.expected_time == pytest.approx(110.0)
     assert m.state == State.REPLANNING
     assert req.start_id == 2 and req.target_id == 5
-    assert req.available_time == pytest.approx(400.0 - 160.0)
-    assert req.excluded_edge_ids == (12,)
+    # the detour reserve follows the measured overrun ratio (prior fraction 0): 50 s over 110 s
+    frac = 50.0 / (CFG.reserve_prior_time + 110.0)
+    assert req.available_time == pytest.approx((400.0 - 160.0) * (1.0 - frac))
+    assert req.excluded_edge_ids == (12, 21)          # flown edge + every edge into a visited WP
     ov = dict(zip(req.override_edge_ids, req.override_edge_times))
     assert ov[12] == pytest.approx(160.0)           # measured flight + task duration
     assert ov[21] == pytest.approx(150.0)           # reverse corridor, no task
@@ -321,7 +325,9 @@ def test_planning_delays_are_reserved_in_route_requests(graph):
     req = one(cmds, RequestRoute)
     assert m.path_delay == pytest.approx(7.0)
     # remaining 1000 - 217 = 783; reserve = 3 legs * 7 s path delay (+ 0 route delay)
-    assert req.available_time == pytest.approx(783.0 - 3 * 7.0)
+    # + the measured overrun ratio (100 s over 110 s expected, prior fraction 0) x remaining
+    frac = 100.0 / (CFG.reserve_prior_time + 110.0)
+    assert req.available_time == pytest.approx(783.0 - 3 * 7.0 - frac * 783.0)
 
 
 def test_reserve_fraction_shrinks_the_route_budget(graph):
@@ -348,3 +354,71 @@ def test_escape_after_repeated_path_failures_else_stated_failure(graph):
             assert any("escape" in line for line in m.trace)
         else:
             assert m.state == State.FAILED and "no usable path" in one(cmds, Finish).reason
+
+
+def test_vehicle_stopped_short_requests_a_planned_path_from_its_position(graph):
+    m, p = start_mission(graph)
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    # not while planning: only a FOLLOWING leg can be recovered
+    cmds = m.handle(VehicleStopped(50.0, position=(40.0, 0.0, 10.0)))
+    rp = one(cmds, RequestPath)
+    assert not [c for c in cmds if isinstance(c, FlyPath)]       # never an unchecked straight line
+    assert m.state == State.PLANNING_PATH and m.recoveries == 1
+    assert rp.start == (40.0, 0.0, 10.0) and rp.goal == (100.0, 0.0, 10.0) and rp.edge_id == 12
+    assert rp.expected_time == pytest.approx(110.0 - 50.0)
+    assert m.handle(VehicleStopped(51.0, position=(40.0, 0.0, 10.0))) == []   # dropped while planning
+    fly = one(m.handle(PathAnswer(52.0, rp.request_id, 0, path=straight(rp))), FlyPath)
+    assert fly.midleg and fly.edge_id == 12 and m.state == State.FOLLOWING
+    assert m.log.paths[-1].midleg
+    # the leg's flight time still runs from the original departure
+    cmds = m.handle(LegArrived(112.0))
+    task = one(cmds, PerformTask)
+    cmds = m.handle(TaskCompleted(task.until))
+    assert m.log.paths[0].flight_time == pytest.approx(112.0)
+    assert any("stopped short" in line for line in m.trace)
+
+
+def test_unusable_recovery_path_keeps_the_vehicle_holding(graph):
+    m, p = start_mission(graph, cfg=MissionConfig(speed=1.0, path_retries=0, accept_violation=0.0))
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    rp = one(m.handle(VehicleStopped(50.0, position=(40.0, 0.0, 10.0))), RequestPath)
+    bad = PathInfo(np.zeros((2, 3)), np.zeros(2), 60.0, 60.0, violation=30.0, valid=False)
+    cmds = m.handle(PathAnswer(51.0, rp.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+    assert cmds == [] and m.state == State.FOLLOWING
+    # the driver may report the stop again later
+    one(m.handle(VehicleStopped(70.0, position=(40.0, 0.0, 10.0))), RequestPath)
+
+
+def test_overrun_ratio_sets_the_detour_reserve(graph):
+    cfg = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1.0, divert_margin=30.0,
+                        route_reserve_fraction=0.04, reserve_prior_time=100.0)
+    m, p = start_mission(graph, budget=1000.0, cfg=cfg)
+    assert m.overrun_fraction() == pytest.approx(0.04)                 # the prior before any leg
+    cmds, t = fly_leg(m, p, 0.0, 150.0)                                  # 160 s vs 110 s expected
+    req = one(cmds, RequestRoute)
+    frac = (100.0 * 0.04 + 50.0) / (100.0 + 110.0)
+    assert m.overrun_fraction() == pytest.approx(frac)
+    assert req.available_time == pytest.approx(840.0 * (1.0 - frac))
+    # on-time legs shrink it below the prior
+    m2, p2 = start_mission(graph, budget=1000.0, cfg=cfg)
+    fly_leg(m2, p2, 0.0, 100.0)                                          # 110 s as expected
+    assert m2.overrun_fraction() == pytest.approx(4.0 / 210.0)
+
+
+def test_reclaim_asks_the_route_planner_again_and_keeps_a_better_route(graph):
+    cfg = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1.0, divert_margin=30.0,
+                        route_reserve_fraction=0.1, reclaim_slack=20.0)
+    for answer, keep in (([2, 5], [25]), True), (([2, 3, 4, 5], [23, 34, 45]), False):
+        m, p = start_mission(graph, budget=1000.0, cfg=cfg)
+        cmds, t = fly_leg(m, p, 0.0, 60.0)                               # 40 s faster than expected
+        assert not [c for c in cmds if isinstance(c, RaiseReplanFlag)]
+        req = one(cmds, RequestRoute)
+        assert req.start_id == 2 and req.reason.startswith("reclaim") and m.replans == 0
+        cmds = m.handle(RouteAnswer(t, req.request_id, 0, route=route(graph, *answer)))
+        nxt = one(cmds, RequestPath)
+        assert nxt.edge_id == 23
+        assert m.route.node_ids == ((1, 2, 3, 5) if keep else (2, 3, 4, 5))
+    # without reclaim_slack the route is simply continued
+    m, p = start_mission(graph, budget=1000.0, cfg=replace(cfg, reclaim_slack=0.0))
+    cmds, _ = fly_leg(m, p, 0.0, 60.0)
+    assert one(cmds, RequestPath).edge_id == 23

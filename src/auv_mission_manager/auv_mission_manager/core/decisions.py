@@ -25,7 +25,7 @@ import numpy as np
 
 __all__ = [
     "replan_tolerance", "should_replan", "must_divert", "update_remaining", "leg_actual_time",
-    "edges_to_exclude", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
+    "edges_to_exclude", "simple_route_exclusions", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
     "validate_route",
 ]
 
@@ -79,6 +79,36 @@ def edges_to_exclude(visited_edges: Iterable[int], blocked_edges: Iterable[int] 
     eliminated from the operation network") plus edges found blocked (no collision-free path).
     Sorted, unique."""
     return tuple(sorted({int(e) for e in visited_edges} | {int(e) for e in blocked_edges}))
+
+
+def simple_route_exclusions(
+    graph,
+    visited_nodes: Iterable[int],
+    visited_edges: Iterable[int],
+    blocked_edges: Iterable[int] = (),
+) -> tuple[int, ...]:
+    """Edges a re-planned route may not use so that the whole mission route stays a simple path.
+
+    The paper (section 5): "multiple appearance of the same node in a route makes it invalid
+    because this implies wasting time repeating a task". Excluding only the flown edges lets a new
+    route come back through a waypoint already visited (1-29-36-29-15...). Excluded here: every
+    edge that *enters* an already visited waypoint (this includes the reverse of every flown edge
+    and every edge back into the current waypoint), the flown edges themselves, and the blocked
+    edges. Edges leaving the current waypoint stay usable.
+
+    Args:
+        graph: the ``WaypointGraph`` (``edge_ids``, ``edge_dst``, ``node_ids`` arrays).
+        visited_nodes: waypoint ids visited so far (start and current included).
+        visited_edges, blocked_edges: edge ids flown / found blocked.
+
+    Returns:
+        Sorted unique edge ids.
+    """
+    visited = {int(n) for n in visited_nodes}
+    dst_ids = np.asarray(graph.node_ids)[np.asarray(graph.edge_dst, dtype=int)]
+    entering = np.asarray(graph.edge_ids)[np.isin(dst_ids, list(visited))] if visited else []
+    return tuple(sorted({int(e) for e in entering} | {int(e) for e in visited_edges}
+                        | {int(e) for e in blocked_edges}))
 
 
 def rest_of_route_time(leg_times: Sequence[float], next_leg_index: int) -> float:

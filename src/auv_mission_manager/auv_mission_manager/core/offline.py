@@ -39,7 +39,7 @@ from .log import MissionLog
 from .state_machine import (
     Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig, MissionResultInfo,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath,
-    RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick)
+    RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
 __all__ = ["MissionScenario", "OfflineMissionResult", "run_offline_mission", "route_info_from_result",
            "path_info_from_result", "load_mission_graph", "hindsight_optimum", "DEFAULT_SCENARIO"]
@@ -71,8 +71,9 @@ class MissionScenario:
         route_solver: route planner solver ("bbo", "exact", "auto"); route_time_limit [s].
         route_population, route_iterations: BBO settings (paper 150, 300).
         path_population, path_iterations: path BBO settings (paper 50, 100).
-        replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction:
-            MissionConfig fields.
+        replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
+        reserve_prior_time, reclaim_slack: MissionConfig fields (route_reserve_fraction is the
+            prior of the measured overrun ratio, see ``MissionStateMachine.overrun_fraction``).
     """
 
     name: str = "paper-6C"
@@ -106,7 +107,9 @@ class MissionScenario:
     replan_abs_tol: float = 5.0
     divert_margin: float = 30.0
     route_reserve: float = 0.0
-    route_reserve_fraction: float = 0.04
+    route_reserve_fraction: float = 0.02
+    reserve_prior_time: float = 3600.0
+    reclaim_slack: float = 60.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacle_kinds", tuple(self.obstacle_kinds))
@@ -130,7 +133,8 @@ class MissionScenario:
         return MissionConfig(speed=self.speed, replan_rel_tol=self.replan_rel_tol,
                              replan_abs_tol=self.replan_abs_tol, divert_margin=self.divert_margin,
                              route_reserve=self.route_reserve,
-                             route_reserve_fraction=self.route_reserve_fraction)
+                             route_reserve_fraction=self.route_reserve_fraction,
+                             reserve_prior_time=self.reserve_prior_time, reclaim_slack=self.reclaim_slack)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -244,6 +248,7 @@ class OfflineMissionResult:
 
 # ---------------------------------------------------------------------------- driver
 class _OfflineDriver:
+    STOP_TIME = 10.0      # [s] between stop reports of a vehicle held short of the leg goal
     def __init__(self, graph, scenario: MissionScenario, rng: np.random.Generator) -> None:
         from auv_obstacle_sim.core.estimator import TrackManager
         from auv_obstacle_sim.core.sonar import SonarModel
@@ -396,6 +401,7 @@ class _OfflineDriver:
         dt = self.sc.dt
         speed = self.sc.speed
         next_check = self.t + self.sc.replan_check_interval
+        stop_at = -math.inf
         n_obs = len(world)
         reach = self.sonar.max_range + 250.0
         while True:
@@ -419,7 +425,23 @@ class _OfflineDriver:
             if len(leg["track"]) < 2000 and (int(self.t) % 20 == 0):
                 leg["track"].append(pos.tolist())
             dist_goal = float(np.linalg.norm(pos - goal))
-            if dist_goal <= self.sc.arrival_radius or st.done:
+            if st.done and dist_goal > self.sc.arrival_radius and self.t - stop_at >= self.STOP_TIME:
+                # stopped short of the leg goal: the machine asks for a path from here (as the node)
+                stop_at = self.t
+                out = self.sm.handle(VehicleStopped(self.t, position=tuple(float(v) for v in pos)))
+                rest = []
+                while out:
+                    c = out.pop(0)
+                    if isinstance(c, RequestPath):
+                        out.extend(self._path(c))
+                    elif isinstance(c, FlyPath) and c.midleg:
+                        self._fly(c)
+                    else:
+                        rest.append(c)
+                if rest:
+                    return rest
+                continue
+            if dist_goal <= self.sc.arrival_radius:
                 leg["track"].append(pos.tolist())
                 cmds = self.sm.handle(LegArrived(self.t, flight_time=self.t - t_dep))
                 self.min_clear = min(self.min_clear, leg["min_clearance"])

@@ -44,7 +44,7 @@ from .log import MissionLog, PathCallRow, RouteCallRow
 __all__ = [
     "State", "MissionConfig", "RouteInfo", "PathInfo", "MissionStatusInfo", "MissionResultInfo",
     "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
-    "MidLegReplan", "BudgetChanged", "Tick", "Cancel",
+    "MidLegReplan", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
     "Command", "RequestRoute", "RequestPath", "FlyPath", "PerformTask", "RaiseReplanFlag",
     "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_NO_FEASIBLE_ROUTE",
     "ERR_NO_COLLISION_FREE_PATH",
@@ -99,6 +99,15 @@ class MissionConfig:
         escape_violation: after ``max_path_failures`` consecutive legs without a usable path, the
             least-violation path of the last leg is flown when its violation is at most this [m]
             (an escape, noted in the trace); otherwise the mission fails with the reason.
+        reserve_prior_time: weight [s] of ``route_reserve_fraction`` as the prior of the overrun
+            ratio: the detour slack withheld from a route request is
+            ``(reserve_prior_time * route_reserve_fraction + sum of leg overruns) /
+            (reserve_prior_time + sum of expected times of the flown legs)`` x remaining, i.e. it
+            follows the overruns measured in this mission; 0 = the overrun ratio alone. >= 0.
+        reclaim_slack: at a waypoint, when the current route leaves more than this [s] unused
+            beyond the planning reserve compared with when it was planned (legs faster than
+            expected, the reserve shrinking toward the end), the route planner is asked again with
+            the remaining time (no replan flag); 0 = never. >= 0.
     """
 
     speed: float = 3.0
@@ -114,6 +123,8 @@ class MissionConfig:
     override_reverse_edges: bool = True
     accept_violation: float = 15.0
     escape_violation: float = 60.0
+    reserve_prior_time: float = 3600.0
+    reclaim_slack: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("speed",):
@@ -121,7 +132,8 @@ class MissionConfig:
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"MissionConfig.{name} must be finite and > 0, got {v}")
         for name in ("replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
-                     "leg_timeout_abs", "accept_violation", "escape_violation"):
+                     "leg_timeout_abs", "accept_violation", "escape_violation", "reserve_prior_time",
+                     "reclaim_slack"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"MissionConfig.{name} must be finite and >= 0, got {v}")
@@ -221,6 +233,14 @@ class MidLegReplan(Event):
     """The path planner replanned the rest of the active leg (new/moved obstacle)."""
 
     path: PathInfo = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleStopped(Event):
+    """The vehicle stopped short of the active leg goal (it started on its path, then held for
+    the driver's stop time farther than the arrival radius from the goal). ``position`` [m]."""
+
+    position: tuple[float, float, float] = (math.nan, math.nan, math.nan)
 
 
 @dataclass(frozen=True, eq=False)
@@ -402,6 +422,14 @@ class MissionStateMachine:
         self._route_rejections = 0
         self._route_delays: list[float] = []
         self._leg_row: PathCallRow | None = None
+        self._recovering = False
+        self._stop_pos: tuple[float, float, float] | None = None
+        self.recoveries = 0
+        self._overrun_sum = 0.0          # sum of max(actual - expected, 0) over flown legs [s]
+        self._expected_sum = 0.0         # sum of expected times of the flown legs [s]
+        self._route_slack = math.nan     # unused time [s] of the current route when it was accepted
+        self.reclaims = 0
+        self._reclaiming = False         # the pending route call is a reclaim (keep the route on failure)
         self.reason = ""
         self.message = ""
         self.success = False
@@ -436,9 +464,21 @@ class MissionStateMachine:
         rem = self.remaining
         if not (math.isfinite(rem) and rem > 0):
             return self.config.route_reserve
-        frac = self.config.route_reserve_fraction * rem
+        frac = self.overrun_fraction() * rem
         waits = min(self.route_delay + n_legs * self.path_delay, 0.25 * rem)
         return self.config.route_reserve + frac + waits
+
+    def overrun_fraction(self) -> float:
+        """Detour slack [-] withheld from a route request, a fraction of the remaining time: the
+        overrun ratio measured in this mission, ``sum(max(actual - expected, 0)) / sum(expected)``
+        over the flown legs, with ``route_reserve_fraction`` as its prior weighted by
+        ``reserve_prior_time`` seconds of expected flight. Capped at 0.5."""
+        w = self.config.reserve_prior_time
+        num = w * self.config.route_reserve_fraction + self._overrun_sum
+        den = w + self._expected_sum
+        if den <= 0:
+            return self.config.route_reserve_fraction
+        return min(max(num / den, 0.0), 0.5)
 
     @property
     def elapsed(self) -> float:
@@ -494,6 +534,7 @@ class MissionStateMachine:
             handler = {
                 RouteAnswer: self._on_route, PathAnswer: self._on_path, LegArrived: self._on_arrived,
                 TaskCompleted: self._on_task_done, MidLegReplan: self._on_midleg,
+                VehicleStopped: self._on_stopped,
                 BudgetChanged: self._on_budget, Tick: self._on_tick, Cancel: self._on_cancel,
             }.get(type(event))
             if handler is None:
@@ -548,7 +589,19 @@ class MissionStateMachine:
         self._note(f"goal {self.start_id} -> {self.target_id}, budget {self.budget:.1f} s")
         return self._need_route("initial", replan=False)
 
+    def _exclusions(self) -> tuple[int, ...]:
+        """Edges a new route may not use: every edge into a visited waypoint (the whole mission
+        route stays simple), the flown and the blocked edges."""
+        return dec.simple_route_exclusions(self.graph, self.visited_nodes, self.visited_edges, self.blocked_edges)
+
     def _fastest(self, start: int, extra_excl: Sequence[int] = ()) -> tuple[float, list[int], list[int]]:
+        """Fastest transit to the destination avoiding visited waypoints; when no such way exists,
+        avoiding only the flown / blocked edges (on-time termination before route simplicity)."""
+        excl = set(self._exclusions()) | {int(e) for e in extra_excl}
+        best = dec.fastest_route_nodes(self.graph, start, self.target_id, self.config.speed,
+                                       excluded_edges=excl, overrides=self.measured, transit_only=True)
+        if math.isfinite(best[0]):
+            return best
         excl = dec.edges_to_exclude(self.visited_edges, list(self.blocked_edges) + list(extra_excl))
         return dec.fastest_route_nodes(self.graph, start, self.target_id, self.config.speed,
                                        excluded_edges=excl, overrides=self.measured, transit_only=True)
@@ -595,7 +648,7 @@ class MissionStateMachine:
         cmd = RequestRoute(
             request_id=self._next_id(), call_no=self.route_calls, start_id=self.current,
             target_id=self.target_id, available_time=available,
-            excluded_edge_ids=dec.edges_to_exclude(self.visited_edges, self.blocked_edges),
+            excluded_edge_ids=self._exclusions(),
             override_edge_ids=ids, override_edge_times=times, reason=reason)
         self._pending_route_req = cmd
         self._t_request = self.now
@@ -650,12 +703,68 @@ class MissionStateMachine:
         self.path_calls += 1
         self.state = State.PLANNING_PATH
         self._t_request = self.now
+        expected = float(self.route.leg_times[self.leg])
+        start = self._pos(a)
+        if self._recovering and self._stop_pos is not None:
+            # recovery: from where the vehicle stopped to the leg goal, the rest of the leg's time
+            start = self._stop_pos
+            expected = max(expected - (self.now - self._departure), 0.0)
         cmd = RequestPath(
             request_id=self._next_id(), route_no=self.route_no, call_no=self.path_call_no, edge_id=eid,
-            start_id=a, end_id=b, start=self._pos(a), goal=self._pos(b), departure_time=self.now,
-            expected_time=float(self.route.leg_times[self.leg]), attempt=self._attempt)
-        self._note(f"path call {self.route_no}.{self.path_call_no} edge {eid} ({a}-{b}) attempt {self._attempt}")
+            start_id=a, end_id=b, start=start, goal=self._pos(b), departure_time=self.now,
+            expected_time=expected, attempt=self._attempt)
+        self._note(f"path call {self.route_no}.{self.path_call_no} edge {eid} ({a}-{b}) attempt {self._attempt}"
+                   f"{' (recovery from the stop position)' if self._recovering else ''}")
         return [cmd]
+
+    def _on_stopped(self, ev: VehicleStopped) -> list[Command]:
+        """The vehicle stopped short of the leg goal: never fly an unchecked straight line; ask the
+        path planner for a path from the stop position to the leg goal (same leg, its departure
+        and flight time keep running)."""
+        pos = tuple(float(v) for v in ev.position)
+        if self.state != State.FOLLOWING or self._in_task or self.route is None \
+                or len(pos) != 3 or not all(math.isfinite(v) for v in pos):
+            self.dropped += 1
+            return []
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        self._recovering = True
+        self._stop_pos = pos
+        self._attempt = 0
+        self.recoveries += 1
+        self._note(f"vehicle stopped short of {b} at ({pos[0]:.1f}, {pos[1]:.1f}, {pos[2]:.1f}) on edge {eid}; "
+                   f"requesting a path from there")
+        return self._request_path(eid, a, b)
+
+    def _on_recovery_path(self, ev: PathAnswer) -> list[Command]:
+        assert self.route is not None
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        p = ev.path
+        last_try = self._attempt >= self.config.path_retries
+        usable = (ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
+                  and math.isfinite(p.flight_time)
+                  and (p.valid or (last_try and math.isfinite(p.violation)
+                                   and p.violation <= self.config.accept_violation)))
+        if p is not None:
+            self.log.paths.append(PathCallRow(
+                route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
+                violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
+                planned_flight_time=(self.now - self._departure) + float(p.flight_time),
+                expected_time=float(self.route.leg_times[self.leg]), midleg=True, valid=bool(p.valid),
+                divert=self.diverting))
+        if not usable and not last_try:
+            self._attempt += 1
+            self._note(f"recovery path for edge {eid} unusable; retry")
+            return self._request_path(eid, a, b)
+        self._recovering = False
+        self.state = State.FOLLOWING
+        if not usable:
+            # the vehicle holds where it is; the driver asks again later, the leg timeout bounds it
+            self._note(f"no usable recovery path for edge {eid}: the vehicle holds")
+            return []
+        self._note(f"recovery path for edge {eid}: {p.flight_time:.1f} s to {b}")
+        return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
 
     def _on_route(self, ev: RouteAnswer) -> list[Command]:
         if self.state not in (State.PLANNING_ROUTE, State.REPLANNING) or ev.request_id != self._pending_id:
@@ -687,11 +796,24 @@ class MissionStateMachine:
             problem = "route marked invalid by the planner"
         else:
             problem = dec.validate_route(self.graph, r.node_ids, r.edge_ids, self.current, self.target_id,
-                                         dec.edges_to_exclude(self.visited_edges, self.blocked_edges))
+                                         req.excluded_edge_ids)
             if problem is None and len(r.leg_times) != len(r.edge_ids):
                 problem = "route leg times do not match its edges"
             if problem is None and not dec.route_fits(float(sum(r.leg_times)), rem):
                 problem = (f"route time {sum(r.leg_times):.1f} s exceeds the remaining {rem:.1f} s")
+        reclaim, self._reclaiming = self._reclaiming, False
+        if problem is None and reclaim and self.route is not None:
+            rest = [self._edge(e) for e in self.route.edge_ids[self.leg + 1:]]
+            rest_priority = float(sum(float(self.graph.priority[k]) for k in rest if self.graph.has_task[k]))
+            if float(r.priority) < rest_priority:
+                problem = f"priority {r.priority:.1f} below the current route's rest {rest_priority:.1f}"
+        if problem is not None and reclaim and self.route is not None:
+            # a reclaim that does not help: keep flying the current route (it still fits)
+            row.reason = f"{req.reason}; kept the current route: {problem}"
+            self._note(f"route call {req.call_no} (reclaim) not used: {problem}")
+            self._route_slack = math.inf
+            self.leg += 1
+            return self._next_leg()
         if problem is not None:
             row.reason = f"{req.reason}; rejected: {problem}"
             self._note(f"route call {req.call_no} rejected: {problem}")
@@ -702,6 +824,8 @@ class MissionStateMachine:
             return self._start_divert(f"route call {req.call_no} unusable ({problem})")
         row.valid = True
         self._route_rejections = 0
+        self._route_slack = max(rem - self.planning_reserve() - float(sum(r.leg_times))
+                                - len(r.edge_ids) * self.path_delay, 0.0)
         row.route_id = self.route_no + 1
         self.diverting = False
         self._note(f"route {row.route_id} accepted: {'-'.join(map(str, r.node_ids))} "
@@ -715,6 +839,8 @@ class MissionStateMachine:
         self._pending_id = -1
         self._path_delays = (self._path_delays + [self.now - self._t_request])[-5:]
         assert self.route is not None
+        if self._recovering:
+            return self._on_recovery_path(ev)
         eid = self.route.edge_ids[self.leg]
         a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
         p = ev.path
@@ -850,6 +976,9 @@ class MissionStateMachine:
         row = self._leg_row
         if row is not None:
             row.flight_time, row.task_time, row.actual_time, row.available_time = self._flight, task_time, actual, rem
+        if not self.diverting and math.isfinite(actual) and math.isfinite(expected):
+            self._overrun_sum += max(actual - expected, 0.0)
+            self._expected_sum += max(expected, 0.0)
         tol = dec.replan_tolerance(expected, self.config.replan_rel_tol, self.config.replan_abs_tol)
         over = dec.should_replan(actual, expected, tol)
         self._note(f"leg {a}-{b} done: actual {actual:.1f} s (flight {self._flight:.1f} + task {task_time:.1f}) "
@@ -880,6 +1009,14 @@ class MissionStateMachine:
                 return self._start_divert(reason)
             self.replans += 1
             return [RaiseReplanFlag(b, eid, actual, expected, rem, reason)] + self._need_route(reason)
+        if not self.diverting and self.config.reclaim_slack > 0 and math.isfinite(self._route_slack):
+            slack = rem - rest - self.planning_reserve()
+            if slack - max(self._route_slack, 0.0) > self.config.reclaim_slack:
+                self.reclaims += 1
+                cmds = self._need_route(f"reclaim: the route leaves {slack:.1f} s unused "
+                                        f"(planned with {self._route_slack:.1f} s)")
+                self._reclaiming = any(isinstance(c, RequestRoute) for c in cmds)
+                return cmds
         self.leg += 1
         return self._next_leg()
 

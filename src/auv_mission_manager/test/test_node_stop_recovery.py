@@ -1,0 +1,154 @@
+"""In-process test of the node's "vehicle stopped short of the leg goal" recovery. Domain 42.
+
+The fake vehicle holds at the start with zero speed for a while after each new leg path (the
+vehicle waits while the manager plans), then moves to the middle of the leg and stops there.
+The manager must not count the initial hold as "stopped", must never publish a path that the
+path planner did not plan (no unchecked straight line), and must ask plan_path from the stop
+position to the leg goal; the vehicle then flies that planned path to the goal.
+"""
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from auv_interfaces.action import ExecuteMission  # noqa: E402
+from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
+from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
+
+DOMAIN = 42
+SPEED = 50.0
+HOLD = 1.0          # [s] zero-speed hold after a new leg path, longer than stop_time
+STOP_TIME = 0.3     # [s] the node's stop detection time
+
+
+def graph():
+    pos = {1: (0, 0, 10), 5: (300, 0, 10)}
+    return WaypointGraph.build([1, 5], [pos[1], pos[5]], [15], [1], [5], [0.0], [0.0], [False])
+
+
+@pytest.fixture
+def ros(tmp_path):
+    os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
+    rclpy.init(domain_id=DOMAIN)
+    g = graph()
+    gfile = tmp_path / "g.geojson"
+    write_geojson(g, gfile)
+    from auv_mission_manager.mission_manager_node import MissionManagerNode
+    mm = MissionManagerNode(parameter_overrides=[
+        Parameter("graph_file", value=str(gfile)), Parameter("speed", value=SPEED),
+        Parameter("arrival_radius", value=1.0), Parameter("divert_margin", value=0.0),
+        Parameter("route_reserve", value=0.0), Parameter("stop_time", value=STOP_TIME),
+        Parameter("leg_timeout_abs", value=60.0)])
+    h = rclpy.create_node("stop_helper")
+    rec = {"path_reqs": [], "planned_starts": [], "local_paths": []}
+    odom_pub = h.create_publisher(Odometry, "odom", 10)
+    lock = threading.Lock()
+    veh = {"pos": np.array([0.0, 0.0, 10.0]), "speed": 0.0, "phase": "idle", "t": 0.0, "goal": None}
+
+    def plan_route(req, resp):
+        r = resp.route
+        r.node_ids, r.edge_ids = [int(req.start_id), 5], [15]
+        r.leg_times = [300.0 / SPEED]
+        r.route_time, r.available_time, r.valid = 300.0 / SPEED, req.available_time, True
+        resp.planning_time = 0.001
+        return resp
+
+    def plan_path(req, resp):
+        a = np.array([req.start.x, req.start.y, req.start.z])
+        b = np.array([req.goal.x, req.goal.y, req.goal.z])
+        with lock:
+            rec["path_reqs"].append((a, b))
+            rec["planned_starts"].append(a)
+        L = float(np.linalg.norm(b - a))
+        from auv_mission_manager.conversions import path_msg
+        from auv_mission_manager.core.state_machine import PathInfo
+        resp.path = path_msg(PathInfo(np.stack([a, b]), np.array([0.0, L / SPEED]), L / SPEED, L), 0.0)
+        resp.valid, resp.flight_time, resp.length = True, L / SPEED, L
+        return resp
+
+    def on_path(msg):
+        if len(msg.poses) < 2:
+            return
+        s, e = msg.poses[0].pose.position, msg.poses[-1].pose.position
+        start, end = np.array([s.x, s.y, s.z]), np.array([e.x, e.y, e.z])
+        with lock:
+            rec["local_paths"].append(start)
+            recovery = float(np.linalg.norm(start - np.array([0.0, 0.0, 10.0]))) > 1.0
+            veh.update(phase="recover" if recovery else "hold", t=time.monotonic(), goal=end)
+
+    def step():
+        with lock:
+            now = time.monotonic()
+            if veh["phase"] == "hold":
+                veh["speed"] = 0.0
+                if now - veh["t"] > HOLD:
+                    veh.update(phase="move", t=now)
+            elif veh["phase"] == "move":        # moves to the middle of the leg, then stops there
+                veh["pos"], veh["speed"] = np.array([150.0, 0.0, 10.0]), SPEED
+                veh["phase"] = "stuck"
+            elif veh["phase"] == "stuck":
+                veh["speed"] = 0.0
+            elif veh["phase"] == "recover":
+                veh["pos"], veh["speed"] = veh["goal"], SPEED
+            o = Odometry()
+            o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = map(float, veh["pos"])
+            o.twist.twist.linear.x = float(veh["speed"])
+        odom_pub.publish(o)
+
+    h.create_service(PlanRoute, "plan_route", plan_route)
+    h.create_service(PlanPath, "plan_path", plan_path)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    h.create_subscription(Path, "local_path", on_path, latched)
+    h.create_timer(0.05, step)
+    client = ActionClient(h, ExecuteMission, "execute_mission")
+    ex = MultiThreadedExecutor(num_threads=4)
+    ex.add_node(mm)
+    ex.add_node(h)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    yield {"client": client, "rec": rec, "mm": mm, "lock": lock}
+    ex.shutdown()
+    mm.destroy_node()
+    h.destroy_node()
+    rclpy.try_shutdown()
+
+
+def wait(fut, timeout):
+    t_end = time.monotonic() + timeout
+    while not fut.done() and time.monotonic() < t_end:
+        time.sleep(0.01)   # the executor thread spins; this only polls the future
+    assert fut.done(), "timed out"
+    return fut.result()
+
+
+def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(ros):
+    assert ros["client"].wait_for_server(timeout_sec=10.0)
+    gh = wait(ros["client"].send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1000.0)), 10.0)
+    assert gh.accepted
+    res = wait(gh.get_result_async(), 60.0).result
+    assert res.success, res.reason
+    with ros["lock"]:
+        reqs = list(ros["rec"]["path_reqs"])
+        planned = list(ros["rec"]["planned_starts"])
+        flown = list(ros["rec"]["local_paths"])
+    # the first request is the leg from WP 1; the hold after it did not count as "stopped"
+    assert np.allclose(reqs[0][0], [0, 0, 10])
+    # exactly one recovery request, from where the vehicle stopped, to the leg goal
+    recov = [r for r in reqs if not np.allclose(r[0], [0, 0, 10])]
+    assert len(recov) == 1
+    assert np.allclose(recov[0][0], [150, 0, 10]) and np.allclose(recov[0][1], [300, 0, 10])
+    # every path the vehicle got was planned by plan_path (no unchecked straight line)
+    assert len(flown) == 2
+    for start in flown:
+        assert any(np.allclose(start, p) for p in planned)
+    assert ros["mm"].stop_recoveries == 1
+    assert list(res.final_route) == [1, 5]
