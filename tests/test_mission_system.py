@@ -171,8 +171,8 @@ def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_wayp
     assert not [s for s, _ in mg.seen.routes if flag_seq < s < next_seq]
     assert request.start_id == flag.at_node_id == visited[-1]
     assert request.target_id == mg.scenario.target_id
-    assert 0.0 < request.available_time <= flag.remaining_time + 1e-6
-    assert request.available_time >= 0.8 * flag.remaining_time   # a reserve, not a different budget
+    # the remaining time, less the manager's detour reserve (a share of it, capped at one half)
+    assert 0.5 * flag.remaining_time <= request.available_time <= flag.remaining_time + 1e-6
     flown = {mg.edge_id(u, v) for u, v in zip(visited, visited[1:])}
     assert flown and flown <= set(request.excluded_edge_ids), (
         f"flown edges {sorted(flown)} not all excluded: {sorted(request.excluded_edge_ids)}")
