@@ -58,3 +58,44 @@ def test_different_seed_changes_the_mission(graph):
     a = run_offline_mission(SMALL, graph=graph, seed=1)
     b = run_offline_mission(SMALL, graph=graph, seed=2)
     assert a.trace != b.trace
+
+
+def _driver_after_first_route(graph, seed=5):
+    import numpy as np
+
+    from auv_mission_manager.core.offline import _OfflineDriver
+    from auv_mission_manager.core.state_machine import GoalReceived, RequestRoute
+    sc = dataclasses.replace(SMALL, obstacle_leg_probability=1.0, seed=seed)
+    drv = _OfflineDriver(graph, sc, np.random.default_rng(seed))
+    cmds = drv.sm.handle(GoalReceived(0.0, sc.start_id, sc.target_id, sc.budget))
+    req = next(c for c in cmds if isinstance(c, RequestRoute))
+    drv._execute(req)
+    return drv
+
+
+def test_every_leg_of_a_route_is_populated_with_its_planned_departure(graph):
+    import numpy as np
+    drv = _driver_after_first_route(graph)
+    assert drv.routes, "the first route request must succeed on the test graph"
+    route = drv.routes[-1]
+    assert len(route.edge_ids) >= 2
+    assert set(route.edge_ids) <= set(drv.worlds)          # the NEXT legs exist before they are flown
+    departs = np.concatenate([[0.0], np.cumsum(route.leg_times)[:-1]])
+    for e, t_dep in zip(route.edge_ids, departs):
+        w = drv.worlds[e]
+        assert len(w) > 0                                    # probability 1 -> every leg has obstacles
+        assert all(s.t0 == pytest.approx(t_dep) for s in w.specs)
+
+
+def test_truth_near_keys_obstacles_by_edge_and_id(graph):
+    drv = _driver_after_first_route(graph)
+    edges = list(drv.routes[-1].edge_ids[:3])
+    truth = drv._truth_near(edges)
+    n = sum(len(drv.worlds[e]) for e in edges)
+    assert truth.n == n and truth.positions.shape == (n, 3)
+    assert len(set(truth.ids.tolist())) == n                 # ids repeat across worlds, keys do not
+    raw = [int(s.obstacle_id) for e in edges for s in drv.worlds[e].specs]
+    assert len(set(raw)) < n                                 # (the raw ids do repeat)
+    # the first leg's world is near the vehicle at the start
+    near = drv._near_edges([drv.vehicle.position])
+    assert edges[0] in near

@@ -4,20 +4,24 @@ The driver executes the machine's commands against the real cores, stepping simu
 
 * ``RequestRoute``  -> ``auv_route_planner.core.planner.plan_route`` (BBO / exact / auto).
 * ``RequestPath``   -> ``auv_path_planner.core.planner.plan_path`` with an ``ObstacleField`` made
-  of the estimator's confirmed tracks (``TrackManager.tracks(...).to_field()``) plus the leg's
-  STATIC_KNOWN obstacles (the "offline map" of the paper's first obstacle kind).
-* ``FlyPath``       -> ``VehicleFollower`` steps of ``dt`` seconds; every step the leg's ground-truth
-  ``World`` is pinged by the ``SonarModel`` and the pings feed the ``TrackManager``. Every
+  of the estimator's confirmed tracks (``TrackManager.tracks(...).to_field()``) plus the
+  STATIC_KNOWN obstacles (the "offline map" of the paper's first obstacle kind) of the leg
+  worlds near the vehicle or the leg goal.
+* ``FlyPath``       -> ``VehicleFollower`` steps of ``dt`` seconds; every step the ground-truth
+  ``World`` of every leg whose corridor is within ``sonar_max_range + 250`` m of the vehicle is
+  pinged by the ``SonarModel`` (truth ids keyed by (edge, id)) and the pings feed the
+  ``TrackManager``; the true clearance / collisions are measured against the same worlds. Every
   ``replan_check_interval`` the rest of the active path is checked against the predicted
   keep-outs of the tracks; when it is cut, the rest of the leg is replanned from the vehicle's
   position (what the ``path_planner`` node does) and handed to the machine as ``MidLegReplan``.
   Arrival = within ``arrival_radius`` of the leg goal (or end of the path) -> ``LegArrived``.
 * ``PerformTask``   -> the clock advances by the task duration (vehicle holding) -> ``TaskCompleted``.
 
-Obstacles are placed per leg with ``World.add_leg`` (eq. 13, the one scenario generator), when
-the leg is first requested, with ``t0`` = its departure time, so moving ones cross the leg in the
-operating window. Each leg corridor has its own ``World`` (the sonar only ever sees the obstacles
-of the corridor it flies; this keeps 10^4 simulation steps per mission cheap).
+Obstacles are placed per leg with ``World.add_leg`` (eq. 13, the one scenario generator) for
+every leg of a route as soon as the route is answered (as ``sonar_sim`` does in the ROS graph),
+with ``t0`` = the leg's planned departure (now + cumulative ``leg_times``), so moving ones cross
+the leg in its operating window. Each leg corridor has its own ``World``; only the worlds near
+the vehicle are evaluated each step (this keeps 10^4 simulation steps per mission cheap).
 
 Planning is instantaneous in mission time here (the ROS graph pays planning on the clock).
 Determinism: every random stream is spawned from ``numpy.random.default_rng(seed)``; the
@@ -277,6 +281,7 @@ class _OfflineDriver:
         self.t = 0.0
         self.worlds: dict[int, Any] = {}
         self.known: dict[int, Any] = {}          # edge -> ObstacleField of STATIC_KNOWN obstacles
+        self.segments: dict[int, tuple[np.ndarray, np.ndarray]] = {}   # edge -> leg corridor (a, b) [m]
         self.sm = MissionStateMachine(graph, scenario.mission_config())
         self.ping_id = 0
         self.route_requests: list[RequestRoute] = []
@@ -291,9 +296,14 @@ class _OfflineDriver:
         self.collisions = 0
         self.finished = False
         self._last_midleg = -math.inf
+        self._seg_cache = None
 
     # ---------------------------------------------------------------- world
-    def _world_for(self, edge_id: int, a, b):
+    ID_STRIDE = 1_000_000    # evaluation/estimator key of an obstacle: edge * ID_STRIDE + its id in the leg world
+
+    def _world_for(self, edge_id: int, a, b, depart_time: float | None = None):
+        """The ground-truth ``World`` of leg ``edge_id`` (corridor ``a`` -> ``b`` [m]), created on
+        first use with obstacles whose ``t0`` is ``depart_time`` [s] (default: now)."""
         from auv_obstacle_sim.core.world import World
         from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind
         if edge_id not in self.worlds:
@@ -302,13 +312,52 @@ class _OfflineDriver:
             if self.rng_place.random() < self.sc.obstacle_leg_probability and hi > 0 and self.sc.obstacle_kinds:
                 kind = self.sc.obstacle_kinds[int(self.rng_place.integers(len(self.sc.obstacle_kinds)))]
                 n = int(self.rng_place.integers(lo, hi + 1))
-                w.add_leg(a, b, kind, n, rng=self.rng_place, depart_time=self.t, speed=self.sc.speed)
+                t0 = self.t if depart_time is None else float(depart_time)
+                w.add_leg(a, b, kind, n, rng=self.rng_place, depart_time=t0, speed=self.sc.speed)
             self.worlds[edge_id] = w
+            self.segments[edge_id] = (np.asarray(a, float).reshape(3), np.asarray(b, float).reshape(3))
             self.known[edge_id] = ObstacleField.from_specs(
                 [s for s in w.specs if s.kind == ObstacleKind.STATIC_KNOWN])
         return self.worlds[edge_id]
 
-    def _field(self, edge_id: int):
+    def _near_edges(self, points, edge_id: int | None = None) -> list[int]:
+        """Populated legs whose corridor segment passes within ``sonar_max_range + 250`` m of any
+        of ``points`` ([K, 3] m), plus ``edge_id``; sorted (deterministic order)."""
+        reach = self.sonar.max_range + 250.0
+        if self._seg_cache is None or self._seg_cache[0] != len(self.segments):
+            ids = np.array(sorted(self.segments), dtype=np.int64)
+            a = np.array([self.segments[e][0] for e in ids]).reshape(-1, 3)
+            b = np.array([self.segments[e][1] for e in ids]).reshape(-1, 3)
+            self._seg_cache = (len(self.segments), ids, a, b - a, np.maximum(np.sum((b - a) ** 2, axis=1), 1e-12))
+        _, ids, a, ab, den = self._seg_cache
+        near = np.zeros(ids.size, bool)
+        for p in np.asarray(points, float).reshape(-1, 3):
+            u = np.clip(np.sum((p - a) * ab, axis=1) / den, 0.0, 1.0)
+            near |= np.linalg.norm(p - (a + u[:, None] * ab), axis=1) <= reach
+        out = [int(e) for e in ids[near]]
+        if edge_id is not None and edge_id not in out and edge_id in self.worlds:
+            out = sorted(out + [int(edge_id)])
+        return out
+
+    def _truth_near(self, edges: list[int]):
+        """Ground truth of the worlds of ``edges`` at ``self.t``, concatenated; ids keyed by
+        (edge, id) as ``edge * ID_STRIDE + id`` (ids repeat across leg worlds)."""
+        from auv_obstacle_sim.core.world import Truth
+        parts = [(e, self.worlds[e].truth_at(self.t)) for e in edges if len(self.worlds[e])]
+        if not parts:
+            return None
+        if len(parts) == 1:
+            e, tr = parts[0]
+            return replace(tr, ids=np.asarray(tr.ids, np.int64) + e * self.ID_STRIDE)
+        return Truth(t=self.t, positions=np.concatenate([p.positions for _, p in parts]),
+                     velocities=np.concatenate([p.velocities for _, p in parts]),
+                     radii=np.concatenate([p.radii for _, p in parts]),
+                     kinds=np.concatenate([p.kinds for _, p in parts]),
+                     ids=np.concatenate([np.asarray(p.ids, np.int64) + e * self.ID_STRIDE for e, p in parts]))
+
+    def _field(self, edge_id: int, goal=None):
+        """Planner field: confirmed tracks + STATIC_KNOWN obstacles of the leg worlds near the
+        vehicle (or near ``goal`` [m], the leg's end waypoint)."""
         from auv_path_planner.core.obstacles import ObstacleField
         tr = self.tracker.tracks(confirmed_only=True, t=self.t)
         f = tr.to_field() if tr.n else ObstacleField.empty()
@@ -318,8 +367,9 @@ class _OfflineDriver:
             sig = np.sqrt(np.maximum(np.linalg.eigvalsh(np.asarray(tr.covariance)[:, :3, :3])[:, -1], 0.0))
             keep = sig <= self.sc.max_track_sigma
             f = f.subset(keep) if not keep.all() else f
-        known = self.known.get(edge_id)
-        return f + known if known is not None and len(known) else f
+        pts = [self.vehicle.position] if goal is None else [self.vehicle.position, goal]
+        known = [self.known[e] for e in self._near_edges(pts, edge_id) if len(self.known[e])]
+        return ObstacleField.concatenate([f] + known) if known else f
 
     # ---------------------------------------------------------------- commands
     def run(self, start_id: int, target_id: int, budget: float) -> None:
@@ -362,13 +412,22 @@ class _OfflineDriver:
         info = route_info_from_result(res)
         if info is not None and int(res.status) == 0:
             self.routes.append(info)
+            # every leg of the route gets its obstacles now (as sonar_sim does in the ROS graph),
+            # each with t0 = its planned departure, so the next leg's obstacles are there to be seen
+            t_dep = self.t
+            for k, e in enumerate(info.edge_ids):
+                if e not in self.worlds:
+                    a = self.graph.positions[self.graph.node_index(info.node_ids[k])]
+                    b = self.graph.positions[self.graph.node_index(info.node_ids[k + 1])]
+                    self._world_for(e, a, b, depart_time=t_dep)
+                t_dep += float(info.leg_times[k]) if k < len(info.leg_times) else 0.0
         return self.sm.handle(RouteAnswer(self.t, cmd.request_id, int(res.status), res.message,
                                           route=info if int(res.status) == 0 else None,
                                           cpu_time=float(res.planning_time)))
 
     def _plan(self, start, goal, edge_id: int):
         from auv_path_planner.core.planner import plan_path
-        res = plan_path(start, goal, self.t, self._field(edge_id), self.path_cfg, self.rng_path)
+        res = plan_path(start, goal, self.t, self._field(edge_id, goal), self.path_cfg, self.rng_path)
         self.cpu_path += float(res.planning_time)
         self.path_hist.append({k: np.asarray(v).tolist() for k, v in (res.history or {}).items()})
         return res
@@ -402,7 +461,7 @@ class _OfflineDriver:
         speed = self.sc.speed
         next_check = self.t + self.sc.replan_check_interval
         stop_at = -math.inf
-        n_obs = len(world)
+        n_obs = sum(len(w) for w in self.worlds.values())
         reach = self.sonar.max_range + 250.0
         while True:
             st = self.vehicle.state()
@@ -411,8 +470,8 @@ class _OfflineDriver:
             st = self.vehicle.step(h)
             self.t += h
             pos = st.pose.position
-            if n_obs:
-                truth = world.truth_at(self.t)
+            truth = self._truth_near(self._near_edges([pos], cmd.edge_id)) if n_obs else None
+            if truth is not None and truth.n:
                 d = np.linalg.norm(truth.positions - pos, axis=1)
                 clear = float(np.min(d - truth.radii))
                 leg["min_clearance"] = min(leg["min_clearance"], clear)
@@ -465,7 +524,7 @@ class _OfflineDriver:
     def _check_midleg(self, edge_id: int, pos: np.ndarray, goal: np.ndarray):
         """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
         from auv_obstacle_sim.core.estimator import TrackManager  # noqa: F401 (documented dependency)
-        field = self._field(edge_id)
+        field = self._field(edge_id, goal)
         if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
             return None
         st = self.vehicle.state()
