@@ -69,7 +69,10 @@ class MissionGraph:
         probe.create_subscription(ReplanFlag, "/mission/replan_flag",
                                   lambda m: self.seen.add(self.seen.flags, m), LATCHED)
         probe.create_subscription(Route, "/route", lambda m: self.seen.add(self.seen.routes, m), LATCHED)
-        probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event", self._on_event, 100)
+        events_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.event_sub = probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event",
+                                                   self._on_event, events_qos)
         self.budget_pub = probe.create_publisher(Float64, "/mission/set_budget", LATCHED)
         self.client = ActionClient(probe, ExecuteMission, "/execute_mission")
 
@@ -82,6 +85,9 @@ class MissionGraph:
         self.bringup.wait_ready(self.node, services=["/plan_route", "/plan_path"],
                                 topics=["/clock", "/odom", "/plan_route/_service_event"], timeout=30.0)
         assert self.client.wait_for_server(timeout_sec=20.0), "execute_mission action server not available"
+        # service events are volatile: see the first request only once the subscription matched
+        self.spin_until(lambda: self.event_sub.get_publisher_count() > 0, 20.0,
+                        "the plan_route service-event subscription to match")
         return self
 
     def __exit__(self, *exc) -> None:
@@ -162,7 +168,12 @@ def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_wayp
         flag_seq, flag = next((s, f) for s, f in mg.seen.flags if f.replan)
         mg.spin_until(lambda: any(s > flag_seq for s, _ in mg.seen.route_requests), 30.0,
                       "the plan_route call after the flag")
-        visited = next(list(st.visited) for s, st in reversed(mg.seen.statuses) if s <= flag_seq + 5)
+        # the status that reports the arrival at the flag's waypoint lists the waypoints flown so far
+        def arrival_status():
+            return next((list(st.visited) for _, st in mg.seen.statuses
+                         if st.visited and st.visited[-1] == flag.at_node_id), None)
+        mg.spin_until(lambda: arrival_status() is not None, 20.0, "the status of the arrival")
+        visited = arrival_status()
 
     requests_before = [r for s, r in mg.seen.route_requests if s < flag_seq]
     assert requests_before, "the initial route request was not observed"

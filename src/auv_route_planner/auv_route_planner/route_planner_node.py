@@ -24,7 +24,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_system_default
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
 from std_msgs.msg import Header
 
@@ -58,6 +58,8 @@ PARAMS = [
      "'off', 'metadata' or 'contents' (requests and responses, for tests and audits) [-]", None),
 ]
 
+_EVENTS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 _INTROSPECTION = {"off": ServiceIntrospectionState.OFF, "metadata": ServiceIntrospectionState.METADATA,
                   "contents": ServiceIntrospectionState.CONTENTS}
 
@@ -122,8 +124,8 @@ class RoutePlannerNode(Node):
             raise ValueError(f"parameter service_introspection must be one of {sorted(_INTROSPECTION)}, "
                              f"got '{introspection}'")
         if introspection != "off":
-            self.srv.configure_introspection(self.get_clock(), qos_profile_system_default,
-                                             _INTROSPECTION[introspection])
+            # transient local: an audit or test that subscribes late still gets the last 100 events
+            self.srv.configure_introspection(self.get_clock(), _EVENTS, _INTROSPECTION[introspection])
         if self.graph is not None:
             self.pub_graph_markers.publish(graph_markers(self.graph, self._header()))
         self.get_logger().info(
