@@ -122,10 +122,16 @@ class MissionGraph:
         raise KeyError(f"no edge {u}->{v}")
 
 
-def _route_time_of(seen: Observed, node_ids: tuple) -> float:
-    times = [r.route_time for _, r in seen.routes if tuple(r.node_ids) == node_ids]
-    assert times, f"route {node_ids} flown but never published on /route"
-    return times[-1]
+def _route_time_of(mg: "MissionGraph", node_ids: tuple) -> float:
+    """The time of an adopted route: the planner's route_time when the route came from
+    plan_route (published on /route), else (the manager's own direct way to the destination, its
+    on-time-termination divert, which skips tasks) the transit time of its edges."""
+    times = [r.route_time for _, r in mg.seen.routes if tuple(r.node_ids) == node_ids]
+    if times:
+        return times[-1]
+    g = mg.graph
+    return sum(float(g.length[g.edge_index(mg.edge_id(u, v))]) / mg.scenario.speed
+               for u, v in zip(node_ids, node_ids[1:]))
 
 
 def test_default_mission_completes_and_never_flies_an_over_budget_route(probe, ros_domain, log_dir):
@@ -153,8 +159,8 @@ def test_default_mission_completes_and_never_flies_an_over_budget_route(probe, r
             adopted[route] = st.remaining_time
     assert adopted, "no route was ever followed"
     for route, remaining in adopted.items():
-        assert _route_time_of(mg.seen, route) <= remaining + 1e-6, (
-            f"route {route} adopted with {remaining:.1f} s left but needs {_route_time_of(mg.seen, route):.1f} s")
+        needed = _route_time_of(mg, route)
+        assert needed <= remaining + 1e-6, f"route {route} adopted with {remaining:.1f} s left but needs {needed:.1f} s"
 
 
 def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_waypoint(probe, ros_domain, log_dir):
