@@ -9,17 +9,16 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from auv_interfaces.msg import ObstacleTracks, SonarContacts
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import MarkerArray
 
+from .node_main import spin_node
 from .conversions import msg_to_ping, stats_to_diagnostics, tracks_to_markers, tracks_to_msg
 from .core.estimator import TrackManager, TrackManagerConfig
 
@@ -147,19 +146,7 @@ class ObstacleEstimatorNode(Node):
 
 def main(args=None) -> None:
     """Entry point (Jazzy pattern)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ObstacleEstimatorNode()
-        ex = MultiThreadedExecutor()
-        ex.add_node(node)
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ObstacleEstimatorNode, args)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ ping rate holds in simulated time whatever the clock granularity.
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
@@ -27,10 +26,10 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from .node_main import spin_node
 from .conversions import (odom_to_pose, ping_to_msg, route_to_legs, stats_to_diagnostics,
                           truth_to_msg)
 from .core.sonar import Pose, SonarModel
@@ -207,25 +206,7 @@ class SonarSimNode(Node):
 
 def main(args=None) -> None:
     """Entry point (Jazzy pattern)."""
-    rclpy.init(args=args)
-    node = None
-    rc = 0
-    try:
-        node = SonarSimNode()
-        ex = MultiThreadedExecutor()
-        ex.add_node(node)
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ScenarioError as exc:
-        print(f"sonar_sim: bad scenario: {exc}", file=sys.stderr)
-        rc = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if rc:
-        sys.exit(rc)
+    spin_node(SonarSimNode, args, "sonar_sim: bad scenario", fatal=(ScenarioError,))
 
 
 if __name__ == "__main__":

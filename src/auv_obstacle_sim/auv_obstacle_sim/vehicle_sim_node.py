@@ -16,11 +16,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import rclpy
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -28,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 
 from auv_interfaces.msg import MissionStatus
 
+from .node_main import spin_node
 from .conversions import path_to_points, sec_to_stamp, stats_to_diagnostics, vehicle_state_to_odom
 from .core.vehicle import VehicleConfig, VehicleFollower
 from diagnostic_msgs.msg import DiagnosticArray
@@ -163,19 +162,7 @@ class VehicleSimNode(Node):
 
 def main(args=None) -> None:
     """Entry point (Jazzy pattern)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = VehicleSimNode()
-        ex = MultiThreadedExecutor()
-        ex.add_node(node)
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(VehicleSimNode, args)
 
 
 if __name__ == "__main__":
