@@ -736,16 +736,22 @@ class MissionStateMachine:
                    f"requesting a path from there")
         return self._request_path(eid, a, b)
 
+    def _path_usable(self, ev: PathAnswer) -> bool:
+        """A path answer can be flown: collision free, or on the last attempt for the leg a
+        violation within ``accept_violation``."""
+        p = ev.path
+        last_try = self._attempt >= self.config.path_retries
+        return bool(ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
+                    and math.isfinite(p.flight_time)
+                    and (p.valid or (last_try and math.isfinite(p.violation)
+                                     and p.violation <= self.config.accept_violation)))
+
     def _on_recovery_path(self, ev: PathAnswer) -> list[Command]:
         assert self.route is not None
         eid = self.route.edge_ids[self.leg]
         a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
         p = ev.path
-        last_try = self._attempt >= self.config.path_retries
-        usable = (ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
-                  and math.isfinite(p.flight_time)
-                  and (p.valid or (last_try and math.isfinite(p.violation)
-                                   and p.violation <= self.config.accept_violation)))
+        usable = self._path_usable(ev)
         if p is not None:
             self.log.paths.append(PathCallRow(
                 route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
@@ -753,7 +759,7 @@ class MissionStateMachine:
                 planned_flight_time=(self.now - self._departure) + float(p.flight_time),
                 expected_time=float(self.route.leg_times[self.leg]), midleg=True, valid=bool(p.valid),
                 divert=self.diverting))
-        if not usable and not last_try:
+        if not usable and self._attempt < self.config.path_retries:
             self._attempt += 1
             self._note(f"recovery path for edge {eid} unusable; retry")
             return self._request_path(eid, a, b)
@@ -844,11 +850,7 @@ class MissionStateMachine:
         eid = self.route.edge_ids[self.leg]
         a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
         p = ev.path
-        last_try = self._attempt >= self.config.path_retries
-        usable = (ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
-                  and math.isfinite(p.flight_time)
-                  and (p.valid or (last_try and math.isfinite(p.violation)
-                                   and p.violation <= self.config.accept_violation)))
+        usable = self._path_usable(ev)
         if p is not None:
             self.log.paths.append(PathCallRow(
                 route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
