@@ -38,7 +38,7 @@ FLOAT_PARAMS = {
     "init_velocity_sigma": (1.5, "1-sigma of the unknown initial velocity [m/s]", (0.01, 100.0)),
     "radius_process_noise": (0.05, "random-walk density of the radius filter [m^2/s]", (0.0, 100.0)),
     "radius_spread_gain": (0.05, "EMA gain of the radius-variation estimate [-]", (0.0, 1.0)),
-    "future_tolerance": (10.0, "pings stamped later than now + this are dropped [s]", (0.0, 1e6)),
+    "future_tolerance": (10.0, "pings stamped later than max(now, last accepted stamp) + this are dropped [s]", (0.0, 1e6)),
     "max_contact_range": (10000.0, "contacts beyond this range are dropped [m]", (1.0, 1e6)),
 }
 INT_PARAMS = {

@@ -140,6 +140,17 @@ def test_bad_contacts_are_dropped_and_counted(field, value, counter):
     _check_track_intact(tm)
 
 
+def test_lagging_local_clock_keeps_a_steady_ping_stream():
+    """A local (sim) clock behind the sonar's by more than future_tolerance drops nothing while
+    the stamps advance steadily from the last accepted one; a jump far ahead is still dropped."""
+    tm = _established()                      # pings at stamps 1..20
+    tol = tm.config.future_tolerance
+    for k in range(5):                       # local clock stuck 3 tolerances behind
+        assert tm.process(_manual_ping(21.0 + k, [[60.0, 10.0, 50.0]]), now=21.0 - 3 * tol).accepted
+    res = tm.process(_manual_ping(25.0 + 2 * tol, [[60.0, 10.0, 50.0]]), now=21.0 - 3 * tol)
+    assert not res.accepted and tm.stats.pings_future == 1 and tm.stats.pings_dropped == 1
+
+
 @pytest.mark.parametrize("case,counter", [
     ("out_of_order", "pings_out_of_order"), ("future", "pings_future"),
     ("oversized", "pings_oversized"), ("nan_stamp", "pings_malformed"),

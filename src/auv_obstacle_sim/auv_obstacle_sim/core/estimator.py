@@ -98,7 +98,7 @@ class TrackManagerConfig:
     radius_spread_gain: float = 0.05       # [-] EMA gain of the radius-variation estimate
     max_contacts_per_ping: int = 2000      # [-] larger pings are dropped (oversized)
     max_tracks: int = 5000                 # [-] no new tracks beyond this
-    future_tolerance: float = 1.0          # [s] stamps later than now + this are dropped
+    future_tolerance: float = 1.0          # [s] stamps later than max(now, last stamp) + this are dropped
     max_contact_range: float = 10000.0     # [m] ranges beyond this are dropped as malformed
 
     def __post_init__(self) -> None:
@@ -320,8 +320,13 @@ class TrackManager:
             return "malformed"
         if arrays[0].size > self.config.max_contacts_per_ping:
             return "oversized"
-        if now is not None and math.isfinite(now) and stamp > now + self.config.future_tolerance:
-            return "future"
+        if now is not None and math.isfinite(now):
+            # measured from the later of the local clock and the last accepted stamp: a local
+            # (sim) clock that lags the sonar's under load does not drop a steady ping stream,
+            # while a stamp far ahead of both is still garbage
+            ref = now if self._last_stamp is None else max(now, self._last_stamp)
+            if stamp > ref + self.config.future_tolerance:
+                return "future"
         if self._last_stamp is not None:
             if stamp < self._last_stamp:
                 return "out_of_order"
