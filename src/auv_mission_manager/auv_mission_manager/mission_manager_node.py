@@ -157,6 +157,10 @@ class MissionManagerNode(Node):
             if kind == _INT and rng:
                 d.integer_range = [IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)]
             vals[name] = self.declare_parameter(name, default, d).value
+        if str(vals["route_solver"]) not in ("", "bbo", "exact", "auto"):
+            # else every plan_route call of the mission would be answered INVALID_REQUEST
+            raise ValueError(f"parameter route_solver must be '', 'bbo', 'exact' or 'auto', "
+                             f"got {vals['route_solver']!r}")
         mission = MissionConfig(
             speed=float(vals["speed"]), replan_rel_tol=float(vals["replan_rel_tol"]),
             replan_abs_tol=float(vals["replan_abs_tol"]), divert_margin=float(vals["divert_margin"]),

@@ -134,8 +134,11 @@ class VehicleSimNode(Node):
             self.get_logger().warning(f"local_path dropped ({self.paths_dropped}): {exc}")
 
     def _on_status(self, msg: MissionStatus) -> None:
-        self.planning = msg.state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
-                                      MissionStatus.STATE_REPLANNING)
+        try:
+            self.planning = msg.state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
+                                          MissionStatus.STATE_REPLANNING)
+        except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
+            self.get_logger().warning(f"mission/status dropped: {exc}", throttle_duration_sec=5.0)
 
     def _tick(self) -> None:
         try:

@@ -36,6 +36,8 @@ from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, plan_path
 
 _F, _I, _B, _S = "float", "int", "bool", "str"
+_MAX_COORD = 1e7                 # [m] larger |start|/|goal| coordinates are rejected
+_MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 seconds)
 
 #: name, default, type, description (with unit), range
 PARAMS = [
@@ -209,7 +211,10 @@ class PathPlannerNode(Node):
             self._tracks_version += 1
 
     def _on_odom(self, msg: Odometry) -> None:
-        p = point_to_array(msg.pose.pose.position)
+        try:
+            p = point_to_array(msg.pose.pose.position)
+        except Exception:  # noqa: BLE001 - a callback never raises (malformed message)
+            p = np.full(3, np.nan)
         if not np.all(np.isfinite(p)):
             self.odom_dropped += 1
             return
@@ -276,6 +281,8 @@ class PathPlannerNode(Node):
                        f"(tolerance {self.cfg.past_tolerance:g} s)")
             elif not (math.isfinite(req.expected_time) and req.expected_time >= 0.0):
                 err = "expected_time: must be finite and >= 0"
+            elif float(np.max(np.abs(np.concatenate([start, goal])))) > _MAX_COORD:
+                err = f"start/goal: coordinate beyond {_MAX_COORD:g} m (no mission area is that large)"
             if err is not None:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = err
@@ -286,6 +293,13 @@ class PathPlannerNode(Node):
             except ValueError as exc:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = str(exc)
+                return resp
+            if not (len(res.times) and np.all(np.isfinite(res.times)) and float(np.max(res.times)) < _MAX_STAMP):
+                # pose stamps beyond builtin_interfaces/Time (int32 s) would fail serialising the
+                # response inside the executor and kill the node
+                resp.error_code = PlanPath.Response.INVALID_REQUEST
+                resp.error_msg = (f"departure_time: {dep:.0f} s + the flight time is beyond the "
+                                  f"builtin_interfaces/Time range ({_MAX_STAMP:.0f} s)")
                 return resp
             resp.path = result_to_path(res.points, res.times, self.cfg.frame_id)
             resp.valid = bool(res.valid)

@@ -1,0 +1,126 @@
+"""Bad-input rows M1..M4 of docs/reliability.md: malformed planner answers the mission_manager gets.
+
+A fake ``plan_route`` answers SUCCESS with a malformed route; a fake ``plan_path`` answers a
+straight path (or a malformed one for M4); a fake vehicle "arrives" at each local_path's end.
+The manager must not use the bad answer: it logs the problem in the Table 2 route/path row and
+falls back (the direct route to the destination) or ends the mission with a stated reason - it
+never raises and the mission always ends within the budget.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from test_bad_input_support import Harness, small_graph, write_small_graph  # noqa: E402
+
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from auv_interfaces.action import ExecuteMission  # noqa: E402
+from auv_interfaces.msg import Route  # noqa: E402
+from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
+
+SPEED = 50.0
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _route(nodes, edges, leg_times, valid=True):
+    r = Route(route_id=1, node_ids=list(nodes), edge_ids=list(edges), leg_times=[float(t) for t in leg_times],
+              valid=valid, available_time=1e4)
+    r.route_time = float(np.nansum(r.leg_times))
+    return r
+
+
+ROUTES = {   # row -> (answer, text of the rejection in the Table 2 route row)
+    "M1_route_unknown_node": (_route([1, 99, 5], [12, 25], [2.0, 4.0]), "edge 12 does not join 1 -> 99"),
+    "M2_route_nan_leg_time": (_route([1, 2, 5], [12, 25], [math.nan, 4.0]), "route time nan s exceeds"),
+    "M3_route_edges_do_not_chain": (_route([1, 2, 5], [12, 34], [2.0, 2.0]), "edge 34 does not join 2 -> 5"),
+}
+
+
+@pytest.fixture
+def ros(tmp_path):
+    from auv_mission_manager.conversions import path_msg
+    from auv_mission_manager.core.state_machine import PathInfo
+    from auv_mission_manager.mission_manager_node import MissionManagerNode
+    gfile = write_small_graph(tmp_path)
+    with Harness() as h:
+        h.mm = h.add(MissionManagerNode(context=h.ctx, parameter_overrides=[
+            Parameter("graph_file", value=str(gfile)), Parameter("speed", value=SPEED),
+            Parameter("arrival_radius", value=1.0), Parameter("route_reserve", value=0.0),
+            Parameter("divert_margin", value=0.0), Parameter("route_timeout", value=5.0),
+            Parameter("path_timeout", value=5.0)]))
+        h.route_answer = None
+        h.bad_path = False
+        h.route_calls = 0
+        odom = h.client.create_publisher(Odometry, "odom", 10)
+
+        def plan_route(req, resp):
+            h.route_calls += 1
+            resp.route = h.route_answer
+            return resp
+
+        def plan_path(req, resp):
+            a = np.array([req.start.x, req.start.y, req.start.z])
+            b = np.array([req.goal.x, req.goal.y, req.goal.z])
+            t0 = req.departure_time.sec + 1e-9 * req.departure_time.nanosec
+            L = float(np.linalg.norm(b - a))
+            pts = np.stack([a, b])
+            if h.bad_path:
+                pts = np.stack([a, np.full(3, np.nan)])
+            resp.path = path_msg(PathInfo(pts, np.array([t0, t0 + L / SPEED]), L / SPEED, L), t0)
+            resp.valid, resp.flight_time, resp.length = True, L / SPEED, L
+            return resp
+
+        def on_path(msg):
+            if len(msg.poses) < 2:
+                return
+            e = msg.poses[-1].pose.position
+            o = Odometry()
+            o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = e.x, e.y, e.z
+            o.pose.pose.orientation.w = 1.0
+            odom.publish(o)
+
+        h.client.create_service(PlanRoute, "plan_route", plan_route)
+        h.client.create_service(PlanPath, "plan_path", plan_path)
+        h.client.create_subscription(Path, "local_path", on_path, LATCHED)
+        h.action = ActionClient(h.client, ExecuteMission, "execute_mission")
+        yield h
+
+
+def _mission(h, budget=1e4, timeout=60.0):
+    assert h.spin_until(h.action.server_is_ready, 15.0)
+    gh = h.wait_future(h.action.send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=budget)))
+    assert gh.accepted
+    return h.wait_future(gh.get_result_async(), timeout).result
+
+
+@pytest.mark.parametrize("row", sorted(ROUTES))
+def test_malformed_route_answer_is_not_flown(ros, row):
+    ros.route_answer, text = ROUTES[row]
+    res = _mission(ros)
+    assert res.reason, "no stated reason"
+    assert res.elapsed_time <= 1e4
+    bad_nodes = list(ros.route_answer.node_ids)
+    # the malformed route was never flown: the manager went directly 1 -> 5
+    assert list(res.final_route) != bad_nodes and list(res.final_route)[-1] == 5 and res.success, res.reason
+    first = ros.mm.sm.log.routes[0]
+    assert not first.valid and first.source == "planner" and "rejected" in first.reason and text in first.reason
+    assert ros.route_calls >= 1
+
+
+def test_malformed_path_answer_is_not_flown(ros):
+    """M4: a plan_path answer with a NaN point is refused; the mission ends with a stated reason."""
+    ros.route_answer = _route([1, 5], [15], [300.0 / SPEED])
+    ros.bad_path = True
+    res = _mission(ros)
+    assert res.reason and not res.success and res.elapsed_time <= 1e4
+    assert list(res.final_route) == [1] and "unreachable" in res.reason
+    assert all(math.isnan(p.flight_time) for p in ros.mm.sm.log.paths)     # nothing flown
