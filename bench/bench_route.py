@@ -37,7 +37,9 @@ import numpy as np
 
 from auv_route_planner.core.generate import PAPER_TABLE1_BUDGETS, PAPER_TABLE1_SIZES, make_paper_graph
 from auv_route_planner.core.graph import WaypointGraph, load_geojson
+from auv_route_planner.core.exact import solve_exact
 from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
+from auv_route_planner.core.problem import build_problem
 
 # The public benchmark sets live in the team's shared folder beside the checkout (../shared/bench);
 # AUV_BENCH_DIR points elsewhere.
@@ -123,16 +125,17 @@ def part_a(quick: bool) -> None:
         rows.append([n, g.n_edges, f(med_t, 3), f(med_c, 3), PAPER_CPU[n], f(med_p, 0), r0.tasks,
                      f"{r0.route_time:.0f}/{budget:.0f}", f(viol, 3),
                      f"{pap.priority:.0f}/{pap.tasks}", f"{pap_p.priority:.0f}", PAPER_WEIGHT[n],
-                     f"{ex.priority:.0f}" if ex.ok else "n/a", f(bound, 0),
+                     f"{ex.priority:.0f}" if ex.ok else "n/a", f(ex.route_time, 0) if ex.ok else "n/a", f(bound, 0),
                      "yes" if ex.ok and ex.gap == 0.0 else "no", f(ex.planning_time, 2), f(gap, 2),
                      f(100 * med_p / best_known, 1), f(st_p, 0), f(st_c, 3), f(100 * st_p / best_known, 1)])
     table(rows, ["nodes", "edges", "bbo_wall_med[s]", "bbo_cpu_med[s]", "paper_cpu[s]", "bbo_prio", "tasks", "T_route/T_avail",
-                 "violation", "eq17_prio/tasks", "paper_dec_prio", "paper_weight", "exact_prio", "exact_bound",
+                 "violation", "eq17_prio/tasks", "paper_dec_prio", "paper_weight", "exact_prio", "exact_T", "exact_bound",
                  "proven", "exact_t[s]", "gap_to_bound[%]", "bbo/best[%]", "strong_prio", "strong_cpu[s]",
                  "strong/best[%]"])
     print("  target: BBO <= 0.5 s median on 100 nodes / 4886 edges; violation 0.\n"
           "  eq17_prio/tasks: paper method + eq. 17 objective; paper_dec_prio: paper method with the\n"
           "  priority objective; paper_weight: Table 1 'Total Weight' (different random graph and task draw);\n"
+          "  exact_T: the exact route's time (eq. 6 tie-break: the most time among optimal-priority routes);\n"
           "  strong_*: method=strong (improved + drop-and-add, bridging-edge ILS kicks, threshold-accepting\n"
           "  ILS walk), median over the same seeds; best = best of all runs and the exact incumbent.")
 
@@ -165,17 +168,24 @@ def part_a2(quick: bool) -> None:
           f"[target >= 98 %]")
     # exact on 20-node paper-size instances
     k = 10 if not quick else 3
-    t20, c20, proved = [], [], 0
+    t20, c20, p20, proved, tb = [], [], [], 0, []
     for i in range(k):
         g = make_paper_graph(20, np.random.default_rng(7000 + i), n_edges=202)
-        ex = solve(g, RouteRequest(1, 20, 21200.0), PlannerConfig(solver="exact", time_limit=limit))
-        t20.append(ex.planning_time)
-        c20.append(cpu(ex))
-        proved += ex.ok and ex.gap == 0.0
+        prob = build_problem(g, 0, 19, 21200.0, g.edge_times(3.0))
+        with quiet_fd1():
+            c0 = time.process_time()
+            ex = solve_exact(prob, time_limit=limit)
+            c20.append(time.process_time() - c0)
+        t20.append(ex.wall_time)
+        p20.append(ex.prove_time)
+        proved += ex.optimal
+        tb.append(ex.tie_break)
     print(f"  exact mode on {k} instances of 20 nodes / 202 edges (budget 21200 s): proven {proved}/{k}; "
-          f"wall median {statistics.median(t20):.2f} s, max {max(t20):.2f} s, <= 1 s: "
-          f"{sum(t <= 1.0 for t in t20)}/{k}; CPU median {statistics.median(c20):.2f} s, max {max(c20):.2f} s, "
-          f"<= 1 s: {sum(t <= 1.0 for t in c20)}/{k}  [target: proves in <= 1 s]")
+          f"priority optimum proven at wall median {np.nanmedian(p20):.2f} s, max {np.nanmax(p20):.2f} s, "
+          f"<= 1 s: {sum(t <= 1.0 for t in p20)}/{k}; with the eq. 6 tie-break stage: wall median "
+          f"{statistics.median(t20):.2f} s, max {max(t20):.2f} s; CPU median {statistics.median(c20):.2f} s, "
+          f"max {max(c20):.2f} s, <= 1 s: {sum(t <= 1.0 for t in c20)}/{k}; tie-break proven "
+          f"{tb.count('proven')}/{k}  [target: proves in <= 1 s]")
 
 
 # ----------------------------------------------------------------------------- (b)

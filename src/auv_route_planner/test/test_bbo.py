@@ -104,6 +104,10 @@ def test_drop_add_local_search_keeps_feasible_simple_paths(seed, n, budget, mult
     fn, fe, ft = _fastest_from_problem(prob)
     if not fn or ft > budget:
         return
+    # the local search scores a node sequence with the most valuable parallel edges: it keeps
+    # feasibility of a route that is feasible that way (a multigraph's fastest route may not be)
+    if prob.t_val[np.array(fn[:-1]), np.array(fn[1:])].sum() > budget:
+        return
     base = local_search(prob, fn, drop_add=False)
     r = local_search(prob, base, drop_add=True)
     assert r == local_search(prob, base, drop_add=True)

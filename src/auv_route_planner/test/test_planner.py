@@ -25,8 +25,8 @@ def test_priority_objective_hand_graph(solver):
     assert r.route_time == pytest.approx(30.0) and r.leg_times == (10.0, 10.0, 10.0)
     r = plan_route(g, RouteRequest(1, 4, 25.0), cfg, np.random.default_rng(0))
     assert r.priority == 6 and r.valid
-    if solver == "bbo":   # eq. 6 tie-break: 1-5-4 (6, 24 s) uses more of the 25 s than 1-3-4 (6, 20 s)
-        assert r.node_ids == (1, 5, 4)
+    # eq. 6 tie-break (every solver): 1-5-4 (6, 24 s) uses more of the 25 s than 1-3-4 (6, 20 s)
+    assert r.node_ids == (1, 5, 4) and r.route_time == pytest.approx(24.0)
 
 
 def test_paper_objective_hand_graph():

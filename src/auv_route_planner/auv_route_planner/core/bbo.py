@@ -168,6 +168,8 @@ def _decode_tables(prob: Problem) -> dict:
             Qa = np.where(adj, Q, np.float32(-np.inf)).astype(np.float32)
             # the budget mask is needed only when some candidate of c exceeds the remaining budget
             Wmax = np.where(adj, W, -np.inf).max(axis=1)
+            Wl = W.copy()
+            Wl[:, 0] = -np.inf          # the sentinel choice is never "over budget"
             Tf = np.zeros((k + 1, k + 1))
             Tv = np.zeros((k + 1, k + 1))
             Tf[1:, 1:] = prob.t_fast[ix]
@@ -176,11 +178,21 @@ def _decode_tables(prob: Problem) -> dict:
             Tv[:, 0] = 0.0
             dtt = np.zeros(k + 1)
             dtt[1:] = prob.dtt[keep]
+            # local edge / priority / 1/priority tables of the most valuable and the fastest edge
+            ext = {}
+            for nm, emat in (("v", prob.e_val), ("f", prob.e_fast)):
+                E = np.full((k + 1, k + 1), -1, dtype=np.int64)
+                E[1:, 1:] = emat[ix]
+                E[~adj] = -1
+                pe = np.where(E >= 0, prob.graph.priority[np.maximum(E, 0)], 0.0)
+                ext["E" + nm] = E.ravel()
+                ext["P" + nm] = pe.ravel()
+                ext["I" + nm] = np.where(pe > 0, 1.0 / np.where(pe > 0, pe, 1.0), 0.0).ravel()
             tabs[kind] = {"keep": keep, "glob": np.concatenate([[-1], keep]).astype(np.int64),
-                          "W": W, "Q": Q, "Qa": Qa, "A0": A0, "Wmax": Wmax, "Qs": {},
+                          "W": W, "Wl": Wl.ravel(), "Q": Q, "Qa": Qa, "A0": A0, "Wmax": Wmax, "Qs": {},
                           "w_all": float(Wmax.max()),
                           "Tf": Tf.ravel(), "Tv": Tv.ravel(), "dtt": dtt,
-                          "s": int(loc[prob.start]), "g": g}
+                          "s": int(loc[prob.start]), "g": g, **ext}
         tabs["multi"] = prob.multigraph
         object.__setattr__(prob, "_decode_tables", tabs)
     return tabs
@@ -223,8 +235,7 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
             Qb = tab["Qs"].get(key)
             if Qb is None:
                 Qb = tab["Qs"][key] = tab["Q"] * np.float32(bias) + tab["A0"]   # any sign of bias
-    Wmax = tab["Wmax"]
-    w_all = tab["w_all"]
+    Wl = tab["Wl"]
     la = np.full(P, (prob.budget + _TOL) if budget_aware else 1.0)
     Tf, Tv, dtt = tab["Tf"], tab["Tv"], tab["dtt"]
     Hf = Ha.reshape(-1)
@@ -244,21 +255,30 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
             q = tab["Q"].take(c, axis=0)
             q *= (brow if rows is None else brow[rows])[:, None]
             sc += q
-        if budget_aware and la.min() < w_all:    # the budget may bind for some habitat
-            tmask = Wmax.take(c) > la
-            nt = np.count_nonzero(tmask)
-            if nt * 3 > A:
-                np.putmask(sc, W.take(c, axis=0) > la[:, None], neg)
-            elif nt:
-                tight = tmask.nonzero()[0]
-                ct = c.take(tight)
-                sub = sc.take(tight, axis=0)
-                np.putmask(sub, W.take(ct, axis=0) > la.take(tight)[:, None], neg)
-                sc[tight] = sub
         nxt = sc.argmax(axis=1)
         if budget_aware:
+            # lazy budget check: the unmasked argmax is the masked one unless it is over budget
+            # (W[c, v] = t_fast + time-to-target > remaining); only those rows are re-scored
             cn = c * nc
             cn += nxt
+            viol = Wl.take(cn) > la
+            if viol.any():
+                tight = viol.nonzero()[0]
+                if tight.size <= 2:       # one or two rows: scalar thresholds (no broadcasting)
+                    for i in tight.tolist():
+                        ci = int(c[i])
+                        row = sc[i]
+                        row[W[ci] > la[i]] = neg
+                        ni = int(row.argmax())
+                        nxt[i] = ni
+                        cn[i] = ci * nc + ni
+                else:
+                    ct = c.take(tight)
+                    sub = sc.take(tight, axis=0)
+                    np.putmask(sub, W.take(ct, axis=0) > la.take(tight)[:, None], neg)
+                    nt = sub.argmax(axis=1)
+                    nxt[tight] = nt
+                    cn[tight] = ct * nc + nt
             if multi:
                 fits = Tv.take(cn) + dtt.take(nxt) <= la
                 la -= np.where(fits, Tv.take(cn), Tf.take(cn))
@@ -304,31 +324,46 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
     if multi:
         U = U[:, :S]
     done = (M == g).any(axis=1)
-    Lm = S + 1                                            # route columns in use
+    # per-step (previous, next) local pair -> flat table index; finished / dead-ended steps land in
+    # the sentinel column 0 (edge -1, time 0, priority 0)
+    # (one extra sentinel column: the priority sums run over S + 1 columns like the route arrays)
+    prev = np.zeros((P, S + 1), dtype=np.int64)
+    if S:
+        prev[:, 0] = s
+        prev[:, 1:S] = M[:, :-1]
+    prev[:, :S] *= nc
+    prev[:, :S] += M
+    pv = prev[:, :S]
+    if multi:
+        U1 = np.ones((P, S + 1), dtype=bool)
+        U1[:, :S] = U
+        e_used = np.where(U, tab["Ev"].take(pv), tab["Ef"].take(pv))
+        leg = np.where(U, Tv.take(pv), Tf.take(pv))
+    else:
+        e_used = tab["Ev"].take(pv)
+        leg = Tv.take(pv)
     routes = np.full((P, N), -1, dtype=np.int64)
     routes[:, 0] = prob.start
-    routes[:, 1:Lm] = glob[M]
-    R = routes[:, :Lm]
-    length = (R >= 0).sum(axis=1)
-    a = np.where(R[:, :-1] >= 0, R[:, :-1], 0)
-    b = np.where(R[:, 1:] >= 0, R[:, 1:], 0)
-    valid = R[:, 1:] >= 0
-    if multi:
-        e_used = np.where(U[:, :Lm - 1], prob.e_val[a, b], prob.e_fast[a, b])
-    else:
-        e_used = prob.e_val[a, b]
-    e_used = np.where(valid, e_used, -1)
+    routes[:, 1:S + 1] = glob.take(M)
     edges = np.full((P, N), -1, dtype=np.int64)
-    edges[:, :Lm - 1] = e_used
-    leg = np.where(e_used >= 0, prob.times[np.where(e_used >= 0, e_used, 0)], 0.0)
-    used = leg.sum(axis=1)
-    dec = Decoded(routes, edges, length, used, np.zeros(P), np.zeros(P))
+    edges[:, :S] = e_used
+    length = np.count_nonzero(M, axis=1) + 1
+    dec = Decoded(routes, edges, length, leg.sum(axis=1), np.zeros(P), np.zeros(P))
     dead = np.flatnonzero(~done)
     if dead.size:
         cum = np.zeros((P, N))
-        cum[dead, 1:Lm] = np.cumsum(leg[dead], axis=1)
+        cum[dead, 1:S + 1] = np.cumsum(leg[dead], axis=1)
         _close_dead(prob, dead, dec, cum, budget_aware, fastest)
-    _fill_priority(prob, dec, int(dec.length.max()))
+        _fill_priority(prob, dec, int(dec.length.max()))
+        return dec
+    if multi:
+        pr = np.where(U1, tab["Pv"].take(prev), tab["Pf"].take(prev))
+        ir = np.where(U1, tab["Iv"].take(prev), tab["If"].take(prev))
+    else:
+        pr = tab["Pv"].take(prev)
+        ir = tab["Iv"].take(prev)
+    dec.priority = pr.sum(axis=1)
+    dec.inv_rho = ir.sum(axis=1)
     return dec
 
 
@@ -358,29 +393,36 @@ def _close_dead(prob: Problem, rows: np.ndarray, dec: Decoded, cum: np.ndarray, 
     any_ok = okk.any(axis=1)
     last = N - 1 - np.argmax(okk[:, ::-1], axis=1)
     fn, fe = fastest
-    for j, r in enumerate(rows):
-        if any_ok[j]:
-            kk = int(last[j])
-            a = int(R[j, kk])
-            tv = prob.t_val[a, g]
-            if not budget_aware or cum[r, kk] + tv <= prob.budget + _TOL:
-                e, t = int(prob.e_val[a, g]), float(tv)
-            else:
-                e, t = int(prob.e_fast[a, g]), float(prob.t_fast[a, g])
-            dec.routes[r, kk + 1:] = -1
-            dec.edges[r, kk:] = -1
-            dec.routes[r, kk + 1] = g
-            dec.edges[r, kk] = e
-            dec.length[r] = kk + 2
-            dec.time[r] = cum[r, kk] + t
-        else:
-            L = len(fn)
-            dec.routes[r, :] = -1
-            dec.edges[r, :] = -1
-            dec.routes[r, :L] = fn
-            dec.edges[r, :L - 1] = fe
-            dec.length[r] = L
-            dec.time[r] = float(prob.times[fe].sum()) if fe else np.inf
+    sel = np.flatnonzero(any_ok)
+    if sel.size:                          # vectorised over the closable rows
+        rr = rows[sel]
+        kk = last[sel]
+        a = R[sel, kk]
+        tv = prob.t_val[a, g]
+        usev = (cum[rr, kk] + tv <= prob.budget + _TOL) if budget_aware else np.ones(sel.size, dtype=bool)
+        e = np.where(usev, prob.e_val[a, g], prob.e_fast[a, g])
+        t = np.where(usev, tv, prob.t_fast[a, g])
+        col = np.arange(N)[None, :]
+        ar = np.arange(sel.size)
+        Rs = dec.routes[rr]
+        Rs[col > kk[:, None]] = -1
+        Rs[ar, kk + 1] = g
+        Es = dec.edges[rr]
+        Es[col >= kk[:, None]] = -1
+        Es[ar, kk] = e
+        dec.routes[rr] = Rs
+        dec.edges[rr] = Es
+        dec.length[rr] = kk + 2
+        dec.time[rr] = cum[rr, kk] + t
+    for j in np.flatnonzero(~any_ok).tolist():
+        r = rows[j]
+        L = len(fn)
+        dec.routes[r, :] = -1
+        dec.edges[r, :] = -1
+        dec.routes[r, :L] = fn
+        dec.edges[r, :L - 1] = fe
+        dec.length[r] = L
+        dec.time[r] = float(prob.times[fe].sum()) if fe else np.inf
 
 
 def route_costs(prob: Problem, dec: Decoded, objective: str, penalty: float) -> np.ndarray:
@@ -436,8 +478,12 @@ def _two_opt_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray):
     inner_b_t = cb_t[j] - cb_t[i]
     inner_f_p = cf_p[j] - cf_p[i]
     inner_b_p = cb_p[j] - cb_p[i]
-    dT = (T[r[i - 1], r[j]] + inner_b_t + T[r[i], r[j + 1]]) - (f_t[i - 1] + inner_f_t + f_t[j])
-    dP = (Pm[r[i - 1], r[j]] + inner_b_p + Pm[r[i], r[j + 1]]) - (f_p[i - 1] + inner_f_p + f_p[j])
+    n = T.shape[1]
+    x = r.take(i - 1) * n + r.take(j)           # flat pair indices (faster than 2-D fancy indexing)
+    y = r.take(i) * n + r.take(j + 1)
+    Tf, Pf = T.ravel(), Pm.ravel()
+    dT = (Tf.take(x) + inner_b_t + Tf.take(y)) - (f_t[i - 1] + inner_f_t + f_t[j])
+    dP = (Pf.take(x) + inner_b_p + Pf.take(y)) - (f_p[i - 1] + inner_f_p + f_p[j])
     return dT, dP, i, j
 
 
@@ -466,9 +512,9 @@ def _relocate_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray, TT: np.ndarra
     remT = T[pre, post] - T[pre, mid] - T[mid, post]
     remP = Pm[pre, post] - Pm[pre, mid] - Pm[mid, post]
     a, b = r[:-1], r[1:]
-    im_a, im_b = np.ix_(mid, a), np.ix_(mid, b)
-    insT = TT[im_a] + T[im_b] - T[a, b][None, :]          # (L-2, L-1)
-    insP = PT[im_a] + Pm[im_b] - Pm[a, b][None, :]
+    # (L-2, L-1) blocks [mid, a] / [mid, b] as a row take then a column take (3x faster than ix_)
+    insT = TT.take(mid, axis=0).take(a, axis=1) + T.take(mid, axis=0).take(b, axis=1) - T[a, b][None, :]
+    insP = PT.take(mid, axis=0).take(a, axis=1) + Pm.take(mid, axis=0).take(b, axis=1) - Pm[a, b][None, :]
     dT = remT[:, None] + insT
     dP = remP[:, None] + insP
     np.putmask(dT, _relocate_bad(L), np.inf)
@@ -497,8 +543,8 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_ad
         free = np.ones(N, dtype=bool)
         free[r] = False
         # (1) insertion of v between a_k and b_k
-        dT = T[a] + TT[b] - T[a, b][:, None]                     # (L-1, N)
-        dP = Pm[a] + PT[b] - Pm[a, b][:, None]
+        dT = T.take(a, axis=0) + TT.take(b, axis=0) - T[a, b][:, None]      # (L-1, N)
+        dP = Pm.take(a, axis=0) + PT.take(b, axis=0) - Pm[a, b][:, None]
         okm = free[None, :] & (dT <= slack) & (dP > 1e-12)
         if okm.any():
             ratio = np.where(okm, dP / np.maximum(dT, 1e-6), -np.inf)
@@ -510,8 +556,8 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_ad
         pre, mid, post = r[:-2], r[1:-1], r[2:]
         base_t = T[pre, mid] + T[mid, post]
         base_p = Pm[pre, mid] + Pm[mid, post]
-        rT = T[pre] + TT[post] - base_t[:, None]                     # (L-2, N)
-        rP = Pm[pre] + PT[post] - base_p[:, None]
+        rT = T.take(pre, axis=0) + TT.take(post, axis=0) - base_t[:, None]  # (L-2, N)
+        rP = Pm.take(pre, axis=0) + PT.take(post, axis=0) - base_p[:, None]
         okr = free[None, :] & (rT <= slack)
         d2 = _two_opt_deltas(T, Pm, r)
         dr = _relocate_deltas(T, Pm, r, TT, PT)
@@ -687,31 +733,46 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
     pick = mu / mu.sum() if mu.sum() > 0 else np.full(P, 1.0 / P)
     # roulette wheel on mu as a 8192-entry lookup table (quantisation 1/8192)
     roulette = np.minimum(np.searchsorted(np.cumsum(pick), (np.arange(8192) + 0.5) / 8192, side="right"), P - 1)
+    roulette = np.append(roulette, roulette[-1])     # index 8192: float32 rounding of u * 8192
     mrate = st.max_mutation * np.arange(P) / (P - 1)
     history = [float(cost[0])]
     best_cost, stall, it = float(cost[0]), 0, 0
     cols = np.arange(N)
     rows_new = np.arange(n_keep, P)              # the habitats replaced each generation
+    lam_n = lam[rows_new].astype(np.float32)[:, None]
+    mrate_n = mrate[rows_new].astype(np.float32)[:, None]
     ls_cache: dict = {}
     # decode bias per new habitat (improved method): a mix of greedy and exploratory decodes
     row_bias = st.bias * np.array(st.bias_mix)[np.arange(n_new) % len(st.bias_mix)]
     for it in range(1, st.iterations + 1):
         # migration into the non-elite habitats: SIV k of habitat i (rank i) immigrates with
         # probability lambda_i from an emigrant chosen by roulette on mu
-        lam_n = lam[rows_new][:, None]
-        mig = rng.random((n_new, N)) < lam_n
-        src = roulette[rng.integers(0, roulette.size, size=(n_new, N))]   # roulette on mu
-        newH = np.where(mig, H[src, cols[None, :]], H[rows_new])
+        # (float32 draws; the emigrant index is a lookup in the roulette table, the SIV gather a flat
+        # take; mutation values are drawn only for the mutating SIVs)
+        mig = rng.random((n_new, N), dtype=np.float32) < lam_n
+        src = roulette.take((rng.random((n_new, N), dtype=np.float32) * 8192.0).astype(np.intp))
+        src *= N
+        src += cols
+        newH = np.where(mig, H.take(src), H[n_keep:])
         if st.mutation_scope == "siv":
-            mut = rng.random((n_new, N)) < mrate[rows_new][:, None]
+            mut = rng.random((n_new, N), dtype=np.float32) < mrate_n
+            nm = np.count_nonzero(mut)
+            if nm:
+                newH[mut] = rng.uniform(-100.0, 100.0, size=nm)
         else:   # "habitat": a habitat mutates with probability m_k; then each SIV with prob 1/sqrt(N)
-            mut = (rng.random((n_new, 1)) < mrate[rows_new][:, None]) & (rng.random((n_new, N)) < 1.0 / math.sqrt(N))
-        newH = np.where(mut, rng.uniform(-100.0, 100.0, size=(n_new, N)), newH)
+            mh = np.flatnonzero(rng.random(n_new) < mrate[rows_new])
+            if mh.size:
+                sub = newH[mh]
+                mut = rng.random((mh.size, N), dtype=np.float32) < 1.0 / math.sqrt(N)
+                nm = np.count_nonzero(mut)
+                if nm:
+                    sub[mut] = rng.uniform(-100.0, 100.0, size=nm)
+                    newH[mh] = sub
         ndec = decode(prob, newH, improved, fastest, row_bias if improved else 0.0)
         ncost = route_costs(prob, ndec, st.objective, st.penalty)
         H = np.concatenate([H[:n_keep], newH])
         cost = np.concatenate([cost[:n_keep], ncost])
-        dec = _cat(_take(dec, np.arange(n_keep)), ndec)
+        dec = _cat(_head(dec, n_keep), ndec)
         order = np.argsort(cost, kind="stable")
         H, cost, dec = H[order], cost[order], _take(dec, order)
         if use_ls and (it % st.ls_every == 0 or it == st.iterations):
@@ -843,6 +904,11 @@ def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int,
 
 def _take(d: Decoded, idx: np.ndarray) -> Decoded:
     return Decoded(d.routes[idx], d.edges[idx], d.length[idx], d.time[idx], d.priority[idx], d.inv_rho[idx])
+
+
+def _head(d: Decoded, n: int) -> Decoded:
+    """The first ``n`` routes (views, no copy)."""
+    return Decoded(d.routes[:n], d.edges[:n], d.length[:n], d.time[:n], d.priority[:n], d.inv_rho[:n])
 
 
 def _cat(a: Decoded, b: Decoded) -> Decoded:

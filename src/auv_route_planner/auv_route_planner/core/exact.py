@@ -13,8 +13,9 @@ the target are already removed by :func:`build_problem`):
 
 Edges that cannot be on any feasible route (shortest time start->i + t_e + shortest time j->target
 > budget) are dropped before solving. Returns the optimum, or under the time limit the incumbent and
-HiGHS's proven dual bound (so every answer carries an optimality gap). The exact mode maximises
-priority only (no eq. 6 tie-break).
+HiGHS's proven dual bound (so every answer carries an optimality gap). Eq. 6 tie-break (among
+equal priority the route with the most time within the budget): a lexicographic second solve,
+see :func:`solve_exact`.
 """
 from __future__ import annotations
 
@@ -34,7 +35,11 @@ __all__ = ["ExactResult", "solve_exact"]
 @dataclass
 class ExactResult:
     """``nodes``/``edges`` (indices; empty when no incumbent), priority, time [s], proven upper
-    bound on the priority (inf when none), ``optimal`` (proven), ``status`` text, wall time [s]."""
+    bound on the priority (inf when none), ``optimal`` (proven), ``status`` text, wall time [s],
+    ``tie_break`` (eq. 6 second stage): ``"proven"`` (the route has the most time among the routes
+    of optimal priority), ``"incumbent"`` (the time limit stopped the second stage: best time found),
+    ``"skipped"`` (no time left or no proven priority optimum), ``"off"``; ``prove_time`` [s]: wall
+    time at which the priority optimum was proven (nan when not proven)."""
 
     nodes: list[int]
     edges: list[int]
@@ -44,10 +49,13 @@ class ExactResult:
     optimal: bool
     status: str
     wall_time: float
+    tie_break: str = "off"
+    prove_time: float = math.nan
 
 
 def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e-7,
-                formulation: str = "mtz") -> ExactResult:
+                formulation: str = "mtz", tie_break: bool | str = True,
+                tie_break_gap: float = 1e-4, tie_break_time: float | None = None) -> ExactResult:
     """Solve ``prob`` exactly (module docstring) within ``time_limit`` [s].
 
     ``formulation``: ``"cuts"`` solves the flow model without subtour constraints and
@@ -56,6 +64,22 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
     is a valid upper bound; when time runs out the s->t path part of the last solution is the
     incumbent). ``"mtz"`` (default) solves the complete MTZ model once (``"mtz-lifted"``: with the
     Desrochers-Laporte lifting; usually slower here).
+
+    ``tie_break`` (eq. 6: among equal priority, the route that uses the budget most fully; without
+    it HiGHS returns any optimal route). ``True`` / ``"lexicographic"`` (default): once the
+    priority optimum p* is proven, a second solve with ``sum rho_e x_e >= p*`` (minus 0.5 for
+    integral priorities, else a 1e-9 relative tolerance) maximises ``sum t_e x_e`` (still
+    <= T_available) to the relative gap ``tie_break_gap``, within ``tie_break_time`` [s] (default
+    max(0.5 s, 2x the first stage's time), never beyond ``time_limit``); its route
+    replaces the first one only when it is a simple path with at least p* and more time. The first
+    stage is the plain priority model, so incumbents and bounds under a time limit are unchanged;
+    ``prove_time`` is the wall time at which the priority optimum was proven.
+    ``"weighted"`` (integral priorities only, else lexicographic): one solve of
+    ``max sum rho_e x_e + (0.5 / T_available) sum t_e x_e``; the time term is below half a
+    priority unit, so it can never trade priority, and the route time is proven to within
+    ``tie_break_gap * T_available``. Cheaper when it proves (20 nodes: CPU median 0.29 s vs 0.70 s
+    lexicographic) but under a time limit HiGHS finds far worse incumbents (100-node Table 1
+    graph, 20 s: 111 vs 709), so it is not the default. ``False`` / ``"off"``: no tie-break.
     """
     t0 = time.perf_counter()
     g = prob.graph
@@ -127,11 +151,27 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
     # integral priorities: the optimum is proven once bound - incumbent < 1, so a relative gap of
     # 0.99 / (largest possible objective) is exact and lets HiGHS stop much earlier
     integral = bool(np.all(np.abs(rho - np.round(rho)) < 1e-9))
+    # eq. 6 with integral priorities: one solve of  max sum rho x + (0.5 / B) sum t x. The time term
+    # is < 0.5 (route time <= B), less than one priority unit, so it never trades priority; an
+    # absolute gap <= 0.5 * tie_break_gap proves the priority optimum and the route time to within
+    # tie_break_gap * B of the longest optimal route. (Non-integral priorities: lexicographic
+    # second solve below.)
+    mode = {True: "lexicographic", False: "off"}.get(tie_break, tie_break)
+    if mode not in ("lexicographic", "weighted", "off"):
+        raise ValueError(f"tie_break must be True/False, 'lexicographic', 'weighted' or 'off', got {tie_break!r}")
+    tie_break = mode != "off"
+    weighted = mode == "weighted" and integral
+    eps_t = 0.5 / B if weighted else 0.0
+    if weighted:
+        c[:K] -= eps_t * t
     if integral:
         top = float(np.sort(rho)[::-1][:max(1, N - 1)].sum())
         if top > 0:
-            mip_rel_gap = max(mip_rel_gap, 0.99 / max(top, 1.0))
+            # |objective| <= top + 0.5, so this relative gap bounds the absolute gap
+            mip_rel_gap = max(mip_rel_gap, (0.5 * tie_break_gap / (top + 0.5)) if weighted
+                              else 0.99 / max(top, 1.0))
     bound = math.inf
+    prove_time = math.nan
     best: tuple[list[int], list[int]] | None = None
     status = "time limit"
     optimal = False
@@ -152,33 +192,17 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
         if res.x is None:
             status = f"no incumbent ({res.message})"
             break
-        chosen = np.flatnonzero(res.x[:K] > 0.5)
-        nxt = {int(src[k]): int(k) for k in chosen}
-        nodes, edges = [s], []
-        while nodes[-1] != tgt and nodes[-1] in nxt and len(nodes) <= N:
-            k = nxt[nodes[-1]]
-            edges.append(int(e_idx[k]))
-            nodes.append(int(dst[k]))
+        nodes, edges, cycles = _path_and_cycles(res.x, K, src, dst, e_idx, s, tgt, N)
         if nodes[-1] == tgt:
-            pr = float(g.priority[edges].sum())
-            if best is None or pr > float(g.priority[best[1]].sum()):
+            pr = float(g.priority[edges].sum()) + eps_t * float(prob.times[edges].sum())
+            if best is None or pr > float(g.priority[best[1]].sum()) + eps_t * float(prob.times[best[1]].sum()):
                 best = (nodes, edges)
-        on_path = set(nodes)
-        cycles = []
-        left = {int(src[k]) for k in chosen} - on_path
-        while left:
-            v0 = left.pop()
-            cyc = [v0]
-            v = int(dst[nxt[v0]])
-            while v != v0 and v in nxt and len(cyc) <= N:
-                left.discard(v)
-                cyc.append(v)
-                v = int(dst[nxt[v]])
-            cycles.append(cyc)
         if not cycles:
             inc = float(g.priority[best[1]].sum()) if best is not None else -math.inf
             optimal = res.status == 0 or (integral and bound <= inc + 1e-9)
             status = "optimal" if optimal else "time limit (incumbent)"
+            if optimal:
+                prove_time = time.perf_counter() - t0
             break
         for cyc in cycles:          # GSEC: x(E(S)) <= y(S) - y_k, for each k in S
             S = set(cyc)
@@ -189,12 +213,82 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
         if res.status != 0:   # time limit hit with subtours: keep the path part as the incumbent
             status = "time limit (incumbent)"
             break
+    tb = "off" if not tie_break else "skipped"
+    if weighted and best is not None:
+        tb = "proven" if optimal and res.status == 0 else ("incumbent" if optimal else "skipped")
+    if tie_break and not weighted and optimal and best is not None:
+        # eq. 6, lexicographic second stage: keep priority >= p*, maximise the route time
+        p_star = float(g.priority[best[1]].sum())
+        t_best = float(prob.times[best[1]].sum())
+        p_tol = 0.5 if integral else 1e-9 * max(1.0, abs(p_star))
+        add(list(k_all), list(rho), p_star - p_tol, np.inf)
+        c2 = np.concatenate([-t, np.zeros(nv - K)])
+        # the second stage gets at most max(0.5 s, 2x the first stage's time) of the limit, so
+        # the tie-break cannot turn a 0.2 s proof into a full-time-limit answer
+        t_first = time.perf_counter() - t0
+        t_end = t0 + min(time_limit, t_first + (max(0.5, 2.0 * t_first) if tie_break_time is None
+                                                else tie_break_time))
+        while True:
+            remaining = t_end - time.perf_counter()
+            if remaining <= 1e-3:
+                break
+            A = coo_matrix((vals, (rows, cols)), shape=(r, nv)).tocsr()
+            res = milp(c2, integrality=integrality, bounds=Bounds(lb, ub),
+                       constraints=LinearConstraint(A, np.array(lo), np.array(hi)),
+                       options={"time_limit": remaining, "mip_rel_gap": tie_break_gap, "disp": False})
+            if res.x is None:
+                tb = "incumbent"
+                break
+            nodes2, edges2, cycles2 = _path_and_cycles(res.x, K, src, dst, e_idx, s, tgt, N)
+            if not cycles2:
+                if nodes2[-1] == tgt:
+                    p2 = float(g.priority[edges2].sum())
+                    t2 = float(prob.times[edges2].sum())
+                    if p2 >= p_star - 1e-9 * max(1.0, abs(p_star)) and t_best + 1e-9 < t2 <= B + 1e-9:
+                        best, t_best = (nodes2, edges2), t2
+                tb = "proven" if res.status == 0 else "incumbent"
+                break
+            for cyc in cycles2:      # the "cuts" formulation: same GSECs as above
+                S = set(cyc)
+                inner = [int(k) for k in k_all if int(src[k]) in S and int(dst[k]) in S]
+                for kk in cyc:
+                    add(inner + [K + v for v in cyc if v != kk],
+                        [1.0] * len(inner) + [-1.0] * (len(cyc) - 1), -np.inf, 0.0)
+            if res.status != 0:
+                tb = "incumbent"
+                break
     wall = time.perf_counter() - t0
     if best is None:
-        return ExactResult([], [], 0.0, 0.0, bound, False, status, wall)
+        return ExactResult([], [], 0.0, 0.0, bound, False, status, wall, tb, prove_time)
     nodes, edges = best
     prio = float(g.priority[edges].sum())
     if optimal:
         bound = prio
     return ExactResult(nodes, edges, prio, float(prob.times[edges].sum()), max(bound, prio), optimal,
-                       status, wall)
+                       status, wall, tb, prove_time)
+
+
+def _path_and_cycles(x: np.ndarray, K: int, src: np.ndarray, dst: np.ndarray, e_idx: np.ndarray,
+                     s: int, tgt: int, N: int) -> tuple[list[int], list[int], list[list[int]]]:
+    """Split a MILP solution into the start->target path (node / edge indices; it ends before the
+    target when the chosen edges do not reach it) and the disjoint cycles (node lists)."""
+    chosen = np.flatnonzero(x[:K] > 0.5)
+    nxt = {int(src[k]): int(k) for k in chosen}
+    nodes, edges = [s], []
+    while nodes[-1] != tgt and nodes[-1] in nxt and len(nodes) <= N:
+        k = nxt[nodes[-1]]
+        edges.append(int(e_idx[k]))
+        nodes.append(int(dst[k]))
+    on_path = set(nodes)
+    cycles = []
+    left = {int(src[k]) for k in chosen} - on_path
+    while left:
+        v0 = left.pop()
+        cyc = [v0]
+        v = int(dst[nxt[v0]])
+        while v != v0 and v in nxt and len(cyc) <= N:
+            left.discard(v)
+            cyc.append(v)
+            v = int(dst[nxt[v]])
+        cycles.append(cyc)
+    return nodes, edges, cycles
