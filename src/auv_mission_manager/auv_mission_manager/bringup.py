@@ -90,7 +90,7 @@ class NodeSpec:
 class NodeProcess:
     """A running node process whose combined stdout/stderr goes to ``<log_dir>/<label>.log``."""
 
-    def __init__(self, spec: NodeSpec, env: Mapping[str, str], log_dir: Path):
+    def __init__(self, spec: NodeSpec, env: Mapping[str, str], log_dir: Path, append: bool = False):
         self.spec = spec
         self.log_path = log_dir / f"{spec.label}.log"
         cmd = [str(executable_path(spec.package, spec.executable)), "--ros-args"]
@@ -110,7 +110,10 @@ class NodeProcess:
         for src, dst in spec.remaps.items():
             cmd += ["-r", f"{src}:={dst}"]
         self.command = cmd
-        self._log = open(self.log_path, "wb")
+        self._log = open(self.log_path, "ab" if append else "wb")
+        if append:
+            self._log.write(f"\n===== restart of '{spec.label}' =====\n".encode())
+            self._log.flush()
         self.popen = subprocess.Popen(
             cmd, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=dict(env), start_new_session=True,
@@ -146,6 +149,26 @@ class NodeProcess:
         self._log.close()
         return self.popen.poll()
 
+    def kill(self, sig: int = signal.SIGKILL, timeout: float = 10.0) -> int | None:
+        """Send ``sig`` once (SIGKILL: a crash; SIGTERM / SIGINT: a clean stop) to the node's
+        process group and wait up to ``timeout`` s for it to exit; SIGKILL follows when it has not.
+        Returns the exit code (negative signal number for a signal death)."""
+        if self.popen.poll() is None:
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(self.popen.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.popen.wait(5.0)
+        self._log.close()
+        return self.popen.poll()
+
 
 def node_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """The environment of every node process: one DDS domain, discovery on this machine only."""
@@ -174,6 +197,8 @@ class Bringup:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = node_environment(self.domain_id, env)
         self.processes: dict[str, NodeProcess] = {}
+        self.down: set[str] = set()          # labels stopped/killed on purpose (not checked)
+        self.restarts: dict[str, int] = {}   # label -> number of restarts
 
     def __enter__(self) -> "Bringup":
         try:
@@ -188,24 +213,58 @@ class Bringup:
         self.stop_all()
 
     def start(self, spec: NodeSpec) -> NodeProcess:
-        """Start (or restart) one node."""
+        """Start (or restart) one node; a restart appends to the node's log file."""
         old = self.processes.get(spec.label)
         if old is not None and old.alive():
             raise RuntimeError(f"node '{spec.label}' is already running")
-        proc = NodeProcess(spec, self.env, self.log_dir)
+        proc = NodeProcess(spec, self.env, self.log_dir, append=old is not None)
         self.processes[spec.label] = proc
+        self.down.discard(spec.label)
         return proc
 
     def stop(self, label: str) -> int | None:
+        """Stop one node cleanly (SIGINT, then SIGTERM, SIGKILL); it is no longer checked."""
+        self.down.add(label)
         return self.processes[label].stop()
+
+    def kill(self, label: str, sig: int = signal.SIGKILL, timeout: float = 10.0) -> int | None:
+        """Fault injection: send ``sig`` (default SIGKILL) to one node and wait for its exit
+        (see :meth:`NodeProcess.kill`); it is no longer checked by :meth:`check_alive` until
+        :meth:`restart`. Returns its exit code."""
+        if label not in self.processes:
+            raise KeyError(f"no node '{label}' (have {sorted(self.processes)})")
+        self.down.add(label)
+        return self.processes[label].kill(sig, timeout)
+
+    def restart(self, label: str, params: Mapping[str, Any] | None = None,
+                sig: int | None = None) -> NodeProcess:
+        """Restart one node: kill it first with ``sig`` when it still runs (None = a clean
+        :meth:`stop`), then start it again with its spec, ``params`` merged over the spec's
+        parameters (e.g. a slower solver). The log file is appended to."""
+        old = self.processes.get(label)
+        if old is None:
+            raise KeyError(f"no node '{label}' (have {sorted(self.processes)})")
+        if old.alive():
+            old.stop() if sig is None else old.kill(sig)
+        spec = old.spec
+        if params:
+            spec = NodeSpec(spec.package, spec.executable, spec.params_file, {**dict(spec.params), **dict(params)},
+                            spec.name, spec.namespace, spec.remaps)
+        self.restarts[label] = self.restarts.get(label, 0) + 1
+        return self.start(spec)
+
+    def pid(self, label: str) -> int:
+        """OS process id of a node (e.g. for its RSS)."""
+        return self.processes[label].popen.pid
 
     def stop_all(self) -> None:
         for proc in reversed(list(self.processes.values())):
             proc.stop()
 
     def check_alive(self, labels: Iterable[str] | None = None) -> None:
-        """Raise :class:`NodeDied` for the first expected node that is not running."""
-        for label in (labels if labels is not None else self.processes):
+        """Raise :class:`NodeDied` for the first expected node that is not running (nodes
+        stopped or killed on purpose are not expected unless named in ``labels``)."""
+        for label in (labels if labels is not None else [k for k in self.processes if k not in self.down]):
             proc = self.processes[label]
             if not proc.alive():
                 raise NodeDied(label, proc.popen.returncode, proc.last_lines())
