@@ -1,7 +1,9 @@
 """obstacle_estimator: Kalman multi-target tracker over ``sonar/contacts``.
 
 Publishes ``obstacles/tracks`` (ObstacleTracks with the drop counters; one message per processed
-ping, or at most ``max_tracks_rate`` Hz of wall time), ``obstacles/markers`` (MarkerArray, at most ``marker_rate`` Hz of wall time) and
+ping, or at most ``max_tracks_rate`` Hz of wall time; while the sonar is silent, once per wall
+second, the tracks predicted to now with their grown covariance, after deleting those past
+``max_coast_time`` / ``max_position_sigma``), ``obstacles/markers`` (MarkerArray, at most ``marker_rate`` Hz of wall time) and
 ``diagnostics`` (1 Hz wall time, every EstimatorStats counter).
 """
 
@@ -108,6 +110,9 @@ class ObstacleEstimatorNode(Node):
                                  callback_group=group)
         self.create_timer(1.0, self._on_diag, callback_group=group,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._last_ping_wall = time.monotonic()
+        self.create_timer(1.0, self._on_silence, callback_group=group,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_contacts(self, msg: SonarContacts) -> None:
         try:
@@ -119,6 +124,7 @@ class ObstacleEstimatorNode(Node):
                                           throttle_duration_sec=5.0)
                 return
             wall = time.monotonic()
+            self._last_ping_wall = wall
             if self.tracks_period == 0.0 or wall - self._last_tracks >= self.tracks_period:
                 self._last_tracks = wall
                 tracks = self.manager.tracks(confirmed_only=not self.publish_tentative)
@@ -129,6 +135,22 @@ class ObstacleEstimatorNode(Node):
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.callback_errors += 1
             self.get_logger().error(f"contacts callback failed: {exc}", throttle_duration_sec=5.0)
+
+    def _on_silence(self) -> None:
+        """Sonar silent for a wall second: age the tracks to now (growing keep-out, expiry past
+        max_coast_time / max_position_sigma) and publish them, so the planners see the coasting."""
+        try:
+            now = self.get_clock().now().nanoseconds * 1e-9
+            if time.monotonic() - self._last_ping_wall < 1.0 or now <= 0 or not len(self.manager):
+                return
+            deleted = self.manager.expire(now)
+            if deleted:
+                self.get_logger().info(f"sonar silent: {deleted} track(s) expired")
+            tracks = self.manager.tracks(confirmed_only=not self.publish_tentative, t=now)
+            self.tracks_pub.publish(tracks_to_msg(tracks, self.manager.stats, self.frame))
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.callback_errors += 1
+            self.get_logger().error(f"silence check failed: {exc}", throttle_duration_sec=5.0)
 
     def _on_diag(self) -> None:
         try:

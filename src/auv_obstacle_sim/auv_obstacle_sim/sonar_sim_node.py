@@ -103,6 +103,12 @@ class SonarSimNode(Node):
         d("max_odom_age", 60.0, ParameterDescriptor(
             description="no pings when the last odometry is older than this [s]",
             floating_point_range=_fr(0.0, 1e6)))
+        d("history_window", 600.0, ParameterDescriptor(
+            description="ground-truth history kept behind now; 0 = all (memory of long runs) [s]",
+            floating_point_range=_fr(0.0, 1e9)))
+        d("retire_after", 43200.0, ParameterDescriptor(
+            description="obstacles placed longer ago than this are removed from the world; 0 = never [s]",
+            floating_point_range=_fr(0.0, 1e9)))
         d("publish_ground_truth", True, ParameterDescriptor(description="publish sonar/ground_truth (bool)"))
         d("frame_id", "sonar", ParameterDescriptor(description="sonar frame id of the contacts"))
         d("world_frame_id", "map", ParameterDescriptor(description="world frame id (NED)"))
@@ -116,6 +122,8 @@ class SonarSimNode(Node):
         self.speed = float(g("vehicle_speed"))
         self.max_pings = int(g("max_pings_per_cycle"))
         self.max_odom_age = float(g("max_odom_age"))
+        self.history_window = float(g("history_window"))
+        self.retire_after = float(g("retire_after"))
         self.publish_truth = bool(g("publish_ground_truth"))
         self.frame_id, self.world_frame = str(g("frame_id")), str(g("world_frame_id"))
         self.rng = np.random.default_rng(int(g("seed")))
@@ -135,7 +143,7 @@ class SonarSimNode(Node):
         self.vel = np.zeros(3)
         self._last_truth_wall = 0.0
         self.counts = {"pings": 0, "odom_dropped": 0, "routes": 0, "routes_dropped": 0,
-                       "pings_skipped": 0}
+                       "pings_skipped": 0, "obstacles_retired": 0}
         group = MutuallyExclusiveCallbackGroup()
         self.contacts_pub = self.create_publisher(SonarContacts, "sonar/contacts", SENSOR_QOS)
         self.truth_pub = self.create_publisher(ObstacleTracks, "sonar/ground_truth", RELIABLE_QOS)
@@ -195,6 +203,11 @@ class SonarSimNode(Node):
 
     def _on_diag(self) -> None:
         try:
+            now = self._now()
+            if now > 0:   # bounded memory in long runs; a scenario file's obstacles are never retired
+                keep = now - self.history_window if self.history_window > 0 else -math.inf
+                retire = now - self.retire_after if self.retire_after > 0 and not self.scenario_file else None
+                self.counts["obstacles_retired"] += self.world.forget_before(keep, retire)
             if time.monotonic() - self._last_truth_wall > 0.9:
                 self._publish_truth(max(self._now(), 0.0))   # also when no clock/odom runs
             vals = dict(self.counts)

@@ -29,6 +29,8 @@
     radius_sigma_per_m: 0.005             # [m/m] radius estimate noise growth, [0, 1]
     max_pings_per_cycle: 50               # [-] most pings generated per callback when the clock jumps, [1, 10000]
     max_odom_age: 60.0                    # [s] no pings with older odometry, [0, 1e6]
+    history_window: 600.0                 # [s] ground-truth history kept behind now; 0 = all (bounded memory), [0, 1e9]
+    retire_after: 43200.0                 # [s] per-leg obstacles placed longer ago are removed; 0 = never, [0, 1e9]
     publish_ground_truth: true            # [bool] publish sonar/ground_truth (tests/evaluation only)
     frame_id: sonar                       # [frame] sonar frame of the contacts (FLU at base_link)
     world_frame_id: map                   # [frame] world frame (NED)

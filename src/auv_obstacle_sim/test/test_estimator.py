@@ -301,3 +301,20 @@ def test_to_field_caps_the_sigma_growth_for_planning():
     raw = ObstacleField.from_tracks(**tr.from_tracks_kwargs())
     assert raw.sigma(500.0)[0] > 5 * f.sigma(500.0)[0]
     assert _m.isinf(tr.to_field(sigma_horizon=_m.inf).sigma_horizon[0])
+
+
+def test_expire_ages_tracks_without_pings_and_counts_missed_ping_ids():
+    tm = _established()                      # pings 1..20 (ids 0..19), one confirmed track
+    assert len(tm) == 1 and tm.stats.pings_missed == 0
+    cfg = tm.config
+    assert tm.expire(20.0 + 0.5 * cfg.max_coast_time) == 0 and len(tm) == 1   # coasting, kept
+    grown = tm.tracks(t=20.0 + 0.5 * cfg.max_coast_time).covariance[0, 0, 0]
+    assert grown > tm.tracks().covariance[0, 0, 0]                             # keep-out grows
+    assert tm.expire(21.0 + cfg.max_coast_time) == 1 and len(tm) == 0
+    assert tm.stats.tracks_deleted == 1
+    assert tm.expire(float("nan")) == 0
+    # ping ids: 19 was the last; 23 means 3 lost; a lower id (sonar restart) counts nothing
+    tm.process(_manual_ping(200.0, [[60.0, 10.0, 50.0]], ping_id=23))
+    assert tm.stats.pings_missed == 3 and tm.stats.pings_dropped == 0
+    tm.process(_manual_ping(201.0, [[60.0, 10.0, 50.0]], ping_id=0))
+    assert tm.stats.pings_missed == 3

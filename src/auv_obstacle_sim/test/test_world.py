@@ -130,3 +130,23 @@ def test_sonar_simulation_places_each_leg_once_and_pings_on_a_grid():
     assert [p.stamp for p in batch] == [10.5, 11.0, 11.5, 12.0]
     assert batch[-1].sensor_pose.position[0] == pytest.approx(START[0] + 3.0 * 1.8)
     assert [p.ping_id for p in batch] == [0, 1, 2, 3]
+
+
+def test_forget_before_bounds_memory_keeps_recent_truth_and_retires_old_obstacles():
+    a = World.from_seed("moving", 3, [0, 0, 40], [3000, 0, 40], n=6)
+    b = World.from_seed("moving", 3, [0, 0, 40], [3000, 0, 40], n=6)
+    a.add_leg([3000, 0, 40], [3000, 3000, 40], "moving", 4, depart_time=5000.0)
+    b.add_leg([3000, 0, 40], [3000, 3000, 40], "moving", 4, depart_time=5000.0)
+    for t in np.arange(0.0, 20000.0, 7.0):     # a long run, trimmed as the sonar node does
+        a.truth_at(float(t))
+        a.forget_before(float(t) - 600.0)
+    kept = [body.n - body.k0 for body in a._bodies]
+    assert max(kept) < 600 + 64 + 256          # window + trim block + one allocation chunk
+    recent = a.truth_at(19990.0)
+    assert np.array_equal(recent.positions, b.truth_at(19990.0).positions)   # same history as untrimmed
+    # older than the window: the first kept state, never an error
+    assert np.all(np.isfinite(a.truth_at(100.0).positions))
+    assert a.forget_before(20000.0, retire_before=1000.0) == 6 and len(a) == 4
+    assert a.next_id() == 11                   # ids are never reused after retirement
+    with pytest.raises(ValueError):
+        a.forget_before(float("nan"))

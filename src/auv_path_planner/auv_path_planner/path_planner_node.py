@@ -35,6 +35,10 @@ from .conversions import (markers_for, point_to_array, result_to_path, result_to
 from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, plan_path
 
+#: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
+SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
 _F, _I, _B, _S = "float", "int", "bool", "str"
 _MAX_COORD = 1e7                 # [m] larger |start|/|goal| coordinates are rejected
 _MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 seconds)
@@ -174,7 +178,8 @@ class PathPlannerNode(Node):
         self.plans = 0
         self.replans = 0
         self.last_planning_time = float("nan")
-        self.create_service(PlanPath, "plan_path", self._on_plan, callback_group=self._plan_group)
+        self.create_service(PlanPath, "plan_path", self._on_plan, qos_profile=SERVICE_QOS,
+                            callback_group=self._plan_group)
         self.create_timer(5.0, self._publish_diagnostics, callback_group=self._sub_group)
         self._timer = None
         if self.cfg.replan_checks:

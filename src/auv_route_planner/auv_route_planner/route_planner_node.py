@@ -36,6 +36,10 @@ from .conversions import fill_response, graph_markers, request_from_msg, route_m
 from .core.graph import GraphError, WaypointGraph, load_geojson
 from .core.planner import PlannerConfig, RouteResult, RouteStatus, plan_route
 
+#: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
+SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
 _F, _I, _S = "float", "int", "str"
 
 #: name, default, type, description (with unit), range
@@ -118,7 +122,8 @@ class RoutePlannerNode(Node):
         self.pub_route = self.create_publisher(Route, "route", _LATCHED)
         self.pub_graph_markers = self.create_publisher(MarkerArray, "route_planner/graph_markers", _LATCHED)
         self.pub_route_markers = self.create_publisher(MarkerArray, "route_planner/route_markers", _LATCHED)
-        self.srv = self.create_service(PlanRoute, "plan_route", self._on_plan, callback_group=self._cb_plan)
+        self.srv = self.create_service(PlanRoute, "plan_route", self._on_plan, qos_profile=SERVICE_QOS,
+                                       callback_group=self._cb_plan)
         introspection = str(g["service_introspection"])
         if introspection not in _INTROSPECTION:
             raise ValueError(f"parameter service_introspection must be one of {sorted(_INTROSPECTION)}, "

@@ -153,6 +153,8 @@ class EstimatorStats:
     pings_future: int = 0            # stamp later than now + future_tolerance
     pings_oversized: int = 0         # more contacts than max_contacts_per_ping
     pings_malformed: int = 0         # non-finite stamp/pose, arrays of different lengths
+    pings_missed: int = 0            # gaps in ping_id between processed pings (lost in transport;
+                                     # not dropped here, so not in pings_dropped)
     contacts_processed: int = 0
     contacts_nonfinite: int = 0      # NaN/inf in any field
     contacts_bad_range: int = 0      # range <= 0 or > max_contact_range
@@ -299,6 +301,7 @@ class TrackManager:
         self._tracks: list[_Track] = []
         self._next_id = 1
         self._last_stamp: float | None = None
+        self._last_ping_id: int | None = None
         self._gate = self.config.gate
         self._h = np.hstack([np.eye(3), np.zeros((3, 3))])
 
@@ -380,6 +383,13 @@ class TrackManager:
         stamp = float(ping.stamp)
         idx = self._valid_contacts(ping)
         self._last_stamp = stamp
+        try:
+            pid = int(ping.ping_id)
+        except (TypeError, ValueError):
+            pid = None
+        if pid is not None and self._last_ping_id is not None and pid > self._last_ping_id + 1:
+            s.pings_missed += pid - self._last_ping_id - 1   # a lower id: the sonar restarted
+        self._last_ping_id = pid
         s.pings_processed += 1
         if np.asarray(ping.range).size == 0:
             s.pings_empty += 1
@@ -527,6 +537,23 @@ class TrackManager:
         return True
 
     # ------------------------------------------------------------------ output
+    def expire(self, now: float) -> int:
+        """Delete the tracks that coasted past ``max_coast_time`` or whose position sigma,
+        predicted to ``now`` [s], exceeds ``max_position_sigma``: the ageing a silent sonar
+        gives no ping to trigger. Counted in ``tracks_deleted``; returns the number deleted."""
+        if not self._tracks or now is None or not math.isfinite(now):
+            return 0
+        cfg = self.config
+        arr = self.tracks(t=now)                 # every track, in order, predicted to now
+        sig = np.sqrt(np.maximum(np.max(np.diagonal(arr.covariance[:, :3, :3], axis1=1, axis2=2),
+                                        axis=1), 0.0))
+        keep = [tr for tr, sg in zip(self._tracks, sig)
+                if not (arr.t_ref - tr.t_update > cfg.max_coast_time or sg > cfg.max_position_sigma)]
+        deleted = len(self._tracks) - len(keep)
+        self._tracks = keep
+        self.stats.tracks_deleted += deleted
+        return deleted
+
     @property
     def last_stamp(self) -> float | None:
         """Stamp [s] of the last processed ping (None before the first)."""

@@ -15,8 +15,9 @@ mission seconds:
   the spread of the drift is proportional to the current magnitude.
 
 The world steps on a fixed grid of ``step`` seconds per obstacle starting at its ``t0`` and keeps
-the whole history, so ``truth_at(t)`` is deterministic for a seed whatever the order and spacing
-of the queries (positions are interpolated linearly between grid points). Before ``t0`` an
+the history, so ``truth_at(t)`` is deterministic for a seed whatever the order and spacing of the
+queries (positions are interpolated linearly between grid points). A long run bounds its memory
+with :meth:`World.forget_before` (history older than a window dropped, old obstacles retired). Before ``t0`` an
 obstacle is extrapolated backwards along its mean velocity (no noise). Every obstacle has its own
 random stream spawned from the world's generator when it is added (determinism does not depend
 on when the world is queried).
@@ -112,9 +113,12 @@ class Truth:
 
 
 class _Body:
-    """One obstacle's ground-truth history on its own time grid t0 + k * step."""
+    """One obstacle's ground-truth history on its own time grid t0 + k * step.
 
-    __slots__ = ("spec", "rng", "step", "dv", "pos", "rad", "n")
+    Grid points ``k0 .. n-1`` are kept (``pos[k - k0]``); :meth:`forget` drops the older ones.
+    """
+
+    __slots__ = ("spec", "rng", "step", "dv", "pos", "rad", "n", "k0")
 
     def __init__(self, spec: ObstacleSpec, rng: np.random.Generator, step: float) -> None:
         self.spec = spec
@@ -129,6 +133,7 @@ class _Body:
         self.pos[0] = spec.position
         self.rad[0] = self._draw_radius(1)[0]
         self.n = 1
+        self.k0 = 0
 
     def _draw_radius(self, k: int) -> np.ndarray:
         s = self.spec
@@ -154,20 +159,33 @@ class _Body:
         # and floating-point sums) does not depend on the order or spacing of the queries
         while self.n <= k_needed:
             k = chunk - ((self.n - 1) % chunk)
-            if self.n + k > len(self.pos):
+            i = self.n - self.k0                 # array index of grid point n
+            if i + k > len(self.pos):
                 grow = max(len(self.pos), k)
                 self.pos = np.concatenate([self.pos, np.empty((grow, 3))])
                 self.rad = np.concatenate([self.rad, np.empty(grow)])
-            p0 = self.pos[self.n - 1]
+            p0 = self.pos[i - 1]
             if static:
                 inc = np.zeros((k, 3))
             else:
                 v = self.mean_velocity(p0, current)
                 inc = v * self.step + s.position_sigma_rate * math.sqrt(self.step) \
                     * self.rng.standard_normal((k, 3))
-            self.pos[self.n:self.n + k] = p0 + np.cumsum(inc, axis=0)
-            self.rad[self.n:self.n + k] = self._draw_radius(k)
+            self.pos[i:i + k] = p0 + np.cumsum(inc, axis=0)
+            self.rad[i:i + k] = self._draw_radius(k)
             self.n += k
+
+    def forget(self, k_keep: int) -> None:
+        """Drop grid points older than ``k_keep`` (the last generated point is always kept)."""
+        k_keep = min(int(k_keep), self.n - 1)
+        if k_keep <= self.k0:
+            return
+        keep = self.n - k_keep
+        cap = max(256, 2 * keep)
+        pos, rad = np.empty((cap, 3)), np.empty(cap)
+        pos[:keep] = self.pos[k_keep - self.k0:self.n - self.k0]
+        rad[:keep] = self.rad[k_keep - self.k0:self.n - self.k0]
+        self.pos, self.rad, self.k0 = pos, rad, k_keep
 
     def state(self, t: float, current: CurrentField | None) -> tuple[np.ndarray, np.ndarray, float]:
         s = self.spec
@@ -178,8 +196,11 @@ class _Body:
         k = int(math.floor(u))
         self.extend(k + 1, current)
         f = u - k
-        p = (1.0 - f) * self.pos[k] + f * self.pos[k + 1]
-        return p, self.mean_velocity(p, current), float(self.rad[k])
+        if k < self.k0:                          # older than the kept history: its first point
+            k, f = self.k0, 0.0
+        i = k - self.k0
+        p = (1.0 - f) * self.pos[i] + f * self.pos[i + 1]
+        return p, self.mean_velocity(p, current), float(self.rad[i])
 
 
 class World:
@@ -295,6 +316,22 @@ class World:
         return Truth(float(t), pos, vel, rad,
                      np.array([int(b.spec.kind) for b in bodies], dtype=np.int64),
                      np.array([b.spec.obstacle_id for b in bodies], dtype=np.int64))
+
+    def forget_before(self, t: float, retire_before: float | None = None) -> int:
+        """Bound the memory of a long run: drop each obstacle's history older than ``t`` [s]
+        (a later :meth:`truth_at` of an older time returns the first kept state) and, when
+        ``retire_before`` is given, remove the obstacles placed (``t0``) before it. Returns the
+        number of obstacles removed."""
+        if math.isnan(t):
+            raise ValueError("World.forget_before: t must not be NaN")
+        n0 = len(self._bodies)
+        if retire_before is not None and math.isfinite(retire_before):
+            self._bodies = [b for b in self._bodies if b.spec.t0 >= retire_before]
+        for b in self._bodies if math.isfinite(t) else ():
+            k = int(math.floor((t - b.spec.t0) / self.step)) - 1
+            if k > b.k0 + 64:                    # in blocks, not at every call
+                b.forget(k)
+        return n0 - len(self._bodies)
 
     def prior_field(self, **kwargs) -> ObstacleField:
         """The planner's prior model of the world's obstacles (``ObstacleField.from_specs``)."""
