@@ -429,6 +429,8 @@ class MissionStateMachine:
         self._expected_sum = 0.0         # sum of expected times of the flown legs [s]
         self._route_slack = math.nan     # unused time [s] of the current route when it was accepted
         self.reclaims = 0
+        self.route_outages = 0           # route calls that timed out / failed while a route was kept
+        self.path_outages = 0            # plan_path calls unanswered (path planner down): vehicle held
         self._reclaiming = False         # the pending route call is a reclaim (keep the route on failure)
         self.reason = ""
         self.message = ""
@@ -736,6 +738,50 @@ class MissionStateMachine:
                    f"requesting a path from there")
         return self._request_path(eid, a, b)
 
+    def _still_valid_rest(self) -> int | None:
+        """Index of the next leg of the current route when its rest can still be flown from the
+        current waypoint (no blocked edge, fits the remaining time with the path waits, no
+        on-time termination due), else None."""
+        r = self.route
+        if r is None or self.diverting:
+            return None
+        if self.leg + 1 < len(r.edge_ids) and r.node_ids[self.leg + 1] == self.current:
+            nxt = self.leg + 1
+        elif r.node_ids[self.leg] == self.current:
+            nxt = self.leg
+        else:
+            return None
+        rest_edges = r.edge_ids[nxt:]
+        if not rest_edges or any(e in self.blocked_edges for e in rest_edges):
+            return None
+        rem = self.remaining
+        rest = dec.rest_of_route_time(r.leg_times, nxt) + len(rest_edges) * self.path_delay
+        fastest = self._fastest(self.current)[0]
+        if not math.isfinite(fastest) or dec.must_divert(rem, fastest, self.config.divert_margin) \
+                or not dec.route_fits(rest, rem):
+            return None
+        return nxt
+
+    def _path_planner_down(self, eid: int, a: int, b: int, why: str) -> list[Command]:
+        """plan_path went unanswered (the path planner is down or late): no leg is flown without
+        a checked path, so the vehicle holds at waypoint ``a`` and the path is asked again; the
+        mission fails with the reason once the destination no longer fits the remaining time."""
+        assert self.route is not None
+        self.path_outages += 1
+        self.log.paths.append(PathCallRow(
+            route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
+            violation=math.nan, cost=math.nan, cpu_time=0.0, planned_flight_time=math.nan,
+            expected_time=float(self.route.leg_times[self.leg]), valid=False, divert=self.diverting))
+        rem = self.remaining
+        fastest = self._fastest(self.current)[0]
+        if not math.isfinite(fastest) or fastest > rem:
+            return self._fail(f"path planner not answering ({why}) while holding at waypoint {a}: the "
+                              f"destination no longer fits (fastest {fastest:.1f} s > remaining {rem:.1f} s)")
+        cmds = self._request_path(eid, a, b)
+        self._note(f"path planner not answering ({why}): holding at waypoint {a}, no leg flown "
+                   f"without a checked path; asking again ({self.path_outages} unanswered)")
+        return cmds
+
     def _path_usable(self, ev: PathAnswer) -> bool:
         """A path answer can be flown: collision free, or on the last attempt for the leg a
         violation within ``accept_violation``."""
@@ -813,6 +859,18 @@ class MissionStateMachine:
             rest_priority = float(sum(float(self.graph.priority[k]) for k in rest if self.graph.has_task[k]))
             if float(r.priority) < rest_priority:
                 problem = f"priority {r.priority:.1f} below the current route's rest {rest_priority:.1f}"
+        if problem is not None and not reclaim and ev.error_code != 0 and self.state == State.REPLANNING:
+            keep = self._still_valid_rest()
+            if keep is not None:
+                # the route planner is down or late: the current route still fits, keep flying it
+                # (the next waypoint decision asks the planner again)
+                self.route_outages += 1
+                row.reason = f"{req.reason}; kept the current route: {problem}"
+                self.leg = keep
+                cmds = self._next_leg()
+                self._note(f"route call {req.call_no} failed ({problem}); the current route still fits "
+                           f"the remaining {rem:.1f} s: keep flying it")
+                return cmds
         if problem is not None and reclaim and self.route is not None:
             # a reclaim that does not help: keep flying the current route (it still fits)
             row.reason = f"{req.reason}; kept the current route: {problem}"
@@ -857,6 +915,8 @@ class MissionStateMachine:
                 violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
                 planned_flight_time=float(p.flight_time), expected_time=float(self.route.leg_times[self.leg]),
                 valid=bool(p.valid), divert=self.diverting))
+        if ev.error_code == ERR_TIMEOUT and p is None:
+            return self._path_planner_down(eid, a, b, ev.message)
         if not usable:
             why = ev.message or ("no collision-free path" if p is not None else f"error {ev.error_code}")
             if self._attempt < self.config.path_retries:
