@@ -13,6 +13,8 @@
    (wall time, target <= 90 s) and the plan_route service round trip excluding planning time
    (client-side request->response minus the planner's reported planning_time; target p99 <= 10 ms).
 
+``--ros-missions N`` runs N missions (seeds 1..N) through the ROS graph with the main job's own
+driver ``mission_sim.run_ros_mission`` (~75 s wall each at 200x; the default is 1).
 Never fails on timing. ``--quick``: 3 missions with reduced planner settings, no ROS mission.
 """
 from __future__ import annotations
@@ -27,16 +29,20 @@ from pathlib import Path
 import numpy as np
 
 
-def offline_study(n: int, quick: bool) -> list[dict]:
+def offline_study(n: int, quick: bool, first_seed: int = 1, safety: bool = False) -> list[dict]:
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO, hindsight_optimum, load_mission_graph, run_offline_mission
     from auv_mission_manager.mission_sim import default_graph_file
 
-    sc = replace(DEFAULT_SCENARIO, graph_file=default_graph_file())
+    # a generous route-planner wall-time limit: on a loaded machine the default 5 s cuts the BBO
+    # short (worse routes, and the same seed no longer gives the same mission)
+    sc = replace(DEFAULT_SCENARIO, graph_file=default_graph_file(), route_time_limit=60.0)
+    if safety:     # offline safety stops: only collision-free paths flown, hold / retreat otherwise
+        sc = replace(sc, safety_stops=True, accept_violation=0.0)
     if quick:
         sc = replace(sc, route_population=60, route_iterations=80, path_population=30, path_iterations=40)
     graph = load_mission_graph(sc)
     rows = []
-    for seed in range(1, n + 1):
+    for seed in range(first_seed, first_seed + n):
         r = run_offline_mission(sc, graph=graph, seed=seed)
         s = r.summary()
         h = hindsight_optimum(graph, sc, r.measured, time_limit=2.0 if quick else 6.0)
@@ -45,13 +51,14 @@ def offline_study(n: int, quick: bool) -> list[dict]:
         rows.append(s)
         print(f"  mission {seed:2d}: {'ok ' if s['success'] else 'FAIL'} remaining {s['remaining_time']:7.1f} s  "
               f"priority {s['priority']:6.1f} / hindsight {h['priority']:6.1f} (bound {h['bound']:.1f})  "
-              f"replans {s['replans']}  true-collision steps {s['collision_steps']}  wall {s['wall_time']:.1f} s",
-              flush=True)
+              f"replans {s['replans']}  true-collision steps {s['collision_steps']}  holds {s.get('holds', 0)}  "
+              f"evasions {s.get('evasions', 0)}  wall {s['wall_time']:.1f} s  {s['reason'][:70]}", flush=True)
     return rows, graph, sc
 
 
-def ros_checks(sc, graph, quick: bool) -> dict:
-    """One ROS mission + route-service round trip; {} when the graph cannot run here."""
+def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
+    """``ros_missions`` missions through the ROS graph (``mission_sim.run_ros_mission``, the main
+    job's own driver, seeds 1..N) + the route-service round trip; {} when the graph cannot run."""
     out: dict = {}
     try:
         from auv_mission_manager.bringup import Bringup, DomainClaim, NodeSpec, executable_path
@@ -105,15 +112,25 @@ def ros_checks(sc, graph, quick: bool) -> dict:
         out["rt_error"] = str(exc)
     if quick:
         return out
-    # one mission through the node graph
-    try:
-        from auv_mission_manager.mission_sim import run_ros_mission
-        with DomainClaim() as dom:
-            s, log, _ = run_ros_mission(replace(sc, seed=1), graph, gfile, tmp / "ros_mission", 200.0, dom.id, quiet=True)
-        out.update(ros_success=s["success"], ros_wall=s["wall_time"], ros_remaining=s["remaining_time"],
-                   ros_reason=s["reason"], ros_replans=s["replans"])
-    except Exception as exc:  # noqa: BLE001
-        out["ros_error"] = f"{type(exc).__name__}: {exc}"
+    # missions through the node graph, by the main job's driver (no copy of it here)
+    from auv_mission_manager.mission_sim import run_ros_mission
+    runs = []
+    for seed in range(1, max(int(ros_missions), 1) + 1):
+        try:
+            with DomainClaim() as dom:
+                s, log, _ = run_ros_mission(replace(sc, seed=seed), graph, gfile, tmp / f"ros_mission_{seed}",
+                                            200.0, dom.id, quiet=True)
+            runs.append(s)
+            print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
+                  f"{s['remaining_time']:.1f} s, replans {s['replans']}, wall {s['wall_time']:.1f} s", flush=True)
+        except Exception as exc:  # noqa: BLE001
+            out.setdefault("ros_error", f"seed {seed}: {type(exc).__name__}: {exc}")
+    if runs:
+        out.update(ros_runs=len(runs), ros_success=sum(bool(r["success"]) for r in runs),
+                   ros_wall=float(np.mean([r["wall_time"] for r in runs])),
+                   ros_wall_max=float(np.max([r["wall_time"] for r in runs])),
+                   ros_remaining=float(np.mean([r["remaining_time"] for r in runs])),
+                   ros_reason=runs[-1]["reason"], ros_replans=float(np.mean([r["replans"] for r in runs])))
     return out
 
 
@@ -122,16 +139,21 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--missions", type=int, default=None)
     ap.add_argument("--no-ros", action="store_true")
+    ap.add_argument("--first-seed", type=int, default=1, help="offline study seeds first..first+N-1")
+    ap.add_argument("--safety", action="store_true",
+                    help="offline safety stops (safety_stops=True, accept_violation=0)")
+    ap.add_argument("--ros-missions", type=int, default=1,
+                    help="missions through the ROS graph (seeds 1..N, ~75 s wall each at 200x)")
     a = ap.parse_args(argv)
     n = a.missions or (3 if a.quick else 10)
     t0 = time.perf_counter()
     print(f"bench_mission: offline study, {n} missions{' (quick settings)' if a.quick else ''}", flush=True)
-    rows, graph, sc = offline_study(n, a.quick)
+    rows, graph, sc = offline_study(n, a.quick, a.first_seed, a.safety)
     ok = [r for r in rows if r["success"] and r["remaining_time"] >= 0]
     rem = np.array([r["remaining_time"] for r in rows])
     ratios = np.array([r["priority"] / r["hindsight_priority"] if r["hindsight_priority"] > 0 else math.nan for r in rows])
     bound_ratios = np.array([r["priority"] / r["hindsight_bound"] if r["hindsight_bound"] and math.isfinite(r["hindsight_bound"]) and r["hindsight_bound"] > 0 else math.nan for r in rows])
-    res = {} if a.no_ros else ros_checks(sc, graph, a.quick)
+    res = {} if a.no_ros else ros_checks(sc, graph, a.quick, a.ros_missions)
     print()
     print(f"{'figure':<58} {'measured':>14} {'target / baseline':>26}")
     print("-" * 100)
@@ -146,6 +168,11 @@ def main(argv=None) -> int:
     print(f"{'mean planning CPU per mission [s] (route + path)':<58} "
           f"{np.mean([r['cpu_route'] + r['cpu_path'] for r in rows]):14.2f} {'paper ~380 s':>26}")
     print(f"{'missions with a true collision (ground truth)':<58} {sum(r['collision_steps'] > 0 for r in rows):14d} {'0':>26}")
+    print(f"{'  true-collision steps, all missions':<58} {sum(r['collision_steps'] for r in rows):14d} {'0':>26}")
+    print(f"{'mean holds / evasions per mission (offline safety stops)':<58} "
+          f"{format(np.mean([r.get('holds', 0) for r in rows]), '.1f') + ' / ' + format(np.mean([r.get('evasions', 0) for r in rows]), '.1f'):>14}")
+    print(f"{'CPU of the study [s] (process_time) / load average':<58} "
+          f"{format(time.process_time(), '.0f') + ' / ' + format(__import__('os').getloadavg()[0], '.1f'):>14}")
     if "skipped" in res:
         print(f"{'ROS checks':<58} {'skipped':>14}   {res['skipped'][:60]}")
     else:
@@ -155,9 +182,10 @@ def main(argv=None) -> int:
         elif "rt_error" in res:
             print(f"{'plan_route round trip':<58} {'error':>14}   {res['rt_error'][:60]}")
         if "ros_wall" in res:
-            print(f"{'one mission through the ROS graph, wall [s]':<58} {res['ros_wall']:14.1f} {'<= 90 s':>26}")
-            print(f"{'  ROS mission success / remaining [s]':<58} {str(res['ros_success']) + ' / ' + format(res['ros_remaining'], '.1f'):>14}")
-        elif "ros_error" in res:
+            print(f"{'ROS graph missions run / at the destination':<58} {str(res['ros_runs']) + ' / ' + str(res['ros_success']):>14}")
+            print(f"{'one mission through the ROS graph, mean wall [s]':<58} {res['ros_wall']:14.1f} {'<= 90 s':>26}")
+            print(f"{'  max wall [s] / mean remaining [s]':<58} {format(res['ros_wall_max'], '.1f') + ' / ' + format(res['ros_remaining'], '.1f'):>14}")
+        if "ros_error" in res:
             print(f"{'one mission through the ROS graph':<58} {'error':>14}   {res['ros_error'][:60]}")
     print()
     print("per mission:")

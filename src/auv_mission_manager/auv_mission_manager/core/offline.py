@@ -76,8 +76,25 @@ class MissionScenario:
         route_population, route_iterations: BBO settings (paper 150, 300).
         path_population, path_iterations: path BBO settings (paper 50, 100).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
-        reserve_prior_time, reclaim_slack: MissionConfig fields (route_reserve_fraction is the
-            prior of the measured overrun ratio, see ``MissionStateMachine.overrun_fraction``).
+        reserve_prior_time, reclaim_slack, accept_violation, escape_violation: MissionConfig
+            fields (route_reserve_fraction is the prior of the measured overrun ratio, see
+            ``MissionStateMachine.overrun_fraction``). ``accept_violation`` = 0 flies only paths
+            the planner reports collision free (a path with a known keep-out violation was the
+            cause of the ground-truth collisions measured); the default stays the node's 15 m
+            until the hold below no longer ends missions by leg timeout.
+        midleg_hold_lead: mid-leg, when the active path is cut by a predicted keep-out and no
+            collision-free replan is found, the vehicle keeps flying while the first cut is more
+            than this far ahead [s] and otherwise stops where it is (its clear position) and asks
+            for a path from there every stop period (the recovery of a vehicle stopped short).
+        evade_horizon, evade_margin: a holding vehicle (stopped short, or at a waypoint for a
+            task) whose position is predicted within ``evade_margin`` [m] of a keep-out in the
+            next ``evade_horizon`` [s] flies a checked straight retreat (see
+            ``_OfflineDriver._evade_if_threatened``).
+        safety_stops: True = the hold / evade behaviour above (use with accept_violation = 0);
+            False (default, the behaviour the 10/10 study was measured with) = mid-leg, an
+            invalid replan with less violation than the active path is flown, the active path
+            is kept otherwise; no retreat while holding. Measured (README): safety on removes
+            most true collisions but holds end missions by leg timeout.
     """
 
     name: str = "paper-6C"
@@ -114,6 +131,12 @@ class MissionScenario:
     route_reserve_fraction: float = 0.02
     reserve_prior_time: float = 3600.0
     reclaim_slack: float = 60.0
+    accept_violation: float = 15.0
+    escape_violation: float = 60.0
+    midleg_hold_lead: float = 60.0
+    evade_horizon: float = 60.0
+    evade_margin: float = 10.0
+    safety_stops: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacle_kinds", tuple(self.obstacle_kinds))
@@ -123,6 +146,8 @@ class MissionScenario:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and > 0, got {v}")
+        if not (math.isfinite(float(self.midleg_hold_lead)) and self.midleg_hold_lead >= 0):
+            raise ValueError("MissionScenario.midleg_hold_lead must be finite and >= 0")
         if not 0.0 <= self.obstacle_leg_probability <= 1.0:
             raise ValueError("MissionScenario.obstacle_leg_probability must be in [0, 1]")
         lo, hi = self.obstacles_per_leg
@@ -138,7 +163,9 @@ class MissionScenario:
                              replan_abs_tol=self.replan_abs_tol, divert_margin=self.divert_margin,
                              route_reserve=self.route_reserve,
                              route_reserve_fraction=self.route_reserve_fraction,
-                             reserve_prior_time=self.reserve_prior_time, reclaim_slack=self.reclaim_slack)
+                             reserve_prior_time=self.reserve_prior_time, reclaim_slack=self.reclaim_slack,
+                             accept_violation=self.accept_violation,
+                             escape_violation=self.escape_violation)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -234,6 +261,8 @@ class OfflineMissionResult:
     collision_steps: int
     visited_edges: list[int] = field(default_factory=list)
     blocked_edges: list[int] = field(default_factory=list)
+    holds: int = 0
+    evasions: int = 0
 
     def summary(self) -> dict:
         r = self.result
@@ -245,7 +274,10 @@ class OfflineMissionResult:
             "path_calls": r.path_calls, "replans": r.replans, "cpu_route": self.cpu_route,
             "cpu_path": self.cpu_path, "wall_time": self.wall_time,
             "min_true_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
-            "collision_steps": self.collision_steps, "seed": self.scenario.seed,
+            "collision_steps": self.collision_steps, "holds": self.holds, "evasions": self.evasions,
+            "collision_legs": [[k, int(lg["edge_id"])] for k, lg in enumerate(self.legs)
+                               if int(lg.get("collision_steps", 0)) > 0],
+            "seed": self.scenario.seed,
             "budget": self.scenario.budget,
         }
 
@@ -297,6 +329,8 @@ class _OfflineDriver:
         self.finished = False
         self._last_midleg = -math.inf
         self._seg_cache = None
+        self.holds = 0                 # mid-leg stops in front of a predicted keep-out
+        self.evasions = 0              # retreats of a holding vehicle from an approaching keep-out
 
     # ---------------------------------------------------------------- world
     ID_STRIDE = 1_000_000    # evaluation/estimator key of an obstacle: edge * ID_STRIDE + its id in the leg world
@@ -386,9 +420,7 @@ class _OfflineDriver:
         if isinstance(cmd, FlyPath):
             return self._fly(cmd)
         if isinstance(cmd, PerformTask):
-            self.t = max(self.t, float(cmd.until))
-            self.vehicle.step(float(cmd.duration))
-            return self.sm.handle(TaskCompleted(self.t))
+            return self._task(cmd)
         if isinstance(cmd, RaiseReplanFlag):
             self.flags.append(cmd)
             return []
@@ -434,8 +466,11 @@ class _OfflineDriver:
 
     def _path(self, cmd: RequestPath) -> list:
         self._world_for(cmd.edge_id, cmd.start, cmd.goal)
+        start = np.asarray(cmd.start, float)
+        if float(np.linalg.norm(self.vehicle.position - start)) > self.sc.arrival_radius:
+            start = self.vehicle.position.copy()      # moved off the waypoint (a retreat): plan from here
         try:
-            res = self._plan(cmd.start, cmd.goal, cmd.edge_id)
+            res = self._plan(start, cmd.goal, cmd.edge_id)
         except ValueError as exc:
             return self.sm.handle(PathAnswer(self.t, cmd.request_id, 1, str(exc)))
         code = 0 if res.valid else smod.ERR_NO_COLLISION_FREE_PATH
@@ -470,17 +505,8 @@ class _OfflineDriver:
             st = self.vehicle.step(h)
             self.t += h
             pos = st.pose.position
-            truth = self._truth_near(self._near_edges([pos], cmd.edge_id)) if n_obs else None
-            if truth is not None and truth.n:
-                d = np.linalg.norm(truth.positions - pos, axis=1)
-                clear = float(np.min(d - truth.radii))
-                leg["min_clearance"] = min(leg["min_clearance"], clear)
-                if clear < 0:
-                    leg["collision_steps"] += 1
-                if float(np.min(d)) < reach or len(self.tracker):
-                    self.ping_id += 1
-                    ping = self.sonar.ping(self.t, st.pose, truth, self.rng_sonar, self.ping_id)
-                    self.tracker.process(ping, now=self.t)
+            if n_obs:
+                self._sense(st.pose, cmd.edge_id, leg, reach)
             if len(leg["track"]) < 2000 and (int(self.t) % 20 == 0):
                 leg["track"].append(pos.tolist())
             dist_goal = float(np.linalg.norm(pos - goal))
@@ -511,6 +537,10 @@ class _OfflineDriver:
                 return out
             if self.t >= next_check and n_obs:
                 next_check = self.t + self.sc.replan_check_interval
+                if self.vehicle.done:
+                    # held short of the goal: move off when a predicted keep-out comes at it
+                    self._evade_if_threatened(cmd.edge_id, pos, goal)
+                    continue
                 out = self._check_midleg(cmd.edge_id, pos, goal)
                 if out is not None:
                     leg["midleg_replans"] += 1
@@ -520,6 +550,85 @@ class _OfflineDriver:
                             self._fly(c)
                     if rest:
                         return rest
+
+    def _sense(self, pose, edge_id: int, leg: dict, reach: float) -> None:
+        """One step's ground truth near the vehicle: true clearance / collision count of ``leg``
+        and a sonar ping into the tracker."""
+        pos = np.asarray(pose.position, float)
+        truth = self._truth_near(self._near_edges([pos], edge_id))
+        if truth is None or not truth.n:
+            return
+        d = np.linalg.norm(truth.positions - pos, axis=1)
+        clear = float(np.min(d - truth.radii))
+        leg["min_clearance"] = min(leg["min_clearance"], clear)
+        if clear < 0:
+            leg["collision_steps"] += 1
+        if float(np.min(d)) < reach or len(self.tracker):
+            self.ping_id += 1
+            ping = self.sonar.ping(self.t, pose, truth, self.rng_sonar, self.ping_id)
+            self.tracker.process(ping, now=self.t)
+
+    def _evade_if_threatened(self, edge_id: int, pos: np.ndarray, goal) -> bool:
+        """A vehicle holding still (stopped short of the leg goal, or at a waypoint for a task)
+        is run over by a moving obstacle unless it moves: when its position is predicted inside
+        a keep-out (less ``evade_margin``) within ``evade_horizon`` s, it flies a checked straight
+        retreat: among 16 headings x (100, 200, 400) m, the segment whose predicted clearance,
+        flying it and then holding at its end for the horizon, is largest (and better than
+        staying). Returns True when a retreat was set."""
+        if not self.sc.safety_stops:
+            return False
+        field = self._field(edge_id, goal)
+        if not len(field):
+            return False
+        H, m, v = self.sc.evade_horizon, self.sc.evade_margin, self.sc.speed
+        th = np.arange(0.0, H + 1e-9, 5.0)
+        stay = float(np.min(field.clearance(np.broadcast_to(pos, (th.size, 3)), self.t + th)))
+        if stay >= m:
+            return False
+        best = (stay, None)
+        ang = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+        for r in (100.0, 200.0, 400.0):
+            for a in ang:
+                q = np.array([pos[0] + r * math.cos(a), pos[1] + r * math.sin(a), pos[2]])
+                u = np.linspace(0.0, 1.0, int(r / 10.0) + 1)[1:]
+                pts = pos + u[:, None] * (q - pos)
+                t_seg = self.t + u * r / v
+                c_seg = float(np.min(field.clearance(pts, t_seg)))
+                c_hold = float(np.min(field.clearance(np.broadcast_to(q, (th.size, 3)), t_seg[-1] + th)))
+                score = min(c_seg, c_hold)
+                if score > best[0]:
+                    best = (score, q)
+            if best[0] >= m:
+                break
+        if best[1] is None:
+            return False
+        self.evasions += 1
+        self.vehicle.set_path([pos, best[1]])
+        return True
+
+    def _task(self, cmd: PerformTask) -> list:
+        """The vehicle holds at the waypoint for the task: the clock advances in ``dt`` steps,
+        the obstacles nearby keep moving, are sensed and their true clearance is scored (a
+        collision while holding counts for the leg just flown)."""
+        until = max(self.t, float(cmd.until))
+        leg = self._leg if self.legs else None
+        reach = self.sonar.max_range + 250.0
+        n_obs = sum(len(w) for w in self.worlds.values())
+        next_check = self.t
+        while self.t < until - 1e-9:
+            if n_obs and leg is not None and self.t >= next_check:
+                next_check = self.t + self.sc.replan_check_interval
+                if self.vehicle.done and self._evade_if_threatened(leg["edge_id"], self.vehicle.position, None):
+                    leg["task_evasions"] = leg.get("task_evasions", 0) + 1
+            h = min(self.sc.dt, until - self.t)
+            st = self.vehicle.step(h)
+            self.t += h
+            if n_obs and leg is not None:
+                self._sense(st.pose, leg["edge_id"], leg, reach)
+        self.t = until
+        if leg is not None:
+            self.min_clear = min(self.min_clear, leg["min_clearance"])
+        return self.sm.handle(TaskCompleted(self.t))
 
     def _check_midleg(self, edge_id: int, pos: np.ndarray, goal: np.ndarray):
         """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
@@ -540,22 +649,36 @@ class _OfflineDriver:
         times = self.t + (s - s0) / self.sc.speed
         clear = field.clearance(samples, times)
         ahead = times <= self.t + self.sc.midleg_horizon
-        if not np.any(ahead) or float(np.min(clear[ahead])) >= 0.0:
+        cut = np.nonzero(ahead & (np.min(clear, axis=1) < 0.0))[0]
+        if not cut.size:
             return None
-        if self.t - self._last_midleg < self.sc.midleg_min_interval:
-            return None
-        self._last_midleg = self.t
-        try:
-            res = self._plan(pos, goal, edge_id)
-        except ValueError:
-            return None
-        if not res.valid:
-            # keep the active path unless the new one is less in conflict with the predictions
+        t_cut = float(times[cut[0]]) - self.t        # [s] until the active path enters a keep-out
+        res = None
+        if self.t - self._last_midleg >= self.sc.midleg_min_interval:
+            self._last_midleg = self.t
+            try:
+                res = self._plan(pos, goal, edge_id)
+            except ValueError:
+                res = None
+        if res is not None and res.valid:
+            return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
+        if not self.sc.safety_stops:
+            if res is None:
+                return None
+            # earlier behaviour: fly the new path when it is less in conflict than the active one
             from auv_path_planner.core.planner import evaluate_path
             cur_viol = evaluate_path(samples, self.t, field, self.path_cfg)[1]
             if float(res.violation) >= float(cur_viol):
                 return None
-        return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
+            return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
+        # no collision-free replan: never fly into a predicted keep-out (the cause of the
+        # ground-truth collisions measured before): keep going while the cut is far ahead,
+        # else stop here; the stop recovery asks for a path from the stop position every
+        # STOP_TIME until one is collision free (a moving obstacle passes, a track settles)
+        if t_cut <= self.sc.midleg_hold_lead:
+            self.holds += 1
+            self.vehicle.set_path([self.vehicle.position])
+        return None
 
 
 def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None,
@@ -577,9 +700,10 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
         route_requests=drv.route_requests, replan_flags=drv.flags, legs=drv.legs,
         route_histories=drv.route_hist, path_histories=drv.path_hist, routes=drv.routes,
         measured=dict(sm.measured), cpu_route=drv.cpu_route, cpu_path=drv.cpu_path,
-        wall_time=time.perf_counter() - wall0, min_clearance=drv.min_clear,
-        collision_steps=drv.collisions, visited_edges=list(sm.visited_edges),
-        blocked_edges=list(sm.blocked_edges))
+        wall_time=time.perf_counter() - wall0,
+        min_clearance=min([drv.min_clear] + [float(lg["min_clearance"]) for lg in drv.legs]),
+        collision_steps=int(sum(int(lg["collision_steps"]) for lg in drv.legs)), visited_edges=list(sm.visited_edges),
+        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=drv.evasions)
 
 
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],
