@@ -35,17 +35,6 @@ from pathlib import Path
 import numpy as np
 
 
-def rss_mb(pid: int) -> float:
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return math.nan
-
-
 def pct(x, q) -> float:
     return float(np.percentile(np.asarray(x, float), q)) if len(x) else math.nan
 
@@ -68,7 +57,7 @@ def main(argv=None) -> int:
 
     from auv_interfaces.msg import ObstacleTracks, SonarContact, SonarContacts
     from auv_interfaces.srv import PlanRoute
-    from auv_mission_manager.bringup import Bringup, DomainClaim, NodeSpec, installed_config
+    from auv_mission_manager.bringup import Bringup, DomainClaim, NodeSpec, installed_config, rss_mb
     from auv_mission_manager.mission_sim import default_graph_file
 
     gfile = default_graph_file()

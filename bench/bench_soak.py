@@ -43,18 +43,6 @@ from dataclasses import replace
 from pathlib import Path
 
 
-def rss_mb(pid: int | str = "self") -> float:
-    """Resident set size [MB] of a process (VmRSS in /proc/<pid>/status); NaN when gone."""
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return math.nan
-
-
 def check_mission(summary: dict, log, budget: float, target: int) -> list[str]:
     """Invariant breaks of one finished mission (empty list = none). ``summary`` has the keys of
     ``OfflineMissionResult.summary()``; ``log`` is its Table 2 ``MissionLog``."""
@@ -88,6 +76,7 @@ def check_mission(summary: dict, log, budget: float, target: int) -> list[str]:
 
 # ----------------------------------------------------------------------------------- offline
 def offline_soak(n: int, budget: float, warmup: int) -> dict:
+    from auv_mission_manager.bringup import rss_mb
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph, run_offline_mission
     from auv_mission_manager.mission_sim import default_graph_file
 
@@ -143,7 +132,7 @@ def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_
     from rclpy.action import ActionClient
 
     from auv_interfaces.action import ExecuteMission
-    from auv_mission_manager.bringup import Bringup, DomainClaim
+    from auv_mission_manager.bringup import Bringup, DomainClaim, rss_mb
     from auv_mission_manager.core.log import MissionLog
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
     from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs

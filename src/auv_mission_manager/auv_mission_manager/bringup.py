@@ -46,6 +46,18 @@ class NotReady(TimeoutError):
     """The graph did not offer the awaited services/topics/actions in time."""
 
 
+def rss_mb(pid: int | str = "self") -> float:
+    """Resident set size [MB] of a process (VmRSS in /proc/<pid>/status); NaN when it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
 def executable_path(package: str, executable: str) -> Path:
     """Where ``ros2 run <package> <executable>`` finds the executable: ``<prefix>/lib/<package>/``."""
     from ament_index_python.packages import get_package_prefix
