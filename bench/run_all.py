@@ -33,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n=== {f.stem} {'(quick)' if args.quick else ''}", flush=True)
         spec = importlib.util.spec_from_file_location(f.stem, f)
         mod = importlib.util.module_from_spec(spec)
+        sys.modules[f.stem] = mod   # picklable functions (process pools) need the module by name
         t0 = time.perf_counter()
         try:
             spec.loader.exec_module(mod)

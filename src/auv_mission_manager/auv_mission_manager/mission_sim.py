@@ -54,6 +54,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error("--missions must be >= 1")
     if not (math.isfinite(a.time_scale) and a.time_scale > 0):
         ap.error("--time-scale must be > 0")
+    if a.seed is not None and a.seed < 0:
+        ap.error("--seed must be >= 0")
+    if a.domain_id is not None and not 0 <= a.domain_id <= 232:
+        ap.error("--domain-id must be in 0..232")
     return a
 
 
@@ -82,8 +86,7 @@ def print_summary(summary: dict, log: MissionLog) -> None:
 
 
 # ------------------------------------------------------------------------------ offline
-def run_offline(a: argparse.Namespace, sc: MissionScenario) -> int:
-    graph = load_mission_graph(sc)
+def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
     out = Path(a.report_dir)
     rows, logs, ok = [], [], True
     for i in range(a.missions):
@@ -269,13 +272,12 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     return summary, log, legs
 
 
-def run_ros(a: argparse.Namespace, sc: MissionScenario) -> int:
+def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
     from .bringup import DomainClaim, NodeDied, NotReady
     from auv_route_planner.core.graph import write_geojson
 
     out = Path(a.report_dir)
     out.mkdir(parents=True, exist_ok=True)
-    graph = load_mission_graph(sc)
     graph_file = sc.graph_file
     if not graph_file:                       # generated graph: hand the same file to the nodes
         graph_file = str((out / "mission_graph.geojson").resolve())
@@ -310,10 +312,16 @@ def main(argv=None) -> int:
     a = parse_args(argv)
     try:
         sc = load_scenario(a)
-    except ValueError as exc:
+        graph = load_mission_graph(sc)          # a bad graph file is a bad scenario: exit 2
+        for name in ("start_id", "target_id"):
+            if int(getattr(sc, name)) not in graph.node_ids:
+                raise ValueError(f"scenario {name} {getattr(sc, name)} is not a waypoint of the graph "
+                                 f"({len(graph.node_ids)} waypoints)")
+        Path(a.report_dir).mkdir(parents=True, exist_ok=True)
+    except (ValueError, OSError) as exc:         # GraphError / ScenarioError are ValueErrors
         print(f"mission_sim: {exc}", file=sys.stderr)
         return 2
-    return run_offline(a, sc) if a.offline else run_ros(a, sc)
+    return run_offline(a, sc, graph) if a.offline else run_ros(a, sc, graph)
 
 
 def _entry() -> None:

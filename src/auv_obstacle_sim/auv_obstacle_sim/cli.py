@@ -70,6 +70,15 @@ def main(argv=None) -> int:
     if not (args.speed > 0 and args.ping_rate > 0 and args.obstacles >= 0):
         print("simulate_sonar: --speed, --ping-rate must be > 0 and --obstacles >= 0", file=sys.stderr)
         return 2
+    bad = ("--seed must be >= 0" if args.seed < 0 else
+           f"--duration must be finite and > 0 [s], got {args.duration}"
+           if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0) else
+           f"--fov must be in (0, 360] degrees, got {args.fov}" if not 0 < args.fov <= 360 else
+           f"--current-variation must be finite and >= 0 [m/s], got {args.current_variation}"
+           if not (math.isfinite(args.current_variation) and args.current_variation >= 0) else "")
+    if bad:
+        print(f"simulate_sonar: {bad}", file=sys.stderr)
+        return 2
     rng = np.random.default_rng(args.seed)
     cur = CurrentField(amplitude=args.current_variation) if args.current_variation > 0 else None
     try:
@@ -82,7 +91,7 @@ def main(argv=None) -> int:
             kind = KIND_UNKNOWN
         sonar = SonarModel(ping_rate=args.ping_rate, clutter_rate=args.clutter,
                            max_range=args.max_range,
-                           horizontal_fov=math.radians(min(max(args.fov, 1.0), 360.0)))
+                           horizontal_fov=math.radians(args.fov))
     except (ScenarioError, ValueError) as exc:
         print(f"simulate_sonar: {exc}", file=sys.stderr)
         return 2

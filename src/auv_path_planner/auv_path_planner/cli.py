@@ -73,6 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"plan_path: {exc}", file=sys.stderr)
         return 2
+    if args.departure is not None and not math.isfinite(args.departure):
+        print(f"plan_path: --departure must be finite [s], got {args.departure}", file=sys.stderr)
+        return 2
     if args.scenario in SCENARIO_KINDS:
         start = args.start or DEFAULT_START
         goal = args.goal or DEFAULT_GOAL
@@ -107,7 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         save_scenario(args.save_scenario, Scenario(obstacles=scen.obstacles, start=start, goal=goal,
                                                    departure_time=dep, current=scen.current,
                                                    kind=scen.kind, meta=scen.meta))
-    field = ObstacleField.from_specs(scen.obstacles, k_sigma=args.k_sigma)
+    try:
+        field = ObstacleField.from_specs(scen.obstacles, k_sigma=args.k_sigma)
+    except ValueError as exc:
+        print(f"plan_path: --k-sigma {args.k_sigma}: {exc}", file=sys.stderr)
+        return 2
     try:
         res = plan_path(start, goal, dep, field, cfg, plan_rng)
     except ValueError as exc:
@@ -127,8 +134,11 @@ def main(argv: list[str] | None = None) -> int:
               f"planning_time={res.planning_time * 1e3:.1f} ms"
               + (f" reason: {res.reason}" if res.reason else ""))
     if args.plot:
-        plot_result(args.plot, res, field, start, goal, dep, title=f"{scen.kind or args.scenario}, "
-                    f"{len(scen.obstacles)} obstacles, seed {args.seed}")
+        try:
+            plot_result(args.plot, res, field, start, goal, dep, title=f"{scen.kind or args.scenario}, "
+                        f"{len(scen.obstacles)} obstacles, seed {args.seed}")
+        except OSError as exc:   # the results above are already out; say why there is no plot
+            print(f"plan_path: --plot {args.plot}: {exc.strerror or exc}", file=sys.stderr)
     return 0 if res.valid else 3
 
 
