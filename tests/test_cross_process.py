@@ -43,8 +43,17 @@ def test_service_and_custom_messages_between_processes(probe, ros_domain, log_di
         client = probe.create_client(PlanRoute, "/plan_route")
         assert client.wait_for_service(timeout_sec=10.0)
         req = PlanRoute.Request(start_id=1, target_id=40, available_time=10800.0, seed=1)
-        future = client.call_async(req)
-        _spin_until(probe, future.done, 30.0, bringup)
+        # a request sent in the first moments after discovery can be lost under heavy load (the
+        # response path not matched yet): like the mission manager, retry after a timeout
+        for attempt in range(3):
+            future = client.call_async(req)
+            try:
+                _spin_until(probe, future.done, 20.0, bringup)
+                break
+            except AssertionError:
+                client.remove_pending_request(future)
+                if attempt == 2:
+                    raise
         resp = future.result()
         assert resp.error_code == PlanRoute.Response.SUCCESS, resp.error_msg
         assert resp.route.valid and resp.route.node_ids[0] == 1 and resp.route.node_ids[-1] == 40
