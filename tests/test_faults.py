@@ -174,10 +174,11 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
     goes directly home); a restarted planner is asked again and answers. (e) a restarted planner
     that answers after the manager's timeout: the late answer is dropped, nothing double-counted."""
     sc = replace(DEFAULT_SCENARIO, seed=3)
-    # a route call at every waypoint; routes planned 2000 s short of the remaining time, so an
+    # a route call at every waypoint; routes planned 4000 s short of the remaining time, so an
     # early overrun leaves the current route fitting (the "keep flying" branch is reached whatever
-    # route the planner's seed gives; without the reserve a tight route makes it divert instead)
-    mm = {"replan_rel_tol": 0.0, "replan_abs_tol": 0.0, "route_reserve": 2000.0,
+    # route the planner's seed gives and whatever path-call delays the load adds; without the
+    # reserve a tight route makes it divert instead)
+    mm = {"replan_rel_tol": 0.0, "replan_abs_tol": 0.0, "route_reserve": 4000.0,
           "route_timeout": 6.0, "service_retries": 0, "reclaim_slack": 0.0}
     with FaultGraph(probe, ros_domain, log_dir, sc, {"mission_manager": mm}) as fg:
         result = fg.send_goal()
