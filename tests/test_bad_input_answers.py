@@ -124,3 +124,50 @@ def test_malformed_path_answer_is_not_flown(ros):
     assert res.reason and not res.success and res.elapsed_time <= 1e4
     assert list(res.final_route) == [1] and "unreachable" in res.reason
     assert all(math.isnan(p.flight_time) for p in ros.mm.sm.log.paths)     # nothing flown
+
+
+@pytest.fixture
+def sim_time_mm(tmp_path):
+    """A mission_manager under use_sim_time with no /clock publisher (vehicle_sim dead or not started)."""
+    from auv_mission_manager.mission_manager_node import MissionManagerNode
+    gfile = write_small_graph(tmp_path)
+    with Harness() as h:
+        h.mm = h.add(MissionManagerNode(context=h.ctx, parameter_overrides=[
+            Parameter("graph_file", value=str(gfile)), Parameter("use_sim_time", value=True),
+            Parameter("clock_timeout", value=2.0), Parameter("route_timeout", value=30.0)]))
+        h.action = ActionClient(h.client, ExecuteMission, "execute_mission")
+        yield h
+
+
+def _accepted_goal(h):
+    assert h.spin_until(h.action.server_is_ready, 15.0)
+    gh = h.wait_future(h.action.send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1e4)))
+    assert gh.accepted
+    return gh
+
+
+def test_goal_without_a_clock_is_aborted_with_the_reason(sim_time_mm):
+    """D5: no /clock under use_sim_time: the mission does not start on a clock reading 0 (it would
+    be charged every simulated second before the first clock message); after clock_timeout it
+    ends with a reason that names the clock, and the node keeps serving goals."""
+    h = sim_time_mm
+    res = h.wait_future(_accepted_goal(h).get_result_async(), 30.0).result
+    assert not res.success and "/clock" in res.reason and "vehicle_sim" in res.reason, res.reason
+    assert h.mm.sm.route_calls == 0
+    assert h.wait_future(h.action.send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1e4))).accepted
+
+
+def test_mission_clock_starts_at_the_first_clock_message(sim_time_mm):
+    """D5: a goal accepted before the first /clock message starts when the clock runs: the mission
+    start time is the first clock reading, not 0."""
+    from rosgraph_msgs.msg import Clock
+    from builtin_interfaces.msg import Time
+    h = sim_time_mm
+    gh = _accepted_goal(h)
+    assert h.mm.sm.route_calls == 0            # waiting: no plan_route call on a clock reading 0
+    clock = h.client.create_publisher(Clock, "/clock", 10)
+    assert h.publish_and_wait(clock, Clock(clock=Time(sec=5000)), lambda: h.mm.sm.route_calls > 0, 10.0)
+    assert h.mm.sm.t0 >= 5000.0
+    h.wait_future(gh.cancel_goal_async())
+    res = h.wait_future(gh.get_result_async(), 30.0).result
+    assert not res.success and "cancelled" in res.reason

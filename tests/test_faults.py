@@ -169,9 +169,6 @@ def check_end(fg: FaultGraph, res, log: MissionLog) -> None:
             assert r.route_time <= budget - r.mission_time + 1e-6, f"route row {r.call_no} over the remaining time"
 
 
-@pytest.mark.xfail(strict=False, reason="KNOWN GAP (issue 7): in clean CI clones the manager's measured "
-                   "path-call delay (mission seconds at 200x) makes the kept route not fit, so it diverts "
-                   "home after the timeout and the restart/late-answer phases never happen")
 def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
     """(a) route_planner SIGKILLed: the manager notices by timeout and keeps flying its route (or
     goes directly home); a restarted planner is asked again and answers. (e) a restarted planner

@@ -54,6 +54,7 @@ class NodeConfig:
     stop_speed: float
     stop_time: float
     route_timeout: float
+    clock_timeout: float
     path_timeout: float
     service_retries: int
     tick_period: float
@@ -90,6 +91,7 @@ _PARAMS = [
     ("stop_time", 10.0, _FLOAT, "a vehicle that moved on its new path and then stayed stopped this long short of the leg goal gets a re-planned path [s] (mission/sim time)", (0.1, 10000.0)),
     ("route_timeout", 20.0, _FLOAT, "wall time to wait for a plan_route answer before a retry [s]", (0.1, 600.0)),
     ("path_timeout", 10.0, _FLOAT, "wall time to wait for a plan_path answer before a retry [s]", (0.1, 600.0)),
+    ("clock_timeout", 30.0, _FLOAT, "wall time an accepted goal waits for the first /clock message (use_sim_time) before it is aborted [s]", (0.1, 600.0)),
     ("service_retries", 2, _INT, "extra service calls after a timeout [-]", (0, 20)),
     ("tick_period", 0.05, _FLOAT, "steady-clock period of the supervision timer [s]", (0.005, 5.0)),
     ("report_dir", "", "str", "directory for the Table 2 log (JSON + CSV); empty = do not write", None),
@@ -135,6 +137,9 @@ class MissionManagerNode(Node):
         self._position: np.ndarray | None = None
         self._goal_handle = None
         self._done: Future | None = None
+        self._waiting_goal: tuple[int, int, float] | None = None   # accepted, waiting for the clock
+        self._waiting_since = math.nan
+        self._clock_warned = False
         self._last_status = -1.0
         self._mission_no = 0
         self.dropped_odom = 0
@@ -174,6 +179,7 @@ class MissionManagerNode(Node):
             graph_file=str(vals["graph_file"]), arrival_radius=float(vals["arrival_radius"]),
             stop_speed=float(vals["stop_speed"]), stop_time=float(vals["stop_time"]),
             route_timeout=float(vals["route_timeout"]), path_timeout=float(vals["path_timeout"]),
+            clock_timeout=float(vals["clock_timeout"]),
             service_retries=int(vals["service_retries"]), tick_period=float(vals["tick_period"]),
             report_dir=str(vals["report_dir"]), route_solver=str(vals["route_solver"]),
             route_time_limit=float(vals["route_time_limit"]), seed=int(vals["seed"]),
@@ -213,11 +219,35 @@ class MissionManagerNode(Node):
             self.get_logger().error(f"goal check failed: {exc}")
             return GoalResponse.REJECT
 
+    def _start_when_clock(self) -> None:
+        """Start the accepted mission once the clock runs (caller holds the lock). Under
+        ``use_sim_time`` the clock reads 0 until the first ``/clock`` message: a mission started
+        then would be charged all the simulated time before that message (the mission clock
+        jumps), so it waits, and is aborted with the reason after ``clock_timeout`` seconds."""
+        if self._waiting_goal is None:
+            return
+        now = self._now()
+        steady = self._steady.now().nanoseconds * 1e-9
+        if now <= 0.0 and steady - self._waiting_since < self.cfg.clock_timeout:
+            if not self._clock_warned:
+                self._clock_warned = True
+                self.get_logger().info("mission accepted, waiting for /clock (use_sim_time is set and no "
+                                       "clock message has arrived: is vehicle_sim running?)")
+            return
+        abort = "" if now > 0.0 else (f"no /clock message within {self.cfg.clock_timeout:.1f} s of the goal "
+                                      f"(use_sim_time is set: is vehicle_sim running?)")
+        self._dispatch(GoalReceived(now, *self._waiting_goal, abort=abort))
+        self._waiting_goal = None
+
     def _on_cancel_request(self, goal_handle) -> CancelResponse:
         try:
             with self._lock:
                 if self.sm is not None and self._goal_handle is goal_handle:
-                    self._dispatch(Cancel(self._now(), reason="cancelled by the client"))
+                    if self._waiting_goal is not None:      # cancelled before the clock ran
+                        self._dispatch(GoalReceived(self._now(), *self._waiting_goal, abort="cancelled by the client"))
+                        self._waiting_goal = None
+                    else:
+                        self._dispatch(Cancel(self._now(), reason="cancelled by the client"))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"cancel failed: {exc}")
         return CancelResponse.ACCEPT
@@ -230,7 +260,10 @@ class MissionManagerNode(Node):
             self._done = done
             self._mission_no += 1
             g = goal_handle.request
-            self._dispatch(GoalReceived(self._now(), int(g.start_id), int(g.target_id), float(g.budget)))
+            self._waiting_goal = (int(g.start_id), int(g.target_id), float(g.budget))
+            self._waiting_since = self._steady.now().nanoseconds * 1e-9
+            self._clock_warned = False
+            self._start_when_clock()
         await done
         with self._lock:
             res = self.sm.result()
@@ -431,6 +464,7 @@ class MissionManagerNode(Node):
             with self._lock:
                 if self.sm is None:
                     return
+                self._start_when_clock()
                 steady = self._steady.now().nanoseconds * 1e-9
                 p = self._pending
                 if p is not None and p["future"] is None:

@@ -196,6 +196,7 @@ class GoalReceived(Event):
     start_id: int
     target_id: int
     budget: float
+    abort: str = ""     # non-empty: the driver cannot start the mission (why); it ends ABORTED, no call made
 
 
 @dataclass(frozen=True, eq=False)
@@ -589,6 +590,8 @@ class MissionStateMachine:
         self.state = State.PLANNING_ROUTE
         self.log.meta.update(start=self.start_id, target=self.target_id, budget=self.budget)
         self._note(f"goal {self.start_id} -> {self.target_id}, budget {self.budget:.1f} s")
+        if ev.abort:
+            return self._on_cancel(Cancel(now, reason=ev.abort))
         return self._need_route("initial", replan=False)
 
     def _exclusions(self) -> tuple[int, ...]:
