@@ -1,4 +1,4 @@
-"""Bad-input rows N1..N12 of docs/reliability.md: node parameters (out of range, wrong type,
+"""Bad-input rows N1..N13 of docs/reliability.md: node parameters (out of range, wrong type,
 unknown string value, missing file).
 
 In-process: the node constructor with ``parameter_overrides`` either raises (rejected at
@@ -85,6 +85,89 @@ def test_bad_parameter_rejected_at_startup(ros, row):
     assert text in str(ei.value), str(ei.value)
 
 
+def test_route_planner_refuses_exact_solver_with_paper_objective_at_startup(ros):
+    """N3c: solver 'exact' only maximises the priority; with objective 'paper' it is refused."""
+    with pytest.raises(ValueError) as ei:
+        _cls("route_planner")(context=ros.ctx, parameter_overrides=[
+            Parameter("solver", value="exact"), Parameter("objective", value="paper")])
+    assert "solver 'exact' and objective 'paper'" in str(ei.value)
+    assert "the exact solver maximises the collected priority only" in str(ei.value)
+
+
+def test_route_planner_answers_exact_request_under_paper_objective_invalid(ros_domain, tmp_path):
+    """N3d: a plan_route request with solver 'exact' to a node whose objective is 'paper' gets
+    INVALID_REQUEST with the reason (it used to be planned silently with the priority objective);
+    the same request with solver 'bbo' is planned."""
+    import rclpy
+    from auv_interfaces.srv import PlanRoute
+    from test_bad_input_support import write_small_graph
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    node = client = ex = None
+    try:
+        from rclpy.executors import SingleThreadedExecutor
+        node = _cls("route_planner")(context=ctx, parameter_overrides=[
+            Parameter("graph_file", value=str(write_small_graph(tmp_path))),
+            Parameter("objective", value="paper"), Parameter("population", value=20),
+            Parameter("iterations", value=20)])
+        client = rclpy.create_node("exact_paper_client", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        ex.add_node(client)
+        cli = client.create_client(PlanRoute, "plan_route")
+
+        def spin_until(pred, timeout=20.0):
+            import time
+            end = time.monotonic() + timeout
+            while time.monotonic() < end and not pred():
+                ex.spin_once(timeout_sec=0.05)
+            return pred()
+
+        assert spin_until(cli.service_is_ready), "plan_route not found"
+        answers = {}
+        for solver in ("exact", "bbo"):
+            req = PlanRoute.Request(start_id=1, target_id=5, available_time=1000.0, solver=solver)
+            fut = cli.call_async(req)
+            assert spin_until(fut.done, 60.0), "no answer"
+            answers[solver] = fut.result()
+        ex_ans, bbo_ans = answers["exact"], answers["bbo"]
+        assert ex_ans.error_code == PlanRoute.Response.INVALID_REQUEST, ex_ans.error_msg
+        assert "solver 'exact' with the node's objective 'paper'" in ex_ans.error_msg
+        assert not ex_ans.route.valid
+        assert bbo_ans.error_code == PlanRoute.Response.SUCCESS and bbo_ans.route.valid, bbo_ans.error_msg
+    finally:
+        if ex is not None:
+            ex.shutdown()
+        for n in (client, node):
+            if n is not None:
+                n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_sonar_sim_declares_exactly_its_params_table(ros):
+    """sonar_sim declares its parameters from one PARAMS table (like the other nodes): every row is
+    declared with its default, description and range, and config/sonar_sim.yaml sets each one."""
+    import yaml
+    from auv_obstacle_sim import sonar_sim_node as mod
+    n = mod.SonarSimNode(context=ros.ctx)
+    try:
+        declared = set(n._parameters) - {"use_sim_time", "start_type_description_service"}
+        assert declared == {row[0] for row in mod.PARAMS}
+        for name, default, desc, rng in mod.PARAMS:
+            d = n.describe_parameter(name)
+            assert n.get_parameter(name).value == default and d.description == desc, name
+            ranges = list(d.floating_point_range) + list(d.integer_range)
+            if rng is None:
+                assert not ranges, name
+            else:
+                assert len(ranges) == 1 and (ranges[0].from_value, ranges[0].to_value) == rng, name
+    finally:
+        n.destroy_node()
+    cfg = Path(__file__).resolve().parents[1] / "src" / "auv_obstacle_sim" / "config" / "sonar_sim.yaml"
+    params = yaml.safe_load(cfg.read_text())["/**/sonar_sim"]["ros__parameters"]
+    assert {row[0] for row in mod.PARAMS} <= set(params)
+
+
 #: row -> (node, parameter, value, check of the fallback)
 FALLBACK = {
     "N7_estimator_default_kind": ("obstacle_estimator", "default_kind", "rock",
@@ -116,7 +199,7 @@ def _run(pkg, exe, domain, *ros_args, timeout=60.0):
 
 
 @pytest.mark.parametrize("row,pkg,exe,args,rc,text", [
-    ("N11a_out_of_range_exit", "auv_route_planner", "route_planner", ["-p", "population:=1"], None,
+    ("N11a_out_of_range_exit", "auv_route_planner", "route_planner", ["-p", "population:=1"], 2,
      "population out of range"),
     ("N11b_bad_solver_exit", "auv_route_planner", "route_planner", ["-p", "solver:=magic"], 2,
      "bad parameter: solver must be one of"),
@@ -130,3 +213,38 @@ def test_executable_refuses_bad_parameter(row, pkg, exe, args, rc, text):
     out = p.stdout + p.stderr
     assert p.returncode != 0 and (rc is None or p.returncode == rc), (p.returncode, out[-2000:])
     assert text in out, out[-2000:]
+
+
+#: N13: every executable refuses a bad parameter with ONE line naming it and exit code 2, no
+#: Python traceback (route_planner did before; the others printed a traceback, exit 1).
+N13 = [
+    ("N13a_route_planner_type", "auv_route_planner", "route_planner", "population:=abc",
+     "bad parameter: Trying to set parameter 'population' to 'abc'"),
+    ("N13b_path_planner_range", "auv_path_planner", "path_planner", "population:=-3",
+     "bad parameter: population out of range"),
+    ("N13c_path_planner_type", "auv_path_planner", "path_planner", "speed:=abc",
+     "bad parameter: speed: 'abc' is a STRING, expecting type 'DOUBLE'"),
+    ("N13d_mission_manager_type", "auv_mission_manager", "mission_manager", "speed:=abc",
+     "bad parameter: speed: 'abc' is a STRING"),
+    ("N13e_mission_manager_value", "auv_mission_manager", "mission_manager", "route_solver:=magic",
+     "bad parameter: parameter route_solver must be"),
+    ("N13f_estimator_range", "auv_obstacle_sim", "obstacle_estimator", "gate_probability:=2.0",
+     "bad parameter: gate_probability out of range"),
+    ("N13g_sonar_sim_range", "auv_obstacle_sim", "sonar_sim", "obstacles_per_leg:=-1",
+     "bad parameter: obstacles_per_leg out of range"),
+    ("N13h_vehicle_sim_type", "auv_obstacle_sim", "vehicle_sim", "speed:=abc",
+     "bad parameter: speed: 'abc' is a STRING"),
+]
+
+
+@pytest.mark.parametrize("row,pkg,exe,arg,text", N13, ids=[r[0] for r in N13])
+def test_executable_bad_parameter_one_line_exit_2(row, pkg, exe, arg, text):
+    from auv_mission_manager.bringup import DomainClaim
+    with DomainClaim(60, 101) as claim:
+        p = _run(pkg, exe, claim.id, "-p", arg)
+    out = p.stdout + p.stderr
+    assert p.returncode == 2, (p.returncode, out[-2000:])
+    assert text in out, out[-2000:]
+    assert "Traceback" not in out, out[-2000:]
+    lines = [ln for ln in out.splitlines() if "bad parameter" in ln]
+    assert len(lines) == 1 and f"[{exe}]" in lines[0], out[-2000:]

@@ -15,14 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path as FsPath
 
 import numpy as np
-import rclpy
 from action_msgs.msg import GoalStatus  # noqa: F401  (documented dependency)
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -31,6 +29,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, ReplanFlag
 from auv_interfaces.srv import PlanPath, PlanRoute
+from auv_path_planner.node_main import run_node
 
 from . import conversions as conv
 from .core import state_machine as smod
@@ -535,19 +534,8 @@ class MissionManagerNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MissionManagerNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
+    run_node(MissionManagerNode, args, name="mission_manager", num_threads=4)
 
 
 if __name__ == "__main__":

@@ -169,6 +169,58 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
             for pkg, exe, params in base]
 
 
+def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: list[dict],
+                          node_tolerance: float = 50.0, margin_fraction: float = 0.1,
+                          min_margin: float = 100.0) -> list[dict]:
+    """The per-leg panels of ``report.plot_legs`` from the ``local_path`` messages of a ROS run.
+
+    ``paths``: (stamp [s], points [[x, y, z], ...] NED [m]) in arrival order. A path whose last
+    point is nearest the same waypoint as the current leg's end, and whose first point is not
+    within ``node_tolerance`` [m] of another waypoint (or is at the leg's start), is a mid-leg
+    replan of that leg (one more entry of its ``plans``); any other path opens a new leg titled by its start and end waypoint
+    ids (nearest graph nodes of its first / last point) with the edge between them (0 if none).
+    Each leg gets only the ``obstacles`` (``{"position", "radius"}``) whose circle meets the leg's
+    bounding box grown by ``max(min_margin, margin_fraction * span)`` [m] and that box as
+    ``"bbox"`` = (x_min, x_max, y_min, y_max), so a panel shows its leg, not the whole field.
+    """
+    import numpy as np
+
+    pos = np.asarray(graph.positions, dtype=float)
+    ids = [int(v) for v in graph.node_ids]
+
+    def nearest(p) -> tuple[int, float]:
+        d = np.linalg.norm(pos - np.asarray(p, dtype=float)[None, :], axis=1)
+        k = int(np.argmin(d))
+        return ids[k], float(d[k])
+
+    legs: list[dict] = []
+    for t, pts in paths:
+        if len(pts) < 2:
+            continue
+        end, _ = nearest(pts[-1])
+        start, d0 = nearest(pts[0])
+        if legs and legs[-1]["end"] == end and (d0 > node_tolerance or start in (end, legs[-1]["start"])):
+            legs[-1]["plans"].append(pts)
+            continue
+        between = graph.edges_between(start, end) if start != end else []
+        edge_id = int(graph.edge_ids[between[0]]) if len(between) else 0
+        legs.append({"start": start, "end": end, "edge_id": edge_id, "plans": [pts], "track": [],
+                     "obstacles": [], "t": float(t)})
+    for lg in legs:
+        xy = np.concatenate([np.asarray(p, dtype=float)[:, :2] for p in lg["plans"]])
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        m = max(min_margin, margin_fraction * float(np.max(hi - lo)))
+        lo, hi = lo - m, hi + m
+        lg["bbox"] = (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+        keep = []
+        for ob in obstacles:
+            c = np.asarray(ob.get("position", [0.0, 0.0, 0.0]), dtype=float)[:2]
+            if np.linalg.norm(c - np.clip(c, lo, hi)) <= float(ob.get("radius", 0.0)):
+                keep.append(ob)
+        lg["obstacles"] = keep
+    return legs
+
+
 def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time_scale: float,
                     domain_id: int, quiet: bool = False,
                     overrides: dict[str, dict] | None = None) -> tuple[dict, MissionLog, list[dict]]:
@@ -191,7 +243,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     start_pos = graph.positions[graph.node_index(sc.start_id)]
     specs = mission_node_specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos, overrides)
     wall0 = time.monotonic()
-    legs: list[dict] = []
+    paths: list[tuple[float, list]] = []   # (stamp, points) of every local_path, for the leg plots
     truth: dict[int, dict] = {}
     rclpy.init(domain_id=domain_id)
     try:
@@ -203,7 +255,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             def on_path(msg):
                 pts = [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]
                 if len(pts) > 1:
-                    legs.append({"plans": [pts], "track": [], "obstacles": [], "t": time_to_sec(msg.header.stamp)})
+                    paths.append((time_to_sec(msg.header.stamp), pts))
 
             def on_truth(msg):
                 for tr in msg.tracks:
@@ -256,9 +308,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     wall = time.monotonic() - wall0
     files = sorted(mm_dir.glob("mission_*.json"))
     log = MissionLog.from_json(files[-1]) if files else MissionLog()
-    obstacles = list(truth.values())
-    for lg in legs:
-        lg["obstacles"] = obstacles
+    legs = legs_from_local_paths(paths, graph, list(truth.values()))
     summary = {
         "success": bool(r.success), "reason": r.reason, "final_route": list(r.final_route),
         "tasks_done": [int(t.edge_id) for t in r.tasks_done], "n_tasks": len(r.tasks_done),

@@ -1,37 +1,23 @@
-"""The Jazzy ``main()`` shared by this package's three nodes."""
+"""The Jazzy ``main()`` shared by this package's three nodes.
+
+A thin wrapper of :func:`auv_path_planner.node_main.run_node` (the one start-up path of the
+stack's nodes): a bad parameter (out of range, wrong type, unknown value) or a ``fatal`` start-up
+error is logged as one line and the process exits with code 2.
+"""
 from __future__ import annotations
 
-import sys
 from typing import Callable
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from auv_path_planner.node_main import run_node
 from rclpy.node import Node
 
 
 def spin_node(factory: Callable[[], Node], args=None, name: str = "",
-              fatal: tuple[type[BaseException], ...] = ()) -> None:
+              fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "") -> None:
     """rclpy.init, spin the node under a MultiThreadedExecutor, shut down cleanly on SIGINT.
 
-    An exception of a ``fatal`` type raised while building the node (a bad scenario file, ...)
-    is printed as one line and the process exits with code 2.
+    ``name`` is the node/executable name (logger of the refusal line); an exception of a
+    ``fatal`` type raised while building the node (a bad scenario file, ...) is logged as
+    ``<fatal_prefix>: <message>``; a bad parameter as ``bad parameter: <message>``; both exit 2.
     """
-    rclpy.init(args=args)
-    node = None
-    rc = 0
-    try:
-        node = factory()
-        executor = MultiThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except fatal as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        rc = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if rc:
-        sys.exit(rc)
+    run_node(factory, args, name=name, fatal=fatal, fatal_prefix=fatal_prefix)

@@ -168,7 +168,7 @@ class ObstacleEstimatorNode(Node):
 
 def main(args=None) -> None:
     """Entry point (Jazzy pattern)."""
-    spin_node(ObstacleEstimatorNode, args)
+    spin_node(ObstacleEstimatorNode, args, "obstacle_estimator")
 
 
 if __name__ == "__main__":

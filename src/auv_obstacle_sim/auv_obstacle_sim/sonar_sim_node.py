@@ -65,6 +65,31 @@ SONAR_PARAMS = {
 }
 
 
+#: Every parameter of sonar_sim: (name, default, description with unit, range or None). The type is
+#: the default's (float -> FloatingPointRange, int -> IntegerRange); see config/sonar_sim.yaml.
+PARAMS = [
+    ("scenario_file", "",
+     "scenario JSON file (auv_path_planner format); empty: place obstacles per route leg", None),
+    ("seed", 0, "random seed [-]", (0, 2**31 - 1)),
+    ("obstacles_per_leg", 5, "obstacles placed on each new route leg (eq. 13) [-]", (0, 200)),
+    ("scenario_kind", "moving", "obstacle scenario per leg: static | moving | current", None),
+    ("vehicle_speed", 3.0, "vehicle speed used by the placement (passing times) [m/s]", (0.01, 20.0)),
+    ("world_step", 1.0, "ground-truth integration step [s]", (0.01, 60.0)),
+    ("current_variation_amplitude", 0.0, "amplitude of the spatial current variation [m/s]", (0.0, 5.0)),
+    ("current_variation_wavelength", 2000.0, "wavelength of the spatial current variation [m]", (1.0, 1e6)),
+    *[(name, float(default), desc, rng) for name, (default, desc, rng) in SONAR_PARAMS.items()],
+    ("max_pings_per_cycle", 50, "most pings generated in one callback when the clock jumps [-]", (1, 10000)),
+    ("max_odom_age", 60.0, "no pings when the last odometry is older than this [s]", (0.0, 1e6)),
+    ("history_window", 600.0, "ground-truth history kept behind now; 0 = all (memory of long runs) [s]",
+     (0.0, 1e9)),
+    ("retire_after", 43200.0,
+     "obstacles placed longer ago than this are removed from the world; 0 = never [s]", (0.0, 1e9)),
+    ("publish_ground_truth", True, "publish sonar/ground_truth (bool)", None),
+    ("frame_id", "sonar", "sonar frame id of the contacts", None),
+    ("world_frame_id", "map", "world frame id (NED)", None),
+]
+
+
 def _fr(lo: float, hi: float) -> list:
     return [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
 
@@ -78,40 +103,13 @@ class SonarSimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("sonar_sim", **kwargs)
-        d = self.declare_parameter
-        d("scenario_file", "", ParameterDescriptor(
-            description="scenario JSON file (auv_path_planner format); empty: place obstacles per route leg"))
-        d("seed", 0, ParameterDescriptor(description="random seed [-]", integer_range=_ir(0, 2**31 - 1)))
-        d("obstacles_per_leg", 5, ParameterDescriptor(
-            description="obstacles placed on each new route leg (eq. 13) [-]", integer_range=_ir(0, 200)))
-        d("scenario_kind", "moving", ParameterDescriptor(
-            description="obstacle scenario per leg: static | moving | current"))
-        d("vehicle_speed", 3.0, ParameterDescriptor(
-            description="vehicle speed used by the placement (passing times) [m/s]",
-            floating_point_range=_fr(0.01, 20.0)))
-        d("world_step", 1.0, ParameterDescriptor(
-            description="ground-truth integration step [s]", floating_point_range=_fr(0.01, 60.0)))
-        d("current_variation_amplitude", 0.0, ParameterDescriptor(
-            description="amplitude of the spatial current variation [m/s]", floating_point_range=_fr(0.0, 5.0)))
-        d("current_variation_wavelength", 2000.0, ParameterDescriptor(
-            description="wavelength of the spatial current variation [m]", floating_point_range=_fr(1.0, 1e6)))
-        for name, (default, desc, (lo, hi)) in SONAR_PARAMS.items():
-            d(name, float(default), ParameterDescriptor(description=desc, floating_point_range=_fr(lo, hi)))
-        d("max_pings_per_cycle", 50, ParameterDescriptor(
-            description="most pings generated in one callback when the clock jumps [-]",
-            integer_range=_ir(1, 10000)))
-        d("max_odom_age", 60.0, ParameterDescriptor(
-            description="no pings when the last odometry is older than this [s]",
-            floating_point_range=_fr(0.0, 1e6)))
-        d("history_window", 600.0, ParameterDescriptor(
-            description="ground-truth history kept behind now; 0 = all (memory of long runs) [s]",
-            floating_point_range=_fr(0.0, 1e9)))
-        d("retire_after", 43200.0, ParameterDescriptor(
-            description="obstacles placed longer ago than this are removed from the world; 0 = never [s]",
-            floating_point_range=_fr(0.0, 1e9)))
-        d("publish_ground_truth", True, ParameterDescriptor(description="publish sonar/ground_truth (bool)"))
-        d("frame_id", "sonar", ParameterDescriptor(description="sonar frame id of the contacts"))
-        d("world_frame_id", "map", ParameterDescriptor(description="world frame id (NED)"))
+        for name, default, desc, rng in PARAMS:
+            d = ParameterDescriptor(description=desc)
+            if rng is not None and isinstance(default, float):
+                d.floating_point_range = _fr(*rng)
+            elif rng is not None:
+                d.integer_range = _ir(*rng)
+            self.declare_parameter(name, default, d)
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         self.sonar = SonarModel(**{n: float(g(n)) for n in SONAR_PARAMS})
         self.kind = str(g("scenario_kind"))
@@ -219,7 +217,7 @@ class SonarSimNode(Node):
 
 def main(args=None) -> None:
     """Entry point (Jazzy pattern)."""
-    spin_node(SonarSimNode, args, "sonar_sim: bad scenario", fatal=(ScenarioError,))
+    spin_node(SonarSimNode, args, "sonar_sim", fatal=(ScenarioError,), fatal_prefix="bad scenario")
 
 
 if __name__ == "__main__":

@@ -165,7 +165,7 @@ class VehicleSimNode(Node):
 
 def main(args=None) -> None:
     """Entry point (Jazzy pattern)."""
-    spin_node(VehicleSimNode, args)
+    spin_node(VehicleSimNode, args, "vehicle_sim")
 
 
 if __name__ == "__main__":

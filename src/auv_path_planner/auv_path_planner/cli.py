@@ -37,6 +37,21 @@ def _point(text: str) -> tuple[float, float, float]:
     return (vals[0], vals[1], vals[2])
 
 
+#: core config / request field -> the option the user typed (error messages in the user's terms)
+_FLAGS = {"population": "--population", "iterations": "--iterations", "speed": "--speed",
+          "method": "--method", "depth_floor": "--depth-floor", "k_sigma": "--k-sigma",
+          "start": "--start", "goal": "--goal", "departure_time": "--departure", "t0": "--departure"}
+
+
+def _in_user_terms(exc: object) -> str:
+    """A core ``ValueError`` text (``name: why``) with the core field names replaced by options."""
+    text = " ".join(str(exc).split())
+    head, sep, rest = text.partition(":")
+    if sep and head in _FLAGS:
+        text = f"{_FLAGS[head]}{sep}{rest}"
+    return text.replace("depth_floor=", "--depth-floor ")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="plan_path", description=__doc__.split("\n")[0])
     p.add_argument("--scenario", default="static",
@@ -71,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
                                 keep=min(10, max(args.population - 1, 0)),
                                 depth_floor=args.depth_floor)
     except ValueError as exc:
-        print(f"plan_path: {exc}", file=sys.stderr)
+        print(f"plan_path: {_in_user_terms(exc)}", file=sys.stderr)
         return 2
     if args.departure is not None and not math.isfinite(args.departure):
         print(f"plan_path: --departure must be finite [s], got {args.departure}", file=sys.stderr)
@@ -87,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
             specs = make_leg_scenario(args.scenario, start, goal, args.obstacles, scen_rng,
                                       t0=dep, speed=args.speed)
         except ValueError as exc:
-            print(f"plan_path: {exc}", file=sys.stderr)
+            print(f"plan_path: {_in_user_terms(exc)}", file=sys.stderr)
             return 2
         cur = next((s.current for s in specs if s.kind == ObstacleKind.DRIFTING), (0.0, 0.0, 0.0))
         scen = Scenario(obstacles=tuple(specs), start=start, goal=goal, departure_time=dep,
@@ -113,12 +128,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         field = ObstacleField.from_specs(scen.obstacles, k_sigma=args.k_sigma)
     except ValueError as exc:
-        print(f"plan_path: --k-sigma {args.k_sigma}: {exc}", file=sys.stderr)
+        print(f"plan_path: {_in_user_terms(exc)}", file=sys.stderr)
         return 2
     try:
         res = plan_path(start, goal, dep, field, cfg, plan_rng)
     except ValueError as exc:
-        print(f"plan_path: invalid request: {exc}", file=sys.stderr)
+        print(f"plan_path: invalid request: {_in_user_terms(exc)}", file=sys.stderr)
         return 2
     if args.json:
         out = res.to_dict(with_history=not args.no_history)

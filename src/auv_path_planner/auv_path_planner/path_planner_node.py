@@ -17,10 +17,8 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -34,6 +32,7 @@ from .conversions import (markers_for, point_to_array, result_to_path, result_to
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, plan_path
+from .node_main import run_node
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
 SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -388,19 +387,8 @@ def _densify(points: np.ndarray, times: np.ndarray, spacing: float
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PathPlannerNode()
-        ex = MultiThreadedExecutor(num_threads=3)
-        ex.add_node(node)
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
+    run_node(PathPlannerNode, args, name="path_planner", num_threads=3)
 
 
 if __name__ == "__main__":  # pragma: no cover

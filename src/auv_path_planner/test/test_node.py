@@ -115,6 +115,9 @@ def test_service_contract_and_bad_requests(ros):
     assert path_to_arrays(a1.path)[0].tolist() == path_to_arrays(a2.path)[0].tolist()
     assert _spin_until(ex, lambda: len(reports) >= 3)
     assert reports[0].edge_id == 7 and reports[0].expected_time == 1100.0
+    # PathReport.msg: what PlanPath does not carry is 0 (= unknown); call_no counts the plans
+    assert all((r.route_id, r.start_id, r.end_id, r.available_time) == (0, 0, 0, 0.0) for r in reports)
+    assert [r.call_no for r in reports[:3]] == [1, 2, 3]
     assert not any(r.replanned_midleg for r in reports)
 
     # active leg: (0,0,30) -> (3000,0,30) again; then a track appears on its remaining part

@@ -6,8 +6,9 @@
 [--override-edges ID:SEC,ID:SEC] [--time-limit S] [--json]``
 
 Exit codes: 0 a valid route; 1 no route (unreachable / no feasible route; the JSON says why);
-2 bad arguments (one-line error on stderr: bad option, unreadable / malformed graph, unknown
-node or edge, bad budget).
+2 bad arguments (one-line error on stderr, in terms of the options: bad option, unreadable /
+malformed graph, unknown node or edge, bad budget, ``--solver exact`` with ``--objective paper``
+(the exact solver only maximises the collected priority)).
 
 ``make_graph --nodes N --seed S --out FILE [--edges M | --edge-density D] [--task-density D]
 [--priority-min P] [--priority-max P] [--duration-min S] [--duration-max S] [--field-xy M]
@@ -24,6 +25,7 @@ import sys
 
 import numpy as np
 
+from .core.exact import EXACT_OBJECTIVE_REFUSAL, EXACT_OBJECTIVES
 from .core.generate import make_paper_graph
 from .core.graph import GraphError, load_geojson, write_geojson
 from .core.planner import METHODS, OBJECTIVES, SOLVERS, PlannerConfig, RouteRequest, RouteStatus, plan_route
@@ -45,6 +47,22 @@ class _Parser(argparse.ArgumentParser):
 def _one_line_error(prog: str, msg: str) -> int:
     print(f"{prog}: error: {' '.join(str(msg).split())}", file=sys.stderr)
     return 2
+
+
+#: core argument / config field -> the option the user typed (error messages in the user's terms)
+_PLAN_FLAGS = {"keep_rate": "--keep-rate", "max_mutation": "--mutation", "time_limit": "--time-limit",
+               "population": "--population", "iterations": "--iterations", "speed": "--speed",
+               "solver": "--solver", "objective": "--objective", "method": "--method"}
+_GRAPH_FLAGS = {"n_nodes": "--nodes", "n_edges": "--edges", "edge_density": "--edge-density",
+                "task_density": "--task-density", "priority_range": "--priority-min/--priority-max",
+                "duration_range": "--duration-min/--duration-max", "field_size": "--field-xy/--field-z"}
+
+
+def _in_user_terms(msg: object, flags: dict[str, str]) -> str:
+    """Replace the core identifier a ``ValueError`` message starts with by the CLI option."""
+    text = str(msg)
+    head, sep, rest = text.partition(" ")
+    return f"{flags[head]}{sep}{rest}" if head in flags else text
 
 
 @contextlib.contextmanager
@@ -148,11 +166,28 @@ def plan_route_main(argv: list[str] | None = None) -> int:
                             max_mutation=a.mutation, time_limit=a.time_limit,
                             speed=a.speed if (math.isfinite(a.speed) and a.speed > 0) else 3.0)
     except ValueError as exc:
-        return _one_line_error(prog, exc)
+        return _one_line_error(prog, _in_user_terms(exc, _PLAN_FLAGS))
+    if a.solver == "exact" and a.objective not in EXACT_OBJECTIVES:
+        return _one_line_error(prog, f"--solver exact --objective {a.objective}: {EXACT_OBJECTIVE_REFUSAL}")
+    if not (math.isfinite(a.budget) and a.budget > 0):
+        return _one_line_error(prog, f"--budget must be a finite number of seconds > 0, got {a.budget:g}")
+    if not (math.isfinite(a.speed) and a.speed > 0):
+        return _one_line_error(prog, f"--speed must be a finite number of m/s > 0, got {a.speed:g}")
+    if a.start == a.target:
+        return _one_line_error(prog, f"--start and --target are the same node ({a.start})")
     try:
         graph = load_geojson(a.graph)
     except GraphError as exc:
         return _one_line_error(prog, exc)
+    for opt, nid in (("--start", a.start), ("--target", a.target)):
+        if not graph.has_node(nid):
+            return _one_line_error(prog, f"{opt} {nid}: no such node in {a.graph} "
+                                         f"(the graph has {graph.n_nodes} nodes)")
+    for opt, ids in (("--exclude-edges", excluded), ("--override-edges", list(overrides))):
+        unknown = [e for e in ids if not graph.has_edge(int(e))]
+        if unknown:
+            return _one_line_error(prog, f"{opt}: no edge {unknown[0]} in {a.graph} "
+                                         f"(the graph has {graph.n_edges} edges)")
     req = RouteRequest(a.start, a.target, a.budget, a.speed, tuple(excluded), overrides)
     with _stdout_to_devnull():
         res = plan_route(graph, req, cfg, np.random.default_rng(a.seed))
@@ -205,7 +240,7 @@ def make_graph_main(argv: list[str] | None = None) -> int:
                              field_size=(a.field_xy, a.field_xy, a.field_z),
                              name=a.name or f"paper_graph_{a.nodes}n_seed{a.seed}")
     except ValueError as exc:
-        return _one_line_error(prog, exc)
+        return _one_line_error(prog, _in_user_terms(exc, _GRAPH_FLAGS))
     try:
         write_geojson(g, a.out)
     except OSError as exc:

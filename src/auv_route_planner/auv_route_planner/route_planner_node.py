@@ -22,6 +22,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,6 +34,7 @@ from auv_interfaces.srv import PlanRoute
 from visualization_msgs.msg import MarkerArray
 
 from .conversions import fill_response, graph_markers, request_from_msg, route_markers
+from .core.exact import EXACT_OBJECTIVE_REFUSAL, EXACT_OBJECTIVES
 from .core.graph import GraphError, WaypointGraph, load_geojson
 from .core.planner import PlannerConfig, RouteResult, RouteStatus, plan_route
 
@@ -111,6 +113,9 @@ class RoutePlannerNode(Node):
                                   max_mutation=float(g["mutation"]), time_limit=float(g["time_limit"]),
                                   auto_time_limit=float(g["auto_time_limit"]), speed=float(g["speed"])),
             seed=int(g["seed"]), frame_id=str(g["frame_id"]) or "map")
+        if self.cfg.planner.solver == "exact" and self.cfg.planner.objective not in EXACT_OBJECTIVES:
+            raise ValueError(f"parameters solver 'exact' and objective '{self.cfg.planner.objective}': "
+                             f"{EXACT_OBJECTIVE_REFUSAL}")
         self.graph: WaypointGraph | None = None
         self.graph_error = ""
         self._load_graph()
@@ -182,6 +187,11 @@ class RoutePlannerNode(Node):
                               available_time=_safe_float(request.available_time))
         elif bad is not None:
             res = RouteResult(status=bad[0], message=bad[1], available_time=_safe_float(request.available_time))
+        elif (solver or pc.solver) == "exact" and pc.objective not in EXACT_OBJECTIVES:
+            res = RouteResult(status=RouteStatus.INVALID_REQUEST,
+                              message=f"solver 'exact' with the node's objective '{pc.objective}': "
+                                      f"{EXACT_OBJECTIVE_REFUSAL}",
+                              available_time=_safe_float(request.available_time))
         else:
             cfg = pc
             if solver is not None or time_limit is not None:
@@ -227,9 +237,13 @@ def main(args=None) -> None:
     try:
         try:
             node = RoutePlannerNode()
-        except ValueError as exc:   # a bad string parameter (solver, objective, method)
-            rclpy.logging.get_logger("route_planner").fatal(f"bad parameter: {exc}")
-            raise SystemExit(2) from exc
+        except (ParameterException, ValueError) as exc:
+            # out of range / wrong type (rclpy) or a bad string value (solver, objective, ...):
+            # one line, exit 2 - the start-up path of auv_path_planner.node_main.run_node (this
+            # package does not depend on auv_path_planner, so it cannot import it).
+            text = " ".join(str(exc).split())
+            rclpy.logging.get_logger("route_planner").fatal(f"bad parameter: {text}")
+            raise SystemExit(2) from None
         executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(node)
         executor.spin()

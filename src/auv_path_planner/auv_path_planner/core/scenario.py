@@ -301,6 +301,7 @@ def scenario_from_dict(data: Any) -> Scenario:
     if isinstance(dep, bool) or not isinstance(dep, (int, float)) or not math.isfinite(dep):
         raise ScenarioError(f"departure_time: expected a finite number [s], got {dep!r}")
     specs = []
+    seen: dict[int, int] = {}   # obstacle id -> index of the first obstacle with it
     for i, o in enumerate(obs):
         where = f"obstacles[{i}]"
         if not isinstance(o, dict):
@@ -326,6 +327,12 @@ def scenario_from_dict(data: Any) -> Scenario:
             spec = ObstacleSpec(kind=o["kind"], obstacle_id=o.get("id", i), **kw)
         except ValueError as exc:
             raise ScenarioError(f"{where}.{exc}") from None
+        if spec.obstacle_id in seen:   # ids are the ground-truth identities: unique per scenario
+            first = seen[spec.obstacle_id]
+            dflt = "" if "id" in obs[first] else ", whose id defaults to its index"
+            raise ScenarioError(f"{where}.id: duplicate obstacle id {spec.obstacle_id} "
+                                f"(also obstacles[{first}]{dflt})")
+        seen[spec.obstacle_id] = i
         specs.append(spec)
     kind = data.get("kind", "")
     if not isinstance(kind, str):

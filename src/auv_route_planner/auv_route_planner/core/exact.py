@@ -29,7 +29,13 @@ from scipy.sparse import coo_matrix
 
 from .problem import Problem
 
-__all__ = ["ExactResult", "solve_exact"]
+__all__ = ["EXACT_OBJECTIVES", "EXACT_OBJECTIVE_REFUSAL", "ExactResult", "solve_exact"]
+
+#: Objectives the MILP optimises: only the collected priority (eq. 6 tie-break), not eq. 17.
+EXACT_OBJECTIVES = ("priority",)
+#: Why solver "exact" refuses objective "paper" (the CLI and the route_planner node say this).
+EXACT_OBJECTIVE_REFUSAL = ("the exact solver maximises the collected priority only (objective "
+                           "'priority'); objective 'paper' (eq. 17) needs solver 'bbo' or 'auto'")
 
 
 @dataclass

@@ -61,17 +61,17 @@ def make_paper_graph(n_nodes: int, rng: np.random.Generator, *, n_edges: int | N
             raise ValueError(f"edge_density must be in [0, 1], got {edge_density}")
         n_edges = int(round(edge_density * pairs))
     if int(n_edges) != n_edges or not (0 <= n_edges <= pairs):
-        raise ValueError(f"n_edges must be an integer in [0, {pairs}], got {n_edges}")
+        raise ValueError(f"n_edges must be an integer in [0, {pairs}] ({n} nodes have {pairs} ordered pairs), got {n_edges}")
     if not (0.0 <= task_density <= 1.0):
         raise ValueError(f"task_density must be in [0, 1], got {task_density}")
     lo, hi = priority_range
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-        raise ValueError(f"priority_range must satisfy 0 <= lo <= hi, got {priority_range}")
+        raise ValueError(f"priority_range must satisfy 0 <= min <= max, got {tuple(priority_range)}")
     dlo, dhi = duration_range
     if not (math.isfinite(dlo) and math.isfinite(dhi) and 0 <= dlo <= dhi):
-        raise ValueError(f"duration_range must satisfy 0 <= lo <= hi [s], got {duration_range}")
+        raise ValueError(f"duration_range must satisfy 0 <= min <= max [s], got {tuple(duration_range)}")
     if len(field_size) != 3 or not all(math.isfinite(v) and v >= 0 for v in field_size):
-        raise ValueError(f"field_size must be three finite values >= 0 [m], got {field_size}")
+        raise ValueError(f"field_size (x, y, depth extents) must be finite values >= 0 [m], got {tuple(field_size)}")
     m = int(n_edges)
     pos = rng.uniform(0.0, 1.0, size=(n, 3)) * np.asarray(field_size, dtype=np.float64)
     flat = rng.choice(pairs, size=m, replace=False) if m else np.zeros(0, dtype=np.int64)

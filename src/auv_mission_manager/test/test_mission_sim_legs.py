@@ -1,0 +1,67 @@
+"""ROS-mode leg plots of mission_sim: each panel is titled by its start-end waypoint ids (it read
+"None-None") and shows its own leg (it showed the whole field: every obstacle of the mission)."""
+from __future__ import annotations
+
+import numpy as np
+
+from auv_mission_manager import report
+from auv_mission_manager.mission_sim import legs_from_local_paths
+from auv_route_planner.core.graph import WaypointGraph
+
+
+def _graph() -> WaypointGraph:
+    pos = {1: (0, 0, 10), 2: (3000, 0, 10), 3: (3000, 3000, 10), 4: (9000, 9000, 10)}
+    ids = sorted(pos)
+    e = [(12, 1, 2), (23, 2, 3), (34, 3, 4)]
+    return WaypointGraph.build(ids, [pos[i] for i in ids], [x[0] for x in e], [x[1] for x in e],
+                               [x[2] for x in e], [1.0] * 3, [0.0] * 3)
+
+
+def _line(a, b, n=20):
+    return [list(p) for p in np.linspace(a, b, n)]
+
+
+def _paths():
+    return [
+        (10.0, _line((1, 2, 10), (3000, 0, 10))),             # leg 1-2 from (near) node 1
+        (500.0, _line((1500, 40, 10), (3000, 0, 10))),        # mid-leg replan of 1-2
+        (1100.0, _line((3003, 1, 10), (3000, 3000, 10))),     # leg 2-3
+    ]
+
+
+OBSTACLES = [
+    {"position": [1500.0, 50.0, 10.0], "radius": 20.0},     # on leg 1-2
+    {"position": [3050.0, 1500.0, 10.0], "radius": 30.0},   # on leg 2-3
+    {"position": [8500.0, 8500.0, 10.0], "radius": 40.0},   # far from both (near node 4)
+]
+
+
+def test_legs_named_by_waypoints_with_replans_grouped():
+    legs = legs_from_local_paths(_paths(), _graph(), OBSTACLES)
+    assert [(lg["start"], lg["end"], lg["edge_id"]) for lg in legs] == [(1, 2, 12), (2, 3, 23)]
+    assert [len(lg["plans"]) for lg in legs] == [2, 1]
+    assert legs[0]["t"] == 10.0 and legs[1]["t"] == 1100.0
+
+
+def test_each_leg_keeps_only_its_obstacles_and_a_margin_box():
+    legs = legs_from_local_paths(_paths(), _graph(), OBSTACLES)
+    assert legs[0]["obstacles"] == [OBSTACLES[0]]
+    assert legs[1]["obstacles"] == [OBSTACLES[1]]
+    x0, x1, y0, y1 = legs[0]["bbox"]
+    assert np.allclose((x0, x1), (1 - 299.9, 3000 + 299.9))  # margin 10 % of the 2999 m span
+    assert y0 < 0 < 40 < y1 and y1 - y0 < 1000
+
+
+def test_plot_panels_titled_and_zoomed_to_their_leg(tmp_path, monkeypatch):
+    plt = report._plt()
+    figs = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    out = tmp_path / "legs.png"
+    report.plot_legs(legs_from_local_paths(_paths(), _graph(), OBSTACLES), out)
+    assert out.exists() and figs
+    axes = [ax for ax in figs[0].axes if ax.get_title()]
+    assert [ax.get_title().split(" ")[0] for ax in axes] == ["1-2", "2-3"]
+    for ax in axes:
+        (xa, xb), (ya, yb) = ax.get_xlim(), ax.get_ylim()   # x axis = east (y), y axis = north (x)
+        assert max(xb, yb) < 5000, (ax.get_title(), ax.get_xlim(), ax.get_ylim())
+    plt.close("all")
