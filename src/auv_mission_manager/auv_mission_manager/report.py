@@ -96,6 +96,9 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         ax.set_title(f"{leg.get('start')}-{leg.get('end')} (edge {leg.get('edge_id')}), "
                      f"{len(leg.get('plans', [])) - 1} replans", fontsize=7)
         ax.tick_params(labelsize=6)
+        if "bbox" in leg:      # (x_min, x_max, y_min, y_max) NED; the panel shows east across, north up
+            ax.set_xlim(leg["bbox"][2], leg["bbox"][3])
+            ax.set_ylim(leg["bbox"][0], leg["bbox"][1])
         ax.set_aspect("equal", adjustable="datalim")
     for ax in axes.ravel()[n:]:
         ax.axis("off")
