@@ -14,7 +14,9 @@
    (client-side request->response minus the planner's reported planning_time; target p99 <= 10 ms).
 
 ``--ros-missions N`` runs N missions (seeds 1..N) through the ROS graph with the main job's own
-driver ``mission_sim.run_ros_mission`` (~75 s wall each at 200x; the default is 1).
+driver ``mission_sim.run_ros_mission`` (~75 s wall each at 200x; the default is 1); each is
+printed with its priority / hindsight optimum (the flown leg times from its Table 2 log).
+``--missions 0`` skips the offline study (the ROS missions and the round trip only).
 Never fails on timing. ``--quick``: 3 missions with reduced planner settings, no ROS mission.
 """
 from __future__ import annotations
@@ -120,18 +122,39 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
             with DomainClaim() as dom:
                 s, log, _ = run_ros_mission(replace(sc, seed=seed), graph, gfile, tmp / f"ros_mission_{seed}",
                                             200.0, dom.id, quiet=True)
+            h = ros_hindsight(graph, sc, log)
+            s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"])
             runs.append(s)
+            ratio = 100.0 * s["priority"] / h["priority"] if h["priority"] > 0 else math.nan
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
-                  f"{s['remaining_time']:.1f} s, replans {s['replans']}, wall {s['wall_time']:.1f} s", flush=True)
+                  f"{s['remaining_time']:.1f} s, priority {s['priority']:.1f} / hindsight {h['priority']:.1f} "
+                  f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s  {s['reason'][:60]}",
+                  flush=True)
         except Exception as exc:  # noqa: BLE001
             out.setdefault("ros_error", f"seed {seed}: {type(exc).__name__}: {exc}")
     if runs:
+        rr = [r["priority"] / r["hindsight_priority"] for r in runs if r.get("hindsight_priority", 0) > 0]
+        out.update(ros_priority_ratio=float(np.mean(rr)) if rr else math.nan)
         out.update(ros_runs=len(runs), ros_success=sum(bool(r["success"]) for r in runs),
                    ros_wall=float(np.mean([r["wall_time"] for r in runs])),
                    ros_wall_max=float(np.max([r["wall_time"] for r in runs])),
                    ros_remaining=float(np.mean([r["remaining_time"] for r in runs])),
                    ros_reason=runs[-1]["reason"], ros_replans=float(np.mean([r["replans"] for r in runs])))
     return out
+
+
+def ros_hindsight(graph, sc, log) -> dict:
+    """Hindsight optimum of a ROS mission: the edge times actually flown come from its Table 2
+    log (leg rows with a measured flight: flight + the edge's task duration, the override
+    semantics of ``WaypointGraph.edge_times``)."""
+    from auv_mission_manager.core.offline import hindsight_optimum
+    measured = {}
+    for p in log.paths:
+        if p.midleg or not math.isfinite(float(p.flight_time)) or int(p.start) == int(p.end):
+            continue
+        if graph.has_edge(int(p.edge_id)):
+            measured[int(p.edge_id)] = float(p.flight_time) + float(graph.duration[graph.edge_index(int(p.edge_id))])
+    return hindsight_optimum(graph, sc, measured, time_limit=6.0)
 
 
 def main(argv=None) -> int:
@@ -145,10 +168,16 @@ def main(argv=None) -> int:
     ap.add_argument("--ros-missions", type=int, default=1,
                     help="missions through the ROS graph (seeds 1..N, ~75 s wall each at 200x)")
     a = ap.parse_args(argv)
-    n = a.missions or (3 if a.quick else 10)
+    n = a.missions if a.missions is not None else (3 if a.quick else 10)   # 0 = ROS missions only
     t0 = time.perf_counter()
     print(f"bench_mission: offline study, {n} missions{' (quick settings)' if a.quick else ''}", flush=True)
     rows, graph, sc = offline_study(n, a.quick, a.first_seed, a.safety)
+    if not rows:                      # --missions 0: the ROS missions only
+        res = {} if a.no_ros else ros_checks(sc, graph, a.quick, a.ros_missions)
+        for k, v in res.items():
+            print(f"  {k}: {v}")
+        print(f"\nbench_mission: {time.perf_counter() - t0:.0f} s")
+        return 0
     ok = [r for r in rows if r["success"] and r["remaining_time"] >= 0]
     rem = np.array([r["remaining_time"] for r in rows])
     ratios = np.array([r["priority"] / r["hindsight_priority"] if r["hindsight_priority"] > 0 else math.nan for r in rows])
@@ -185,6 +214,7 @@ def main(argv=None) -> int:
             print(f"{'ROS graph missions run / at the destination':<58} {str(res['ros_runs']) + ' / ' + str(res['ros_success']):>14}")
             print(f"{'one mission through the ROS graph, mean wall [s]':<58} {res['ros_wall']:14.1f} {'<= 90 s':>26}")
             print(f"{'  max wall [s] / mean remaining [s]':<58} {format(res['ros_wall_max'], '.1f') + ' / ' + format(res['ros_remaining'], '.1f'):>14}")
+            print(f"{'  ROS mean priority / hindsight best':<58} {100 * res['ros_priority_ratio']:13.1f}% {'>= 90 %':>26}")
         if "ros_error" in res:
             print(f"{'one mission through the ROS graph':<58} {'error':>14}   {res['ros_error'][:60]}")
     print()

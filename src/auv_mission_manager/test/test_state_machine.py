@@ -341,7 +341,8 @@ def test_reserve_fraction_shrinks_the_route_budget(graph):
 def test_escape_after_repeated_path_failures_else_stated_failure(graph):
     for viol, escapes in ((40.0, True), (80.0, False)):
         m, p = start_mission(graph, cfg=MissionConfig(speed=1.0, path_retries=0, max_path_failures=2,
-                                                      accept_violation=5.0, escape_violation=60.0))
+                                                      accept_violation=5.0, escape_violation=60.0,
+                                                      blocked_holds=0))
         bad = straight(p)
         bad = PathInfo(bad.points, bad.times, bad.flight_time, bad.length, violation=viol, valid=False)
         cmds = m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
@@ -421,4 +422,77 @@ def test_reclaim_asks_the_route_planner_again_and_keeps_a_better_route(graph):
     # without reclaim_slack the route is simply continued
     m, p = start_mission(graph, budget=1000.0, cfg=replace(cfg, reclaim_slack=0.0))
     cmds, _ = fly_leg(m, p, 0.0, 60.0)
+    assert one(cmds, RequestPath).edge_id == 23
+
+
+def _bad(p, viol=30.0):
+    b = straight(p)
+    return PathInfo(b.points, b.times, b.flight_time, b.length, violation=viol, valid=False)
+
+
+def test_blocked_waypoint_holds_releases_the_edges_and_reroutes(graph):
+    """No usable path out of a waypoint for max_path_failures legs: hold (a PerformTask without a
+    task), release the edges blocked there, re-route from the waypoint; fail with the reason only
+    when the holds are used up."""
+    cfg = MissionConfig(speed=1.0, path_retries=0, max_path_failures=2, accept_violation=0.0,
+                        escape_violation=0.0, divert_margin=0.0, blocked_holds=1, blocked_hold_time=50.0)
+    m, p = start_mission(graph, budget=1000.0, cfg=cfg)
+    req = one(m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p))), RequestRoute)
+    assert 12 in req.excluded_edge_ids and m.blocked_edges == [12]
+    p2 = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 5], [15]))), RequestPath)
+    cmds = m.handle(PathAnswer(0.0, p2.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p2)))
+    hold = one(cmds, PerformTask)
+    assert hold.duration == pytest.approx(50.0) and hold.until == pytest.approx(50.0)
+    assert m.state == State.FOLLOWING and m.blocked_edges == [] and m.waypoint_holds == 1
+    assert not [c for c in cmds if isinstance(c, (Finish, FlyPath))]
+    m.handle(LegArrived(10.0, flight_time=10.0))          # nothing to arrive at while holding
+    assert m.dropped == 1 and m.state == State.FOLLOWING
+    req = one(m.handle(TaskCompleted(50.0)), RequestRoute)
+    assert req.start_id == 1 and 12 not in req.excluded_edge_ids and 15 not in req.excluded_edge_ids
+    assert req.available_time <= 950.0 + 1e-9
+    row = m.log.paths[-1]                                  # the hold's time is accounted
+    assert (row.start, row.end, row.flight_time, row.task_time, row.actual_time) == (1, 1, 0.0, 50.0, 50.0)
+    p3 = one(m.handle(RouteAnswer(50.0, req.request_id, 0, route=route(graph, [1, 2, 3, 5], [12, 23, 35]))),
+             RequestPath)
+    assert p3.edge_id == 12 and p3.departure_time == pytest.approx(50.0)
+    # blocked again: the one hold allowed is used up -> stated failure
+    req = one(m.handle(PathAnswer(50.0, p3.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p3))), RequestRoute)
+    p4 = one(m.handle(RouteAnswer(50.0, req.request_id, 0, route=route(graph, [1, 5], [15]))), RequestPath)
+    cmds = m.handle(PathAnswer(50.0, p4.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p4)))
+    assert m.state == State.FAILED and "no usable path" in one(cmds, Finish).reason
+
+
+def test_blocked_hold_only_when_the_way_home_still_fits(graph):
+    # fastest home 300 s + hold 50 s > 320 s remaining: no hold, the stated failure as before
+    cfg = MissionConfig(speed=1.0, path_retries=0, max_path_failures=1, accept_violation=0.0,
+                        escape_violation=0.0, divert_margin=0.0, blocked_holds=3, blocked_hold_time=50.0)
+    m, p = start_mission(graph, budget=320.0, cfg=cfg)
+    cmds = m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p)))
+    assert m.state == State.FAILED and not [c for c in cmds if isinstance(c, PerformTask)]
+    m, p = start_mission(graph, budget=400.0, cfg=cfg)
+    one(m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p))), PerformTask)
+
+
+def test_fill_asks_with_the_true_remaining_time_and_needs_more_priority(graph):
+    cfg = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1.0, divert_margin=30.0,
+                        route_reserve_fraction=0.1, fill_slack=50.0)
+    rest_priority = 3.0                                     # e23 (no task) + e35 (rho 3)
+    for answer, used in ((([2, 5], [25]), False), (([2, 3, 5], [23, 35]), False),
+                         (([2, 3, 4, 5], [23, 34, 45]), True)):
+        m, p = start_mission(graph, budget=1000.0, cfg=cfg)
+        cmds, t = fly_leg(m, p, 0.0, 100.0)                 # on time: 110 s, 890 s left, rest 205 s
+        req = one(cmds, RequestRoute)
+        assert req.reason.startswith("fill") and req.start_id == 2 and m.replans == 0
+        f = m.overrun_fraction()
+        assert req.available_time == pytest.approx(890.0 - f * 205.0)   # not f x the whole remaining
+        assert req.available_time > 890.0 - m.planning_reserve()
+        r = route(graph, *answer)
+        assert (r.priority > rest_priority) == used
+        nxt = one(m.handle(RouteAnswer(t, req.request_id, 0, route=r)), RequestPath)
+        assert nxt.edge_id == 23
+        assert m.route.node_ids == (tuple(answer[0]) if used else (1, 2, 3, 5))
+        assert m.fills == 1 and m.fills_used == int(used)
+    # fill_slack = 0 (the default): the route is simply continued
+    m, p = start_mission(graph, budget=1000.0, cfg=replace(cfg, fill_slack=0.0))
+    cmds, _ = fly_leg(m, p, 0.0, 100.0)
     assert one(cmds, RequestPath).edge_id == 23

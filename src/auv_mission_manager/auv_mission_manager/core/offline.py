@@ -76,7 +76,8 @@ class MissionScenario:
         route_population, route_iterations: BBO settings (paper 150, 300).
         path_population, path_iterations: path BBO settings (paper 50, 100).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
-        reserve_prior_time, reclaim_slack, accept_violation, escape_violation: MissionConfig
+        reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
+        accept_violation, escape_violation: MissionConfig
             fields (route_reserve_fraction is the prior of the measured overrun ratio, see
             ``MissionStateMachine.overrun_fraction``). ``accept_violation`` = 0 flies only paths
             the planner reports collision free (a path with a known keep-out violation was the
@@ -131,6 +132,9 @@ class MissionScenario:
     route_reserve_fraction: float = 0.02
     reserve_prior_time: float = 3600.0
     reclaim_slack: float = 60.0
+    fill_slack: float = 0.0
+    blocked_hold_time: float = 60.0
+    blocked_holds: int = 10
     accept_violation: float = 15.0
     escape_violation: float = 60.0
     midleg_hold_lead: float = 60.0
@@ -164,7 +168,8 @@ class MissionScenario:
                              route_reserve=self.route_reserve,
                              route_reserve_fraction=self.route_reserve_fraction,
                              reserve_prior_time=self.reserve_prior_time, reclaim_slack=self.reclaim_slack,
-                             accept_violation=self.accept_violation,
+                             fill_slack=self.fill_slack, blocked_hold_time=self.blocked_hold_time,
+                             blocked_holds=int(self.blocked_holds), accept_violation=self.accept_violation,
                              escape_violation=self.escape_violation)
 
     def to_dict(self) -> dict:

@@ -108,6 +108,22 @@ class MissionConfig:
             beyond the planning reserve compared with when it was planned (legs faster than
             expected, the reserve shrinking toward the end), the route planner is asked again with
             the remaining time (no replan flag); 0 = never. >= 0.
+        fill_slack: end-of-budget fill (paper section 5: the route planner is called again from
+            the current waypoint with the remaining time): at a waypoint, when the rest of the
+            current route leaves more than this [s] of the remaining time unused (``remaining -
+            rest (with its path waits) - route_reserve - route wait``), the route planner is asked once from that
+            waypoint with ``available = remaining - route_reserve - waits - f x rest`` (f = the
+            measured overrun ratio, applied only to what is left to fly, not to the whole
+            remaining time); the answer replaces the route only when it collects MORE priority
+            than the rest of the current route. 0 = never. >= 0.
+        blocked_hold_time, blocked_holds: when ``max_path_failures`` legs in a row out of the
+            current waypoint have no usable path (typically a moving obstacle's keep-out covers
+            the waypoint) and no escape applies, the vehicle holds at the waypoint for
+            ``blocked_hold_time`` [s] (a ``PerformTask`` without a task: the drivers wait on the
+            mission clock), the edges blocked at this waypoint are released and a new route is
+            requested from it; at most ``blocked_holds`` holds per waypoint, and only while the
+            fastest way home + the hold + ``divert_margin`` fits the remaining time; then the
+            mission fails with the reason as before. ``blocked_holds`` = 0: fail at once.
     """
 
     speed: float = 3.0
@@ -125,6 +141,9 @@ class MissionConfig:
     escape_violation: float = 60.0
     reserve_prior_time: float = 3600.0
     reclaim_slack: float = 0.0
+    fill_slack: float = 0.0
+    blocked_hold_time: float = 60.0
+    blocked_holds: int = 10
 
     def __post_init__(self) -> None:
         for name in ("speed",):
@@ -133,7 +152,7 @@ class MissionConfig:
                 raise ValueError(f"MissionConfig.{name} must be finite and > 0, got {v}")
         for name in ("replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                      "leg_timeout_abs", "accept_violation", "escape_violation", "reserve_prior_time",
-                     "reclaim_slack"):
+                     "reclaim_slack", "fill_slack", "blocked_hold_time"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"MissionConfig.{name} must be finite and >= 0, got {v}")
@@ -143,6 +162,8 @@ class MissionConfig:
             raise ValueError(f"MissionConfig.leg_timeout_factor must be > 1, got {self.leg_timeout_factor}")
         if self.path_retries < 0:
             raise ValueError(f"MissionConfig.path_retries must be >= 0, got {self.path_retries}")
+        if self.blocked_holds < 0:
+            raise ValueError(f"MissionConfig.blocked_holds must be >= 0, got {self.blocked_holds}")
         if self.max_path_failures < 1:
             raise ValueError(f"MissionConfig.max_path_failures must be >= 1, got {self.max_path_failures}")
 
@@ -433,6 +454,15 @@ class MissionStateMachine:
         self.route_outages = 0           # route calls that timed out / failed while a route was kept
         self.path_outages = 0            # plan_path calls unanswered (path planner down): vehicle held
         self._reclaiming = False         # the pending route call is a reclaim (keep the route on failure)
+        self._filling = False            # the pending reclaim is an end-of-budget fill (needs more priority)
+        self._fill_tried: set[int] = set()   # waypoints a fill call was made from
+        self.fills = 0                   # fill calls made
+        self.fills_used = 0              # fill answers that replaced the route
+        self._blocked_here: list[int] = []   # edges blocked at the current waypoint since arriving
+        self._holds_here = 0             # blocked holds at the current waypoint
+        self._holding = False            # the pending PerformTask is a blocked hold (no task)
+        self._hold_start = math.nan
+        self.waypoint_holds = 0          # blocked holds in the mission
         self.reason = ""
         self.message = ""
         self.success = False
@@ -632,7 +662,7 @@ class MissionStateMachine:
         """``edges_between`` returns edge indices; map to an edge id."""
         return int(self.graph.edge_ids[int(k)])
 
-    def _need_route(self, reason: str, replan: bool = True) -> list[Command]:
+    def _need_route(self, reason: str, replan: bool = True, reserve: float | None = None) -> list[Command]:
         rem = self.remaining
         fastest, _, _ = self._fastest(self.current)
         if not math.isfinite(fastest):
@@ -641,10 +671,12 @@ class MissionStateMachine:
         if fastest > rem:
             return self._fail(f"cannot reach destination {self.target_id} within the budget: "
                               f"fastest {fastest:.1f} s > remaining {rem:.1f} s")
-        if dec.must_divert(rem, fastest, self.config.divert_margin):
-            return self._start_divert(f"{reason}; on-time termination: fastest {fastest:.1f} s + margin "
-                                      f"{self.config.divert_margin:.1f} s > remaining {rem:.1f} s")
-        available = max(rem - self.planning_reserve(), 0.0)
+        home = self._home_estimate(fastest)
+        if dec.must_divert(rem, home, self.config.divert_margin):
+            return self._start_divert(f"{reason}; on-time termination: fastest {fastest:.1f} s x (1 + overrun "
+                                      f"{self.overrun_fraction():.3f}) + margin {self.config.divert_margin:.1f} s "
+                                      f"> remaining {rem:.1f} s")
+        available = max(rem - (self.planning_reserve() if reserve is None else reserve), 0.0)
         if not dec.route_fits(fastest, available):
             return self._start_divert(f"{reason}; the planning reserve leaves {available:.1f} s, "
                                       f"fastest {fastest:.1f} s")
@@ -760,10 +792,17 @@ class MissionStateMachine:
         rem = self.remaining
         rest = dec.rest_of_route_time(r.leg_times, nxt) + len(rest_edges) * self.path_delay
         fastest = self._fastest(self.current)[0]
-        if not math.isfinite(fastest) or dec.must_divert(rem, fastest, self.config.divert_margin) \
+        if not math.isfinite(fastest) or dec.must_divert(rem, self._home_estimate(fastest), self.config.divert_margin) \
                 or not dec.route_fits(rest, rem):
             return None
         return nxt
+
+    def _home_estimate(self, fastest: float) -> float:
+        """The fastest way home [s] as the on-time termination checks count it: its nominal time
+        scaled by the overrun ratio measured in this mission (``overrun_fraction``), since its legs
+        are flown around the same obstacles as the legs so far (a direct run planned at nominal
+        time that then overran was how a mission exhausted its budget)."""
+        return fastest * (1.0 + self.overrun_fraction())
 
     def _path_planner_down(self, eid: int, a: int, b: int, why: str) -> list[Command]:
         """plan_path went unanswered (the path planner is down or late): no leg is flown without
@@ -862,6 +901,11 @@ class MissionStateMachine:
             rest_priority = float(sum(float(self.graph.priority[k]) for k in rest if self.graph.has_task[k]))
             if float(r.priority) < rest_priority:
                 problem = f"priority {r.priority:.1f} below the current route's rest {rest_priority:.1f}"
+            elif self._filling and float(r.priority) <= rest_priority:
+                problem = f"priority {r.priority:.1f} not above the current route's rest {rest_priority:.1f}"
+        filling, self._filling = self._filling, False
+        if problem is None and filling:
+            self.fills_used += 1
         if problem is not None and not reclaim and ev.error_code != 0 and self.state == State.REPLANNING:
             keep = self._still_valid_rest()
             if keep is not None:
@@ -877,8 +921,9 @@ class MissionStateMachine:
         if problem is not None and reclaim and self.route is not None:
             # a reclaim that does not help: keep flying the current route (it still fits)
             row.reason = f"{req.reason}; kept the current route: {problem}"
-            self._note(f"route call {req.call_no} (reclaim) not used: {problem}")
-            self._route_slack = math.inf
+            self._note(f"route call {req.call_no} ({'fill' if filling else 'reclaim'}) not used: {problem}")
+            if not filling:
+                self._route_slack = math.inf
             self.leg += 1
             return self._next_leg()
         if problem is not None:
@@ -931,6 +976,9 @@ class MissionStateMachine:
                       and math.isfinite(p.flight_time) and math.isfinite(p.violation)
                       and p.violation <= self.config.escape_violation)
             if self._path_failures >= self.config.max_path_failures and not escape:
+                hold = self._try_hold(eid, a, why)
+                if hold is not None:
+                    return hold
                 return self._fail(f"no usable path for {self._path_failures} consecutive legs (last: edge {eid}: {why})")
         if not usable and escape:
             # every way out of this waypoint cuts a predicted keep-out (typically the vehicle waits
@@ -939,6 +987,7 @@ class MissionStateMachine:
                        f"{self._path_failures} legs without a collision-free path")
         elif not usable:
             self.blocked_edges.append(eid)
+            self._blocked_here.append(eid)
             self.replans += 1
             reason = f"edge {eid} ({a}-{b}) blocked: {why}"
             cmds: list[Command] = [RaiseReplanFlag(a, eid, math.nan, float(self.route.leg_times[self.leg]),
@@ -1019,7 +1068,57 @@ class MissionStateMachine:
             self.dropped += 1
             return []
         self._in_task = False
+        if self._holding:
+            return self._hold_done()
         return self._leg_done(max(self.now - self._arrival, 0.0))
+
+    def _try_hold(self, eid: int, a: int, why: str) -> list[Command] | None:
+        """No usable path out of waypoint ``a`` for ``max_path_failures`` legs: hold there for
+        ``blocked_hold_time`` (the obstacle may move on, its track settle), release the edges
+        blocked here and ask for a new route afterwards. None when no hold is allowed (the caller
+        fails the mission as before)."""
+        hold = self.config.blocked_hold_time
+        if self.config.blocked_holds <= 0 or hold <= 0 or self._holds_here >= self.config.blocked_holds \
+                or self.route is None or self.current != a:
+            return None
+        kept = [e for e in self.blocked_edges if e not in self._blocked_here]
+        saved, self.blocked_edges = self.blocked_edges, kept
+        fastest = self._fastest(self.current)[0]
+        if not math.isfinite(fastest) or self._home_estimate(fastest) + hold + self.config.divert_margin > self.remaining:
+            self.blocked_edges = saved
+            return None
+        released, self._blocked_here = self._blocked_here, []
+        self._holds_here += 1
+        self.waypoint_holds += 1
+        self._path_failures = 0
+        self._holding = True
+        self._in_task = True
+        self._hold_start = self.now
+        self.state = State.FOLLOWING
+        self._note(f"hold {self._holds_here}/{self.config.blocked_holds} at waypoint {a} for {hold:.1f} s: "
+                   f"no usable path for {self.config.max_path_failures} legs (last: edge {eid}: {why}); "
+                   f"released blocked edges {released}")
+        return [PerformTask(eid, hold, self.now + hold)]
+
+    def _hold_done(self) -> list[Command]:
+        """A blocked hold ended: account its time (a path row with no flight) and re-route from
+        the waypoint with the released edges."""
+        assert self.route is not None
+        self._holding = False
+        held = max(self.now - self._hold_start, 0.0)
+        eid = self.route.edge_ids[self.leg]
+        self.log.paths.append(PathCallRow(
+            route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=self.current,
+            end=self.current, violation=0.0, cost=math.nan, cpu_time=0.0, planned_flight_time=0.0,
+            flight_time=0.0, task_time=held, actual_time=held, expected_time=0.0,
+            available_time=self.remaining, valid=True, divert=self.diverting))
+        reason = f"held {held:.1f} s at waypoint {self.current} (no usable path out)"
+        if self.remaining < 0:
+            return self._fail(f"budget exhausted while holding at waypoint {self.current}")
+        if self.diverting:
+            return self._start_divert(reason)
+        self.replans += 1
+        return self._need_route(reason)
 
     def _leg_done(self, task_time: float) -> list[Command]:
         assert self.route is not None
@@ -1031,6 +1130,8 @@ class MissionStateMachine:
         expected = float(self.route.leg_times[self.leg])
         self.visited_edges.append(eid)
         self.visited_nodes.append(b)
+        self._blocked_here = []
+        self._holds_here = 0
         self.current = b
         if performed:
             self.tasks_done.append(eid)
@@ -1074,6 +1175,21 @@ class MissionStateMachine:
                 return self._start_divert(reason)
             self.replans += 1
             return [RaiseReplanFlag(b, eid, actual, expected, rem, reason)] + self._need_route(reason)
+        if not self.diverting and self.config.fill_slack > 0 and b not in self._fill_tried:
+            waits = min(self.route_delay + legs_left * self.path_delay, 0.25 * rem)
+            reserve = self.config.route_reserve + waits + self.overrun_fraction() * (rest - legs_left * self.path_delay)
+            unused = rem - rest - self.config.route_reserve - self.route_delay   # rest has the path waits
+            fastest = self._fastest(b)[0]
+            # only a real chance to add tasks: never let the fill call itself cause a divert
+            if unused > self.config.fill_slack and math.isfinite(fastest) \
+                    and not dec.must_divert(rem, self._home_estimate(fastest), self.config.divert_margin) \
+                    and dec.route_fits(fastest, rem - reserve):
+                self._fill_tried.add(b)
+                self.fills += 1
+                cmds = self._need_route(f"fill: the route leaves {unused:.1f} s of the remaining "
+                                        f"{rem:.1f} s unused", reserve=reserve)
+                self._reclaiming = self._filling = any(isinstance(c, RequestRoute) for c in cmds)
+                return cmds
         if not self.diverting and self.config.reclaim_slack > 0 and math.isfinite(self._route_slack):
             slack = rem - rest - self.planning_reserve()
             if slack - max(self._route_slack, 0.0) > self.config.reclaim_slack:
