@@ -104,6 +104,7 @@ def part_a(quick: bool) -> None:
     sizes = PAPER_TABLE1_SIZES if not quick else PAPER_TABLE1_SIZES[:2]
     ex_limit = 20.0 if not quick else 3.0
     rows = []
+    speed = None
     for (n, m), budget in zip(sizes, PAPER_TABLE1_BUDGETS):
         g = make_paper_graph(n, np.random.default_rng(1000 + n), n_edges=m)
         req = RouteRequest(1, n, budget)
@@ -119,6 +120,10 @@ def part_a(quick: bool) -> None:
         med_t = statistics.median(r.planning_time for r in runs)
         med_c = statistics.median(cpu(r) for r in runs)
         med_p = statistics.median(r.priority for r in runs)
+        if n == 100:   # the speed target: more seeds for its median (CPU and wall per plan)
+            sp = runs + [solve(g, req, PlannerConfig(time_limit=60.0), s) for s in range(3, 9)]
+            speed = (statistics.median(cpu(r) for r in sp), statistics.median(r.planning_time for r in sp),
+                     len(sp), max(cpu(r) for r in sp), all(r.valid for r in sp))
         r0 = runs[0]
         viol = max(0.0, max(r.route_time - budget for r in runs + strong)) / budget
         gap = 100 * (bound - med_p) / bound if math.isfinite(bound) and bound > 0 else math.nan
@@ -132,6 +137,19 @@ def part_a(quick: bool) -> None:
                  "violation", "eq17_prio/tasks", "paper_dec_prio", "paper_weight", "exact_prio", "exact_T", "exact_bound",
                  "proven", "exact_t[s]", "gap_to_bound[%]", "bbo/best[%]", "strong_prio", "strong_cpu[s]",
                  "strong/best[%]"])
+    if speed is None:   # --quick: the 100-node speed target alone (3 seeds, no exact / strong runs)
+        (n, m), budget = PAPER_TABLE1_SIZES[-1], PAPER_TABLE1_BUDGETS[-1]
+        g = make_paper_graph(n, np.random.default_rng(1000 + n), n_edges=m)
+        sp = [solve(g, RouteRequest(1, n, budget), PlannerConfig(time_limit=60.0), s) for s in range(3)]
+        speed = (statistics.median(cpu(r) for r in sp), statistics.median(r.planning_time for r in sp),
+                 len(sp), max(cpu(r) for r in sp), all(r.valid for r in sp))
+    if speed is not None:
+        c_med, w_med, k, c_max, ok = speed
+        print(f"  speed target: BBO (paper settings) on 100 nodes / 4886 edges: CPU median {c_med:.3f} s "
+              f"(max {c_max:.3f} s), wall median {w_med:.3f} s per plan over {k} seeds "
+              f"[target <= 0.5 s median: {'met' if c_med <= 0.5 else 'NOT met'} on CPU, "
+              f"{'met' if w_med <= 0.5 else 'not met'} on wall; load average "
+              f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}]{'' if ok else ' (an invalid route!)'}")
     print("  target: BBO <= 0.5 s median on 100 nodes / 4886 edges; violation 0.\n"
           "  eq17_prio/tasks: paper method + eq. 17 objective; paper_dec_prio: paper method with the\n"
           "  priority objective; paper_weight: Table 1 'Total Weight' (different random graph and task draw);\n"

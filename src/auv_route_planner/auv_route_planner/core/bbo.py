@@ -191,6 +191,7 @@ def _decode_tables(prob: Problem) -> dict:
             tabs[kind] = {"keep": keep, "glob": np.concatenate([[-1], keep]).astype(np.int64),
                           "W": W, "Wl": Wl.ravel(), "Q": Q, "Qa": Qa, "A0": A0, "Wmax": Wmax, "Qs": {},
                           "w_all": float(Wmax.max()),
+                          "mulnc": np.arange(k + 1, dtype=np.int64) * (k + 1),
                           "Tf": Tf.ravel(), "Tv": Tv.ravel(), "dtt": dtt,
                           "s": int(loc[prob.start]), "g": g, **ext}
         tabs["multi"] = prob.multigraph
@@ -237,17 +238,21 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
                 Qb = tab["Qs"][key] = tab["Q"] * np.float32(bias) + tab["A0"]   # any sign of bias
     Wl = tab["Wl"]
     la = np.full(P, (prob.budget + _TOL) if budget_aware else 1.0)
-    Tf, Tv, dtt = tab["Tf"], tab["Tv"], tab["dtt"]
+    Tf, Tv, dtt, mulnc = tab["Tf"], tab["Tv"], tab["dtt"], tab["mulnc"]
     Hf = Ha.reshape(-1)
     rows = None                       # None = all P rows (no compaction yet)
     base = np.arange(P) * nc
     c = np.full(P, s, dtype=np.int64)
+    cnb = c * nc                      # flat row offset c * nc of the current node
     neg = np.float32(-np.inf)
-    seg_rows: list = []               # per compaction segment: (rows, first step, [nxt], [fits])
+    cnz = np.count_nonzero
+    seg_rows: list = []      # per compaction segment: (rows, first step, [nxt], [fits], [pair])
     cur_n: list = []
     cur_f: list = []
+    cur_c: list = []         # flat (current, next) pair index per step (budget-aware decode)
     seg_start = 1
     A = P
+    act = P
     for step in range(1, nc - 1):
         sc = Qb.take(c, axis=0)
         sc += Ha
@@ -259,84 +264,93 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
         if budget_aware:
             # lazy budget check: the unmasked argmax is the masked one unless it is over budget
             # (W[c, v] = t_fast + time-to-target > remaining); only those rows are re-scored
-            cn = c * nc
-            cn += nxt
+            cn = cnb + nxt
             viol = Wl.take(cn) > la
-            if viol.any():
+            if cnz(viol):
                 tight = viol.nonzero()[0]
-                if tight.size <= 2:       # one or two rows: scalar thresholds (no broadcasting)
+                if tight.size <= 3:       # up to three rows: scalar thresholds (no broadcasting)
                     for i in tight.tolist():
                         ci = int(c[i])
+                        li = la[i]
                         row = sc[i]
-                        row[W[ci] > la[i]] = neg
+                        np.putmask(row, W[ci] > li, neg)
                         ni = int(row.argmax())
                         nxt[i] = ni
                         cn[i] = ci * nc + ni
                 else:
-                    ct = c.take(tight)
                     sub = sc.take(tight, axis=0)
-                    np.putmask(sub, W.take(ct, axis=0) > la.take(tight)[:, None], neg)
-                    nt = sub.argmax(axis=1)
-                    nxt[tight] = nt
-                    cn[tight] = ct * nc + nt
+                    np.putmask(sub, W.take(c.take(tight), axis=0) > la.take(tight)[:, None], neg)
+                    nxt[tight] = sub.argmax(axis=1)
+                    cn = cnb + nxt
             if multi:
                 fits = Tv.take(cn) + dtt.take(nxt) <= la
                 la -= np.where(fits, Tv.take(cn), Tf.take(cn))
                 cur_f.append(fits)
             else:
                 la -= Tf.take(cn)
+            cnb = mulnc.take(nxt)
+            cur_c.append(cn)
         Hf[base + nxt] = neg
         cur_n.append(nxt)
         c = nxt
-        act = np.count_nonzero(nxt)
+        act = cnz(nxt)
         if act == 0:
             break
         if act * 2 <= A and A > 4:   # compact the active set
-            seg_rows.append((rows, seg_start, cur_n, cur_f))
-            cur_n, cur_f, seg_start = [], [], step + 1
-            live = np.flatnonzero(nxt)
+            seg_rows.append((rows, seg_start, cur_n, cur_f, cur_c))
+            cur_n, cur_f, cur_c, seg_start = [], [], [], step + 1
+            live = nxt.nonzero()[0]
             rows = live if rows is None else rows[live]
             Ha = Ha[live]
             Hf = Ha.reshape(-1)
             c, la = c[live], la[live]
+            if budget_aware:
+                cnb = cnb[live]
             A = live.size
             base = np.arange(A) * nc
-    seg_rows.append((rows, seg_start, cur_n, cur_f))
-    S = seg_rows[-1][1] + len(seg_rows[-1][2]) - 1        # last step recorded
-    M = np.zeros((P, S), dtype=np.int64)                  # local next node per step (0 = none)
-    U = np.ones((P, S), dtype=bool) if multi else None
-    for r_, st0, ln, lf in seg_rows:
+    seg_rows.append((rows, seg_start, cur_n, cur_f, cur_c))
+    S = seg_rows[-1][1] + len(seg_rows[-1][2]) - 1        # steps recorded
+    # (P, S) per-step arrays assembled transposed, (S, P): one np.array per compaction segment
+    MT = np.zeros((S, P), dtype=np.int64)                 # local next node per step (0 = none)
+    UT = np.ones((S + 1, P), dtype=bool) if multi else None
+    CT = np.zeros((S + 1, P), dtype=np.int64) if budget_aware else None
+    for r_, st0, ln, lf, lc in seg_rows:
         if not ln:
             continue
-        blk = np.stack(ln, axis=1)
-        sl = slice(st0 - 1, st0 - 1 + blk.shape[1])
+        sl = slice(st0 - 1, st0 - 1 + len(ln))
         if r_ is None:
-            M[:, sl] = blk
+            MT[sl] = ln
             if multi:
-                U[:, sl] = np.stack(lf, axis=1)
+                UT[sl] = lf
+            if budget_aware:
+                CT[sl] = lc
         else:
-            M[r_, sl] = blk
+            MT[sl, r_] = ln
             if multi:
-                U[r_, sl] = np.stack(lf, axis=1)
-    used_cols = np.flatnonzero(M.any(axis=0))
-    S = int(used_cols[-1]) + 1 if used_cols.size else 0  # trim trailing all-sentinel steps
-    M = M[:, :S]
+                UT[sl, r_] = lf
+            if budget_aware:
+                CT[sl, r_] = lc
+    if act == 0:             # the last step is all-sentinel (only the last one can be): trim it
+        S -= 1
+    M = MT[:S].T
     if multi:
-        U = U[:, :S]
-    done = (M == g).any(axis=1)
+        U = UT[:S].T
+    done = (MT[:S] == g).any(axis=0)
     # per-step (previous, next) local pair -> flat table index; finished / dead-ended steps land in
     # the sentinel column 0 (edge -1, time 0, priority 0)
     # (one extra sentinel column: the priority sums run over S + 1 columns like the route arrays)
-    prev = np.zeros((P, S + 1), dtype=np.int64)
-    if S:
-        prev[:, 0] = s
-        prev[:, 1:S] = M[:, :-1]
-    prev[:, :S] *= nc
-    prev[:, :S] += M
+    if budget_aware:         # recorded in the loop (the pair of the trimmed step, if any, is (c, 0))
+        prev = CT[:S + 1].T
+    else:
+        prev = np.zeros((P, S + 1), dtype=np.int64)
+        if S:
+            prev[:, 0] = s
+            prev[:, 1:S] = M[:, :-1]
+        prev[:, :S] *= nc
+        prev[:, :S] += M
     pv = prev[:, :S]
     if multi:
-        U1 = np.ones((P, S + 1), dtype=bool)
-        U1[:, :S] = U
+        U1 = UT[:S + 1].T
         e_used = np.where(U, tab["Ev"].take(pv), tab["Ef"].take(pv))
         leg = np.where(U, Tv.take(pv), Tf.take(pv))
     else:
@@ -347,12 +361,12 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
     routes[:, 1:S + 1] = glob.take(M)
     edges = np.full((P, N), -1, dtype=np.int64)
     edges[:, :S] = e_used
-    length = np.count_nonzero(M, axis=1) + 1
+    length = np.count_nonzero(MT[:S], axis=0) + 1
     dec = Decoded(routes, edges, length, leg.sum(axis=1), np.zeros(P), np.zeros(P))
-    dead = np.flatnonzero(~done)
+    dead = (~done).nonzero()[0]
     if dead.size:
-        cum = np.zeros((P, N))
-        cum[dead, 1:S + 1] = np.cumsum(leg[dead], axis=1)
+        cum = np.zeros((dead.size, N))
+        cum[:, 1:S + 1] = np.cumsum(leg[dead], axis=1)
         _close_dead(prob, dead, dec, cum, budget_aware, fastest)
         _fill_priority(prob, dec, int(dec.length.max()))
         return dec
@@ -367,29 +381,123 @@ def decode(prob: Problem, H: np.ndarray, budget_aware: bool, fastest: tuple[list
     return dec
 
 
+def _decode_route(prob: Problem, nodes: list[int]) -> Decoded | None:
+    """The :class:`Decoded` (one row) that ``decode(prob, encode_route(nodes)[None], True, _, 0.0)``
+    returns for a route, computed from the route directly (no per-step argmax), or None when that
+    cannot be guaranteed (then the caller decodes).
+
+    An encoded route's habitat ranks the route's nodes above every other node in route order, so
+    the budget-aware decode (bias 0) follows the route exactly when every step is an edge of the
+    decode's subgraph within its running budget test ``W[c, v] <= la``; that test, and the
+    multigraph choice of the valuable / fastest parallel edge, are replayed here in the same
+    float64 operations and order, and the sums are taken over the same array shapes, so the values
+    are bit-identical to the decode's.
+    """
+    tabs = _decode_tables(prob)
+    tab = tabs["aware"]
+    multi = tabs["multi"]
+    r = np.asarray(nodes, dtype=np.int64)
+    L = r.size
+    if L < 2 or r[0] != prob.start or r[-1] != prob.target or len(set(nodes)) != L:
+        return None
+    loc = tab.get("loc")
+    if loc is None:
+        loc = tab["loc"] = np.zeros(prob.n, dtype=np.int64)
+        loc[tab["keep"]] = np.arange(1, tab["keep"].size + 1)
+    lr = loc.take(r)
+    if not lr[1:].all():
+        return None
+    nc = tab["keep"].size + 1
+    cn = lr[:-1] * nc
+    cn += lr[1:]
+    w = tab["Wl"].take(cn).tolist()
+    tf = tab["Tf"].take(cn)
+    tv = tab["Tv"].take(cn)
+    la = prob.budget + _TOL
+    if multi:
+        dv = tab["dtt"].take(lr[1:]).tolist()
+        tvl, tfl = tv.tolist(), tf.tolist()
+        fits = []
+        for k in range(L - 1):
+            if not w[k] <= la:
+                return None
+            f = tvl[k] + dv[k] <= la
+            la -= tvl[k] if f else tfl[k]
+            fits.append(f)
+        U = np.array(fits, dtype=bool)
+        e = np.where(U, tab["Ev"].take(cn), tab["Ef"].take(cn))
+        leg = np.where(U, tv, tf)
+        U1 = np.append(U, True)
+    else:
+        for k, t in enumerate(tf.tolist()):
+            if not w[k] <= la:
+                return None
+            la -= t
+        e = tab["Ev"].take(cn)
+        leg = tv
+    N = prob.n
+    routes = np.full((1, N), -1, dtype=np.int64)
+    routes[0, :L] = r
+    edges = np.full((1, N), -1, dtype=np.int64)
+    edges[0, :L - 1] = e
+    cnp = np.append(cn, 0)                     # the decode's trailing sentinel pair (value 0)
+    if multi:
+        pr = np.where(U1, tab["Pv"].take(cnp), tab["Pf"].take(cnp))
+        ir = np.where(U1, tab["Iv"].take(cnp), tab["If"].take(cnp))
+    else:
+        pr = tab["Pv"].take(cnp)
+        ir = tab["Iv"].take(cnp)
+    return Decoded(routes, edges, np.array([L]), leg.reshape(1, -1).sum(axis=1),
+                   pr.reshape(1, -1).sum(axis=1), ir.reshape(1, -1).sum(axis=1))
+
+
+def _edge_value_tables(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """Per-edge priority and 1/priority (0 where the priority is 0), each with one extra 0 entry
+    at index M so that a padding edge -1 reads 0 (cached on the problem)."""
+    tabs = getattr(prob, "_edge_value_tables", None)
+    if tabs is None:
+        p = prob.graph.priority
+        inv = np.where(p > 0, 1.0 / np.where(p > 0, p, 1.0), 0.0)
+        tabs = (np.append(p, 0.0), np.append(inv, 0.0))
+        object.__setattr__(prob, "_edge_value_tables", tabs)
+    return tabs
+
+
 def _fill_priority(prob: Problem, dec: Decoded, ncols: int | None = None) -> None:
     """priority and inv_rho (eq. 17) of decoded routes from their edges (first ``ncols`` columns)."""
     e = dec.edges if ncols is None else dec.edges[:, :ncols]
-    ok = e >= 0
-    p = np.where(ok, prob.graph.priority[np.where(ok, e, 0)], 0.0)
-    dec.priority = p.sum(axis=1)
-    dec.inv_rho = np.where(p > 0, 1.0 / np.where(p > 0, p, 1.0), 0.0).sum(axis=1)
+    pt, it = _edge_value_tables(prob)
+    dec.priority = pt.take(e).sum(axis=1)
+    dec.inv_rho = it.take(e).sum(axis=1)
+
+
+def _target_columns(prob: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``t_fast[:, g]``, ``t_val[:, g]``, ``e_fast[:, g]``, ``e_val[:, g]`` (g = target), each with one
+    extra entry (inf / -1) at index N so that a padding index -1 reads it (cached on the problem)."""
+    cols = getattr(prob, "_target_cols", None)
+    if cols is None:
+        g = prob.target
+        cols = (np.append(prob.t_fast[:, g], np.inf), np.append(prob.t_val[:, g], np.inf),
+                np.append(prob.e_fast[:, g], -1), np.append(prob.e_val[:, g], -1))
+        object.__setattr__(prob, "_target_cols", cols)
+    return cols
 
 
 def _close_dead(prob: Problem, rows: np.ndarray, dec: Decoded, cum: np.ndarray, budget_aware: bool,
                 fastest: tuple[list[int], list[int]]) -> None:
     """Close dead-ended routes at the target (paper: "the last node ... replaced by the
     destination"): cut back to the last route node with an edge to the target (within budget for
-    the budget-aware decode) and append the target; the fastest route when no node qualifies."""
+    the budget-aware decode) and append the target; the fastest route when no node qualifies.
+    ``cum`` (len(rows), N): time [s] from the start to each route node of those rows."""
     N = dec.routes.shape[1]
     g = prob.target
-    R = dec.routes[rows]
-    inside = R >= 0
-    safe = np.where(inside, R, 0)
+    B = prob.budget + _TOL
+    tfg, tvg, efg, evg = _target_columns(prob)
+    R = dec.routes[rows]                  # padding -1 reads the inf entry of the target columns
     if budget_aware:
-        okk = inside & (cum[rows] + prob.t_fast[safe, g] <= prob.budget + _TOL)
+        okk = cum + tfg.take(R) <= B
     else:
-        okk = inside & np.isfinite(prob.t_val[safe, g])
+        okk = tvg.take(R) < np.inf
     any_ok = okk.any(axis=1)
     last = N - 1 - np.argmax(okk[:, ::-1], axis=1)
     fn, fe = fastest
@@ -397,23 +505,28 @@ def _close_dead(prob: Problem, rows: np.ndarray, dec: Decoded, cum: np.ndarray, 
     if sel.size:                          # vectorised over the closable rows
         rr = rows[sel]
         kk = last[sel]
-        a = R[sel, kk]
-        tv = prob.t_val[a, g]
-        usev = (cum[rr, kk] + tv <= prob.budget + _TOL) if budget_aware else np.ones(sel.size, dtype=bool)
-        e = np.where(usev, prob.e_val[a, g], prob.e_fast[a, g])
-        t = np.where(usev, tv, prob.t_fast[a, g])
-        col = np.arange(N)[None, :]
         ar = np.arange(sel.size)
-        Rs = dec.routes[rr]
-        Rs[col > kk[:, None]] = -1
-        Rs[ar, kk + 1] = g
+        Rs = R[sel]
+        a = Rs[ar, kk]
+        ck = cum[sel, kk]
+        tv = tvg.take(a)
+        if budget_aware:
+            usev = ck + tv <= B
+            e = np.where(usev, evg.take(a), efg.take(a))
+            t = np.where(usev, tv, tfg.take(a))
+        else:
+            e, t = evg.take(a), tv
+        cut = np.arange(N)[None, :] >= kk[:, None]
         Es = dec.edges[rr]
-        Es[col >= kk[:, None]] = -1
+        Es[cut] = -1
         Es[ar, kk] = e
+        cut[ar, kk] = False
+        Rs[cut] = -1
+        Rs[ar, kk + 1] = g
         dec.routes[rr] = Rs
         dec.edges[rr] = Es
         dec.length[rr] = kk + 2
-        dec.time[rr] = cum[rr, kk] + t
+        dec.time[rr] = ck + t
     for j in np.flatnonzero(~any_ok).tolist():
         r = rows[j]
         L = len(fn)
@@ -457,15 +570,20 @@ def _inner_pairs(L: int) -> tuple[np.ndarray, np.ndarray]:
     return i[m], j[m]
 
 
-def _two_opt_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray):
-    """(dT, dP, i, j) of reversing every inner segment r[i..j], 1 <= i < j <= L-2 (directed)."""
+def _two_opt_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray, f_t: np.ndarray | None = None,
+                    f_p: np.ndarray | None = None):
+    """(dT, dP, i, j) of reversing every inner segment r[i..j], 1 <= i < j <= L-2 (directed).
+    ``f_t``/``f_p``: the legs' T[r[:-1], r[1:]] / Pm[r[:-1], r[1:]] when the caller has them."""
     L = r.size
     if L < 4:
         return None
-    f_t = T[r[:-1], r[1:]]
-    b_t = T[r[1:], r[:-1]]
-    f_p = Pm[r[:-1], r[1:]]
-    b_p = Pm[r[1:], r[:-1]]
+    if f_t is None:
+        f_t = T[r[:-1], r[1:]]
+        f_p = Pm[r[:-1], r[1:]]
+    ba = r[1:] * T.shape[1]
+    ba += r[:-1]
+    b_t = T.ravel().take(ba)                       # T[r[1:], r[:-1]]
+    b_p = Pm.ravel().take(ba)
     cf_t = np.concatenate([[0.0], np.cumsum(f_t)])
     cb_t = np.concatenate([[0.0], np.cumsum(b_t)])
     cf_p = np.concatenate([[0.0], np.cumsum(f_p)])
@@ -503,18 +621,20 @@ def _ls_tables(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     return tab
 
 
-def _relocate_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray, TT: np.ndarray, PT: np.ndarray):
-    """(dT, dP, i, j) of moving inner node r[i] between r[j] and r[j+1] (j not i-1, i)."""
+def _relocate_deltas(T: np.ndarray, Pm: np.ndarray, r: np.ndarray, TT: np.ndarray, PT: np.ndarray,
+                     tab: np.ndarray, pab: np.ndarray, t_pp: np.ndarray, p_pp: np.ndarray):
+    """(dT, dP, i, j) of moving inner node r[i] between r[j] and r[j+1] (j not i-1, i).
+    ``tab``/``pab``: T / Pm of the legs r[k] -> r[k+1]; ``t_pp``/``p_pp``: T / Pm of r[k] -> r[k+2]."""
     L = r.size
     if L < 4:
         return None
-    pre, mid, post = r[:-2], r[1:-1], r[2:]
-    remT = T[pre, post] - T[pre, mid] - T[mid, post]
-    remP = Pm[pre, post] - Pm[pre, mid] - Pm[mid, post]
+    mid = r[1:-1]
+    remT = t_pp - tab[:-1] - tab[1:]
+    remP = p_pp - pab[:-1] - pab[1:]
     a, b = r[:-1], r[1:]
     # (L-2, L-1) blocks [mid, a] / [mid, b] as a row take then a column take (3x faster than ix_)
-    insT = TT.take(mid, axis=0).take(a, axis=1) + T.take(mid, axis=0).take(b, axis=1) - T[a, b][None, :]
-    insP = PT.take(mid, axis=0).take(a, axis=1) + Pm.take(mid, axis=0).take(b, axis=1) - Pm[a, b][None, :]
+    insT = TT.take(mid, axis=0).take(a, axis=1) + T.take(mid, axis=0).take(b, axis=1) - tab[None, :]
+    insP = PT.take(mid, axis=0).take(a, axis=1) + Pm.take(mid, axis=0).take(b, axis=1) - pab[None, :]
     dT = remT[:, None] + insT
     dP = remP[:, None] + insP
     np.putmask(dT, _relocate_bad(L), np.inf)
@@ -536,37 +656,54 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_ad
     r = np.asarray(nodes, dtype=np.int64)
     N = prob.n
     saves = 0
+    # Insertion / replacement candidates are the free nodes only, so their (legs, free nodes)
+    # delta blocks are gathered for the free columns ``fi`` (ascending): the same values and, in
+    # row-major order, the same first argmax / argmin as over all N columns with the used nodes
+    # masked, at (N - L) / N of the work (long routes leave few free nodes).
+    Tf, Pf, TTf, PTf = T.ravel(), Pm.ravel(), TT.ravel(), PT.ravel()
     for _ in range(max_moves):
         a, b = r[:-1], r[1:]
-        cur_t = float(T[a, b].sum())
+        ab = a * N
+        ab += b
+        tab, pab = Tf.take(ab), Pf.take(ab)           # T[a, b], Pm[a, b] (leg time / priority)
+        cur_t = float(tab.sum())
         slack = B - cur_t + _TOL
         free = np.ones(N, dtype=bool)
         free[r] = False
+        fi = free.nonzero()[0]
+        F = fi.size
         # (1) insertion of v between a_k and b_k
-        dT = T.take(a, axis=0) + TT.take(b, axis=0) - T[a, b][:, None]      # (L-1, N)
-        dP = Pm.take(a, axis=0) + PT.take(b, axis=0) - Pm[a, b][:, None]
-        okm = free[None, :] & (dT <= slack) & (dP > 1e-12)
+        ia = (a * N)[:, None] + fi                    # flat [a_k, v]
+        ib = (b * N)[:, None] + fi                    # flat [b_k, v] of the transposes = [v, b_k]
+        dT = Tf.take(ia) + TTf.take(ib) - tab[:, None]      # (L-1, F)
+        dP = Pf.take(ia) + PTf.take(ib) - pab[:, None]
+        okm = (dT <= slack) & (dP > 1e-12)
         if okm.any():
             ratio = np.where(okm, dP / np.maximum(dT, 1e-6), -np.inf)
-            k, v = np.unravel_index(np.argmax(ratio), ratio.shape)
-            r = np.insert(r, k + 1, v)
+            k, j = divmod(int(np.argmax(ratio)), F)
+            r = np.concatenate((r[:k + 1], fi[j:j + 1], r[k + 1:]))
             continue
         if r.size < 3:
             break
         pre, mid, post = r[:-2], r[1:-1], r[2:]
-        base_t = T[pre, mid] + T[mid, post]
-        base_p = Pm[pre, mid] + Pm[mid, post]
-        rT = T.take(pre, axis=0) + TT.take(post, axis=0) - base_t[:, None]  # (L-2, N)
-        rP = Pm.take(pre, axis=0) + PT.take(post, axis=0) - base_p[:, None]
-        okr = free[None, :] & (rT <= slack)
-        d2 = _two_opt_deltas(T, Pm, r)
-        dr = _relocate_deltas(T, Pm, r, TT, PT)
+        base_t = tab[:-1] + tab[1:]                   # T[pre, mid] + T[mid, post]
+        base_p = pab[:-1] + pab[1:]
+        pp = pre * N
+        pp += post
+        t_pp, p_pp = Tf.take(pp), Pf.take(pp)         # T[pre, post], Pm[pre, post]
+        ia = (pre * N)[:, None] + fi
+        ib = (post * N)[:, None] + fi
+        rT = Tf.take(ia) + TTf.take(ib) - base_t[:, None]   # (L-2, F)
+        rP = Pf.take(ia) + PTf.take(ib) - base_p[:, None]
+        okr = rT <= slack
+        d2 = _two_opt_deltas(T, Pm, r, tab, pab)
+        dr = _relocate_deltas(T, Pm, r, TT, PT, tab, pab, t_pp, p_pp)
         # (2) priority-increasing replacement / relocation / 2-opt (best gain, then least time)
         best, move = 1e-12, None
         cand = np.where(okr & (rP > 1e-12), rP - 1e-9 * rT, -np.inf)
         if np.isfinite(cand).any():
-            k, v = np.unravel_index(np.argmax(cand), cand.shape)
-            best, move = cand[k, v], ("rep", int(k), int(v))
+            k, j = divmod(int(np.argmax(cand)), F)
+            best, move = cand[k, j], ("rep", k, int(fi[j]))
         if dr is not None:
             dTr, dPr = dr
             c = np.where((dTr <= slack) & (dPr > 1e-12), dPr - 1e-9 * dTr, -np.inf)
@@ -580,7 +717,10 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_ad
             if c[k] > best:
                 best, move = c[k], ("2opt", int(i2[k]), int(j2[k]))
         if move is None and drop_add:
-            move = _drop_add_move(dT, dP, free, T[pre, post] - base_t, Pm[pre, post] - base_p, slack)
+            move = _drop_add_move(dT, dP, np.ones(F, dtype=bool), t_pp - base_t, p_pp - base_p, slack)
+            if move is not None:
+                j_, k_, v_ = move[2]
+                move = ("dropadd", 0, (j_, k_, int(fi[v_])))
         if move is None:
             if saves >= 100:
                 break
@@ -588,11 +728,11 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_ad
             best = -1e-6
             cand = np.where(okr & (rP >= -1e-12), rT, np.inf)
             if cand.size:
-                k, v = np.unravel_index(np.argmin(cand), cand.shape)
-                if cand[k, v] < best:
-                    best, move = cand[k, v], ("rep", int(k), int(v))
-            remT = T[pre, post] - base_t
-            remc = np.where(Pm[pre, post] - base_p >= -1e-12, remT, np.inf)
+                k, j = divmod(int(np.argmin(cand)), F)
+                if cand[k, j] < best:
+                    best, move = cand[k, j], ("rep", k, int(fi[j]))
+            remT = t_pp - base_t
+            remc = np.where(p_pp - base_p >= -1e-12, remT, np.inf)
             k = int(np.argmin(remc))
             if remc[k] < best:
                 best, move = remc[k], ("rem", k, 0)
@@ -721,11 +861,12 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
     if improved:
         for j, (sn, _) in enumerate(seeds[: P // 2]):
             H[j] = encode_route(local_search(prob, sn, drop_add=st.drop_add) if use_ls else sn, N, rng, st.bias)
+    # Storage: habitat slots (H, cost, dec rows never move); ``rk`` lists the slots in rank order
+    # (best first; ties keep the previous rank order, then the new habitats' order: a stable sort of
+    # [kept by rank, new]). Each generation the n_new worst slots are overwritten in place.
     dec = decode(prob, H, improved, fastest, st.bias if improved else 0.0)
     cost = route_costs(prob, dec, st.objective, st.penalty)
-    order = np.argsort(cost, kind="stable")
-    H, cost = H[order], cost[order]
-    dec = _take(dec, order)
+    rk = np.argsort(cost, kind="stable")
     n_keep = min(P - 1, max(1, int(round(st.keep_rate * P))))
     n_new = P - n_keep
     mu = st.emigration * (1.0 - np.arange(P) / (P - 1))
@@ -735,12 +876,13 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
     roulette = np.minimum(np.searchsorted(np.cumsum(pick), (np.arange(8192) + 0.5) / 8192, side="right"), P - 1)
     roulette = np.append(roulette, roulette[-1])     # index 8192: float32 rounding of u * 8192
     mrate = st.max_mutation * np.arange(P) / (P - 1)
-    history = [float(cost[0])]
-    best_cost, stall, it = float(cost[0]), 0, 0
+    history = [float(cost[rk[0]])]
+    best_cost, stall, it = float(cost[rk[0]]), 0, 0
     cols = np.arange(N)
     rows_new = np.arange(n_keep, P)              # the habitats replaced each generation
     lam_n = lam[rows_new].astype(np.float32)[:, None]
     mrate_n = mrate[rows_new].astype(np.float32)[:, None]
+    mrate_h = mrate[rows_new]
     ls_cache: dict = {}
     # decode bias per new habitat (improved method): a mix of greedy and exploratory decodes
     row_bias = st.bias * np.array(st.bias_mix)[np.arange(n_new) % len(st.bias_mix)]
@@ -751,16 +893,18 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
         # take; mutation values are drawn only for the mutating SIVs)
         mig = rng.random((n_new, N), dtype=np.float32) < lam_n
         src = roulette.take((rng.random((n_new, N), dtype=np.float32) * 8192.0).astype(np.intp))
+        src = rk.take(src)                       # emigrant rank -> slot
         src *= N
         src += cols
-        newH = np.where(mig, H.take(src), H[n_keep:])
+        slots_new = rk[n_keep:]                  # the replaced habitats' slots (rank order)
+        newH = np.where(mig, H.take(src), H.take(slots_new, axis=0))
         if st.mutation_scope == "siv":
             mut = rng.random((n_new, N), dtype=np.float32) < mrate_n
             nm = np.count_nonzero(mut)
             if nm:
                 newH[mut] = rng.uniform(-100.0, 100.0, size=nm)
         else:   # "habitat": a habitat mutates with probability m_k; then each SIV with prob 1/sqrt(N)
-            mh = np.flatnonzero(rng.random(n_new) < mrate[rows_new])
+            mh = (rng.random(n_new) < mrate_h).nonzero()[0]
             if mh.size:
                 sub = newH[mh]
                 mut = rng.random((mh.size, N), dtype=np.float32) < 1.0 / math.sqrt(N)
@@ -770,18 +914,18 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
                     newH[mh] = sub
         ndec = decode(prob, newH, improved, fastest, row_bias if improved else 0.0)
         ncost = route_costs(prob, ndec, st.objective, st.penalty)
-        H = np.concatenate([H[:n_keep], newH])
-        cost = np.concatenate([cost[:n_keep], ncost])
-        dec = _cat(_head(dec, n_keep), ndec)
-        order = np.argsort(cost, kind="stable")
-        H, cost, dec = H[order], cost[order], _take(dec, order)
+        vcost = np.concatenate([cost.take(rk[:n_keep]), ncost])
+        H[slots_new] = newH
+        cost[slots_new] = ncost
+        _put(dec, slots_new, ndec)
+        rk = rk.take(np.argsort(vcost, kind="stable"))     # rk[:n_keep] then slots_new, sorted
         if use_ls and (it % st.ls_every == 0 or it == st.iterations):
-            _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, cache=ls_cache)
-            order = np.argsort(cost, kind="stable")
-            H, cost, dec = H[order], cost[order], _take(dec, order)
-        history.append(float(cost[0]))
-        if cost[0] < best_cost - 1e-12:
-            best_cost, stall = float(cost[0]), 0
+            _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, cache=ls_cache, rk=rk)
+            rk = rk.take(np.argsort(cost.take(rk), kind="stable"))
+        c0 = cost[rk[0]]
+        history.append(float(c0))
+        if c0 < best_cost - 1e-12:
+            best_cost, stall = float(c0), 0
         else:
             stall += 1
         if st.stall_iterations and stall >= st.stall_iterations:
@@ -789,16 +933,19 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
         if time.perf_counter() - t0 > st.time_limit:
             break
     if use_ls:
-        _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, kicks=st.ils_final, cache=ls_cache)
-        order = np.argsort(cost, kind="stable")
-        H, cost, dec = H[order], cost[order], _take(dec, order)
+        _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, kicks=st.ils_final, cache=ls_cache, rk=rk)
+        rk = rk.take(np.argsort(cost.take(rk), kind="stable"))
+    b0 = int(rk[0])
+    dec, cost = _take(dec, np.array([b0])), cost[[b0]]     # the best habitat's route
     if use_ls and dec.time[0] <= prob.budget + _TOL:
         pol = polish_time_use(prob, _route_of(dec, 0)[0])
         h = encode_route(pol, N, rng, st.bias)[None, :]
-        d1 = decode(prob, h, True, fastest, 0.0)
+        d1 = _decode_route(prob, pol)
+        if d1 is None:
+            d1 = decode(prob, h, True, fastest, 0.0)
         c1 = route_costs(prob, d1, st.objective, st.penalty)
         if c1[0] < cost[0]:
-            dec, cost = _cat(d1, _take(dec, np.arange(1, P))), np.concatenate([c1, cost[1:]])
+            dec, cost = d1, c1
     nodes, edges = _route_of(dec, 0)
     strong = st.drop_add or st.ils_valid_cut or st.ils_tau > 0
     solver = ("bbo+ls-strong" if strong else "bbo+ls") if use_ls else ("bbo" if improved else "bbo-paper")
@@ -807,17 +954,24 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
 
 
 def _ls_best(prob, H, cost, dec, st, rng, fastest, top: int = 2, kicks: int | None = None,
-             cache: dict | None = None) -> None:
+             cache: dict | None = None, rk: np.ndarray | None = None) -> None:
     """Local search on the best ``top`` distinct feasible routes (among the 40 best habitats);
-    improved ones are re-encoded in place. ``cache`` maps a route to its local-search result."""
+    improved ones are re-encoded in place. ``cache`` maps a route to its local-search result.
+    ``rk``: the rows of H / cost / dec in rank order (None: the rows are in rank order)."""
     seen = set()
     done = 0
-    for i in range(min(H.shape[0], st.ls_scan)):
+    if rk is None:
+        rk = np.arange(H.shape[0])
+    prev = -1
+    for r_ in range(min(H.shape[0], st.ls_scan)):
         if done >= top:
             break
-        if i and cost[i] == cost[i - 1] and dec.length[i] == dec.length[i - 1] and \
-                np.array_equal(dec.routes[i], dec.routes[i - 1]):
+        i = int(rk[r_])
+        if r_ and cost[i] == cost[prev] and dec.length[i] == dec.length[prev] and \
+                np.array_equal(dec.routes[i], dec.routes[prev]):
+            prev = i
             continue
+        prev = i
         nodes, _ = _route_of(dec, i)
         key = tuple(nodes)
         if key in seen or dec.time[i] > prob.budget + _TOL:
@@ -833,11 +987,13 @@ def _ls_best(prob, H, cost, dec, st, rng, fastest, top: int = 2, kicks: int | No
         n_kicks = st.ils_kicks if kicks is None else kicks
         if n_kicks and done == 1:
             new = _ils(prob, new, rng, n_kicks, st.drop_add, st.ils_valid_cut, st.ils_tau,
-                       None if cache is None else cache.setdefault("_ils_walk", {}))
+                       None if cache is None else cache.setdefault("_ils_walk", {}), memo=cache)
         if new == nodes:
             continue
         h = encode_route(new, prob.n, rng, st.bias)[None, :]
-        d1 = decode(prob, h, True, fastest, 0.0)
+        d1 = _decode_route(prob, new)
+        if d1 is None:
+            d1 = decode(prob, h, True, fastest, 0.0)
         c1 = route_costs(prob, d1, st.objective, st.penalty)
         if c1[0] < cost[i]:
             H[i] = h[0]
@@ -855,7 +1011,7 @@ def _route_value(prob: Problem, r: list[int]) -> tuple[float, float]:
 
 def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int,
          drop_add: bool = True, valid_cut: bool = True, tau: float = 0.0,
-         state: dict | None = None) -> list[int]:
+         state: dict | None = None, memo: dict | None = None) -> list[int]:
     """Iterated local search: remove a random inner segment (1 to L/4 nodes; with ``valid_cut``
     only among the segments whose removal leaves an existing bridging edge), re-run the local
     search; returns the best route found (priority, then less time).
@@ -865,6 +1021,9 @@ def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int,
     (a dict kept by the caller) the walk continues across calls as long as the route passed in is
     the best route the walk returned last time, and restarts from ``route`` otherwise. ``tau = 0``:
     only improving (or equal priority, less time) candidates are accepted.
+    ``memo`` (a dict kept by the caller, shared with :func:`_ls_best`): route tuple -> its local-search
+    result (the local search is deterministic, so a kick that recreates an earlier candidate reuses it;
+    on the 40-node mission graph about half of the kicks do).
     """
     best = route
     bp, bt = _route_value(prob, best)
@@ -888,7 +1047,14 @@ def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int,
         a, b = cand[i - 1], cand[i]
         if not np.isfinite(prob.t_val[a, b]):
             continue
-        cand = local_search(prob, cand, drop_add=drop_add)
+        if memo is None:
+            cand = local_search(prob, cand, drop_add=drop_add)
+        else:
+            key = tuple(cand)
+            hit = memo.get(key)
+            if hit is None:
+                hit = memo[key] = local_search(prob, cand, drop_add=drop_add)
+            cand = hit
         p, t = _route_value(prob, cand)
         if t > prob.budget + _TOL:
             continue
@@ -904,6 +1070,12 @@ def _ils(prob: Problem, route: list[int], rng: np.random.Generator, kicks: int,
 
 def _take(d: Decoded, idx: np.ndarray) -> Decoded:
     return Decoded(d.routes[idx], d.edges[idx], d.length[idx], d.time[idx], d.priority[idx], d.inv_rho[idx])
+
+
+def _put(d: Decoded, idx: np.ndarray, src: Decoded) -> None:
+    """Overwrite rows ``idx`` of ``d`` with the rows of ``src`` (in place)."""
+    for f in ("routes", "edges", "length", "time", "priority", "inv_rho"):
+        getattr(d, f)[idx] = getattr(src, f)
 
 
 def _head(d: Decoded, n: int) -> Decoded:
