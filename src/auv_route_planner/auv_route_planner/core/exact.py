@@ -31,6 +31,10 @@ from .problem import Problem
 
 __all__ = ["EXACT_OBJECTIVES", "EXACT_OBJECTIVE_REFUSAL", "ExactResult", "solve_exact"]
 
+#: ``tie_break="auto"`` (the default) uses the one-solve weighted eq. 6 model up to this many nodes
+#: (where it proves fastest) and the lexicographic second solve otherwise (better incumbents under
+#: a time limit); the same size as the route planner's ``auto_max_nodes``.
+WEIGHTED_MAX_NODES = 45
 #: Objectives the MILP optimises: only the collected priority (eq. 6 tie-break), not eq. 17.
 EXACT_OBJECTIVES = ("priority",)
 #: Why solver "exact" refuses objective "paper" (the CLI and the route_planner node say this).
@@ -72,7 +76,8 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
     Desrochers-Laporte lifting; usually slower here).
 
     ``tie_break`` (eq. 6: among equal priority, the route that uses the budget most fully; without
-    it HiGHS returns any optimal route). ``True`` / ``"lexicographic"`` (default): once the
+    it HiGHS returns any optimal route). ``True`` / ``"auto"`` (default): ``"weighted"`` on graphs
+    of at most ``WEIGHTED_MAX_NODES`` nodes, else ``"lexicographic"``. ``"lexicographic"``: once the
     priority optimum p* is proven, a second solve with ``sum rho_e x_e >= p*`` (minus 0.5 for
     integral priorities, else a 1e-9 relative tolerance) maximises ``sum t_e x_e`` (still
     <= T_available) to the relative gap ``tie_break_gap``, within ``tie_break_time`` [s] (default
@@ -85,7 +90,7 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
     priority unit, so it can never trade priority, and the route time is proven to within
     ``tie_break_gap * T_available``. Cheaper when it proves (20 nodes: CPU median 0.29 s vs 0.70 s
     lexicographic) but under a time limit HiGHS finds far worse incumbents (100-node Table 1
-    graph, 20 s: 111 vs 709), so it is not the default. ``False`` / ``"off"``: no tie-break.
+    graph, 20 s: 111 vs 709), so ``"auto"`` uses it on small graphs only. ``False`` / ``"off"``: no tie-break.
     """
     t0 = time.perf_counter()
     g = prob.graph
@@ -162,9 +167,12 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
     # absolute gap <= 0.5 * tie_break_gap proves the priority optimum and the route time to within
     # tie_break_gap * B of the longest optimal route. (Non-integral priorities: lexicographic
     # second solve below.)
-    mode = {True: "lexicographic", False: "off"}.get(tie_break, tie_break)
-    if mode not in ("lexicographic", "weighted", "off"):
-        raise ValueError(f"tie_break must be True/False, 'lexicographic', 'weighted' or 'off', got {tie_break!r}")
+    mode = {True: "auto", False: "off"}.get(tie_break, tie_break)
+    if mode not in ("auto", "lexicographic", "weighted", "off"):
+        raise ValueError(f"tie_break must be True/False, 'auto', 'lexicographic', 'weighted' or 'off', "
+                         f"got {tie_break!r}")
+    if mode == "auto":
+        mode = "weighted" if N <= WEIGHTED_MAX_NODES else "lexicographic"
     tie_break = mode != "off"
     weighted = mode == "weighted" and integral
     eps_t = 0.5 / B if weighted else 0.0
