@@ -804,16 +804,26 @@ class MissionStateMachine:
         time that then overran was how a mission exhausted its budget)."""
         return fastest * (1.0 + self.overrun_fraction())
 
+    def _log_path_row(self, eid: int, a: int, b: int, p: PathInfo | None = None, **fields) -> None:
+        """Append the Table 2 B row of a path call for edge ``eid`` (``a`` -> ``b``) of the current
+        route leg: violation, cost, CPU and validity from the answer ``p`` (none: NaN / 0 / invalid),
+        the leg's expected time; ``fields`` set or override any other column."""
+        assert self.route is not None
+        row = dict(route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
+                   violation=math.nan if p is None else float(p.violation),
+                   cost=math.nan if p is None else float(p.cost),
+                   cpu_time=0.0 if p is None else float(p.cpu_time), planned_flight_time=math.nan,
+                   expected_time=float(self.route.leg_times[self.leg]),
+                   valid=False if p is None else bool(p.valid), divert=self.diverting)
+        self.log.paths.append(PathCallRow(**{**row, **fields}))
+
     def _path_planner_down(self, eid: int, a: int, b: int, why: str) -> list[Command]:
         """plan_path went unanswered (the path planner is down or late): no leg is flown without
         a checked path, so the vehicle holds at waypoint ``a`` and the path is asked again; the
         mission fails with the reason once the destination no longer fits the remaining time."""
         assert self.route is not None
         self.path_outages += 1
-        self.log.paths.append(PathCallRow(
-            route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
-            violation=math.nan, cost=math.nan, cpu_time=0.0, planned_flight_time=math.nan,
-            expected_time=float(self.route.leg_times[self.leg]), valid=False, divert=self.diverting))
+        self._log_path_row(eid, a, b)
         rem = self.remaining
         fastest = self._fastest(self.current)[0]
         if not math.isfinite(fastest) or fastest > rem:
@@ -841,12 +851,8 @@ class MissionStateMachine:
         p = ev.path
         usable = self._path_usable(ev)
         if p is not None:
-            self.log.paths.append(PathCallRow(
-                route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
-                violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
-                planned_flight_time=(self.now - self._departure) + float(p.flight_time),
-                expected_time=float(self.route.leg_times[self.leg]), midleg=True, valid=bool(p.valid),
-                divert=self.diverting))
+            self._log_path_row(eid, a, b, p, planned_flight_time=(self.now - self._departure) + float(p.flight_time),
+                               midleg=True)
         if not usable and self._attempt < self.config.path_retries:
             self._attempt += 1
             self._note(f"recovery path for edge {eid} unusable; retry")
@@ -958,11 +964,7 @@ class MissionStateMachine:
         p = ev.path
         usable = self._path_usable(ev)
         if p is not None:
-            self.log.paths.append(PathCallRow(
-                route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
-                violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
-                planned_flight_time=float(p.flight_time), expected_time=float(self.route.leg_times[self.leg]),
-                valid=bool(p.valid), divert=self.diverting))
+            self._log_path_row(eid, a, b, p, planned_flight_time=float(p.flight_time))
         if ev.error_code == ERR_TIMEOUT and p is None:
             return self._path_planner_down(eid, a, b, ev.message)
         if not usable:
@@ -1024,11 +1026,7 @@ class MissionStateMachine:
         self.path_calls += 1
         self.path_call_no += 1
         predicted = (self.now - self._departure) + float(p.flight_time)
-        self.log.paths.append(PathCallRow(
-            route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=a, end=b,
-            violation=float(p.violation), cost=float(p.cost), cpu_time=float(p.cpu_time),
-            planned_flight_time=predicted, expected_time=float(self.route.leg_times[self.leg]),
-            midleg=True, valid=bool(p.valid), divert=self.diverting))
+        self._log_path_row(eid, a, b, p, planned_flight_time=predicted, midleg=True)
         self._note(f"mid-leg replan of edge {eid}: predicted flight {predicted:.1f} s")
         return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
 
@@ -1107,11 +1105,9 @@ class MissionStateMachine:
         self._holding = False
         held = max(self.now - self._hold_start, 0.0)
         eid = self.route.edge_ids[self.leg]
-        self.log.paths.append(PathCallRow(
-            route_id=self.route_no, call_no=self.path_call_no, edge_id=eid, start=self.current,
-            end=self.current, violation=0.0, cost=math.nan, cpu_time=0.0, planned_flight_time=0.0,
-            flight_time=0.0, task_time=held, actual_time=held, expected_time=0.0,
-            available_time=self.remaining, valid=True, divert=self.diverting))
+        self._log_path_row(eid, self.current, self.current, violation=0.0, planned_flight_time=0.0,
+                           flight_time=0.0, task_time=held, actual_time=held, expected_time=0.0,
+                           available_time=self.remaining, valid=True)
         reason = f"held {held:.1f} s at waypoint {self.current} (no usable path out)"
         if self.remaining < 0:
             return self._fail(f"budget exhausted while holding at waypoint {self.current}")
