@@ -114,12 +114,26 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
 
     def add(cidx, cval, lb, ub):
         nonlocal r
-        rows.extend(cidx if False else [r] * len(cidx))
+        rows.extend([r] * len(cidx))
         cols.extend(int(c) for c in cidx)
         vals.extend(float(v) for v in cval)
         lo.append(lb)
         hi.append(ub)
         r += 1
+
+    def solve(cost, limit, gap):
+        A = coo_matrix((vals, (rows, cols)), shape=(r, nv)).tocsr()
+        return milp(cost, integrality=integrality, bounds=Bounds(lb, ub),
+                    constraints=LinearConstraint(A, np.array(lo), np.array(hi)),
+                    options={"time_limit": limit, "mip_rel_gap": gap, "disp": False})
+
+    def cut(cycles):
+        for cyc in cycles:          # GSEC: x(E(S)) <= y(S) - y_k, for each k in S
+            S = set(cyc)
+            inner = [int(k) for k in k_all if int(src[k]) in S and int(dst[k]) in S]
+            for kk in cyc:
+                add(inner + [K + v for v in cyc if v != kk], [1.0] * len(inner) + [-1.0] * (len(cyc) - 1),
+                    -np.inf, 0.0)
 
     k_all = np.arange(K)
     for v in range(N):
@@ -193,10 +207,7 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
         remaining = time_limit - (time.perf_counter() - t0)
         if remaining <= 1e-3:
             break
-        A = coo_matrix((vals, (rows, cols)), shape=(r, nv)).tocsr()
-        res = milp(c, integrality=integrality, bounds=Bounds(lb, ub),
-                   constraints=LinearConstraint(A, np.array(lo), np.array(hi)),
-                   options={"time_limit": remaining, "mip_rel_gap": mip_rel_gap, "disp": False})
+        res = solve(c, remaining, mip_rel_gap)
         if res.status == 2:
             return ExactResult([], [], 0.0, 0.0, 0.0, True, "infeasible", time.perf_counter() - t0)
         dual = getattr(res, "mip_dual_bound", None)
@@ -218,12 +229,7 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
             if optimal:
                 prove_time = time.perf_counter() - t0
             break
-        for cyc in cycles:          # GSEC: x(E(S)) <= y(S) - y_k, for each k in S
-            S = set(cyc)
-            inner = [int(k) for k in k_all if int(src[k]) in S and int(dst[k]) in S]
-            for kk in cyc:
-                add(inner + [K + v for v in cyc if v != kk], [1.0] * len(inner) + [-1.0] * (len(cyc) - 1),
-                    -np.inf, 0.0)
+        cut(cycles)
         if res.status != 0:   # time limit hit with subtours: keep the path part as the incumbent
             status = "time limit (incumbent)"
             break
@@ -246,10 +252,7 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
             remaining = t_end - time.perf_counter()
             if remaining <= 1e-3:
                 break
-            A = coo_matrix((vals, (rows, cols)), shape=(r, nv)).tocsr()
-            res = milp(c2, integrality=integrality, bounds=Bounds(lb, ub),
-                       constraints=LinearConstraint(A, np.array(lo), np.array(hi)),
-                       options={"time_limit": remaining, "mip_rel_gap": tie_break_gap, "disp": False})
+            res = solve(c2, remaining, tie_break_gap)
             if res.x is None:
                 tb = "incumbent"
                 break
@@ -262,12 +265,7 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
                         best, t_best = (nodes2, edges2), t2
                 tb = "proven" if res.status == 0 else "incumbent"
                 break
-            for cyc in cycles2:      # the "cuts" formulation: same GSECs as above
-                S = set(cyc)
-                inner = [int(k) for k in k_all if int(src[k]) in S and int(dst[k]) in S]
-                for kk in cyc:
-                    add(inner + [K + v for v in cyc if v != kk],
-                        [1.0] * len(inner) + [-1.0] * (len(cyc) - 1), -np.inf, 0.0)
+            cut(cycles2)             # the "cuts" formulation: same GSECs as above
             if res.status != 0:
                 tb = "incumbent"
                 break
