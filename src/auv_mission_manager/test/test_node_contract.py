@@ -6,7 +6,7 @@ waypoint 2 with the remaining time and the visited edge excluded.
 """
 import math
 import os
-import threading
+import sys
 import time
 
 import numpy as np
@@ -15,11 +15,12 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from auv_interfaces.action import ExecuteMission  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from node_harness import spinning, wait  # noqa: E402
 from auv_interfaces.msg import MissionStatus, ReplanFlag, Route  # noqa: E402
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
@@ -119,24 +120,8 @@ def ros(tmp_path):
                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
     h.create_subscription(MissionStatus, "mission/status", lambda m: rec["status"].append(m), latched)
     client = ActionClient(h, ExecuteMission, "execute_mission")
-    ex = MultiThreadedExecutor(num_threads=4)
-    ex.add_node(mm)
-    ex.add_node(h)
-    th = threading.Thread(target=ex.spin, daemon=True)
-    th.start()
-    yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path}
-    ex.shutdown()
-    mm.destroy_node()
-    h.destroy_node()
-    rclpy.try_shutdown()
-
-
-def wait(fut, timeout):
-    t_end = time.monotonic() + timeout
-    while not fut.done() and time.monotonic() < t_end:
-        time.sleep(0.01)   # the executor thread spins; this only polls the future
-    assert fut.done(), "timed out"
-    return fut.result()
+    with spinning(mm, h):
+        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path}
 
 
 def send(client, start, target, budget):

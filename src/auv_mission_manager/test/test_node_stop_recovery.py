@@ -7,6 +7,7 @@ path planner did not plan (no unchecked straight line), and must ask plan_path f
 position to the leg goal; the vehicle then flies that planned path to the goal.
 """
 import os
+import sys
 import threading
 import time
 
@@ -16,11 +17,12 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from auv_interfaces.action import ExecuteMission  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from node_harness import spinning, wait  # noqa: E402
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
 
@@ -110,24 +112,8 @@ def ros(tmp_path):
     h.create_subscription(Path, "local_path", on_path, latched)
     h.create_timer(0.05, step)
     client = ActionClient(h, ExecuteMission, "execute_mission")
-    ex = MultiThreadedExecutor(num_threads=4)
-    ex.add_node(mm)
-    ex.add_node(h)
-    th = threading.Thread(target=ex.spin, daemon=True)
-    th.start()
-    yield {"client": client, "rec": rec, "mm": mm, "lock": lock}
-    ex.shutdown()
-    mm.destroy_node()
-    h.destroy_node()
-    rclpy.try_shutdown()
-
-
-def wait(fut, timeout):
-    t_end = time.monotonic() + timeout
-    while not fut.done() and time.monotonic() < t_end:
-        time.sleep(0.01)   # the executor thread spins; this only polls the future
-    assert fut.done(), "timed out"
-    return fut.result()
+    with spinning(mm, h):
+        yield {"client": client, "rec": rec, "mm": mm, "lock": lock}
 
 
 def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(ros):
