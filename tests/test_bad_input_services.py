@@ -16,7 +16,6 @@ from test_bad_input_support import Harness, write_small_graph  # noqa: E402
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
 
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 
@@ -26,19 +25,11 @@ P = PlanPath.Response
 
 @pytest.fixture(scope="module")
 def ros(tmp_path_factory):
-    from auv_path_planner.path_planner_node import PathPlannerNode
-    from auv_route_planner.route_planner_node import RoutePlannerNode
     gfile = write_small_graph(tmp_path_factory.mktemp("graph"))
     with Harness() as h:
-        h.route = h.add(RoutePlannerNode(context=h.ctx, parameter_overrides=[
-            Parameter("graph_file", value=str(gfile)), Parameter("population", value=20),
-            Parameter("iterations", value=20), Parameter("speed", value=1.0)]))
-        h.path = h.add(PathPlannerNode(context=h.ctx, parameter_overrides=[
-            Parameter("population", value=10), Parameter("iterations", value=5),
-            Parameter("keep", value=2), Parameter("refine_iterations", value=1),
-            Parameter("replan_checks", value=False)]))
-        h.route_cli = h.service_client(PlanRoute, "plan_route")
-        h.path_cli = h.service_client(PlanPath, "plan_path")
+        h.add_planners(gfile, route={"population": 20, "iterations": 20, "speed": 1.0},
+                       path={"population": 10, "iterations": 5, "keep": 2, "refine_iterations": 1,
+                             "replan_checks": False})
         yield h
 
 

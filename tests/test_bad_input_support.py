@@ -118,6 +118,24 @@ class Harness:
         pub.publish(msg)
         return self.spin_until(pred, timeout)
 
+    def add_planners(self, graph_file: Path, route: dict, path: dict) -> None:
+        """Add a route_planner on ``graph_file`` and a path_planner with these parameter
+        overrides, as ``self.route`` / ``self.path``, with ready clients ``self.route_cli`` /
+        ``self.path_cli``."""
+        from rclpy.parameter import Parameter
+
+        from auv_interfaces.srv import PlanPath, PlanRoute
+        from auv_path_planner.path_planner_node import PathPlannerNode
+        from auv_route_planner.route_planner_node import RoutePlannerNode
+
+        def params(d):
+            return [Parameter(k, value=v) for k, v in d.items()]
+        self.route = self.add(RoutePlannerNode(context=self.ctx, parameter_overrides=params(
+            {"graph_file": str(graph_file), **route})))
+        self.path = self.add(PathPlannerNode(context=self.ctx, parameter_overrides=params(path)))
+        self.route_cli = self.service_client(PlanRoute, "plan_route")
+        self.path_cli = self.service_client(PlanPath, "plan_path")
+
     def __exit__(self, *exc) -> None:
         for n in list(self.nodes):
             try:

@@ -25,7 +25,6 @@ from test_bad_input_support import Harness, write_small_graph  # noqa: E402
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
 
 from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, SonarContact, SonarContacts  # noqa: E402
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
@@ -45,20 +44,12 @@ PATH_CODES = {0, 1, 2, 3}
 @pytest.fixture(scope="module")
 def ros(tmp_path_factory):
     from auv_obstacle_sim.obstacle_estimator_node import ObstacleEstimatorNode
-    from auv_path_planner.path_planner_node import PathPlannerNode
-    from auv_route_planner.route_planner_node import RoutePlannerNode
     gfile = write_small_graph(tmp_path_factory.mktemp("fz"))
     with Harness() as h:
-        h.route = h.add(RoutePlannerNode(context=h.ctx, parameter_overrides=[
-            Parameter("graph_file", value=str(gfile)), Parameter("population", value=10),
-            Parameter("iterations", value=5), Parameter("time_limit", value=0.5)]))
-        h.path = h.add(PathPlannerNode(context=h.ctx, parameter_overrides=[
-            Parameter("population", value=6), Parameter("iterations", value=2),
-            Parameter("keep", value=1), Parameter("refine_iterations", value=0),
-            Parameter("replan_checks", value=False)]))
+        h.add_planners(gfile, route={"population": 10, "iterations": 5, "time_limit": 0.5},
+                       path={"population": 6, "iterations": 2, "keep": 1, "refine_iterations": 0,
+                             "replan_checks": False})
         h.est = h.add(ObstacleEstimatorNode(context=h.ctx))
-        h.route_cli = h.service_client(PlanRoute, "plan_route")
-        h.path_cli = h.service_client(PlanPath, "plan_path")
         yield h
 
 
