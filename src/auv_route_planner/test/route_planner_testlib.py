@@ -2,6 +2,7 @@
 import numpy as np
 
 
+from auv_route_planner.core.generate import make_paper_graph
 from auv_route_planner.core.graph import WaypointGraph
 
 
@@ -48,3 +49,17 @@ def hand_graph() -> WaypointGraph:
                                [x[3] for x in e], [x[4] for x in e], [True] * len(e))
 
 
+def random_graph(seed: int, n: int, density: float, multi: bool) -> WaypointGraph:
+    """A paper-like random graph; ``multi``: a third of the edges get a parallel edge (another task)."""
+    g = make_paper_graph(n, np.random.default_rng(seed), edge_density=density, task_density=0.7)
+    if not multi or g.n_edges == 0:
+        return g
+    rng = np.random.default_rng(seed + 1)
+    k = max(1, g.n_edges // 3)
+    pick = rng.choice(g.n_edges, size=k, replace=False)
+    src = np.concatenate([g.edge_src, g.edge_src[pick]])
+    dst = np.concatenate([g.edge_dst, g.edge_dst[pick]])
+    prio = np.concatenate([g.priority, rng.integers(0, 10, k).astype(float)])
+    dur = np.concatenate([g.duration, rng.uniform(0, 900, k)])
+    ids = np.arange(src.size) + 5000
+    return WaypointGraph.build(g.node_ids, g.positions, ids, g.node_ids[src], g.node_ids[dst], prio, dur)

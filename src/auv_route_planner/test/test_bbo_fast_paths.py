@@ -11,26 +11,13 @@ from hypothesis import strategies as st
 
 from auv_route_planner.core import bbo
 from auv_route_planner.core.bbo import BBOSettings, decode, encode_route, local_search, route_costs
-from auv_route_planner.core.generate import make_paper_graph
-from auv_route_planner.core.graph import WaypointGraph
 from auv_route_planner.core.planner import _fastest_from_problem
 from auv_route_planner.core.problem import build_problem
 
+import os, sys  # noqa: E401
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from route_planner_testlib import random_graph as _random_graph  # noqa: E402
 
-def _random_graph(seed: int, n: int, density: float, multi: bool) -> WaypointGraph:
-    """A paper-like graph; ``multi``: a third of the edges get a parallel edge (other task)."""
-    g = make_paper_graph(n, np.random.default_rng(seed), edge_density=density, task_density=0.7)
-    if not multi or g.n_edges == 0:
-        return g
-    rng = np.random.default_rng(seed + 1)
-    k = max(1, g.n_edges // 3)
-    pick = rng.choice(g.n_edges, size=k, replace=False)
-    src = np.concatenate([g.edge_src, g.edge_src[pick]])
-    dst = np.concatenate([g.edge_dst, g.edge_dst[pick]])
-    prio = np.concatenate([g.priority, rng.integers(0, 10, k).astype(float)])
-    dur = np.concatenate([g.duration, rng.uniform(0, 900, k)])
-    ids = np.arange(src.size) + 5000
-    return WaypointGraph.build(g.node_ids, g.positions, ids, g.node_ids[src], g.node_ids[dst], prio, dur)
 
 FIELDS = ("routes", "edges", "length", "time", "priority", "inv_rho")
 
