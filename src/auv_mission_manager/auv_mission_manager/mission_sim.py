@@ -81,8 +81,15 @@ def print_summary(summary: dict, log: MissionLog) -> None:
           f"(remaining {summary['remaining_time']:.1f} s)")
     print(f"  calls            : {summary['route_calls']} route, {summary['path_calls']} path, "
           f"{summary['replans']} replans")
-    print(f"  CPU              : route {summary['cpu_route']:.2f} s, path {summary['cpu_path']:.2f} s, "
-          f"wall {summary['wall_time']:.1f} s")
+    print(f"  planning time    : route {summary['cpu_route']:.2f} s, path {summary['cpu_path']:.2f} s "
+          f"(as the planners report it); wall {summary['wall_time']:.1f} s")
+    mc = summary.get("min_true_clearance")
+    mc = "none in range" if mc is None else f"{mc:.1f} m"
+    if "collision_samples" in summary:     # ROS mode: odom samples against sonar/ground_truth
+        print(f"  ground truth     : {summary['collision_samples']} of {summary['truth_samples']} odom samples "
+              f"inside an obstacle, min clearance {mc}")
+    elif "collision_steps" in summary:     # offline: every simulation step
+        print(f"  ground truth     : {summary['collision_steps']} steps inside an obstacle, min clearance {mc}")
 
 
 # ------------------------------------------------------------------------------ offline
@@ -221,6 +228,21 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
     return legs
 
 
+def ground_truth_clearance(position, obstacles, t: float) -> float:
+    """Smallest true clearance [m] of the vehicle at ``position`` (NED [m]) at time ``t`` [s]:
+    ``obstacles`` as (stamp, centre, velocity, radius) from ``sonar/ground_truth``, each centre
+    moved on at its velocity from its stamp to ``t``; negative = inside an obstacle; inf if none."""
+    import numpy as np
+
+    if not obstacles:
+        return math.inf
+    stamp = np.array([o[0] for o in obstacles], dtype=float)
+    c = np.array([o[1] for o in obstacles], dtype=float) + \
+        np.array([o[2] for o in obstacles], dtype=float) * (t - stamp)[:, None]
+    r = np.array([o[3] for o in obstacles], dtype=float)
+    return float(np.min(np.linalg.norm(c - np.asarray(position, dtype=float)[None, :], axis=1) - r))
+
+
 def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time_scale: float,
                     domain_id: int, quiet: bool = False,
                     overrides: dict[str, dict] | None = None) -> tuple[dict, MissionLog, list[dict]]:
@@ -228,6 +250,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     executable). Returns (summary, Table 2 log, legs for the plots)."""
     import numpy as np
     import rclpy
+    from nav_msgs.msg import Odometry
     from nav_msgs.msg import Path as PathMsg
     from rclpy.action import ActionClient
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -244,7 +267,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     specs = mission_node_specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos, overrides)
     wall0 = time.monotonic()
     paths: list[tuple[float, list]] = []   # (stamp, points) of every local_path, for the leg plots
-    truth: dict[int, dict] = {}
+    truth: dict[int, dict] = {}        # obstacle id -> first true position and radius (for the plots)
+    now_truth: list[tuple] = []        # the last ground-truth message: (stamp, centre, velocity, radius)
+    clear = {"active": False, "samples": 0, "collisions": 0, "min": math.inf}
     rclpy.init(domain_id=domain_id)
     try:
         with Bringup(specs, domain_id=domain_id, log_dir=out / "logs") as b:
@@ -258,11 +283,26 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                     paths.append((time_to_sec(msg.header.stamp), pts))
 
             def on_truth(msg):
+                t = time_to_sec(msg.header.stamp)
+                now_truth.clear()
                 for tr in msg.tracks:
                     truth.setdefault(int(tr.track_id), {"position": [tr.position.x, tr.position.y, tr.position.z],
                                                         "radius": float(tr.radius)})
+                    now_truth.append((t, [tr.position.x, tr.position.y, tr.position.z],
+                                      [tr.velocity.x, tr.velocity.y, tr.velocity.z], float(tr.radius)))
+
+            def on_odom(msg):
+                if not clear["active"] or not now_truth:
+                    return
+                t = time_to_sec(msg.header.stamp)
+                p = msg.pose.pose.position
+                c = ground_truth_clearance(np.array([p.x, p.y, p.z]), now_truth, t)
+                clear["samples"] += 1
+                clear["min"] = min(clear["min"], c)
+                clear["collisions"] += c < 0.0
             node.create_subscription(PathMsg, "local_path", on_path, latched)
             node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10))
+            node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=50))
             b.wait_ready(node, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
                          actions=["/execute_mission"], timeout=60.0)
             client = ActionClient(node, ExecuteMission, "execute_mission")
@@ -290,6 +330,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             gh = send.result()
             if not gh.accepted:
                 raise RuntimeError("mission goal rejected by mission_manager")
+            clear["active"] = True
             res_f = gh.get_result_async()
             while not res_f.done():
                 rclpy.spin_once(node, timeout_sec=0.1)
@@ -298,6 +339,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                     gh.cancel_goal_async()
                     raise TimeoutError(f"mission not finished after {deadline - wall0:.0f} s wall")
             r = res_f.result().result
+            clear["active"] = False
             # let the manager write its report
             t_end = time.monotonic() + 5.0
             while time.monotonic() < t_end and not list(mm_dir.glob("mission_*.json")):
@@ -318,6 +360,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "cpu_route": float(sum(x.cpu_time for x in log.routes)),
         "cpu_path": float(sum(x.cpu_time for x in log.paths)), "wall_time": wall,
         "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",
+        "truth_samples": clear["samples"], "collision_samples": clear["collisions"],
+        "min_true_clearance": clear["min"] if math.isfinite(clear["min"]) else None,
     }
     return summary, log, legs
 

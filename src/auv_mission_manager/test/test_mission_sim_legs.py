@@ -1,8 +1,12 @@
 """ROS-mode leg plots of mission_sim: each panel is titled by its start-end waypoint ids (it read
-"None-None") and shows its own leg (it showed the whole field: every obstacle of the mission)."""
+"None-None") and shows its own leg (it showed the whole field: every obstacle of the mission);
+the ROS-mode ground-truth clearance."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 
 from auv_mission_manager import report
 from auv_mission_manager.mission_sim import legs_from_local_paths
@@ -65,3 +69,13 @@ def test_plot_panels_titled_and_zoomed_to_their_leg(tmp_path, monkeypatch):
         (xa, xb), (ya, yb) = ax.get_xlim(), ax.get_ylim()   # x axis = east (y), y axis = north (x)
         assert max(xb, yb) < 5000, (ax.get_title(), ax.get_xlim(), ax.get_ylim())
     plt.close("all")
+
+
+def test_ground_truth_clearance_moves_obstacles_to_the_odom_time():
+    from auv_mission_manager.mission_sim import ground_truth_clearance
+    moving = [(100.0, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 5.0)]       # stamped at t = 100 s
+    assert ground_truth_clearance([10.0, 0.0, 0.0], moving, 100.0) == pytest.approx(5.0)
+    assert ground_truth_clearance([10.0, 0.0, 0.0], moving, 110.0) == pytest.approx(-5.0)   # run over
+    two = moving + [(100.0, [10.0, 3.0, 0.0], [0.0, 0.0, 0.0], 1.0)]
+    assert ground_truth_clearance([10.0, 0.0, 0.0], two, 100.0) == pytest.approx(2.0)
+    assert ground_truth_clearance([0.0, 0.0, 0.0], [], 0.0) == math.inf
