@@ -128,7 +128,8 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
             ratio = 100.0 * s["priority"] / h["priority"] if h["priority"] > 0 else math.nan
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
                   f"{s['remaining_time']:.1f} s, priority {s['priority']:.1f} / hindsight {h['priority']:.1f} "
-                  f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s  {s['reason'][:60]}",
+                  f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s, ground truth "
+                  f"{s['collision_samples']}/{s['truth_samples']} odom samples inside an obstacle  {s['reason'][:60]}",
                   flush=True)
         except Exception as exc:  # noqa: BLE001
             out.setdefault("ros_error", f"seed {seed}: {type(exc).__name__}: {exc}")
