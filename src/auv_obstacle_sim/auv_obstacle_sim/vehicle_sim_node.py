@@ -14,6 +14,7 @@ without a mission manager, runs at ``time_scale``.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 from nav_msgs.msg import Odometry, Path
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
 
 from auv_interfaces.msg import MissionStatus
 
@@ -46,6 +48,7 @@ class VehicleSimParams:
     speed: float
     time_scale: float
     idle_time_scale: float
+    busy_timeout: float
     clock_rate: float
     start_time: float
     publish_clock: bool
@@ -77,8 +80,12 @@ class VehicleSimNode(Node):
         d("time_scale", 200.0, ParameterDescriptor(
             description="simulated seconds per wall second [-]", floating_point_range=_fr(0.01, 10000.0)))
         d("idle_time_scale", 1.0, ParameterDescriptor(
-            description="simulated seconds per wall second while the vehicle holds position "
-                        "(waiting for a plan) [-]", floating_point_range=_fr(0.01, 10000.0)))
+            description="simulated seconds per wall second while a planner computes: the vehicle "
+                        "holds waiting for a plan, or path_planner/busy is true [-]",
+            floating_point_range=_fr(0.01, 10000.0)))
+        d("busy_timeout", 10.0, ParameterDescriptor(
+            description="a path_planner/busy true for longer than this is ignored (dead planner) [s wall]",
+            floating_point_range=_fr(0.1, 3600.0)))
         d("clock_rate", 100.0, ParameterDescriptor(
             description="wall-clock rate of /clock and odom ticks [Hz]", floating_point_range=_fr(1.0, 1000.0)))
         d("start_time", 0.0, ParameterDescriptor(
@@ -95,7 +102,8 @@ class VehicleSimNode(Node):
             pos = [0.0, 0.0, 0.0]
         self.params = VehicleSimParams(tuple(float(x) for x in pos), float(g("initial_yaw")),
                                        float(g("speed")), float(g("time_scale")),
-                                       float(g("idle_time_scale")), float(g("clock_rate")), float(g("start_time")),
+                                       float(g("idle_time_scale")), float(g("busy_timeout")),
+                                       float(g("clock_rate")), float(g("start_time")),
                                        bool(g("publish_clock")), bool(g("follow_times")),
                                        str(g("frame_id")), str(g("child_frame_id")))
         p = self.params
@@ -105,6 +113,7 @@ class VehicleSimNode(Node):
         self.sim_time = p.start_time
         self.moving = False    # following a path
         self.planning = False  # the mission manager waits for a planner (mission/status)
+        self.planner_busy_since = math.nan   # wall time path_planner/busy turned true (nan: not busy)
         self.paths_received = 0
         self.paths_dropped = 0
         self.ticks = 0
@@ -115,6 +124,7 @@ class VehicleSimNode(Node):
         self.create_subscription(Path, "local_path", self._on_path, LATCHED, callback_group=group)
         self.create_subscription(MissionStatus, "mission/status", self._on_status, LATCHED,
                                  callback_group=group)
+        self.create_subscription(Bool, "path_planner/busy", self._on_busy, LATCHED, callback_group=group)
         self.create_timer(1.0 / p.clock_rate, self._tick, callback_group=group)
         self.get_logger().info(f"vehicle_sim: {p.speed} m/s, time scale {p.time_scale}x (holding: "
                                f"{p.idle_time_scale}x), "
@@ -140,10 +150,25 @@ class VehicleSimNode(Node):
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
             self.get_logger().warning(f"mission/status dropped: {exc}", throttle_duration_sec=5.0)
 
+    def _on_busy(self, msg: Bool) -> None:
+        try:
+            busy = bool(msg.data)
+        except Exception:  # noqa: BLE001 - a callback never raises (malformed message)
+            busy = False
+        if not busy:
+            self.planner_busy_since = math.nan
+        elif math.isnan(self.planner_busy_since):
+            self.planner_busy_since = time.monotonic()
+
+    def planner_computing(self) -> bool:
+        """True while the clock must run at ``idle_time_scale``: the manager waits for a plan with
+        the vehicle holding, or the path planner computes (for at most ``busy_timeout`` s)."""
+        busy = time.monotonic() - self.planner_busy_since < self.params.busy_timeout  # False for nan
+        return (self.planning and not self.moving) or busy
+
     def _tick(self) -> None:
         try:
-            holding_for_plan = self.planning and not self.moving
-            scale = self.params.idle_time_scale if holding_for_plan else self.params.time_scale
+            scale = self.params.idle_time_scale if self.planner_computing() else self.params.time_scale
             dt = scale / self.params.clock_rate
             self.sim_time += dt
             if self.params.publish_clock:

@@ -6,7 +6,8 @@
     initial_yaw: 0.0                 # [rad] initial heading, [-pi, pi]
     speed: 3.0                       # [m/s] constant along-path speed, [0.01, 20]
     time_scale: 200.0                # [-] simulated seconds per wall second, [0.01, 10000]
-    idle_time_scale: 1.0             # [-] ... while holding and mission/status says planning, [0.01, 10000]
+    idle_time_scale: 1.0             # [-] ... while holding and mission/status says planning, or path_planner/busy, [0.01, 10000]
+    busy_timeout: 10.0               # [s wall] a path_planner/busy true for longer is ignored, [0.1, 3600]
     clock_rate: 100.0                # [Hz wall] /clock and odom ticks, [1, 1000]
     start_time: 0.0                  # [s] simulated time at start, [0, 1e9]
     publish_clock: true              # [bool] publish /clock

@@ -139,3 +139,43 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
         ex.shutdown()
         veh.destroy_node()
         probe.destroy_node()
+
+
+def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx):
+    """path_planner/busy true -> each /clock step is idle_time_scale / clock_rate (a mid-leg
+    replan costs the mission real time, not time_scale x that); false -> time_scale / clock_rate;
+    a busy older than busy_timeout is ignored."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Bool
+    from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
+    veh = _make(VehicleSimNode, ctx, time_scale=100.0, idle_time_scale=1.0, clock_rate=50.0,
+                busy_timeout=1.0)
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(veh)
+    ex.add_node(probe)
+    stamps: list[float] = []
+    probe.create_subscription(Clock, "/clock", lambda m: stamps.append(m.clock.sec + m.clock.nanosec * 1e-9),
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    busy = probe.create_publisher(Bool, "path_planner/busy", LATCHED)
+
+    def steps(n=5):          # the last n steps (messages already queued before the switch skipped)
+        stamps.clear()
+        _spin_until(ex, lambda: len(stamps) > n + 3)
+        return [b - a for a, b in zip(stamps[3:], stamps[4:])]
+    try:
+        assert all(d == pytest.approx(2.0) for d in steps())           # 100 / 50 Hz
+        busy.publish(Bool(data=True))
+        _spin_until(ex, veh.planner_computing)
+        assert all(d == pytest.approx(0.02) for d in steps())          # 1 / 50 Hz
+        busy.publish(Bool(data=False))
+        _spin_until(ex, lambda: not veh.planner_computing())
+        assert all(d == pytest.approx(2.0) for d in steps())
+        busy.publish(Bool(data=True))                                  # a planner that dies busy
+        _spin_until(ex, veh.planner_computing)
+        _spin_until(ex, lambda: not veh.planner_computing(), timeout=5.0)   # ignored after 1 s
+        assert all(d == pytest.approx(2.0) for d in steps())
+    finally:
+        ex.shutdown()
+        veh.destroy_node()
+        probe.destroy_node()

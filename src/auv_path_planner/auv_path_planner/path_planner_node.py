@@ -6,7 +6,10 @@ fallback for tracks that do not carry them) and ``odom`` (nav_msgs/Odometry);
 serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
 (auv_interfaces/PathReport, one per plan), ``path_planner/markers`` (MarkerArray) and
 ``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
-make its remaining part violate a keep-out at its passing times. Planning and the replan checks
+make its remaining part violate a keep-out at its passing times, and ``path_planner/busy``
+(std_msgs/Bool, transient local: true while a plan is being computed, for a simulator that runs
+faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
+it would cost on the vehicle). Planning and the replan checks
 run in one mutually exclusive callback group (never concurrently), subscriptions in another, under
 a MultiThreadedExecutor.
 """
@@ -26,6 +29,7 @@ from auv_interfaces.msg import ObstacleTracks, PathReport
 from auv_interfaces.srv import PlanPath
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
+from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
 from .conversions import (markers_for, point_to_array, result_to_path, result_to_report,
@@ -174,6 +178,11 @@ class PathPlannerNode(Node):
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_busy = self.create_publisher(
+            Bool, "path_planner/busy",
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                       depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.pub_busy.publish(Bool(data=False))
         self.plans = 0
         self.replans = 0
         self.last_planning_time = float("nan")
@@ -230,7 +239,12 @@ class PathPlannerNode(Node):
         with self._lock:
             field = self._field
         rng = np.random.default_rng(seed if seed >= 0 else self.cfg.seed)
-        return plan_path(start, goal, departure, field, self.cfg.planner, rng), field
+        # plans never overlap (one mutually exclusive group), so a flag suffices
+        self.pub_busy.publish(Bool(data=True))
+        try:
+            return plan_path(start, goal, departure, field, self.cfg.planner, rng), field
+        finally:
+            self.pub_busy.publish(Bool(data=False))
 
     def _publish_diagnostics(self) -> None:
         """Counters on ``diagnostics`` every 5 s."""

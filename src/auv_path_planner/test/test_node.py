@@ -156,3 +156,23 @@ def test_service_contract_and_bad_requests(ros):
     v0 = node._tracks_version
     _spin_until(ex, lambda: node._tracks_version > v0 and node._checked_version == node._tracks_version, 5.0)
     assert len(replanned) == n_rp
+
+
+def test_busy_is_true_while_a_plan_is_computed_and_false_after(ros):
+    """path_planner/busy (transient local): false at rest, true during each plan, false after
+    (vehicle_sim slows its clock meanwhile)."""
+    from rclpy.qos import DurabilityPolicy
+    from std_msgs.msg import Bool
+    node, client, ex = ros
+    seen: list[bool] = []
+    client.create_subscription(Bool, "path_planner/busy", lambda m: seen.append(bool(m.data)),
+                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert _spin_until(ex, lambda: bool(seen), 10.0)
+    assert seen == [False]                      # latched rest state
+    cli = client.create_client(PlanPath, "plan_path")
+    for k in range(2):
+        r = _call(ex, cli, _req((0, 0, 30), (2000, 0, 30)))
+        assert r.error_code == PlanPath.Response.SUCCESS
+        assert _spin_until(ex, lambda: len(seen) >= 3 + 2 * k, 5.0)
+    assert seen == [False, True, False, True, False]
