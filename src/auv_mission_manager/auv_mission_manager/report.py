@@ -99,7 +99,9 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         if "bbox" in leg:      # (x_min, x_max, y_min, y_max) NED; the panel shows east across, north up
             ax.set_xlim(leg["bbox"][2], leg["bbox"][3])
             ax.set_ylim(leg["bbox"][0], leg["bbox"][1])
-        ax.set_aspect("equal", adjustable="datalim")
+        # "box": keep the zoom limits and shrink the panel (with "datalim" matplotlib drops the
+        # limits and warns on every panel)
+        ax.set_aspect("equal", adjustable="box" if "bbox" in leg else "datalim")
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown; grey: obstacles)",
