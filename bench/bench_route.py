@@ -184,26 +184,34 @@ def part_a2(quick: bool) -> None:
           f"instances (min {100 * np.min(ratios_opt) if ratios_opt else float('nan'):.2f} %); "
           f"BBO / bound over all {len(ratios_bound)}: mean {100 * np.mean(ratios_bound):.2f} %  "
           f"[target >= 98 %]")
-    # exact on 20-node paper-size instances
+    # exact on 20-node paper-size instances: the default formulation (auto = mtz-sec here: MTZ +
+    # the connectivity cuts of core/exact.py) and plain mtz, interleaved per instance (same load)
     k = 10 if not quick else 3
-    t20, c20, p20, proved, tb = [], [], [], 0, []
+    forms = ("auto", "mtz")
+    st = {fm: ([], [], [], [], []) for fm in forms}   # wall, cpu, prove time, proven, tie-break
     for i in range(k):
         g = make_paper_graph(20, np.random.default_rng(7000 + i), n_edges=202)
         prob = build_problem(g, 0, 19, 21200.0, g.edge_times(3.0))
-        with quiet_fd1():
-            c0 = time.process_time()
-            ex = solve_exact(prob, time_limit=limit)
-            c20.append(time.process_time() - c0)
-        t20.append(ex.wall_time)
-        p20.append(ex.prove_time)
-        proved += ex.optimal
-        tb.append(ex.tie_break)
-    print(f"  exact mode on {k} instances of 20 nodes / 202 edges (budget 21200 s): proven {proved}/{k}; "
-          f"priority optimum proven at wall median {np.nanmedian(p20):.2f} s, max {np.nanmax(p20):.2f} s, "
-          f"<= 1 s: {sum(t <= 1.0 for t in p20)}/{k}; with the eq. 6 tie-break stage: wall median "
-          f"{statistics.median(t20):.2f} s, max {max(t20):.2f} s; CPU median {statistics.median(c20):.2f} s, "
-          f"max {max(c20):.2f} s, <= 1 s: {sum(t <= 1.0 for t in c20)}/{k}; tie-break proven "
-          f"{tb.count('proven')}/{k}  [target: proves in <= 1 s]")
+        for fm in (forms if i % 2 == 0 else forms[::-1]):
+            t20, c20, p20, proved, tb = st[fm]
+            with quiet_fd1():
+                c0 = time.process_time()
+                ex = solve_exact(prob, time_limit=limit, formulation=fm)
+                c20.append(time.process_time() - c0)
+            t20.append(ex.wall_time)
+            p20.append(ex.prove_time)
+            proved.append(ex.optimal)
+            tb.append(ex.tie_break)
+    for fm in forms:
+        t20, c20, p20, proved, tb = st[fm]
+        print(f"  exact mode ({'auto = mtz-sec, default' if fm == 'auto' else fm}) on {k} instances of 20 nodes / 202 "
+              f"edges (budget 21200 s): proven {sum(proved)}/{k}; priority optimum proven at wall median "
+              f"{np.nanmedian(p20):.2f} s, max {np.nanmax(p20):.2f} s, <= 1 s: {sum(t <= 1.0 for t in p20)}/{k}; "
+              f"with the eq. 6 tie-break stage: wall median {statistics.median(t20):.2f} s, max "
+              f"{max(t20):.2f} s; CPU median {statistics.median(c20):.2f} s, max {max(c20):.2f} s, "
+              f"<= 1 s: {sum(t <= 1.0 for t in c20)}/{k}; tie-break proven {tb.count('proven')}/{k}  "
+              f"[target: proves in <= 1 s]")
+        print("    CPU per instance [s]: " + " ".join(f"{c:.2f}" for c in c20))
 
 
 # ----------------------------------------------------------------------------- (b)

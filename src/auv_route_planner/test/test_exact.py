@@ -12,7 +12,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from route_planner_testlib import brute_force, hand_graph  # noqa: E402
 
 
-@pytest.mark.parametrize("formulation", ["mtz", "mtz-lifted", "cuts"])
+@pytest.mark.parametrize("formulation", ["mtz", "mtz-lifted", "cuts", "mtz-sec", "cuts-sec"])
 def test_exact_equals_brute_force(formulation):
     for seed in range(12):
         n = 5 + seed % 4
@@ -72,7 +72,7 @@ def _scaled(g, k: float):
 
 @pytest.mark.parametrize("mode", ["lexicographic", "weighted"])
 @pytest.mark.parametrize("scale", [1.0, 0.5])
-@pytest.mark.parametrize("formulation", ["mtz", "mtz-lifted", "cuts"])
+@pytest.mark.parametrize("formulation", ["mtz", "mtz-lifted", "cuts", "mtz-sec", "cuts-sec"])
 def test_exact_eq6_tie_break_hand_checked(formulation, scale, mode):
     """hand_graph: 1-3-4 and 1-5-4 both collect priority 6 (20 s and 24 s); 1-2-3-4 (9, 30 s) does
     not fit 25 s. Eq. 6 picks 1-5-4 (uses 24 of 25 s); with 22 s only 1-3-4 (6, 20 s) fits.
@@ -116,7 +116,7 @@ def _tied_graph(seed: int, n: int, scale: float = 1.0):
 
 @pytest.mark.parametrize("mode", ["lexicographic", "weighted"])
 @pytest.mark.parametrize("scale", [1.0, 0.5])
-@pytest.mark.parametrize("formulation", ["mtz", "mtz-lifted", "cuts"])
+@pytest.mark.parametrize("formulation", ["mtz", "mtz-lifted", "cuts", "mtz-sec", "cuts-sec"])
 def test_exact_eq6_tie_break_vs_brute_force_on_tied_priorities(formulation, scale, mode):
     """With tied optima the exact mode returns the brute-force longest optimal route (without the
     tie-break HiGHS returned a shorter optimal route on 5 of the 36 scale-1 instance/formulation

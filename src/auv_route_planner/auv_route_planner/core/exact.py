@@ -11,6 +11,15 @@ the target are already removed by :func:`build_problem`):
          x_ij + x_ji <= 1                    (2-cycle cuts, redundant but tightening)
          x_e in {0, 1}, u_start = 0, u_v in [0, N - 1]
 
+``formulation="mtz-sec"`` adds, before the MILP solve, the connectivity cuts
+``x(delta^-(S)) >= y_k`` (S a node set holding k but not the start: a route that visits k enters S)
+that the LP optimum violates, found by LP cutting-plane rounds with a start->k max-flow / min-cut
+per node; they are the generalised subtour-elimination constraints, which the MTZ rows imply only
+weakly (20-node bench instance 9: root LP bound 145.4 -> 141.0 with all of them, optimum 137).
+``formulation="auto"`` (the default): ``"mtz-sec"`` up to ``SEC_MAX_NODES`` nodes, where the cuts
+make the proofs faster, ``"mtz"`` above (on the 100-node Table 1 graph under a time limit the LP
+rounds can cost the incumbent); see the README (exact mode) for the figures.
+
 Edges that cannot be on any feasible route (shortest time start->i + t_e + shortest time j->target
 > budget) are dropped before solving. Returns the optimum, or under the time limit the incumbent and
 HiGHS's proven dual bound (so every answer carries an optimality gap). Eq. 6 tie-break (among
@@ -25,11 +34,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import breadth_first_order, maximum_flow
 
 from .problem import Problem
 
-__all__ = ["EXACT_OBJECTIVES", "EXACT_OBJECTIVE_REFUSAL", "ExactResult", "solve_exact"]
+#: MILP formulations by name (``solve_exact(formulation=...)``); "-sec": with the LP-separated
+#: connectivity cuts (module docstring).
+FORMULATIONS = ("auto", "mtz", "mtz-lifted", "cuts", "mtz-sec", "mtz-lifted-sec", "cuts-sec")
+#: ``formulation="auto"`` uses ``"mtz-sec"`` up to this many nodes, ``"mtz"`` above.
+SEC_MAX_NODES = 45
+
+__all__ = ["FORMULATIONS", "SEC_MAX_NODES", "EXACT_OBJECTIVES", "EXACT_OBJECTIVE_REFUSAL", "ExactResult", "solve_exact"]
 
 #: ``tie_break="auto"`` (the default) uses the one-solve weighted eq. 6 model up to this many nodes
 #: (where it proves fastest) and the lexicographic second solve otherwise (better incumbents under
@@ -64,16 +80,22 @@ class ExactResult:
 
 
 def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e-7,
-                formulation: str = "mtz", tie_break: bool | str = True,
-                tie_break_gap: float = 1e-4, tie_break_time: float | None = None) -> ExactResult:
+                formulation: str = "auto", tie_break: bool | str = True,
+                tie_break_gap: float = 1e-4, tie_break_time: float | None = None,
+                sec_rounds: int = 3) -> ExactResult:
     """Solve ``prob`` exactly (module docstring) within ``time_limit`` [s].
 
     ``formulation``: ``"cuts"`` solves the flow model without subtour constraints and
     adds generalised subtour-elimination cuts ``sum_{e in E(S)} x_e <= sum_{v in S} y_v - y_k``
     for every subtour S found, re-solving until the solution is a simple path (each relaxed optimum
     is a valid upper bound; when time runs out the s->t path part of the last solution is the
-    incumbent). ``"mtz"`` (default) solves the complete MTZ model once (``"mtz-lifted"``: with the
-    Desrochers-Laporte lifting; usually slower here).
+    incumbent). ``"auto"`` (default): ``"mtz-sec"`` on graphs of at most ``SEC_MAX_NODES`` nodes,
+    else ``"mtz"``. ``"mtz"`` solves the complete MTZ model once (``"mtz-lifted"``: with the
+    Desrochers-Laporte lifting; usually slower here). A ``"-sec"`` suffix (``"mtz-sec"``,
+    ``"mtz-lifted-sec"``, ``"cuts-sec"``) first runs up to ``sec_rounds`` (default 3; 20-node
+    instances: 3 rounds proved faster than running to no violated cut) LP rounds that add the
+    violated connectivity cuts (module docstring; at most a quarter of ``time_limit``), then solves
+    that model the same way.
 
     ``tie_break`` (eq. 6: among equal priority, the route that uses the budget most fully; without
     it HiGHS returns any optimal route). ``True`` / ``"auto"`` (default): ``"weighted"`` on graphs
@@ -104,8 +126,12 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
     K = e_idx.size
     if K == 0 or not np.isfinite(prob.dtt[s]) or prob.dtt[s] > B:
         return ExactResult([], [], 0.0, 0.0, 0.0, True, "infeasible", time.perf_counter() - t0)
-    if formulation not in ("mtz", "mtz-lifted", "cuts"):
-        raise ValueError(f"formulation must be mtz, mtz-lifted or cuts, got {formulation!r}")
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}")
+    if formulation == "auto":
+        formulation = "mtz-sec" if N <= SEC_MAX_NODES else "mtz"
+    sec = formulation.endswith("-sec")
+    formulation = formulation.removesuffix("-sec")
     mtz = formulation.startswith("mtz")
     # variables: x (K), y (N: node v entered), [u (N) for MTZ]
     nv = K + N + (N if mtz else 0)
@@ -121,9 +147,9 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
         hi.append(ub)
         r += 1
 
-    def solve(cost, limit, gap):
+    def solve(cost, limit, gap, integ=None):
         A = coo_matrix((vals, (rows, cols)), shape=(r, nv)).tocsr()
-        return milp(cost, integrality=integrality, bounds=Bounds(lb, ub),
+        return milp(cost, integrality=integrality if integ is None else integ, bounds=Bounds(lb, ub),
                     constraints=LinearConstraint(A, np.array(lo), np.array(hi)),
                     options={"time_limit": limit, "mip_rel_gap": gap, "disp": False})
 
@@ -198,6 +224,9 @@ def solve_exact(prob: Problem, time_limit: float = 10.0, mip_rel_gap: float = 1e
             # |objective| <= top + 0.5, so this relative gap bounds the absolute gap
             mip_rel_gap = max(mip_rel_gap, (0.5 * tie_break_gap / (top + 0.5)) if weighted
                               else 0.99 / max(top, 1.0))
+    if sec:
+        _separate_connectivity(add, solve, c, K, N, s, src, dst, integrality, sec_rounds,
+                               t0 + 0.25 * time_limit)
     bound = math.inf
     prove_time = math.nan
     best: tuple[list[int], list[int]] | None = None
@@ -304,3 +333,48 @@ def _path_and_cycles(x: np.ndarray, K: int, src: np.ndarray, dst: np.ndarray, e_
             v = int(dst[nxt[v]])
         cycles.append(cyc)
     return nodes, edges, cycles
+
+
+def _separate_connectivity(add, solve, c, K, N, s, src, dst, integrality, rounds, deadline):
+    """LP cutting-plane rounds before the MILP: solve the LP relaxation of the current rows, add
+    the connectivity cuts ``x(delta^-(S)) >= y_k`` it violates (by more than 1e-3) and repeat, at
+    most ``rounds`` times and not past ``deadline`` (perf_counter). Per node k with y_k > 0, a
+    start->k max-flow on the capacities x (scaled to integers) gives the min cut S = the nodes
+    not reachable from the start in the residual graph. Valid for every simple start->target path:
+    a route that visits k (y_k = 1) starts outside S and so enters S at least once."""
+    zero = np.zeros_like(integrality)
+    scale = 1_000_000
+    seen = set()
+    for _ in range(rounds):
+        left = deadline - time.perf_counter()
+        if left <= 1e-3:
+            return
+        res = solve(c, left, 1e-9, zero)
+        if res.status != 0 or res.x is None:
+            return
+        x, y = res.x[:K], res.x[K:K + N]
+        cap = np.zeros((N, N))
+        np.add.at(cap, (src, dst), x)
+        C = csr_matrix(np.round(cap * scale).astype(np.int32))
+        added = 0
+        for k in np.argsort(-y):
+            k = int(k)
+            if k == s or y[k] < 1e-3:
+                continue
+            f = maximum_flow(C, s, k)
+            if f.flow_value >= (y[k] - 1e-3) * scale:
+                continue
+            resid = C - f.flow
+            resid.data[resid.data < 0] = 0
+            resid.eliminate_zeros()
+            in_s = np.ones(N, dtype=bool)
+            in_s[breadth_first_order(resid, s, directed=True, return_predecessors=False)] = False
+            key = (k, in_s.tobytes())
+            if key in seen:
+                continue
+            seen.add(key)
+            ks = np.flatnonzero(~in_s[src] & in_s[dst])
+            add(list(ks) + [K + k], [1.0] * ks.size + [-1.0], 0.0, np.inf)
+            added += 1
+        if not added:
+            return
