@@ -87,6 +87,11 @@ PARAMS = [
     ("confirmed_only", True, _B, "plan around confirmed tracks only [-]", None),
     ("replan_checks", True, _B, "check the active leg against new tracks and replan [-]", None),
     ("replan_rate", 1.0, _F, "rate of the active-leg checks [Hz]", (0.01, 100.0)),
+    ("replan_horizon", 180.0, _F, "only a keep-out cut of the active leg within this many seconds "
+     "ahead triggers a mid-leg replan (a far cut is re-checked as the vehicle nears it) [s]",
+     (1.0, 1e6)),
+    ("replan_min_interval", 15.0, _F, "minimum time between two mid-leg replans of a leg [s]",
+     (0.0, 3600.0)),
     ("frame_id", "map", _S, "world frame of paths and markers [-]", None),
 ]
 
@@ -107,6 +112,8 @@ class NodeConfig:
     confirmed_only: bool
     replan_checks: bool
     replan_rate: float
+    replan_horizon: float
+    replan_min_interval: float
     frame_id: str
 
 
@@ -149,13 +156,15 @@ class PathPlannerNode(Node):
             track_position_diffusion=g["track_position_diffusion"],
             track_sigma_horizon=g["track_sigma_horizon"],
             confirmed_only=bool(g["confirmed_only"]), replan_checks=bool(g["replan_checks"]),
-            replan_rate=g["replan_rate"], frame_id=str(g["frame_id"]))
+            replan_rate=g["replan_rate"], replan_horizon=g["replan_horizon"],
+            replan_min_interval=g["replan_min_interval"], frame_id=str(g["frame_id"]))
         self._lock = threading.Lock()
         self._field = ObstacleField.empty()
         self._tracks_version = 0
         self._checked_version = 0
         self._odom_pos: np.ndarray | None = None
         self._active: ActiveLeg | None = None
+        self._last_replan = -math.inf     # ROS time [s] of the last mid-leg replan
         self._call_no = 0
         self.tracks_dropped = 0
         self.odom_dropped = 0
@@ -338,6 +347,7 @@ class PathPlannerNode(Node):
                                          edge_id=int(req.edge_id),
                                          expected_time=float(req.expected_time))
                 self._checked_version = self._tracks_version
+                self._last_replan = -math.inf
             self._publish(res, field, int(req.edge_id), float(req.expected_time), False)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             resp.error_code = PlanPath.Response.INTERNAL_ERROR
@@ -348,13 +358,15 @@ class PathPlannerNode(Node):
     def _check_active(self) -> None:
         """Replan the rest of the active leg when new tracks make it violate."""
         try:
+            now = self._now()
             with self._lock:
                 leg, field, pos = self._active, self._field, self._odom_pos
                 version = self._tracks_version
                 if leg is None or version == self._checked_version:
                     return
+                if now - self._last_replan < self.cfg.replan_min_interval:
+                    return                  # checked again (same tracks) once the interval is over
                 self._checked_version = version
-            now = self._now()
             rem = leg.times >= now
             if not rem.any():
                 with self._lock:
@@ -364,7 +376,9 @@ class PathPlannerNode(Node):
             if not len(field):
                 return
             pts, ts = _densify(leg.points, leg.times, self.cfg.planner.check_spacing)
-            keep = ts >= now
+            keep = (ts >= now) & (ts <= now + self.cfg.replan_horizon)
+            if not keep.any():
+                return
             cl = field.clearance(pts[keep], ts[keep])
             if np.min(cl) >= 0.0:
                 return
@@ -378,6 +392,7 @@ class PathPlannerNode(Node):
                 "active leg cut by track(s) %s: replanning from the vehicle position" %
                 [int(field.ids[i]) for i in bad[:10]])
             res, field = self._plan(start, leg.goal, now, -1)
+            self._last_replan = now
             with self._lock:
                 if self._active is leg:
                     self._active = ActiveLeg(goal=leg.goal, points=res.points, times=res.times,

@@ -29,5 +29,7 @@
     confirmed_only: true  # plan around confirmed tracks only [-]
     replan_checks: true  # check the active leg against new tracks and replan [-]
     replan_rate: 1.0  # rate of the active-leg checks [Hz]; range [0.01, 100.0]
+    replan_horizon: 180.0  # only a cut of the active leg within this many seconds ahead triggers a mid-leg replan [s]; range [1.0, 1e6]
+    replan_min_interval: 15.0  # minimum time between two mid-leg replans of a leg [s]; range [0.0, 3600.0]
     frame_id: "map"  # world frame of paths and markers [-]
     use_sim_time: false  # true in simulation (vehicle_sim publishes /clock) [-]

@@ -30,6 +30,8 @@ def ros():
     node = PathPlannerNode(context=ctx, parameter_overrides=[
         Parameter("iterations", Parameter.Type.INTEGER, 30),
         Parameter("replan_rate", Parameter.Type.DOUBLE, 20.0),
+        Parameter("replan_horizon", Parameter.Type.DOUBLE, 2000.0),
+        Parameter("replan_min_interval", Parameter.Type.DOUBLE, 0.0),
         Parameter("past_tolerance", Parameter.Type.DOUBLE, 5.0)])
     client = rclpy.create_node("path_planner_test_client", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
@@ -176,3 +178,56 @@ def test_busy_is_true_while_a_plan_is_computed_and_false_after(ros):
         assert r.error_code == PlanPath.Response.SUCCESS
         assert _spin_until(ex, lambda: len(seen) >= 3 + 2 * k, 5.0)
     assert seen == [False, True, False, True, False]
+
+
+def test_midleg_replan_only_for_a_cut_within_the_horizon_and_not_too_often():
+    """replan_horizon: a keep-out cut beyond it causes no replan (re-checked later), one within it
+    does; replan_min_interval: no second replan of the leg before it has passed."""
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    node = PathPlannerNode(context=ctx, parameter_overrides=[
+        Parameter("iterations", Parameter.Type.INTEGER, 30),
+        Parameter("replan_rate", Parameter.Type.DOUBLE, 20.0),
+        Parameter("replan_horizon", Parameter.Type.DOUBLE, 200.0),
+        Parameter("replan_min_interval", Parameter.Type.DOUBLE, 3600.0)])
+    client = rclpy.create_node("path_planner_horizon_client", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(client)
+    try:
+        replanned = []
+        client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
+                                   QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+        pub_odom = client.create_publisher(Odometry, "odom", 10)
+        cli = client.create_client(PlanPath, "plan_path")
+        assert _call(ex, cli, _req((0, 0, 30), (3000, 0, 30))).valid
+        odom = Odometry()
+        odom.pose.pose.position = Point(x=0.0, y=0.0, z=30.0)
+        pub_odom.publish(odom)
+        assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+
+        def publish_track(x):
+            msg = ObstacleTracks()
+            msg.header.stamp = node.get_clock().now().to_msg()
+            tr = ObstacleTrack(track_id=2, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=100.0,
+                               radius_sigma=0.0, confirmed=True)
+            tr.position = Point(x=float(x), y=0.0, z=30.0)
+            tr.covariance = list(np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]).reshape(-1))
+            msg.tracks = [tr]
+            v0 = node._tracks_version
+            pub_tracks.publish(msg)
+            assert _spin_until(ex, lambda: node._tracks_version > v0, 5.0)
+        publish_track(2000.0)          # cut ~630 s ahead at 3 m/s: beyond the 200 s horizon
+        assert _spin_until(ex, lambda: node._checked_version == node._tracks_version, 5.0)
+        assert replanned == []
+        publish_track(400.0)           # cut ~100 s ahead: replanned
+        assert _spin_until(ex, lambda: len(replanned) == 1, 20.0), "no mid-leg replan"
+        publish_track(1000.0)          # the replan may cut this one, but the interval is 1 h
+        _spin_until(ex, lambda: False, 1.0)
+        assert len(replanned) == 1 and node._checked_version < node._tracks_version
+    finally:
+        ex.shutdown()
+        client.destroy_node()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
