@@ -178,7 +178,8 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
 
 def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: list[dict],
                           node_tolerance: float = 50.0, margin_fraction: float = 0.1,
-                          min_margin: float = 100.0) -> list[dict]:
+                          min_margin: float = 100.0,
+                          track: list[tuple[float, list, bool]] | None = None) -> list[dict]:
     """The per-leg panels of ``report.plot_legs`` from the ``local_path`` messages of a ROS run.
 
     ``paths``: (stamp [s], points [[x, y, z], ...] NED [m]) in arrival order. A path whose last
@@ -189,7 +190,12 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
     Each leg gets only the ``obstacles`` (``{"position", "radius"}``) whose circle meets the leg's
     bounding box grown by ``max(min_margin, margin_fraction * span)`` [m] and that box as
     ``"bbox"`` = (x_min, x_max, y_min, y_max), so a panel shows its leg, not the whole field.
+    ``track``: (stamp [s], position [x, y, z], inside an obstacle) of the odometry received; each
+    sample goes to the leg whose first path came last at or before its stamp (``"track"``, the
+    flown line, and ``"inside"``, the positions that were inside a true obstacle).
     """
+    import bisect
+
     import numpy as np
 
     pos = np.asarray(graph.positions, dtype=float)
@@ -212,7 +218,14 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
         between = graph.edges_between(start, end) if start != end else []
         edge_id = int(graph.edge_ids[between[0]]) if len(between) else 0
         legs.append({"start": start, "end": end, "edge_id": edge_id, "plans": [pts], "track": [],
-                     "obstacles": [], "t": float(t)})
+                     "inside": [], "obstacles": [], "t": float(t)})
+    starts = [lg["t"] for lg in legs]
+    for t, p, inside in track or ():
+        k = bisect.bisect_right(starts, float(t)) - 1
+        if k >= 0:
+            legs[k]["track"].append(list(p))
+            if inside:
+                legs[k]["inside"].append(list(p))
     for lg in legs:
         xy = np.concatenate([np.asarray(p, dtype=float)[:, :2] for p in lg["plans"]])
         lo, hi = xy.min(axis=0), xy.max(axis=0)
@@ -270,6 +283,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     truth: dict[int, dict] = {}        # obstacle id -> first true position and radius (for the plots)
     now_truth: list[tuple] = []        # the last ground-truth message: (stamp, centre, velocity, radius)
     clear = {"active": False, "samples": 0, "collisions": 0, "min": math.inf}
+    flown: list[tuple[float, list, bool]] = []   # odometry for the leg plots (every 5th sample)
     rclpy.init(domain_id=domain_id)
     try:
         with Bringup(specs, domain_id=domain_id, log_dir=out / "logs") as b:
@@ -300,6 +314,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                 clear["samples"] += 1
                 clear["min"] = min(clear["min"], c)
                 clear["collisions"] += c < 0.0
+                if c < 0.0 or clear["samples"] % 5 == 0:
+                    flown.append((t, [p.x, p.y, p.z], c < 0.0))
             node.create_subscription(PathMsg, "local_path", on_path, latched)
             node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10))
             node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=50))
@@ -350,7 +366,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     wall = time.monotonic() - wall0
     files = sorted(mm_dir.glob("mission_*.json"))
     log = MissionLog.from_json(files[-1]) if files else MissionLog()
-    legs = legs_from_local_paths(paths, graph, list(truth.values()))
+    legs = legs_from_local_paths(paths, graph, list(truth.values()), track=flown)
     summary = {
         "success": bool(r.success), "reason": r.reason, "final_route": list(r.final_route),
         "tasks_done": [int(t.edge_id) for t in r.tasks_done], "n_tasks": len(r.tasks_done),

@@ -93,6 +93,9 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         tr = np.asarray(leg.get("track", []), float)
         if len(tr):
             ax.plot(tr[:, 1], tr[:, 0], ":", color="k", lw=1.0)
+        hit = np.asarray(leg.get("inside", []), float)
+        if len(hit):
+            ax.plot(hit[:, 1], hit[:, 0], "x", color="tab:red", ms=3)
         ax.set_title(f"{leg.get('start')}-{leg.get('end')} (edge {leg.get('edge_id')}), "
                      f"{len(leg.get('plans', [])) - 1} replans", fontsize=7)
         ax.tick_params(labelsize=6)
@@ -104,9 +107,9 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         ax.set_aspect("equal", adjustable="box" if "bbox" in leg else "datalim")
     for ax in axes.ravel()[n:]:
         ax.axis("off")
-    fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown; grey: obstacles)",
-                 fontsize=8)
-    fig.tight_layout()
+    fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown, red x: "
+                 "inside a true obstacle; grey: obstacles)", fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(out, dpi=110)
     plt.close(fig)
 

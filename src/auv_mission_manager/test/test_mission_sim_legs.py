@@ -79,3 +79,19 @@ def test_ground_truth_clearance_moves_obstacles_to_the_odom_time():
     two = moving + [(100.0, [10.0, 3.0, 0.0], [0.0, 0.0, 0.0], 1.0)]
     assert ground_truth_clearance([10.0, 0.0, 0.0], two, 100.0) == pytest.approx(2.0)
     assert ground_truth_clearance([0.0, 0.0, 0.0], [], 0.0) == math.inf
+
+
+def test_odometry_goes_to_the_leg_flown_then_and_inside_samples_are_marked(tmp_path, monkeypatch):
+    track = [(5.0, [0, 0, 10], False),            # before the first path: no leg
+             (20.0, [100, 0, 10], False), (600.0, [1500, 45, 10], True),
+             (1200.0, [3000, 100, 10], False)]
+    legs = legs_from_local_paths(_paths(), _graph(), OBSTACLES, track=track)
+    assert legs[0]["track"] == [[100, 0, 10], [1500, 45, 10]] and legs[0]["inside"] == [[1500, 45, 10]]
+    assert legs[1]["track"] == [[3000, 100, 10]] and legs[1]["inside"] == []
+    plt = report._plt()
+    figs = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    report.plot_legs(legs, tmp_path / "legs.png")
+    ax = [a for a in figs[0].axes if a.get_title().startswith("1-2")][0]
+    reds = [ln for ln in ax.lines if ln.get_marker() == "x"]
+    assert len(reds) == 1 and list(reds[0].get_xdata()) == [45.0] and list(reds[0].get_ydata()) == [1500.0]
