@@ -1,4 +1,5 @@
 """In-process contract test of the path_planner node (ROS_DOMAIN_ID 21)."""
+import contextlib
 import math
 import os
 import time
@@ -22,26 +23,32 @@ from auv_path_planner.path_planner_node import PathPlannerNode  # noqa: E402
 DOMAIN = 21
 
 
-@pytest.fixture
-def ros():
+@contextlib.contextmanager
+def _planner(**params):
+    """(node, client, executor): a path_planner with test parameters (+ ``params``) and a client."""
     os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=DOMAIN)
-    node = PathPlannerNode(context=ctx, parameter_overrides=[
-        Parameter("iterations", Parameter.Type.INTEGER, 30),
-        Parameter("replan_rate", Parameter.Type.DOUBLE, 20.0),
-        Parameter("replan_horizon", Parameter.Type.DOUBLE, 2000.0),
-        Parameter("replan_min_interval", Parameter.Type.DOUBLE, 0.0),
-        Parameter("past_tolerance", Parameter.Type.DOUBLE, 5.0)])
+    values = {"iterations": 30, "replan_rate": 20.0, "replan_horizon": 2000.0,
+              "replan_min_interval": 0.0, "past_tolerance": 5.0, **params}
+    node = PathPlannerNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
     client = rclpy.create_node("path_planner_test_client", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(client)
-    yield node, client, ex
-    ex.shutdown()
-    client.destroy_node()
-    node.destroy_node()
-    rclpy.try_shutdown(context=ctx)
+    try:
+        yield node, client, ex
+    finally:
+        ex.shutdown()
+        client.destroy_node()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def ros():
+    with _planner() as handles:
+        yield handles
 
 
 def _spin_until(ex, cond, timeout=20.0):
@@ -183,18 +190,7 @@ def test_busy_is_true_while_a_plan_is_computed_and_false_after(ros):
 def test_midleg_replan_only_for_a_cut_within_the_horizon_and_not_too_often():
     """replan_horizon: a keep-out cut beyond it causes no replan (re-checked later), one within it
     does; replan_min_interval: no second replan of the leg before it has passed."""
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
-    node = PathPlannerNode(context=ctx, parameter_overrides=[
-        Parameter("iterations", Parameter.Type.INTEGER, 30),
-        Parameter("replan_rate", Parameter.Type.DOUBLE, 20.0),
-        Parameter("replan_horizon", Parameter.Type.DOUBLE, 200.0),
-        Parameter("replan_min_interval", Parameter.Type.DOUBLE, 3600.0)])
-    client = rclpy.create_node("path_planner_horizon_client", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    ex.add_node(client)
-    try:
+    with _planner(replan_horizon=200.0, replan_min_interval=3600.0) as (node, client, ex):
         replanned = []
         client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
                                    QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -226,8 +222,3 @@ def test_midleg_replan_only_for_a_cut_within_the_horizon_and_not_too_often():
         publish_track(1000.0)          # the replan may cut this one, but the interval is 1 h
         _spin_until(ex, lambda: False, 1.0)
         assert len(replanned) == 1 and node._checked_version < node._tracks_version
-    finally:
-        ex.shutdown()
-        client.destroy_node()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
