@@ -174,7 +174,7 @@ FALLBACK = {
                                   lambda n: n.manager.config.default_kind == 0),
     "N8_estimator_inconsistent_config": ("obstacle_estimator", "confirm_m", 9,
                                          lambda n: n.manager.config.confirm_m == 3),
-    "N9_sonar_sim_scenario_kind": ("sonar_sim", "scenario_kind", "lava", lambda n: n.kind == "moving"),
+    "N9_sonar_sim_scenario_kind": ("sonar_sim", "scenario_kind", "lava", lambda n: n.kinds == ("moving",)),
     "N10_vehicle_sim_initial_position": ("vehicle_sim", "initial_position", [1.0, 2.0],
                                          lambda n: n.params.initial_position == (0.0, 0.0, 0.0)),
 }

@@ -127,7 +127,8 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
     tests start exactly this graph with their own parameters).
 
     Args:
-        scenario: the mission scenario (speed, obstacle kinds/counts, mission tolerances).
+        scenario: the mission scenario (speed, obstacle placement, sonar range and field of view,
+            mission tolerances).
         graph_file: GeoJSON mission graph handed to route_planner and mission_manager.
         report_dir: mission_manager's ``report_dir`` (Table 2 log JSON + CSV).
         time_scale: vehicle_sim's clock factor [sim s / wall s].
@@ -149,18 +150,28 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
         except FileNotFoundError:
             return None
     sc = scenario
-    kind = sc.obstacle_kinds[seed % len(sc.obstacle_kinds)] if sc.obstacle_kinds else "moving"
-    n_obs = int(round(sc.obstacle_leg_probability * 0.5 * (sc.obstacles_per_leg[0] + sc.obstacles_per_leg[1])))
+    lo, hi = (int(v) for v in sc.obstacles_per_leg)
+    # the scenario's obstacle placement and sonar, as the offline mission has them
+    # (World.add_random_leg: leg probability, count range, one kind per leg)
+    placement = {"obstacles_per_leg": lo, "obstacles_per_leg_max": hi,
+                 "leg_probability": float(sc.obstacle_leg_probability),
+                 "scenario_kind": ",".join(sc.obstacle_kinds) if sc.obstacle_kinds else "moving",
+                 "max_range": float(sc.sonar_max_range),
+                 "horizontal_fov": math.radians(float(sc.sonar_fov_deg))}
+    if not sc.obstacle_kinds:
+        placement["obstacles_per_leg"] = placement["obstacles_per_leg_max"] = 0
     base = [
         ("auv_obstacle_sim", "vehicle_sim",
          {"initial_position": [float(v) for v in start_pos], "time_scale": float(time_scale),
           "speed": float(sc.speed)}),
         ("auv_route_planner", "route_planner",
          {"graph_file": graph_file, "seed": int(seed), "speed": float(sc.speed), "use_sim_time": True}),
-        ("auv_path_planner", "path_planner", {"seed": int(seed), "use_sim_time": True}),
+        ("auv_path_planner", "path_planner",
+         {"seed": int(seed), "max_track_sigma": float(sc.max_track_sigma),
+          "replan_horizon": float(sc.midleg_horizon), "replan_min_interval": float(sc.midleg_min_interval),
+          "use_sim_time": True}),
         ("auv_obstacle_sim", "sonar_sim",
-         {"seed": int(seed), "obstacles_per_leg": n_obs, "scenario_kind": kind,
-          "vehicle_speed": float(sc.speed), "use_sim_time": True}),
+         {"seed": int(seed), **placement, "vehicle_speed": float(sc.speed), "use_sim_time": True}),
         ("auv_obstacle_sim", "obstacle_estimator", {"use_sim_time": True}),
         ("auv_mission_manager", "mission_manager",
          {"graph_file": graph_file, "report_dir": str(report_dir), "speed": float(sc.speed),

@@ -34,7 +34,7 @@ from .conversions import (odom_to_pose, ping_to_msg, route_to_legs, stats_to_dia
                           truth_to_msg)
 from .core.sonar import Pose, SonarModel
 from .core.simulate import SonarSimulation
-from .core.world import CurrentField, ScenarioError, World
+from .core.world import LEG_KINDS, CurrentField, ScenarioError, World
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
@@ -71,8 +71,13 @@ PARAMS = [
     ("scenario_file", "",
      "scenario JSON file (auv_path_planner format); empty: place obstacles per route leg", None),
     ("seed", 0, "random seed [-]", (0, 2**31 - 1)),
-    ("obstacles_per_leg", 5, "obstacles placed on each new route leg (eq. 13) [-]", (0, 200)),
-    ("scenario_kind", "moving", "obstacle scenario per leg: static | moving | current", None),
+    ("obstacles_per_leg", 5, "obstacles placed on each new route leg (eq. 13); the least count when "
+     "obstacles_per_leg_max is set [-]", (0, 200)),
+    ("obstacles_per_leg_max", -1, "most obstacles on a leg: the count is drawn uniformly from "
+     "[obstacles_per_leg, obstacles_per_leg_max]; -1 = exactly obstacles_per_leg [-]", (-1, 200)),
+    ("leg_probability", 1.0, "probability that a new route leg gets obstacles at all [-]", (0.0, 1.0)),
+    ("scenario_kind", "moving", "obstacle scenario per leg: static | moving | current, or a comma "
+     "list of them (each leg draws one uniformly, e.g. 'static,moving,current')", None),
     ("vehicle_speed", 3.0, "vehicle speed used by the placement (passing times) [m/s]", (0.01, 20.0)),
     ("world_step", 1.0, "ground-truth integration step [s]", (0.01, 60.0)),
     ("current_variation_amplitude", 0.0, "amplitude of the spatial current variation [m/s]", (0.0, 5.0)),
@@ -112,11 +117,17 @@ class SonarSimNode(Node):
             self.declare_parameter(name, default, d)
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         self.sonar = SonarModel(**{n: float(g(n)) for n in SONAR_PARAMS})
-        self.kind = str(g("scenario_kind"))
-        if self.kind not in ("static", "moving", "current"):
-            self.get_logger().error(f"scenario_kind {self.kind!r} unknown; using 'moving'")
-            self.kind = "moving"
-        self.n_per_leg = int(g("obstacles_per_leg"))
+        self.kinds = tuple(k.strip() for k in str(g("scenario_kind")).split(","))
+        if not self.kinds or any(k not in LEG_KINDS for k in self.kinds):
+            self.get_logger().error(f"scenario_kind {g('scenario_kind')!r} unknown (expected "
+                                    f"{' | '.join(LEG_KINDS)} or a comma list of them); using 'moving'")
+            self.kinds = ("moving",)
+        lo, hi = int(g("obstacles_per_leg")), int(g("obstacles_per_leg_max"))
+        if 0 <= hi < lo:
+            self.get_logger().error(f"obstacles_per_leg_max {hi} < obstacles_per_leg {lo}; "
+                                    f"placing exactly {lo} per leg")
+        self.count = (lo, max(lo, hi))
+        self.leg_probability = float(g("leg_probability"))
         self.speed = float(g("vehicle_speed"))
         self.max_pings = int(g("max_pings_per_cycle"))
         self.max_odom_age = float(g("max_odom_age"))
@@ -134,8 +145,8 @@ class SonarSimNode(Node):
             self.get_logger().info(f"scenario {self.scenario_file}: {len(self.world)} obstacles")
         else:
             self.world = World((), rng=self.rng, current=cur, step=float(g("world_step")))
-        self.sim = SonarSimulation(self.world, self.sonar, self.rng, self.kind, self.n_per_leg,
-                                   self.speed, self.max_pings, self.max_odom_age)
+        self.sim = SonarSimulation(self.world, self.sonar, self.rng, self.kinds, self.count,
+                                   self.speed, self.max_pings, self.max_odom_age, self.leg_probability)
         self.pose: Pose | None = None
         self.pose_t = 0.0
         self.vel = np.zeros(3)

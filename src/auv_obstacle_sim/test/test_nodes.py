@@ -179,3 +179,24 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         ex.shutdown()
         veh.destroy_node()
         probe.destroy_node()
+
+
+def test_sonar_sim_node_places_a_kind_list_with_a_count_range_and_a_leg_probability(ctx):
+    from auv_obstacle_sim.sonar_sim_node import SonarSimNode
+    node = _make(SonarSimNode, ctx, scenario_kind="static, current", obstacles_per_leg=2,
+                 obstacles_per_leg_max=4, leg_probability=0.5, max_range=400.0)
+    try:
+        assert node.kinds == ("static", "current") and node.sim.kinds == ("static", "current")
+        assert node.sim.count == (2, 4) and node.sim.leg_probability == 0.5
+        assert node.sonar.max_range == 400.0
+        legs = [(e, [0.0, 0.0, 20.0], [2000.0, 0.0, 20.0], 0.0) for e in range(40)]
+        added = node.sim.place_route(legs)
+        assert 2 * 10 <= added <= 4 * 30        # about half of the 40 legs, 2-4 obstacles each
+    finally:
+        node.destroy_node()
+    node = _make(SonarSimNode, ctx, obstacles_per_leg=3, obstacles_per_leg_max=1)
+    try:
+        assert node.sim.count == (3, 3)          # a max below the count: exactly the count (logged)
+        assert node.sim.kinds == ("moving",) and node.sim.leg_probability == 1.0
+    finally:
+        node.destroy_node()

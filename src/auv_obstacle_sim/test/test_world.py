@@ -132,6 +132,32 @@ def test_sonar_simulation_places_each_leg_once_and_pings_on_a_grid():
     assert [p.ping_id for p in batch] == [0, 1, 2, 3]
 
 
+def test_leg_draw_is_shared_and_follows_probability_kinds_and_count():
+    from auv_obstacle_sim.core.simulate import SonarSimulation
+    from auv_obstacle_sim.core.sonar import SonarModel
+    from auv_obstacle_sim.core.world import draw_leg_obstacles
+    draws = [draw_leg_obstacles(np.random.default_rng(s), ("static", "moving", "current"), (2, 6), 0.5)
+             for s in range(400)]
+    placed = [d for d in draws if d is not None]
+    assert 0.4 < len(placed) / len(draws) < 0.6
+    assert {k for k, _ in placed} == {"static", "moving", "current"}
+    assert {n for _, n in placed} == {2, 3, 4, 5, 6}
+    assert draw_leg_obstacles(np.random.default_rng(0), (), (2, 6), 1.0) is None
+    assert draw_leg_obstacles(np.random.default_rng(0), ("moving",), (0, 0), 1.0) is None
+    # the node's simulation and World.add_random_leg draw the same legs from the same stream
+    legs = [(e, START, GOAL, 0.0) for e in range(30)]
+    w1 = World(rng=np.random.default_rng(0))
+    sim = SonarSimulation(w1, SonarModel(), np.random.default_rng(5), ("static", "moving", "current"),
+                          (2, 6), leg_probability=0.5)
+    added = sim.place_route(legs)
+    w2, rng = World(rng=np.random.default_rng(0)), np.random.default_rng(5)
+    for _ in legs:
+        w2.add_random_leg(START, GOAL, rng, ("static", "moving", "current"), (2, 6), 0.5, speed=3.0)
+    assert added == len(w1) == len(w2) > 0
+    assert [s.kind for s in w1.specs] == [s.kind for s in w2.specs]
+    assert sim.place_route(legs) == 0                                  # every edge populated once
+
+
 def test_forget_before_bounds_memory_keeps_recent_truth_and_retires_old_obstacles():
     a = World.from_seed("moving", 3, [0, 0, 40], [3000, 0, 40], n=6)
     b = World.from_seed("moving", 3, [0, 0, 40], [3000, 0, 40], n=6)

@@ -69,7 +69,8 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
                     k_radius: float = RADIUS_BOUND_SIGMAS, process_noise: float = 1e-4,
                     process_noise_static: float = 0.0, confirmed_only: bool = True,
                     diffusion: float = 0.0,
-                    sigma_horizon: float = DEFAULT_TRACK_SIGMA_HORIZON) -> tuple[ObstacleField, float, int]:
+                    sigma_horizon: float = DEFAULT_TRACK_SIGMA_HORIZON,
+                    max_sigma: float = math.inf) -> tuple[ObstacleField, float, int]:
     """ObstacleTracks -> (ObstacleField, header time [s], number of malformed tracks dropped).
 
     Tracks with non-finite or negative values are dropped (and counted); unconfirmed tracks are
@@ -81,6 +82,11 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
     :func:`track_noise`): ``process_noise_static`` for static kinds, ``process_noise`` otherwise;
     ``diffusion`` [m^2/s] for the non-static kinds (0 for static ones). ``sigma_horizon`` [s]:
     receding-horizon cap of the sigma growth (``ObstacleField.from_tracks``; inf = none).
+    ``max_sigma`` [m]: a (well-formed) track whose largest position 1-sigma at the message stamp
+    exceeds it is left out, not counted as dropped: its position is no longer known (it coasted
+    out of sonar coverage) and its keep-out, ``k_sigma`` times that sigma, would block the
+    neighbourhood; it comes back with the next contact. The offline mission uses the same limit
+    (``MissionScenario.max_track_sigma``).
     """
     t_ref = time_to_sec(msg.header.stamp)
     pos, vel, cov, rad, rsig, q, kinds, ids, dif = [], [], [], [], [], [], [], [], []
@@ -99,6 +105,9 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
         cm = c.reshape(6, 6)
         if np.any(np.diag(cm) < 0):
             dropped += 1
+            continue
+        if math.isfinite(max_sigma) and \
+                math.sqrt(max(float(np.linalg.eigvalsh(cm[:3, :3])[-1]), 0.0)) > max_sigma:
             continue
         static = int(tr.kind) in STATIC_KINDS
         noise = track_noise(tr.process_noise, tr.position_diffusion, static, process_noise,

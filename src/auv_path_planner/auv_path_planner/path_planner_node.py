@@ -84,6 +84,9 @@ PARAMS = [
      (0.0, 100.0)),
     ("track_sigma_horizon", 60.0, _F, "tracks' position sigma stops growing this long after the "
      "tracks' stamp (receding-horizon cap; replans re-extend it) [s]", (0.0, 1e6)),
+    ("max_track_sigma", 20.0, _F, "a track whose largest position 1-sigma exceeds this is left out "
+     "of the planner's field (coasted out of coverage; its keep-out would block the area) [m]",
+     (0.1, 1e5)),
     ("confirmed_only", True, _B, "plan around confirmed tracks only [-]", None),
     ("replan_checks", True, _B, "check the active leg against new tracks and replan [-]", None),
     ("replan_rate", 1.0, _F, "rate of the active-leg checks [Hz]", (0.01, 100.0)),
@@ -109,6 +112,7 @@ class NodeConfig:
     track_process_noise_static: float
     track_position_diffusion: float
     track_sigma_horizon: float
+    max_track_sigma: float
     confirmed_only: bool
     replan_checks: bool
     replan_rate: float
@@ -154,7 +158,7 @@ class PathPlannerNode(Node):
             past_tolerance=g["past_tolerance"], track_process_noise=g["track_process_noise"],
             track_process_noise_static=g["track_process_noise_static"],
             track_position_diffusion=g["track_position_diffusion"],
-            track_sigma_horizon=g["track_sigma_horizon"],
+            track_sigma_horizon=g["track_sigma_horizon"], max_track_sigma=g["max_track_sigma"],
             confirmed_only=bool(g["confirmed_only"]), replan_checks=bool(g["replan_checks"]),
             replan_rate=g["replan_rate"], replan_horizon=g["replan_horizon"],
             replan_min_interval=g["replan_min_interval"], frame_id=str(g["frame_id"]))
@@ -218,7 +222,7 @@ class PathPlannerNode(Node):
                 process_noise_static=self.cfg.track_process_noise_static,
                 confirmed_only=self.cfg.confirmed_only,
                 diffusion=self.cfg.track_position_diffusion,
-                sigma_horizon=self.cfg.track_sigma_horizon)
+                sigma_horizon=self.cfg.track_sigma_horizon, max_sigma=self.cfg.max_track_sigma)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.tracks_dropped += 1
             self.get_logger().warning(f"obstacles/tracks message dropped: {exc}",

@@ -26,6 +26,7 @@
     track_process_noise_static: 0.0  # FALLBACK white-noise acceleration of static tracks (same rule) [m^2/s^3]; range [0.0, 100.0]
     track_position_diffusion: 0.09  # FALLBACK position random walk (eq. 11, q^2) of moving/unknown tracks, only for tracks whose position_diffusion is NaN or both noise fields 0 [m^2/s]; range [0.0, 100.0]
     track_sigma_horizon: 60.0  # tracks' position sigma stops growing this long after the tracks' stamp (receding-horizon cap; replans re-extend it) [s]; range [0.0, 1000000.0]
+    max_track_sigma: 20.0  # a track whose largest position 1-sigma exceeds this is left out of the planner's field (coasted out of coverage) [m]; range [0.1, 100000.0]
     confirmed_only: true  # plan around confirmed tracks only [-]
     replan_checks: true  # check the active leg against new tracks and replan [-]
     replan_rate: 1.0  # rate of the active-leg checks [Hz]; range [0.01, 100.0]

@@ -51,6 +51,18 @@ def test_tracks_to_field_drops_and_kinds():
     assert 6 in list(f2.ids)
 
 
+def test_tracks_to_field_leaves_out_tracks_whose_position_is_no_longer_known():
+    msg = ObstacleTracks()
+    msg.header.stamp = sec_to_time(10.0)
+    coasted = np.diag([1.0, 25.0 ** 2, 1.0, 0.0, 0.0, 0.0])      # 25 m along one axis
+    msg.tracks = [_track(1, ObstacleTrack.KIND_MOVING, (0.0, 0.0, 0.0)),
+                  _track(2, ObstacleTrack.KIND_MOVING, (300.0, 0.0, 0.0), cov=coasted)]
+    f, _, dropped = tracks_to_field(msg, max_sigma=20.0)
+    assert list(f.ids) == [1] and dropped == 0                    # left out, not malformed
+    f_all, _, _ = tracks_to_field(msg)                            # default: no limit
+    assert list(f_all.ids) == [1, 2]
+
+
 def test_path_and_markers():
     pts = np.array([[0.0, 0.0, 10.0], [50.0, 0.0, 10.0], [100.0, 50.0, 20.0]])
     ts = np.array([10.0, 26.7, 50.2])

@@ -65,13 +65,17 @@ class MissionScenario:
         obstacle_kinds: leg scenario kinds drawn per leg ("static", "moving", "current").
         obstacle_leg_probability: probability that a leg corridor gets obstacles [0, 1].
         obstacles_per_leg: (min, max) obstacles on a leg that gets obstacles.
+            (These three are ``World.add_random_leg``'s draw, which ``sonar_sim`` makes in the
+            node graph too: the main job passes them, the sonar range and field of view,
+            ``max_track_sigma`` and the mid-leg horizon / interval to the nodes.)
         dt: simulation step [s]; replan_check_interval: mid-leg path check period [s].
         midleg_horizon: only a cut of the active path within this many seconds ahead triggers a
             mid-leg replan [s]; midleg_min_interval: minimum time between mid-leg replans [s].
         max_track_sigma: confirmed tracks whose largest position sigma now exceeds this are
-            left out of the planner's field [m].
+            left out of the planner's field [m] (path_planner ``max_track_sigma``).
         arrival_radius: leg done within this distance of the leg goal [m].
-        sonar_max_range: sonar range [m]; sonar_fov_deg: horizontal field of view [deg].
+        sonar_max_range: sonar range [m] (150 m, sonar_sim's default; a forward-looking
+            obstacle-avoidance sonar); sonar_fov_deg: horizontal field of view [deg].
         route_solver: route planner solver ("bbo", "exact", "auto"); route_time_limit [s].
         route_population, route_iterations: BBO settings (paper 150, 300).
         path_population, path_iterations: path BBO settings (paper 50, 100).
@@ -117,7 +121,7 @@ class MissionScenario:
     midleg_min_interval: float = 15.0
     max_track_sigma: float = 20.0
     arrival_radius: float = 5.0
-    sonar_max_range: float = 400.0
+    sonar_max_range: float = 150.0
     sonar_fov_deg: float = 130.0
     route_solver: str = "bbo"
     route_time_limit: float = 5.0
@@ -347,12 +351,11 @@ class _OfflineDriver:
         from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind
         if edge_id not in self.worlds:
             w = World((), rng=np.random.default_rng(self.rng_world.integers(0, 2 ** 63 - 1)))
-            lo, hi = self.sc.obstacles_per_leg
-            if self.rng_place.random() < self.sc.obstacle_leg_probability and hi > 0 and self.sc.obstacle_kinds:
-                kind = self.sc.obstacle_kinds[int(self.rng_place.integers(len(self.sc.obstacle_kinds)))]
-                n = int(self.rng_place.integers(lo, hi + 1))
-                t0 = self.t if depart_time is None else float(depart_time)
-                w.add_leg(a, b, kind, n, rng=self.rng_place, depart_time=t0, speed=self.sc.speed)
+            # the same draw as sonar_sim's in the node graph (World.add_random_leg)
+            w.add_random_leg(a, b, self.rng_place, self.sc.obstacle_kinds, self.sc.obstacles_per_leg,
+                             self.sc.obstacle_leg_probability,
+                             depart_time=self.t if depart_time is None else float(depart_time),
+                             speed=self.sc.speed)
             self.worlds[edge_id] = w
             self.segments[edge_id] = (np.asarray(a, float).reshape(3), np.asarray(b, float).reshape(3))
             self.known[edge_id] = ObstacleField.from_specs(

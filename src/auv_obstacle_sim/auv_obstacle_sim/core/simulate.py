@@ -172,18 +172,24 @@ def evaluate(log: SimLog, min_pings_in_range: int = 10, warmup_updates: int = 0)
 class SonarSimulation:
     """World + sonar as the ``sonar_sim`` node runs them (shared with offline mission runs).
 
-    * :meth:`place_route` places ``obstacles_per_leg`` obstacles of ``kind`` on every leg
-      ``(edge_id, start, goal, depart_time)`` whose edge id has not been populated yet (eq. 13);
+    * :meth:`place_route` populates every leg ``(edge_id, start, goal, depart_time)`` whose edge
+      id has not been populated yet with :meth:`World.add_random_leg` (eq. 13): with
+      ``leg_probability`` the leg gets obstacles, of one kind drawn from ``kinds`` and a count
+      drawn from ``obstacles_per_leg`` (an int or an inclusive ``(lo, hi)``), the draw the offline
+      mission uses too;
     * :meth:`pings_until` generates the pings due on the grid ``k / ping_rate`` up to ``t_now``
       with the vehicle pose extrapolated from the last known pose (``pose`` at ``pose_t`` moving
       with ``velocity``); at most ``max_pings`` per call (a larger backlog is skipped).
     """
 
     def __init__(self, world: World, sonar: SonarModel, rng: np.random.Generator,
-                 kind: str = "moving", obstacles_per_leg: int = 5, speed: float = 3.0,
-                 max_pings: int = 50, max_pose_age: float = 60.0) -> None:
+                 kinds: str | tuple = "moving", obstacles_per_leg: int | tuple = 5, speed: float = 3.0,
+                 max_pings: int = 50, max_pose_age: float = 60.0, leg_probability: float = 1.0) -> None:
         self.world, self.sonar, self.rng = world, sonar, rng
-        self.kind, self.n_per_leg, self.speed = kind, int(obstacles_per_leg), float(speed)
+        self.kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
+        n = obstacles_per_leg
+        self.count = (int(n), int(n)) if np.isscalar(n) else (int(n[0]), int(n[1]))
+        self.leg_probability, self.speed = float(leg_probability), float(speed)
         self.max_pings, self.max_pose_age = int(max_pings), float(max_pose_age)
         self.populated_edges: set = set()
         self.next_ping_t: float | None = None
@@ -194,13 +200,14 @@ class SonarSimulation:
         """Place obstacles on the new legs; returns the number of obstacles added."""
         added = 0
         for eid, start, goal, t_dep in legs:
-            if eid in self.populated_edges or self.n_per_leg <= 0:
+            if eid in self.populated_edges:
                 continue
             if not (np.all(np.isfinite(start)) and np.all(np.isfinite(goal))):
                 continue
-            self.world.add_leg(start, goal, self.kind, self.n_per_leg, self.rng, t_dep, speed=self.speed)
+            added += len(self.world.add_random_leg(start, goal, self.rng, self.kinds, self.count,
+                                                   self.leg_probability, depart_time=t_dep,
+                                                   speed=self.speed))
             self.populated_edges.add(eid)
-            added += self.n_per_leg
         return added
 
     def pings_until(self, t_now: float, pose, velocity: np.ndarray, pose_t: float) -> list:

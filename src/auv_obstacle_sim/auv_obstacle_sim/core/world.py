@@ -41,7 +41,25 @@ from auv_path_planner.core.obstacles import (RADIUS_BOUND_SIGMAS, ObstacleField,
                                              ObstacleSpec)
 from auv_path_planner.core.scenario import ScenarioError, load_scenario, make_leg_scenario
 
-__all__ = ["CurrentField", "Truth", "World", "ScenarioError"]
+__all__ = ["CurrentField", "Truth", "World", "ScenarioError", "LEG_KINDS", "draw_leg_obstacles"]
+
+#: Obstacle scenario kinds of a route leg (``make_leg_scenario``, eq. 13).
+LEG_KINDS = ("static", "moving", "current")
+
+
+def draw_leg_obstacles(rng: np.random.Generator, kinds: Sequence[str], count: tuple[int, int],
+                       probability: float = 1.0) -> tuple[str, int] | None:
+    """``(kind, n)`` of a new route leg, or None for a leg without obstacles.
+
+    One uniform draw decides whether the leg gets obstacles (``< probability``); then the kind
+    (uniform over ``kinds``) and the count (uniform integer in ``[lo, hi]``) are drawn, in that
+    order, from ``rng``. No kinds or ``hi <= 0`` leave every leg empty (the first draw is still
+    taken, so the stream does not depend on them)."""
+    lo, hi = int(count[0]), int(count[1])
+    if not (rng.random() < probability and hi > 0 and len(kinds) > 0):
+        return None
+    kind = str(kinds[int(rng.integers(len(kinds)))])
+    return kind, int(rng.integers(lo, hi + 1))
 
 
 @dataclass(frozen=True)
@@ -241,6 +259,19 @@ class World:
     def next_id(self) -> int:
         """Smallest id larger than every id in the world."""
         return (max(self._ids) + 1) if self._ids else 1
+
+    def add_random_leg(self, start: Sequence[float], goal: Sequence[float], rng: np.random.Generator,
+                       kinds: Sequence[str], count: tuple[int, int], probability: float = 1.0,
+                       depart_time: float = 0.0, **scenario_kwargs) -> list[ObstacleSpec]:
+        """Populate a leg as both mission drivers do: with ``probability`` the leg gets obstacles,
+        of one kind drawn uniformly from ``kinds`` and a count drawn uniformly from
+        ``count = (lo, hi)`` (inclusive); see :func:`draw_leg_obstacles`. Returns the specs added
+        (none for a leg left empty)."""
+        drawn = draw_leg_obstacles(rng, kinds, count, probability)
+        if drawn is None:
+            return []
+        return self.add_leg(start, goal, drawn[0], drawn[1], rng=rng, depart_time=depart_time,
+                            **scenario_kwargs)
 
     def add_leg(self, start: Sequence[float], goal: Sequence[float], kind: str, n: int,
                 rng: np.random.Generator | None = None, depart_time: float = 0.0,
