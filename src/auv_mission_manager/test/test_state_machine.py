@@ -400,6 +400,8 @@ def test_overrun_ratio_sets_the_detour_reserve(graph):
     frac = (100.0 * 0.04 + 50.0) / (100.0 + 110.0)
     assert m.overrun_fraction() == pytest.approx(frac)
     assert req.available_time == pytest.approx(840.0 * (1.0 - frac))
+    # the way home is counted with the transit part only: 150 s flown for 100 s of transit
+    assert m.transit_overrun_fraction() == pytest.approx((100.0 * 0.04 + 50.0) / (100.0 + 100.0))
     # on-time legs shrink it below the prior
     m2, p2 = start_mission(graph, budget=1000.0, cfg=cfg)
     fly_leg(m2, p2, 0.0, 100.0)                                          # 110 s as expected

@@ -449,6 +449,8 @@ class MissionStateMachine:
         self.recoveries = 0
         self._overrun_sum = 0.0          # sum of max(actual - expected, 0) over flown legs [s]
         self._expected_sum = 0.0         # sum of expected times of the flown legs [s]
+        self._flight_over_sum = 0.0      # sum of max(flight - expected transit, 0) over flown legs [s]
+        self._transit_sum = 0.0          # sum of expected transit times (expected - task) [s]
         self._route_slack = math.nan     # unused time [s] of the current route when it was accepted
         self.reclaims = 0
         self.route_outages = 0           # route calls that timed out / failed while a route was kept
@@ -506,9 +508,19 @@ class MissionStateMachine:
         overrun ratio measured in this mission, ``sum(max(actual - expected, 0)) / sum(expected)``
         over the flown legs, with ``route_reserve_fraction`` as its prior weighted by
         ``reserve_prior_time`` seconds of expected flight. Capped at 0.5."""
+        return self._measured_ratio(self._overrun_sum, self._expected_sum)
+
+    def transit_overrun_fraction(self) -> float:
+        """The same ratio over the transit part only: ``sum(max(flight - (expected - task), 0)) /
+        sum(expected - task)`` over the flown legs, same prior and cap. The way home is flown
+        without tasks, so its detours are this fraction of its time; the task-diluted
+        ``overrun_fraction`` undercounts them (a 2.3x leg in the fault scenario)."""
+        return self._measured_ratio(self._flight_over_sum, self._transit_sum)
+
+    def _measured_ratio(self, over: float, expected: float) -> float:
         w = self.config.reserve_prior_time
-        num = w * self.config.route_reserve_fraction + self._overrun_sum
-        den = w + self._expected_sum
+        num = w * self.config.route_reserve_fraction + over
+        den = w + expected
         if den <= 0:
             return self.config.route_reserve_fraction
         return min(max(num / den, 0.0), 0.5)
@@ -673,8 +685,8 @@ class MissionStateMachine:
                               f"fastest {fastest:.1f} s > remaining {rem:.1f} s")
         home = self._home_estimate(fastest)
         if dec.must_divert(rem, home, self.config.divert_margin):
-            return self._start_divert(f"{reason}; on-time termination: fastest {fastest:.1f} s x (1 + overrun "
-                                      f"{self.overrun_fraction():.3f}) + margin {self.config.divert_margin:.1f} s "
+            return self._start_divert(f"{reason}; on-time termination: fastest {fastest:.1f} s x (1 + transit "
+                                      f"overrun {self.transit_overrun_fraction():.3f}) + margin {self.config.divert_margin:.1f} s "
                                       f"> remaining {rem:.1f} s")
         available = max(rem - (self.planning_reserve() if reserve is None else reserve), 0.0)
         if not dec.route_fits(fastest, available):
@@ -799,10 +811,11 @@ class MissionStateMachine:
 
     def _home_estimate(self, fastest: float) -> float:
         """The fastest way home [s] as the on-time termination checks count it: its nominal time
-        scaled by the overrun ratio measured in this mission (``overrun_fraction``), since its legs
-        are flown around the same obstacles as the legs so far (a direct run planned at nominal
-        time that then overran was how a mission exhausted its budget)."""
-        return fastest * (1.0 + self.overrun_fraction())
+        scaled by the transit overrun ratio measured in this mission
+        (``transit_overrun_fraction``), since its legs are flown around the same obstacles as the
+        legs so far (a direct run planned at nominal time that then overran was how a mission
+        exhausted its budget)."""
+        return fastest * (1.0 + self.transit_overrun_fraction())
 
     def _log_path_row(self, eid: int, a: int, b: int, p: PathInfo | None = None, **fields) -> None:
         """Append the Table 2 B row of a path call for edge ``eid`` (``a`` -> ``b``) of the current
@@ -1141,6 +1154,10 @@ class MissionStateMachine:
         if not self.diverting and math.isfinite(actual) and math.isfinite(expected):
             self._overrun_sum += max(actual - expected, 0.0)
             self._expected_sum += max(expected, 0.0)
+            transit = max(expected - float(self.graph.duration[k]), 0.0)
+            if math.isfinite(self._flight):
+                self._flight_over_sum += max(self._flight - transit, 0.0)
+                self._transit_sum += transit
         tol = dec.replan_tolerance(expected, self.config.replan_rel_tol, self.config.replan_abs_tol)
         over = dec.should_replan(actual, expected, tol)
         self._note(f"leg {a}-{b} done: actual {actual:.1f} s (flight {self._flight:.1f} + task {task_time:.1f}) "
