@@ -175,6 +175,10 @@ FALLBACK = {
     "N8_estimator_inconsistent_config": ("obstacle_estimator", "confirm_m", 9,
                                          lambda n: n.manager.config.confirm_m == 3),
     "N9_sonar_sim_scenario_kind": ("sonar_sim", "scenario_kind", "lava", lambda n: n.kinds == ("moving",)),
+    "N9b_sonar_sim_kind_list_with_an_unknown": ("sonar_sim", "scenario_kind", "static,lava",
+                                                lambda n: n.kinds == ("moving",)),
+    "N9c_sonar_sim_max_count_below_count": ("sonar_sim", "obstacles_per_leg_max", 2,
+                                            lambda n: n.sim.count == (5, 5)),
     "N10_vehicle_sim_initial_position": ("vehicle_sim", "initial_position", [1.0, 2.0],
                                          lambda n: n.params.initial_position == (0.0, 0.0, 0.0)),
 }
