@@ -359,6 +359,21 @@ def test_core_route_timeout_while_replanning_keeps_a_route_that_still_fits():
     assert any(isinstance(c, smod.RequestRoute) for c in cmds)
 
 
+def test_core_no_feasible_route_answer_diverts_instead_of_keeping_the_route():
+    """A definitive "no route fits the available time" is not an outage: the rest of the current
+    route fits the remaining time only without the planning reserve, so the vehicle goes directly."""
+    smod, m, p = _machine()
+    m.handle(smod.PathAnswer(0.0, p.request_id, 0, path=_path(smod, p, 120.0)))
+    cmds = m.handle(smod.LegArrived(120.0, flight_time=120.0))
+    req = next(c for c in cmds if isinstance(c, smod.RequestRoute))
+    assert m._still_valid_rest() is not None                           # the rest would still fit
+    cmds = m.handle(smod.RouteAnswer(121.0, req.request_id, smod.ERR_NO_FEASIBLE_ROUTE,
+                                     "no route fits the budget"))
+    assert m.diverting and m.route.node_ids[0] == 2 and m.route_outages == 0
+    assert any(isinstance(c, smod.RequestPath) for c in cmds)
+    assert "rejected" in m.log.routes[-2].reason and m.log.routes[-1].source == "divert"
+
+
 def test_core_route_timeout_diverts_when_the_rest_no_longer_fits():
     smod, m, p = _machine(budget=420.0, legs=(100.0, 130.0, 130.0))
     m.handle(smod.PathAnswer(0.0, p.request_id, 0, path=_path(smod, p, 100.0)))

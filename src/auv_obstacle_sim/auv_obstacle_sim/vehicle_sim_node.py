@@ -117,6 +117,8 @@ class VehicleSimNode(Node):
         self.paths_received = 0
         self.paths_dropped = 0
         self.ticks = 0
+        self.slow_ticks = {"planning": 0, "busy": 0}   # ticks at idle_time_scale, by cause
+        self._ended = False    # mission/status last said DONE, FAILED or ABORTED
         group = MutuallyExclusiveCallbackGroup()
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.odom_pub = self.create_publisher(Odometry, "odom", ODOM_QOS)
@@ -147,6 +149,14 @@ class VehicleSimNode(Node):
         try:
             self.planning = msg.state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
                                           MissionStatus.STATE_REPLANNING)
+            ended = msg.state in (MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED)
+            if ended and not self._ended:
+                w = self.slow_wall_time()
+                self.get_logger().info(
+                    f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
+                    f"the manager waited for a plan and {w['busy']:.1f} s while path_planner/busy "
+                    f"({self.ticks / self.params.clock_rate:.1f} s of ticks so far)")
+            self._ended = ended
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
             self.get_logger().warning(f"mission/status dropped: {exc}", throttle_duration_sec=5.0)
 
@@ -160,15 +170,30 @@ class VehicleSimNode(Node):
         elif math.isnan(self.planner_busy_since):
             self.planner_busy_since = time.monotonic()
 
+    def slow_cause(self) -> str | None:
+        """Why the clock must run at ``idle_time_scale`` now: ``"planning"`` (the manager waits
+        for a plan with the vehicle holding), ``"busy"`` (the path planner computes, for at most
+        ``busy_timeout`` s), or None (full ``time_scale``)."""
+        if self.planning and not self.moving:
+            return "planning"
+        if time.monotonic() - self.planner_busy_since < self.params.busy_timeout:   # False for nan
+            return "busy"
+        return None
+
     def planner_computing(self) -> bool:
-        """True while the clock must run at ``idle_time_scale``: the manager waits for a plan with
-        the vehicle holding, or the path planner computes (for at most ``busy_timeout`` s)."""
-        busy = time.monotonic() - self.planner_busy_since < self.params.busy_timeout  # False for nan
-        return (self.planning and not self.moving) or busy
+        """True while the clock must run at ``idle_time_scale`` (:meth:`slow_cause`)."""
+        return self.slow_cause() is not None
+
+    def slow_wall_time(self) -> dict:
+        """Wall seconds the clock ran at ``idle_time_scale``, by cause (``slow_cause``)."""
+        return {k: v / self.params.clock_rate for k, v in self.slow_ticks.items()}
 
     def _tick(self) -> None:
         try:
-            scale = self.params.idle_time_scale if self.planner_computing() else self.params.time_scale
+            cause = self.slow_cause()
+            if cause is not None:
+                self.slow_ticks[cause] += 1
+            scale = self.params.idle_time_scale if cause is not None else self.params.time_scale
             dt = scale / self.params.clock_rate
             self.sim_time += dt
             if self.params.publish_clock:
@@ -183,7 +208,9 @@ class VehicleSimNode(Node):
                     "vehicle_sim", "vehicle_sim",
                     {"sim_time": f"{self.sim_time:.1f}", "paths_received": self.paths_received,
                      "paths_dropped": self.paths_dropped, "done": state.done,
-                     "distance_along": f"{state.distance_along:.1f}"}, self.sim_time))
+                     "distance_along": f"{state.distance_along:.1f}",
+                     **{f"slow_wall_{k}": f"{v:.1f}" for k, v in self.slow_wall_time().items()}},
+                    self.sim_time))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"tick failed: {exc}")
 

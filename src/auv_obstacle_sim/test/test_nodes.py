@@ -165,11 +165,14 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         return [b - a for a, b in zip(stamps[3:], stamps[4:])]
     try:
         assert all(d == pytest.approx(2.0) for d in steps())           # 100 / 50 Hz
+        assert veh.slow_wall_time() == {"planning": 0.0, "busy": 0.0}
         busy.publish(Bool(data=True))
         _spin_until(ex, veh.planner_computing)
         assert all(d == pytest.approx(0.02) for d in steps())          # 1 / 50 Hz
         busy.publish(Bool(data=False))
         _spin_until(ex, lambda: not veh.planner_computing())
+        slow = veh.slow_wall_time()                                    # >= the 5+ slow steps seen
+        assert slow["busy"] >= 5 / 50.0 and slow["planning"] == 0.0
         assert all(d == pytest.approx(2.0) for d in steps())
         busy.publish(Bool(data=True))                                  # a planner that dies busy
         _spin_until(ex, veh.planner_computing)

@@ -46,11 +46,12 @@ __all__ = [
     "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
     "MidLegReplan", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
     "Command", "RequestRoute", "RequestPath", "FlyPath", "PerformTask", "RaiseReplanFlag",
-    "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_NO_FEASIBLE_ROUTE",
+    "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_UNREACHABLE", "ERR_NO_FEASIBLE_ROUTE",
     "ERR_NO_COLLISION_FREE_PATH",
 ]
 
 ERR_TIMEOUT = -1                   # driver-side: no answer within timeout after all retries
+ERR_UNREACHABLE = 4                # PlanRoute.srv UNREACHABLE
 ERR_NO_FEASIBLE_ROUTE = 5          # PlanRoute.srv NO_FEASIBLE_ROUTE
 ERR_NO_COLLISION_FREE_PATH = 2     # PlanPath.srv NO_COLLISION_FREE_PATH
 
@@ -925,11 +926,15 @@ class MissionStateMachine:
         filling, self._filling = self._filling, False
         if problem is None and filling:
             self.fills_used += 1
-        if problem is not None and not reclaim and ev.error_code != 0 and self.state == State.REPLANNING:
+        if problem is not None and not reclaim and ev.error_code not in (0, ERR_UNREACHABLE, ERR_NO_FEASIBLE_ROUTE) \
+                and self.state == State.REPLANNING:
             keep = self._still_valid_rest()
             if keep is not None:
                 # the route planner is down or late: the current route still fits, keep flying it
-                # (the next waypoint decision asks the planner again)
+                # (the next waypoint decision asks the planner again). Not for a definitive answer:
+                # "no route fits the available time" means the rest of the current route does not
+                # fit it either (it only fits the remaining time without the reserve), so the
+                # vehicle goes directly (a mission that kept its route then ended 2.8 s over)
                 self.route_outages += 1
                 row.reason = f"{req.reason}; kept the current route: {problem}"
                 self.leg = keep
