@@ -485,8 +485,12 @@ class MissionManagerNode(Node):
                                           f"plan_{p['kind']} timed out after {p['attempt'] + 1} calls"))
                 now = self._now()
                 if math.isfinite(self._task_until) and now >= self._task_until:
-                    self._task_until = math.nan
-                    self._dispatch(TaskCompleted(now))
+                    # the task ended at its `until` (mission time); this tick only sees it up to
+                    # tick_period x the sim's time scale later (10 s at 200x), time the mission
+                    # did not spend on the task: a main-job mission whose last task at the
+                    # destination fitted by a few seconds was charged it and ended 4.0 s over
+                    until, self._task_until = self._task_until, math.nan
+                    self._dispatch(TaskCompleted(until))
                 if self.sm.state in (smod.State.PLANNING_ROUTE, smod.State.PLANNING_PATH,
                                      smod.State.FOLLOWING, smod.State.REPLANNING):
                     out = list(self.sm.handle(Tick(now)))

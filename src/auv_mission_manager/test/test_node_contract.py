@@ -27,15 +27,17 @@ from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E
 
 DOMAIN = 41
 SPEED = 50.0
+TASK_35 = 0.25      # [s] task duration of edge 35
 
 
 def graph():
     pos = {1: (0, 0, 10), 2: (100, 0, 10), 3: (200, 0, 10), 5: (300, 0, 10)}
     edges = [(12, 1, 2, 5.0), (23, 2, 3, 1.0), (35, 3, 5, 3.0), (25, 2, 5, 0.0), (15, 1, 5, 0.0)]
     ids = sorted(pos)
+    duration = {35: TASK_35}                # the only task with a duration (edge 3-5)
     return WaypointGraph.build(ids, [pos[i] for i in ids], [e[0] for e in edges], [e[1] for e in edges],
-                               [e[2] for e in edges], [e[3] for e in edges], [0.0] * len(edges),
-                               [e[3] > 0 for e in edges])
+                               [e[2] for e in edges], [e[3] for e in edges],
+                               [duration.get(e[0], 0.0) for e in edges], [e[3] > 0 for e in edges])
 
 
 def route_msg(g, nodes, edges, budget):
@@ -176,3 +178,17 @@ def test_cancel_aborts_the_mission_and_stops_the_vehicle(ros):
     while time.monotonic() < t_end and ros["rec"]["status"][-1].state != MissionStatus.STATE_ABORTED:
         time.sleep(0.01)
     assert ros["rec"]["status"][-1].state == MissionStatus.STATE_ABORTED
+
+
+def test_a_task_ends_at_its_until_not_at_the_tick_that_notices_it(ros):
+    """The Table 2 task time is the task's duration exactly: the supervision tick that sees the
+    task's end (up to tick_period later) is not charged to the mission."""
+    gh = send(ros["client"], 3, 5, 100.0)
+    assert gh.accepted
+    res = wait(gh.get_result_async(), 60.0).result
+    assert res.success, res.reason
+    assert [t.edge_id for t in res.tasks_done] == [35]
+    import json
+    log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
+    row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]
+    assert row["task_time"] == pytest.approx(TASK_35, abs=1e-6)
