@@ -1,8 +1,12 @@
 """vehicle_sim: kinematic AUV following ``local_path``, publishing ``odom`` and driving ``/clock``.
 
 This node runs with ``use_sim_time: false``: a wall-clock timer at ``clock_rate`` Hz advances the
-simulated time by ``time_scale / clock_rate`` seconds per tick, publishes ``/clock``, steps the
-vehicle and publishes ``odom`` stamped with the simulated time. Every other node uses sim time.
+simulated time by ``time_scale`` x the wall time since the last tick (nominally ``time_scale /
+clock_rate``; at most ``MAX_TICK_LAG`` nominal ticks' worth, so a stalled process does not jump
+the vehicle), publishes ``/clock``, steps the vehicle and publishes ``odom`` stamped with the
+simulated time. Every other node uses sim time. (A fixed step per tick ran the sim slower than
+``time_scale`` whenever the timer fell behind: a loaded 2-core machine ticked at about 70 % of
+``clock_rate``, and a 10800 s mission at 200x took 75 s of ticks for 100 s of wall time.)
 
 While the vehicle holds position AND the mission manager says it is planning (``mission/status``
 state PLANNING_ROUTE, PLANNING_PATH or REPLANNING), the clock runs at ``idle_time_scale``
@@ -37,6 +41,8 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 ODOM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: Most nominal tick periods one tick may stand for (a longer stall is not caught up).
+MAX_TICK_LAG = 3.0
 
 
 @dataclass(frozen=True)
@@ -117,7 +123,9 @@ class VehicleSimNode(Node):
         self.paths_received = 0
         self.paths_dropped = 0
         self.ticks = 0
-        self.slow_ticks = {"planning": 0, "busy": 0}   # ticks at idle_time_scale, by cause
+        self.slow_wall = {"planning": 0.0, "busy": 0.0}   # wall seconds at idle_time_scale, by cause
+        self.tick_wall = 0.0                              # wall seconds the ticks covered
+        self._last_tick = math.nan                        # time.monotonic() of the last tick
         self._ended = False    # mission/status last said DONE, FAILED or ABORTED
         group = MutuallyExclusiveCallbackGroup()
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
@@ -155,7 +163,7 @@ class VehicleSimNode(Node):
                 self.get_logger().info(
                     f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
                     f"the manager waited for a plan and {w['busy']:.1f} s while path_planner/busy "
-                    f"({self.ticks / self.params.clock_rate:.1f} s of ticks so far)")
+                    f"({self.tick_wall:.1f} s of wall time so far, {self.ticks} ticks)")
             self._ended = ended
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
             self.get_logger().warning(f"mission/status dropped: {exc}", throttle_duration_sec=5.0)
@@ -186,15 +194,27 @@ class VehicleSimNode(Node):
 
     def slow_wall_time(self) -> dict:
         """Wall seconds the clock ran at ``idle_time_scale``, by cause (``slow_cause``)."""
-        return {k: v / self.params.clock_rate for k, v in self.slow_ticks.items()}
+        return dict(self.slow_wall)
+
+    def _tick_wall(self) -> float:
+        """Wall seconds [s] this tick stands for: the time since the last tick, at most
+        ``MAX_TICK_LAG`` nominal periods (the first tick: one period)."""
+        now = time.monotonic()
+        period = 1.0 / self.params.clock_rate
+        dt = period if math.isnan(self._last_tick) else min(max(now - self._last_tick, 0.0),
+                                                            MAX_TICK_LAG * period)
+        self._last_tick = now
+        return dt
 
     def _tick(self) -> None:
         try:
+            wall = self._tick_wall()
             cause = self.slow_cause()
             if cause is not None:
-                self.slow_ticks[cause] += 1
+                self.slow_wall[cause] += wall
+            self.tick_wall += wall
             scale = self.params.idle_time_scale if cause is not None else self.params.time_scale
-            dt = scale / self.params.clock_rate
+            dt = scale * wall
             self.sim_time += dt
             if self.params.publish_clock:
                 self.clock_pub.publish(Clock(clock=sec_to_stamp(self.sim_time)))

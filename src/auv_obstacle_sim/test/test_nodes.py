@@ -142,9 +142,9 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
 
 
 def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx):
-    """path_planner/busy true -> each /clock step is idle_time_scale / clock_rate (a mid-leg
-    replan costs the mission real time, not time_scale x that); false -> time_scale / clock_rate;
-    a busy older than busy_timeout is ignored."""
+    """path_planner/busy true -> /clock advances at idle_time_scale (a mid-leg replan costs the
+    mission real time, not time_scale x that); false -> at time_scale; a busy older than
+    busy_timeout is ignored."""
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Bool
     from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
@@ -159,25 +159,30 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
                               QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     busy = probe.create_publisher(Bool, "path_planner/busy", LATCHED)
 
-    def steps(n=5):          # the last n steps (messages already queued before the switch skipped)
+    def steps(n=8):          # the last n steps (messages already queued before the switch skipped)
         stamps.clear()
         _spin_until(ex, lambda: len(stamps) > n + 3)
         return [b - a for a, b in zip(stamps[3:], stamps[4:])]
+
+    def at(scale, d):        # each step is scale x the wall time since the last tick: nominally
+        # scale / 50 Hz, never more than MAX_TICK_LAG (3) periods' worth; on average near nominal
+        assert all(0.0 <= x <= 3.0 * scale / 50.0 + 1e-9 for x in d), d
+        assert 0.5 * scale / 50.0 <= sum(d) / len(d) <= 2.0 * scale / 50.0, d
     try:
-        assert all(d == pytest.approx(2.0) for d in steps())           # 100 / 50 Hz
+        at(100.0, steps())
         assert veh.slow_wall_time() == {"planning": 0.0, "busy": 0.0}
         busy.publish(Bool(data=True))
         _spin_until(ex, veh.planner_computing)
-        assert all(d == pytest.approx(0.02) for d in steps())          # 1 / 50 Hz
+        at(1.0, steps())
         busy.publish(Bool(data=False))
         _spin_until(ex, lambda: not veh.planner_computing())
-        slow = veh.slow_wall_time()                                    # >= the 5+ slow steps seen
-        assert slow["busy"] >= 5 / 50.0 and slow["planning"] == 0.0
-        assert all(d == pytest.approx(2.0) for d in steps())
+        slow = veh.slow_wall_time()                                    # the 8+ slow steps seen
+        assert slow["busy"] >= 8 / 50.0 * 0.5 and slow["planning"] == 0.0
+        at(100.0, steps())
         busy.publish(Bool(data=True))                                  # a planner that dies busy
         _spin_until(ex, veh.planner_computing)
         _spin_until(ex, lambda: not veh.planner_computing(), timeout=5.0)   # ignored after 1 s
-        assert all(d == pytest.approx(2.0) for d in steps())
+        at(100.0, steps())
     finally:
         ex.shutdown()
         veh.destroy_node()
