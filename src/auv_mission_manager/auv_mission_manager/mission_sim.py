@@ -128,7 +128,7 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
 
     Args:
         scenario: the mission scenario (speed, obstacle placement, sonar range and field of view,
-            mission tolerances).
+            and its MISSION_PARAMETERS: the mission core runs with the offline configuration).
         graph_file: GeoJSON mission graph handed to route_planner and mission_manager.
         report_dir: mission_manager's ``report_dir`` (Table 2 log JSON + CSV).
         time_scale: vehicle_sim's clock factor [sim s / wall s].
@@ -174,10 +174,8 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
          {"seed": int(seed), **placement, "vehicle_speed": float(sc.speed), "use_sim_time": True}),
         ("auv_obstacle_sim", "obstacle_estimator", {"use_sim_time": True}),
         ("auv_mission_manager", "mission_manager",
-         {"graph_file": graph_file, "report_dir": str(report_dir), "speed": float(sc.speed),
-          "replan_rel_tol": sc.replan_rel_tol, "replan_abs_tol": sc.replan_abs_tol,
-          "divert_margin": sc.divert_margin, "reserve_prior_time": sc.reserve_prior_time,
-          "reclaim_slack": sc.reclaim_slack, "use_sim_time": True}),
+         {"graph_file": graph_file, "report_dir": str(report_dir), **sc.mission_parameters(),
+          "use_sim_time": True}),
     ]
     overrides = dict(overrides or {})
     unknown = set(overrides) - {exe for _, exe, _ in base}

@@ -95,3 +95,22 @@ def test_odometry_goes_to_the_leg_flown_then_and_inside_samples_are_marked(tmp_p
     ax = [a for a in figs[0].axes if a.get_title().startswith("1-2")][0]
     reds = [ln for ln in ax.lines if ln.get_marker() == "x"]
     assert len(reds) == 1 and list(reds[0].get_xdata()) == [45.0] and list(reds[0].get_ydata()) == [1500.0]
+
+
+def test_the_node_graph_runs_the_mission_core_with_the_scenario_configuration():
+    """The main job hands mission_manager every mission-core field of the scenario, so both modes
+    run the state machine alike (the node's own defaults, 60 s + 4 % reserve, were used before)."""
+    from dataclasses import replace
+
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO, MISSION_PARAMETERS
+    from auv_mission_manager.mission_manager_node import _PARAMS
+    from auv_mission_manager.mission_sim import mission_node_specs
+
+    sc = replace(DEFAULT_SCENARIO, route_reserve=12.5, route_reserve_fraction=0.03, blocked_holds=4)
+    specs = {s.executable: s for s in mission_node_specs(sc, "g.geojson", "/tmp/r", 200.0, 3, (0, 0, 10))}
+    params = specs["mission_manager"].params
+    declared = {p[0] for p in _PARAMS}
+    assert set(MISSION_PARAMETERS) <= declared
+    assert {n: params[n] for n in MISSION_PARAMETERS} == sc.mission_parameters()
+    assert (params["route_reserve"], params["route_reserve_fraction"], params["blocked_holds"]) == (12.5, 0.03, 4)
+    assert sc.mission_config().route_reserve == 12.5

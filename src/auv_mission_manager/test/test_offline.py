@@ -87,15 +87,17 @@ def test_every_leg_of_a_route_is_populated_with_its_planned_departure(graph):
         assert all(s.t0 == pytest.approx(t_dep) for s in w.specs)
 
 
-def test_truth_near_keys_obstacles_by_edge_and_id(graph):
+def test_truth_holds_every_leg_world_keyed_by_edge_and_id(graph):
+    """One world, as sonar_sim has it: the obstacles of every populated leg are sensed and scored,
+    also those far from the vehicle's leg (a moving one is met wherever it has gone; until
+    2026-12-14 only the worlds of corridors within sonar range + 250 m were evaluated)."""
+    import numpy as np
     drv = _driver_after_first_route(graph)
-    edges = list(drv.routes[-1].edge_ids[:3])
-    truth = drv._truth_near(edges)
-    n = sum(len(drv.worlds[e]) for e in edges)
+    truth = drv._truth()
+    n = sum(len(w) for w in drv.worlds.values())
     assert truth.n == n and truth.positions.shape == (n, 3)
     assert len(set(truth.ids.tolist())) == n                 # ids repeat across worlds, keys do not
-    raw = [int(s.obstacle_id) for e in edges for s in drv.worlds[e].specs]
+    raw = [int(s.obstacle_id) for w in drv.worlds.values() for s in w.specs]
     assert len(set(raw)) < n                                 # (the raw ids do repeat)
-    # the first leg's world is near the vehicle at the start
-    near = drv._near_edges([drv.vehicle.position])
-    assert edges[0] in near
+    far = np.linalg.norm(truth.positions - drv.vehicle.position, axis=1) > drv.sonar.max_range + 250.0
+    assert far.any()                                         # the test route has far legs, and they count

@@ -5,11 +5,11 @@ The driver executes the machine's commands against the real cores, stepping simu
 * ``RequestRoute``  -> ``auv_route_planner.core.planner.plan_route`` (BBO / exact / auto).
 * ``RequestPath``   -> ``auv_path_planner.core.planner.plan_path`` with an ``ObstacleField`` made
   of the estimator's confirmed tracks (``TrackManager.tracks(...).to_field()``) plus the
-  STATIC_KNOWN obstacles (the "offline map" of the paper's first obstacle kind) of the leg
-  worlds near the vehicle or the leg goal.
-* ``FlyPath``       -> ``VehicleFollower`` steps of ``dt`` seconds; every step the ground-truth
-  ``World`` of every leg whose corridor is within ``sonar_max_range + 250`` m of the vehicle is
-  pinged by the ``SonarModel`` (truth ids keyed by (edge, id)) and the pings feed the
+  STATIC_KNOWN obstacles (the chart: the "offline map" of the paper's first obstacle kind) of
+  every leg world, which ``sonar_sim`` publishes on ``obstacles/known`` in the node graph.
+* ``FlyPath``       -> ``VehicleFollower`` steps of ``dt`` seconds; every step the ground truth of
+  every leg ``World`` (all obstacles placed so far, wherever they have moved) is pinged by the
+  ``SonarModel`` (truth ids keyed by (edge, id)) and the pings feed the
   ``TrackManager``; the true clearance / collisions are measured against the same worlds. Every
   ``replan_check_interval`` the rest of the active path is checked against the predicted
   keep-outs of the tracks; when it is cut, the rest of the leg is replanned from the vehicle's
@@ -20,8 +20,11 @@ The driver executes the machine's commands against the real cores, stepping simu
 Obstacles are placed per leg with ``World.add_leg`` (eq. 13, the one scenario generator) for
 every leg of a route as soon as the route is answered (as ``sonar_sim`` does in the ROS graph),
 with ``t0`` = the leg's planned departure (now + cumulative ``leg_times``), so moving ones cross
-the leg in its operating window. Each leg corridor has its own ``World``; only the worlds near
-the vehicle are evaluated each step (this keeps 10^4 simulation steps per mission cheap).
+the leg in its operating window. Each leg corridor has its own ``World`` (its own random
+streams); every step evaluates all of them, as ``sonar_sim``'s one world is. (Until 2026-12-14
+only the worlds of corridors within ``sonar_max_range + 250`` m of the vehicle were: a moving
+obstacle that had wandered from its own leg was neither sensed nor hit, and the offline legs
+flew 1.08x their plans against 1.2-1.3x in the node graph.)
 
 Planning is instantaneous in mission time here (the ROS graph pays planning on the clock).
 Determinism: every random stream is spawned from ``numpy.random.default_rng(seed)``; the
@@ -45,8 +48,15 @@ from .state_machine import (
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath,
     RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
-__all__ = ["MissionScenario", "OfflineMissionResult", "run_offline_mission", "route_info_from_result",
+__all__ = ["MissionScenario", "MISSION_PARAMETERS", "OfflineMissionResult", "run_offline_mission", "route_info_from_result",
            "path_info_from_result", "load_mission_graph", "hindsight_optimum", "DEFAULT_SCENARIO"]
+
+
+#: The scenario fields that configure the mission core (``MissionConfig`` fields and
+#: ``mission_manager`` node parameters of the same names).
+MISSION_PARAMETERS = ("speed", "replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
+                      "route_reserve_fraction", "reserve_prior_time", "reclaim_slack", "fill_slack",
+                      "blocked_hold_time", "blocked_holds", "accept_violation", "escape_violation")
 
 
 @dataclass(frozen=True)
@@ -167,14 +177,15 @@ class MissionScenario:
         self.mission_config()
 
     def mission_config(self) -> MissionConfig:
-        return MissionConfig(speed=self.speed, replan_rel_tol=self.replan_rel_tol,
-                             replan_abs_tol=self.replan_abs_tol, divert_margin=self.divert_margin,
-                             route_reserve=self.route_reserve,
-                             route_reserve_fraction=self.route_reserve_fraction,
-                             reserve_prior_time=self.reserve_prior_time, reclaim_slack=self.reclaim_slack,
-                             fill_slack=self.fill_slack, blocked_hold_time=self.blocked_hold_time,
-                             blocked_holds=int(self.blocked_holds), accept_violation=self.accept_violation,
-                             escape_violation=self.escape_violation)
+        """The ``MissionConfig`` of this scenario: its :data:`MISSION_PARAMETERS` fields."""
+        return MissionConfig(**self.mission_parameters())
+
+    def mission_parameters(self) -> dict[str, float | int]:
+        """{name: value} of the :data:`MISSION_PARAMETERS` fields (the main job passes them to
+        the ``mission_manager`` node, which has parameters of the same names, so the node
+        graph and the offline mode run the state machine with one configuration)."""
+        return {n: (int(getattr(self, n)) if n == "blocked_holds" else float(getattr(self, n)))
+                for n in MISSION_PARAMETERS}
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -322,7 +333,6 @@ class _OfflineDriver:
         self.t = 0.0
         self.worlds: dict[int, Any] = {}
         self.known: dict[int, Any] = {}          # edge -> ObstacleField of STATIC_KNOWN obstacles
-        self.segments: dict[int, tuple[np.ndarray, np.ndarray]] = {}   # edge -> leg corridor (a, b) [m]
         self.sm = MissionStateMachine(graph, scenario.mission_config())
         self.ping_id = 0
         self.route_requests: list[RequestRoute] = []
@@ -337,7 +347,6 @@ class _OfflineDriver:
         self.collisions = 0
         self.finished = False
         self._last_midleg = -math.inf
-        self._seg_cache = None
         self.holds = 0                 # mid-leg stops in front of a predicted keep-out
         self.evasions = 0              # retreats of a holding vehicle from an approaching keep-out
 
@@ -357,35 +366,16 @@ class _OfflineDriver:
                              depart_time=self.t if depart_time is None else float(depart_time),
                              speed=self.sc.speed)
             self.worlds[edge_id] = w
-            self.segments[edge_id] = (np.asarray(a, float).reshape(3), np.asarray(b, float).reshape(3))
             self.known[edge_id] = ObstacleField.from_specs(
                 [s for s in w.specs if s.kind == ObstacleKind.STATIC_KNOWN])
         return self.worlds[edge_id]
 
-    def _near_edges(self, points, edge_id: int | None = None) -> list[int]:
-        """Populated legs whose corridor segment passes within ``sonar_max_range + 250`` m of any
-        of ``points`` ([K, 3] m), plus ``edge_id``; sorted (deterministic order)."""
-        reach = self.sonar.max_range + 250.0
-        if self._seg_cache is None or self._seg_cache[0] != len(self.segments):
-            ids = np.array(sorted(self.segments), dtype=np.int64)
-            a = np.array([self.segments[e][0] for e in ids]).reshape(-1, 3)
-            b = np.array([self.segments[e][1] for e in ids]).reshape(-1, 3)
-            self._seg_cache = (len(self.segments), ids, a, b - a, np.maximum(np.sum((b - a) ** 2, axis=1), 1e-12))
-        _, ids, a, ab, den = self._seg_cache
-        near = np.zeros(ids.size, bool)
-        for p in np.asarray(points, float).reshape(-1, 3):
-            u = np.clip(np.sum((p - a) * ab, axis=1) / den, 0.0, 1.0)
-            near |= np.linalg.norm(p - (a + u[:, None] * ab), axis=1) <= reach
-        out = [int(e) for e in ids[near]]
-        if edge_id is not None and edge_id not in out and edge_id in self.worlds:
-            out = sorted(out + [int(edge_id)])
-        return out
-
-    def _truth_near(self, edges: list[int]):
-        """Ground truth of the worlds of ``edges`` at ``self.t``, concatenated; ids keyed by
-        (edge, id) as ``edge * ID_STRIDE + id`` (ids repeat across leg worlds)."""
+    def _truth(self):
+        """Ground truth of every leg world at ``self.t``, concatenated (one world, as sonar_sim
+        has it: a moving obstacle is met wherever it has gone, not only near its own leg); ids
+        keyed by (edge, id) as ``edge * ID_STRIDE + id`` (ids repeat across leg worlds)."""
         from auv_obstacle_sim.core.world import Truth
-        parts = [(e, self.worlds[e].truth_at(self.t)) for e in edges if len(self.worlds[e])]
+        parts = [(e, w.truth_at(self.t)) for e, w in sorted(self.worlds.items()) if len(w)]
         if not parts:
             return None
         if len(parts) == 1:
@@ -397,9 +387,9 @@ class _OfflineDriver:
                      kinds=np.concatenate([p.kinds for _, p in parts]),
                      ids=np.concatenate([np.asarray(p.ids, np.int64) + e * self.ID_STRIDE for e, p in parts]))
 
-    def _field(self, edge_id: int, goal=None):
-        """Planner field: confirmed tracks + STATIC_KNOWN obstacles of the leg worlds near the
-        vehicle (or near ``goal`` [m], the leg's end waypoint)."""
+    def _field(self):
+        """Planner field: confirmed tracks + the chart (the STATIC_KNOWN obstacles of every leg
+        world, which sonar_sim publishes on ``obstacles/known`` in the node graph)."""
         from auv_path_planner.core.obstacles import ObstacleField
         tr = self.tracker.tracks(confirmed_only=True, t=self.t)
         f = tr.to_field() if tr.n else ObstacleField.empty()
@@ -409,8 +399,7 @@ class _OfflineDriver:
             sig = np.sqrt(np.maximum(np.linalg.eigvalsh(np.asarray(tr.covariance)[:, :3, :3])[:, -1], 0.0))
             keep = sig <= self.sc.max_track_sigma
             f = f.subset(keep) if not keep.all() else f
-        pts = [self.vehicle.position] if goal is None else [self.vehicle.position, goal]
-        known = [self.known[e] for e in self._near_edges(pts, edge_id) if len(self.known[e])]
+        known = [k for _, k in sorted(self.known.items()) if len(k)]
         return ObstacleField.concatenate([f] + known) if known else f
 
     # ---------------------------------------------------------------- commands
@@ -465,9 +454,9 @@ class _OfflineDriver:
                                           route=info if int(res.status) == 0 else None,
                                           cpu_time=float(res.planning_time)))
 
-    def _plan(self, start, goal, edge_id: int):
+    def _plan(self, start, goal):
         from auv_path_planner.core.planner import plan_path
-        res = plan_path(start, goal, self.t, self._field(edge_id, goal), self.path_cfg, self.rng_path)
+        res = plan_path(start, goal, self.t, self._field(), self.path_cfg, self.rng_path)
         self.cpu_path += float(res.planning_time)
         self.path_hist.append({k: np.asarray(v).tolist() for k, v in (res.history or {}).items()})
         return res
@@ -478,7 +467,7 @@ class _OfflineDriver:
         if float(np.linalg.norm(self.vehicle.position - start)) > self.sc.arrival_radius:
             start = self.vehicle.position.copy()      # moved off the waypoint (a retreat): plan from here
         try:
-            res = self._plan(start, cmd.goal, cmd.edge_id)
+            res = self._plan(start, cmd.goal)
         except ValueError as exc:
             return self.sm.handle(PathAnswer(self.t, cmd.request_id, 1, str(exc)))
         code = 0 if res.valid else smod.ERR_NO_COLLISION_FREE_PATH
@@ -514,7 +503,7 @@ class _OfflineDriver:
             self.t += h
             pos = st.pose.position
             if n_obs:
-                self._sense(st.pose, cmd.edge_id, leg, reach)
+                self._sense(st.pose, leg, reach)
             if len(leg["track"]) < 2000 and (int(self.t) % 20 == 0):
                 leg["track"].append(pos.tolist())
             dist_goal = float(np.linalg.norm(pos - goal))
@@ -547,9 +536,9 @@ class _OfflineDriver:
                 next_check = self.t + self.sc.replan_check_interval
                 if self.vehicle.done:
                     # held short of the goal: move off when a predicted keep-out comes at it
-                    self._evade_if_threatened(cmd.edge_id, pos, goal)
+                    self._evade_if_threatened(pos, goal)
                     continue
-                out = self._check_midleg(cmd.edge_id, pos, goal)
+                out = self._check_midleg(pos, goal)
                 if out is not None:
                     leg["midleg_replans"] += 1
                     rest = [c for c in out if not (isinstance(c, FlyPath) and c.midleg)]
@@ -559,11 +548,11 @@ class _OfflineDriver:
                     if rest:
                         return rest
 
-    def _sense(self, pose, edge_id: int, leg: dict, reach: float) -> None:
+    def _sense(self, pose, leg: dict, reach: float) -> None:
         """One step's ground truth near the vehicle: true clearance / collision count of ``leg``
         and a sonar ping into the tracker."""
         pos = np.asarray(pose.position, float)
-        truth = self._truth_near(self._near_edges([pos], edge_id))
+        truth = self._truth()
         if truth is None or not truth.n:
             return
         d = np.linalg.norm(truth.positions - pos, axis=1)
@@ -576,7 +565,7 @@ class _OfflineDriver:
             ping = self.sonar.ping(self.t, pose, truth, self.rng_sonar, self.ping_id)
             self.tracker.process(ping, now=self.t)
 
-    def _evade_if_threatened(self, edge_id: int, pos: np.ndarray, goal) -> bool:
+    def _evade_if_threatened(self, pos: np.ndarray, goal) -> bool:
         """A vehicle holding still (stopped short of the leg goal, or at a waypoint for a task)
         is run over by a moving obstacle unless it moves: when its position is predicted inside
         a keep-out (less ``evade_margin``) within ``evade_horizon`` s, it flies a checked straight
@@ -585,7 +574,7 @@ class _OfflineDriver:
         staying). Returns True when a retreat was set."""
         if not self.sc.safety_stops:
             return False
-        field = self._field(edge_id, goal)
+        field = self._field()
         if not len(field):
             return False
         H, m, v = self.sc.evade_horizon, self.sc.evade_margin, self.sc.speed
@@ -626,22 +615,22 @@ class _OfflineDriver:
         while self.t < until - 1e-9:
             if n_obs and leg is not None and self.t >= next_check:
                 next_check = self.t + self.sc.replan_check_interval
-                if self.vehicle.done and self._evade_if_threatened(leg["edge_id"], self.vehicle.position, None):
+                if self.vehicle.done and self._evade_if_threatened(self.vehicle.position, None):
                     leg["task_evasions"] = leg.get("task_evasions", 0) + 1
             h = min(self.sc.dt, until - self.t)
             st = self.vehicle.step(h)
             self.t += h
             if n_obs and leg is not None:
-                self._sense(st.pose, leg["edge_id"], leg, reach)
+                self._sense(st.pose, leg, reach)
         self.t = until
         if leg is not None:
             self.min_clear = min(self.min_clear, leg["min_clearance"])
         return self.sm.handle(TaskCompleted(self.t))
 
-    def _check_midleg(self, edge_id: int, pos: np.ndarray, goal: np.ndarray):
+    def _check_midleg(self, pos: np.ndarray, goal: np.ndarray):
         """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
         from auv_obstacle_sim.core.estimator import TrackManager  # noqa: F401 (documented dependency)
-        field = self._field(edge_id, goal)
+        field = self._field()
         if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
             return None
         st = self.vehicle.state()
@@ -665,7 +654,7 @@ class _OfflineDriver:
         if self.t - self._last_midleg >= self.sc.midleg_min_interval:
             self._last_midleg = self.t
             try:
-                res = self._plan(pos, goal, edge_id)
+                res = self._plan(pos, goal)
             except ValueError:
                 res = None
         if res is not None and res.valid:
