@@ -177,6 +177,7 @@ def graph_nodes(tmp_path_factory):
             Parameter("obstacles_per_leg", value=2)]))
         h.odom = h.client.create_publisher(Odometry, "odom", RELIABLE)
         h.tracks = h.client.create_publisher(ObstacleTracks, "obstacles/tracks", RELIABLE)
+        h.chart = h.client.create_publisher(ObstacleTracks, "obstacles/known", LATCHED)
         h.replanned = h.client.create_publisher(Path, "path_planner/replanned_path", RELIABLE)
         h.budget = h.client.create_publisher(Float64, "mission/set_budget", LATCHED)
         h.route = h.client.create_publisher(Route, "route", LATCHED)
@@ -265,6 +266,19 @@ def test_obstacle_track_dropped_and_counted(graph_nodes, row):
     assert r.error_code in (PlanPath.Response.SUCCESS, PlanPath.Response.NO_COLLISION_FREE_PATH)
     assert len(r.path.poses) >= 2
     h.tracks.publish(ObstacleTracks())                          # clear for the next row
+    assert h.spin_until(lambda: len(h.path._field) == 0)
+
+
+@pytest.mark.parametrize("row", ["T1_position_nan", "T2_negative_radius", "T3_covariance_nan"])
+def test_charted_obstacle_dropped_and_counted(graph_nodes, row):
+    """K1-K3: the chart on obstacles/known takes the same checks: a malformed entry is dropped
+    and counted, the good one planned around, an empty chart clears it."""
+    h = graph_nodes
+    n0 = h.path.tracks_dropped
+    msg = ObstacleTracks(tracks=[_track(**TRACK_ROWS[row]), _track(track_id=8)])
+    assert h.publish_and_wait(h.chart, msg, lambda: h.path.tracks_dropped == n0 + 1)
+    assert h.spin_until(lambda: list(h.path._field.ids) == [8])
+    h.chart.publish(ObstacleTracks())
     assert h.spin_until(lambda: len(h.path._field) == 0)
 
 

@@ -189,7 +189,13 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
     # reserve a tight route makes it divert instead)
     mm = {"replan_rel_tol": 0.0, "replan_abs_tol": 0.0, "route_reserve": 4000.0,
           "route_timeout": 6.0, "service_retries": 0, "reclaim_slack": 0.0}
-    with FaultGraph(probe, ros_domain, log_dir, sc, {"mission_manager": mm}) as fg:
+    # no chart (obstacles/known): an obstacle over the next waypoint blocks the next leg, and with
+    # the planner dead the manager then (rightly) goes directly home, so no route call comes
+    # after the restart. Seen once (2026-12-14, "goal inside the keep-out of obstacle id 3" at
+    # the first path of leg 29-36); a charted obstacle is known from the start, a sonar track
+    # only once seen, so the chart makes that more likely at the first path of a leg.
+    with FaultGraph(probe, ros_domain, log_dir, sc, {"mission_manager": mm,
+                                                     "sonar_sim": {"publish_known": False}}) as fg:
         result = fg.send_goal()
         fg.until(lambda: fg.last() and len(fg.last().visited) >= 2, 300.0, "the first leg")
         # (a) crash the route planner

@@ -10,6 +10,15 @@ from typing import Callable
 
 from auv_path_planner.node_main import run_node
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+#: ``sonar/contacts``: best effort, volatile, as sensor data is. Depth 100 (not the usual 5-10):
+#: in simulation a 1 Hz sonar runs at 200 pings per wall second at 200x, and with a depth of 10
+#: the estimator lost 12 % of the pings (1301 of 11171 in a main-job mission) in the bursts
+#: when the 2-core machine was busy.
+SENSOR_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def spin_node(factory: Callable[[], Node], args=None, name: str = "",

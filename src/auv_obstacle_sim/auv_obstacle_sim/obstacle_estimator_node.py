@@ -17,16 +17,12 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import MarkerArray
 
-from .node_main import spin_node
+from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
 from .conversions import msg_to_ping, stats_to_diagnostics, tracks_to_markers, tracks_to_msg
 from .core.estimator import TrackManager, TrackManagerConfig
 
-SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
-                        durability=DurabilityPolicy.VOLATILE)
-RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 _KIND_NAMES = {"unknown": 0, "static_known": 1, "static_uncertain": 2, "moving": 3, "drifting": 4}
 

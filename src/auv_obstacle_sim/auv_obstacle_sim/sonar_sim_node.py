@@ -4,8 +4,11 @@ Subscribes ``odom`` (vehicle pose) and ``route`` (transient local; obstacles are
 new leg with the eq. 13 generator unless ``scenario_file`` is given); publishes
 ``sonar/contacts`` (sensor-data QoS) at ``ping_rate`` in ROS time and ``sonar/ground_truth``
 (ObstacleTracks with the true states; for tests and evaluation only: after every ping cycle,
-after obstacles are placed, and at least once per wall second even without clock or odometry)
-and ``diagnostics`` (1 Hz wall).
+after obstacles are placed, and at least once per wall second even without clock or odometry),
+``obstacles/known`` (ObstacleTracks, transient local: the chart, i.e. the STATIC_KNOWN obstacles,
+the paper's kind known before the mission; republished when obstacles are placed; what the
+path planner plans around besides the sonar tracks, as the offline mission's planner does) and
+``diagnostics`` (1 Hz wall).
 
 Pings are generated on a fixed grid of stamps ``k / ping_rate`` of ROS time; when the (simulated)
 clock advances by more than one period between callbacks, the missed pings are generated with
@@ -28,17 +31,15 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from auv_path_planner.core.obstacles import ObstacleKind
 
-from .node_main import spin_node
+from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
 from .conversions import (odom_to_pose, ping_to_msg, route_to_legs, stats_to_diagnostics,
                           truth_to_msg)
 from .core.sonar import Pose, SonarModel
 from .core.simulate import SonarSimulation
 from .core.world import LEG_KINDS, CurrentField, ScenarioError, World
 
-SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
-                        durability=DurabilityPolicy.VOLATILE)
-RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -90,6 +91,8 @@ PARAMS = [
     ("retire_after", 43200.0,
      "obstacles placed longer ago than this are removed from the world; 0 = never [s]", (0.0, 1e9)),
     ("publish_ground_truth", True, "publish sonar/ground_truth (bool)", None),
+    ("publish_known", True, "publish the STATIC_KNOWN obstacles on obstacles/known, the chart the "
+     "path planner plans around (bool)", None),
     ("frame_id", "sonar", "sonar frame id of the contacts", None),
     ("world_frame_id", "map", "world frame id (NED)", None),
 ]
@@ -134,6 +137,7 @@ class SonarSimNode(Node):
         self.history_window = float(g("history_window"))
         self.retire_after = float(g("retire_after"))
         self.publish_truth = bool(g("publish_ground_truth"))
+        self.publish_known = bool(g("publish_known"))
         self.frame_id, self.world_frame = str(g("frame_id")), str(g("world_frame_id"))
         self.rng = np.random.default_rng(int(g("seed")))
         amp = float(g("current_variation_amplitude"))
@@ -156,6 +160,8 @@ class SonarSimNode(Node):
         group = MutuallyExclusiveCallbackGroup()
         self.contacts_pub = self.create_publisher(SonarContacts, "sonar/contacts", SENSOR_QOS)
         self.truth_pub = self.create_publisher(ObstacleTracks, "sonar/ground_truth", RELIABLE_QOS)
+        self.known_pub = self.create_publisher(ObstacleTracks, "obstacles/known", LATCHED)
+        self._publish_known(0.0)   # a scenario file's chart, or (placement per route) none yet
         self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE_QOS, callback_group=group)
         self.create_subscription(Route, "route", self._on_route, LATCHED, callback_group=group)
@@ -186,6 +192,7 @@ class SonarSimNode(Node):
                                    f"({len(self.world)} in the world)")
             if added:
                 self._publish_truth(self._now())
+                self._publish_known(self._now())
         except Exception as exc:  # noqa: BLE001
             self.counts["routes_dropped"] += 1
             self.get_logger().error(f"route dropped: {exc}")
@@ -204,6 +211,11 @@ class SonarSimNode(Node):
                 self._publish_truth(pings[-1].stamp)
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"ping failed: {exc}", throttle_duration_sec=5.0)
+
+    def _publish_known(self, t: float) -> None:
+        if self.publish_known:
+            self.known_pub.publish(truth_to_msg(self.world.truth_at(t).of_kind(ObstacleKind.STATIC_KNOWN),
+                                                self.world_frame))
 
     def _publish_truth(self, t: float) -> None:
         if self.publish_truth:

@@ -34,5 +34,6 @@
     history_window: 600.0                 # [s] ground-truth history kept behind now; 0 = all (bounded memory), [0, 1e9]
     retire_after: 43200.0                 # [s] per-leg obstacles placed longer ago are removed; 0 = never, [0, 1e9]
     publish_ground_truth: true            # [bool] publish sonar/ground_truth (tests/evaluation only)
+    publish_known: true                   # [bool] publish the STATIC_KNOWN obstacles on obstacles/known (the chart the path planner plans around)
     frame_id: sonar                       # [frame] sonar frame of the contacts (FLU at base_link)
     world_frame_id: map                   # [frame] world frame (NED)

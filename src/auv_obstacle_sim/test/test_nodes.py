@@ -208,3 +208,37 @@ def test_sonar_sim_node_places_a_kind_list_with_a_count_range_and_a_leg_probabil
         assert node.sim.kinds == ("moving",) and node.sim.leg_probability == 1.0
     finally:
         node.destroy_node()
+
+
+def test_sonar_sim_publishes_the_chart_of_its_static_known_obstacles(ctx):
+    """obstacles/known (transient local) holds the STATIC_KNOWN obstacles placed so far, the chart
+    the path planner plans around; the uncertain and moving ones are left to the sonar."""
+    from auv_interfaces.msg import Route
+    from auv_path_planner.core.obstacles import ObstacleKind
+    from auv_obstacle_sim.sonar_sim_node import SonarSimNode
+    node = _make(SonarSimNode, ctx, scenario_kind="static,moving", obstacles_per_leg=4, leg_probability=1.0)
+    client = rclpy.create_node(f"chart_{uuid.uuid4().hex[:8]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(client)
+    charts = []
+    client.create_subscription(ObstacleTracks, "obstacles/known", charts.append, LATCHED)
+    try:
+        _spin_until(ex, lambda: len(charts) >= 1)          # the empty chart of a fresh world
+        assert len(charts[-1].tracks) == 0
+        route = Route(route_id=1, node_ids=list(range(1, 12)), edge_ids=list(range(100, 110)),
+                      leg_times=[700.0] * 10)
+        route.points = [Point(x=2000.0 * i, y=500.0 * (i % 2), z=20.0) for i in range(11)]
+        node._on_route(route)
+        _spin_until(ex, lambda: len(charts) >= 2)
+        truth = node.world.truth_at(0.0)
+        known = truth.ids[truth.kinds == int(ObstacleKind.STATIC_KNOWN)]
+        assert 0 < len(known) < truth.n                    # both kinds were drawn over 10 legs
+        got = charts[-1]
+        assert sorted(t.track_id for t in got.tracks) == sorted(int(i) for i in known)
+        assert all(t.kind == int(ObstacleKind.STATIC_KNOWN) and t.confirmed for t in got.tracks)
+        assert all(max(abs(c) for c in t.covariance) == 0.0 and t.radius > 0 for t in got.tracks)
+    finally:
+        ex.shutdown()
+        client.destroy_node()
+        node.destroy_node()

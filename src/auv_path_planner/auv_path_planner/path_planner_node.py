@@ -2,7 +2,9 @@
 
 Subscribes ``obstacles/tracks`` (auv_interfaces/ObstacleTracks; each track is predicted with the
 estimator's own ``process_noise``/``position_diffusion``, the ``track_*`` parameters being only the
-fallback for tracks that do not carry them) and ``odom`` (nav_msgs/Odometry);
+fallback for tracks that do not carry them), ``obstacles/known`` (ObstacleTracks, transient local:
+the chart of obstacles known before the mission, planned around together with the tracks) and
+``odom`` (nav_msgs/Odometry);
 serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
 (auv_interfaces/PathReport, one per plan), ``path_planner/markers`` (MarkerArray) and
 ``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
@@ -163,7 +165,9 @@ class PathPlannerNode(Node):
             replan_rate=g["replan_rate"], replan_horizon=g["replan_horizon"],
             replan_min_interval=g["replan_min_interval"], frame_id=str(g["frame_id"]))
         self._lock = threading.Lock()
-        self._field = ObstacleField.empty()
+        self._field = ObstacleField.empty()          # tracks + charted obstacles: what is planned on
+        self._tracks_field = ObstacleField.empty()   # from obstacles/tracks
+        self._known_field = ObstacleField.empty()    # from obstacles/known (the chart)
         self._tracks_version = 0
         self._checked_version = 0
         self._odom_pos: np.ndarray | None = None
@@ -181,6 +185,11 @@ class PathPlannerNode(Node):
                                  callback_group=self._sub_group)
         self.create_subscription(Odometry, "odom", self._on_odom, reliable10,
                                  callback_group=self._sub_group)
+        self.create_subscription(
+            ObstacleTracks, "obstacles/known", self._on_known,
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                       depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            callback_group=self._sub_group)
         self.pub_report = self.create_publisher(
             PathReport, "path_report",
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
@@ -233,7 +242,26 @@ class PathPlannerNode(Node):
             self.get_logger().warning(f"{dropped} malformed track(s) dropped "
                                       f"({self.tracks_dropped} so far)", throttle_duration_sec=5.0)
         with self._lock:
-            self._field = field
+            self._tracks_field = field
+            self._field = ObstacleField.concatenate([field, self._known_field])
+            self._tracks_version += 1
+
+    def _on_known(self, msg: ObstacleTracks) -> None:
+        """The chart: obstacles known before the mission (the paper's static known kind), planned
+        around from a leg's first path on, with their given radius and covariance."""
+        try:
+            known, _, dropped = tracks_to_field(msg, self.cfg.k_sigma, self.cfg.k_radius,
+                                                confirmed_only=False)
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            self.tracks_dropped += 1
+            self.get_logger().warning(f"obstacles/known message dropped: {exc}", throttle_duration_sec=5.0)
+            return
+        if dropped:
+            self.tracks_dropped += dropped
+            self.get_logger().warning(f"{dropped} malformed charted obstacle(s) dropped", throttle_duration_sec=5.0)
+        with self._lock:
+            self._known_field = known
+            self._field = ObstacleField.concatenate([self._tracks_field, known])
             self._tracks_version += 1
 
     def _on_odom(self, msg: Odometry) -> None:

@@ -167,6 +167,49 @@ def test_service_contract_and_bad_requests(ros):
     assert len(replanned) == n_rp
 
 
+def test_the_chart_on_obstacles_known_is_planned_around_with_the_tracks(ros):
+    """obstacles/known (transient local, what sonar_sim publishes of its STATIC_KNOWN obstacles)
+    is planned around from the first path on, together with obstacles/tracks; a new chart
+    replaces the old one."""
+    from rclpy.qos import DurabilityPolicy
+    node, client, ex = ros
+    cli = client.create_client(PlanPath, "plan_path")
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub_known = client.create_publisher(ObstacleTracks, "obstacles/known", latched)
+    pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+
+    def obstacles(*xy_r):
+        msg = ObstacleTracks()
+        msg.header.frame_id = "map"
+        msg.header.stamp = node.get_clock().now().to_msg()
+        for i, (x, y, r) in enumerate(xy_r):
+            tr = ObstacleTrack(track_id=i + 1, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=float(r),
+                               radius_sigma=0.0, confirmed=True, covariance=[0.0] * 36)
+            tr.position = Point(x=float(x), y=float(y), z=30.0)
+            msg.tracks.append(tr)
+        return msg
+
+    def clearance(resp, x, y, r):
+        pts, _ = path_to_arrays(resp.path)
+        return float(np.min(np.linalg.norm(pts - [x, y, 30.0], axis=1))) - r
+
+    pub_known.publish(obstacles((1000, 0, 150)))
+    assert _spin_until(ex, lambda: len(node._field) == 1, 10.0), "chart not received"
+    pub_tracks.publish(obstacles((2000, 0, 100)))
+    assert _spin_until(ex, lambda: len(node._field) == 2, 10.0), "tracks not merged with the chart"
+    r = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), seed=1))
+    assert r.error_code == PlanPath.Response.SUCCESS and r.valid, r.error_msg
+    assert clearance(r, 1000, 0, 150) >= -1e-6 and clearance(r, 2000, 0, 100) >= -1e-6
+    assert r.length > 3000.0                                   # it went around both
+    pub_known.publish(obstacles())                             # an empty chart replaces it
+    assert _spin_until(ex, lambda: len(node._field) == 1, 10.0)
+    pub_tracks.publish(obstacles())
+    assert _spin_until(ex, lambda: len(node._field) == 0, 10.0)
+    r = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), seed=1))
+    assert r.length == pytest.approx(3000.0, rel=1e-3)
+
+
 def test_busy_is_true_while_a_plan_is_computed_and_false_after(ros):
     """path_planner/busy (transient local): false at rest, true during each plan, false after
     (vehicle_sim slows its clock meanwhile)."""

@@ -129,6 +129,12 @@ class Truth:
         """Number of obstacles."""
         return int(self.ids.size)
 
+    def of_kind(self, kind: int) -> "Truth":
+        """The rows of one ``ObstacleKind``: ``of_kind(ObstacleKind.STATIC_KNOWN)`` is the chart
+        of the obstacles known before the mission (``sonar_sim`` publishes it)."""
+        k = self.kinds == int(kind)
+        return Truth(self.t, self.positions[k], self.velocities[k], self.radii[k], self.kinds[k], self.ids[k])
+
 
 class _Body:
     """One obstacle's ground-truth history on its own time grid t0 + k * step.
