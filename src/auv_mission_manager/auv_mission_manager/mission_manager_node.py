@@ -32,6 +32,7 @@ from auv_interfaces.srv import PlanPath, PlanRoute
 from auv_path_planner.node_main import run_node
 
 from . import conversions as conv
+from .core import decisions as dec
 from .core import state_machine as smod
 from .core.state_machine import (
     BudgetChanged, Cancel, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
@@ -434,7 +435,9 @@ class MissionManagerNode(Node):
                     return
                 if dist <= self.cfg.arrival_radius:
                     self._leg_goal = None
-                    self._dispatch(LegArrived(now, flight_time=now - self._depart))
+                    t = dec.arrival_time(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                                         self._depart, now)
+                    self._dispatch(LegArrived(t, flight_time=t - self._depart))
         except Exception as exc:  # noqa: BLE001
             self.dropped_odom += 1
             self.get_logger().warn(f"odom dropped: {exc}")

@@ -95,3 +95,12 @@ def test_simple_route_exclusions_block_every_edge_into_a_visited_waypoint(graph)
     # a route that respects the exclusions cannot revisit: 2 -> 1 -> 5 is rejected, 2 -> 5 is fine
     assert d.validate_route(graph, [2, 1, 5], [21, 15], 2, 5, d.simple_route_exclusions(graph, [1, 2], [12])) is not None
     assert d.validate_route(graph, [2, 5], [25], 2, 5, d.simple_route_exclusions(graph, [1, 2], [12])) is None
+
+
+def test_arrival_time_is_the_odometry_stamp_within_the_leg_else_now():
+    from auv_mission_manager.core.decisions import arrival_time
+    assert arrival_time(105.0, 100.0, 112.0) == 105.0     # noticed 7 s late: the stamp counts
+    assert arrival_time(100.0, 100.0, 112.0) == 100.0
+    assert arrival_time(0.0, 100.0, 112.0) == 112.0       # no stamp (0) / before the departure
+    assert arrival_time(115.0, 100.0, 112.0) == 112.0     # in the future
+    assert arrival_time(float("nan"), 100.0, 112.0) == 112.0

@@ -498,3 +498,24 @@ def test_fill_asks_with_the_true_remaining_time_and_needs_more_priority(graph):
     m, p = start_mission(graph, budget=1000.0, cfg=replace(cfg, fill_slack=0.0))
     cmds, _ = fly_leg(m, p, 0.0, 100.0)
     assert one(cmds, RequestPath).edge_id == 23
+
+
+def test_an_arrival_noticed_late_starts_the_task_when_the_vehicle_was_there(graph):
+    """The node feeds LegArrived at the odometry stamp (decisions.arrival_time): the flight is
+    stamp - departure and the task starts at the stamp, not when the manager got to it; the
+    machine's clock still never runs backwards."""
+    m, p = start_mission(graph)
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    k = graph.edge_index(12)
+    flight, d = float(graph.length[k]), float(graph.duration[k])
+    assert d > 0                                          # edge 12 has a task
+    m.handle(Tick(flight + 7.0))                          # the manager is 7 s behind the vehicle
+    task = one(m.handle(LegArrived(flight, flight_time=flight)), PerformTask)
+    assert task.until == pytest.approx(flight + d)
+    assert m.now == pytest.approx(flight + 7.0)
+    m.handle(TaskCompleted(task.until))                   # 10 s task: the 7 s lag is inside it
+    row = [r for r in m.log.paths if r.edge_id == 12][-1]
+    assert row.flight_time == pytest.approx(flight) and row.task_time == pytest.approx(d)
+    assert row.actual_time == pytest.approx(row.expected_time)
+    assert not row.replan_flag                            # on time: before, 7 s late -> replan flag
+    assert m.remaining == pytest.approx(400.0 - flight - d)

@@ -26,7 +26,7 @@ import numpy as np
 __all__ = [
     "replan_tolerance", "should_replan", "must_divert", "update_remaining", "leg_actual_time",
     "edges_to_exclude", "simple_route_exclusions", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
-    "validate_route",
+    "validate_route", "arrival_time",
 ]
 
 
@@ -62,6 +62,18 @@ def must_divert(remaining_time: float, fastest_time_to_target: float, margin: fl
     if not (math.isfinite(remaining_time) and not math.isnan(fastest_time_to_target)):
         return True
     return float(fastest_time_to_target) + max(0.0, float(margin)) > float(remaining_time)
+
+
+def arrival_time(stamp: float, departure: float, now: float) -> float:
+    """When the vehicle reached the leg goal [s]: the stamp of the odometry that showed it there,
+    when that stamp lies within ``[departure, now]``; else ``now`` (no stamp, a stamp from
+    another clock or in the future). The manager notices the odometry later than its stamp (at
+    200x on two cores by 0-21 s of mission time), and that delay is not part of the leg's
+    flight."""
+    stamp, departure, now = float(stamp), float(departure), float(now)
+    if math.isfinite(stamp) and math.isfinite(departure) and departure <= stamp <= now:
+        return stamp
+    return now
 
 
 def update_remaining(budget: float, t_start: float, now: float) -> float:

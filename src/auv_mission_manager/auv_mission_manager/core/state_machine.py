@@ -241,7 +241,9 @@ class PathAnswer(Event):
 @dataclass(frozen=True, eq=False)
 class LegArrived(Event):
     """The vehicle is within the arrival radius of the leg goal. ``flight_time`` [s] measured
-    (NaN: the machine uses now - departure)."""
+    (NaN: the machine uses now - departure). ``now`` may be the (earlier) instant the vehicle
+    was there, e.g. its odometry stamp, when the driver notices it later: the leg's task starts
+    then (the machine's own clock still never runs backwards)."""
 
     flight_time: float = math.nan
 
@@ -1057,7 +1059,8 @@ class MissionStateMachine:
         if not math.isfinite(flight) or flight < 0:
             flight = self.now - self._departure
         self._flight = flight
-        self._arrival = self.now
+        # the vehicle was there at ev.now (clamped to the leg's departure); noticed at self.now
+        self._arrival = min(max(float(ev.now), self._departure), self.now)
         eid = self.route.edge_ids[self.leg]
         k = self._edge(eid)
         self._task_performed = False
@@ -1076,7 +1079,7 @@ class MissionStateMachine:
                 return self._leg_done(0.0)
             self._in_task = True
             self._note(f"arrived at {self.route.node_ids[self.leg + 1]} after {flight:.1f} s; task on edge {eid} ({d:.1f} s)")
-            return [PerformTask(eid, d, self.now + d)]
+            return [PerformTask(eid, d, self._arrival + d)]
         return self._leg_done(0.0)
 
     def _on_task_done(self, ev: TaskCompleted) -> list[Command]:
