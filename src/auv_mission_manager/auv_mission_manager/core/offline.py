@@ -23,8 +23,8 @@ with ``t0`` = the leg's planned departure (now + cumulative ``leg_times``), so m
 the leg in its operating window. Each leg corridor has its own ``World`` (its own random
 streams); every step evaluates all of them, as ``sonar_sim``'s one world is. (Until 2026-12-14
 only the worlds of corridors within ``sonar_max_range + 250`` m of the vehicle were: a moving
-obstacle that had wandered from its own leg was neither sensed nor hit, and the offline legs
-flew 1.08x their plans against 1.2-1.3x in the node graph.)
+obstacle that had wandered from its own leg was neither sensed nor hit; seeds 1-10 flew their
+legs 1.10x their first plans on average then, 1.13x now.)
 
 Planning is instantaneous in mission time here (the ROS graph pays planning on the clock).
 Determinism: every random stream is spawned from ``numpy.random.default_rng(seed)``; the
