@@ -159,7 +159,7 @@ class VehicleSimNode(Node):
                                           MissionStatus.STATE_REPLANNING)
             ended = msg.state in (MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED)
             if ended and not self._ended:
-                w = self.slow_wall_time()
+                w = self.slow_wall
                 self.get_logger().info(
                     f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
                     f"the manager waited for a plan and {w['busy']:.1f} s while path_planner/busy "
@@ -187,14 +187,6 @@ class VehicleSimNode(Node):
         if time.monotonic() - self.planner_busy_since < self.params.busy_timeout:   # False for nan
             return "busy"
         return None
-
-    def planner_computing(self) -> bool:
-        """True while the clock must run at ``idle_time_scale`` (:meth:`slow_cause`)."""
-        return self.slow_cause() is not None
-
-    def slow_wall_time(self) -> dict:
-        """Wall seconds the clock ran at ``idle_time_scale``, by cause (``slow_cause``)."""
-        return dict(self.slow_wall)
 
     def _tick_wall(self) -> float:
         """Wall seconds [s] this tick stands for: the time since the last tick, at most
@@ -229,7 +221,7 @@ class VehicleSimNode(Node):
                     {"sim_time": f"{self.sim_time:.1f}", "paths_received": self.paths_received,
                      "paths_dropped": self.paths_dropped, "done": state.done,
                      "distance_along": f"{state.distance_along:.1f}",
-                     **{f"slow_wall_{k}": f"{v:.1f}" for k, v in self.slow_wall_time().items()}},
+                     **{f"slow_wall_{k}": f"{v:.1f}" for k, v in self.slow_wall.items()}},
                     self.sim_time))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"tick failed: {exc}")

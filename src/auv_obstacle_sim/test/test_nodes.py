@@ -170,18 +170,18 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         assert 0.5 * scale / 50.0 <= sum(d) / len(d) <= 2.0 * scale / 50.0, d
     try:
         at(100.0, steps())
-        assert veh.slow_wall_time() == {"planning": 0.0, "busy": 0.0}
+        assert dict(veh.slow_wall) == {"planning": 0.0, "busy": 0.0}
         busy.publish(Bool(data=True))
-        _spin_until(ex, veh.planner_computing)
+        _spin_until(ex, lambda: veh.slow_cause() is not None)
         at(1.0, steps())
         busy.publish(Bool(data=False))
-        _spin_until(ex, lambda: not veh.planner_computing())
-        slow = veh.slow_wall_time()                                    # the 8+ slow steps seen
+        _spin_until(ex, lambda: veh.slow_cause() is None)
+        slow = dict(veh.slow_wall)                                    # the 8+ slow steps seen
         assert slow["busy"] >= 8 / 50.0 * 0.5 and slow["planning"] == 0.0
         at(100.0, steps())
         busy.publish(Bool(data=True))                                  # a planner that dies busy
-        _spin_until(ex, veh.planner_computing)
-        _spin_until(ex, lambda: not veh.planner_computing(), timeout=5.0)   # ignored after 1 s
+        _spin_until(ex, lambda: veh.slow_cause() is not None)
+        _spin_until(ex, lambda: veh.slow_cause() is None, timeout=5.0)   # ignored after 1 s
         at(100.0, steps())
     finally:
         ex.shutdown()
