@@ -223,45 +223,37 @@ class PathPlannerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_tracks(self, msg: ObstacleTracks) -> None:
-        try:
-            # per-track noise from the message; the track_* parameters are the fallback only
-            field, _, dropped = tracks_to_field(
-                msg, self.cfg.k_sigma, self.cfg.k_radius,
-                process_noise=self.cfg.track_process_noise,
-                process_noise_static=self.cfg.track_process_noise_static,
-                confirmed_only=self.cfg.confirmed_only,
-                diffusion=self.cfg.track_position_diffusion,
-                sigma_horizon=self.cfg.track_sigma_horizon, max_sigma=self.cfg.max_track_sigma)
-        except Exception as exc:  # noqa: BLE001 - a callback never raises
-            self.tracks_dropped += 1
-            self.get_logger().warning(f"obstacles/tracks message dropped: {exc}",
-                                      throttle_duration_sec=5.0)
-            return
-        if dropped:
-            self.tracks_dropped += dropped
-            self.get_logger().warning(f"{dropped} malformed track(s) dropped "
-                                      f"({self.tracks_dropped} so far)", throttle_duration_sec=5.0)
-        with self._lock:
-            self._tracks_field = field
-            self._field = ObstacleField.concatenate([field, self._known_field])
-            self._tracks_version += 1
+        # per-track noise from the message; the track_* parameters are the fallback only
+        self._store_obstacles("obstacles/tracks", msg, tracks=True, process_noise=self.cfg.track_process_noise,
+                              process_noise_static=self.cfg.track_process_noise_static,
+                              confirmed_only=self.cfg.confirmed_only,
+                              diffusion=self.cfg.track_position_diffusion,
+                              sigma_horizon=self.cfg.track_sigma_horizon, max_sigma=self.cfg.max_track_sigma)
 
     def _on_known(self, msg: ObstacleTracks) -> None:
         """The chart: obstacles known before the mission (the paper's static known kind), planned
         around from a leg's first path on, with their given radius and covariance."""
+        self._store_obstacles("obstacles/known", msg, tracks=False, confirmed_only=False)
+
+    def _store_obstacles(self, topic: str, msg: ObstacleTracks, tracks: bool, **kw) -> None:
+        """``tracks_to_field`` of one message (malformed entries dropped and counted); it replaces
+        the tracks (``tracks``) or the chart part of the planner's field."""
         try:
-            known, _, dropped = tracks_to_field(msg, self.cfg.k_sigma, self.cfg.k_radius,
-                                                confirmed_only=False)
+            field, _, dropped = tracks_to_field(msg, self.cfg.k_sigma, self.cfg.k_radius, **kw)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.tracks_dropped += 1
-            self.get_logger().warning(f"obstacles/known message dropped: {exc}", throttle_duration_sec=5.0)
+            self.get_logger().warning(f"{topic} message dropped: {exc}", throttle_duration_sec=5.0)
             return
         if dropped:
             self.tracks_dropped += dropped
-            self.get_logger().warning(f"{dropped} malformed charted obstacle(s) dropped", throttle_duration_sec=5.0)
+            self.get_logger().warning(f"{topic}: {dropped} malformed entr(y/ies) dropped "
+                                      f"({self.tracks_dropped} so far)", throttle_duration_sec=5.0)
         with self._lock:
-            self._known_field = known
-            self._field = ObstacleField.concatenate([self._tracks_field, known])
+            if tracks:
+                self._tracks_field = field
+            else:
+                self._known_field = field
+            self._field = ObstacleField.concatenate([self._tracks_field, self._known_field])
             self._tracks_version += 1
 
     def _on_odom(self, msg: Odometry) -> None:
