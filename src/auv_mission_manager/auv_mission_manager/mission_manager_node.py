@@ -23,7 +23,6 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.task import Future
 from std_msgs.msg import Float64
 
 from auv_interfaces.action import ExecuteMission
@@ -139,7 +138,7 @@ class MissionManagerNode(Node):
         self._task_until = math.nan
         self._position: np.ndarray | None = None
         self._goal_handle = None
-        self._done: Future | None = None
+        self._done: threading.Event | None = None
         self._waiting_goal: tuple[int, int, float] | None = None   # accepted, waiting for the clock
         self._waiting_since = math.nan
         self._clock_warned = False
@@ -212,7 +211,7 @@ class MissionManagerNode(Node):
                 return GoalResponse.REJECT
             why = self.sm.validate_goal(goal.start_id, goal.target_id, goal.budget)
             with self._lock:
-                busy = self._done is not None and not self._done.done()
+                busy = self._done is not None and not self._done.is_set()
             if busy:
                 why = "a mission is already running"
             if why:
@@ -256,9 +255,13 @@ class MissionManagerNode(Node):
             self.get_logger().error(f"cancel failed: {exc}")
         return CancelResponse.ACCEPT
 
-    async def _execute(self, goal_handle):
+    def _execute(self, goal_handle):
+        # A plain callback that blocks its pool thread on an Event. An ``async`` callback awaiting
+        # a Future for the whole mission made rclpy 7.1's MultiThreadedExecutor spin on it: it
+        # yields a waiting task on every pass and keeps a copy per pass in its list of futures
+        # (measured: 45.7 s of CPU in one 88 s mission, 30 s of it in Task.done()).
         result = ExecuteMission.Result()
-        done = Future()
+        done = threading.Event()
         with self._lock:
             self._goal_handle = goal_handle
             self._done = done
@@ -268,7 +271,9 @@ class MissionManagerNode(Node):
             self._waiting_since = self._steady.now().nanoseconds * 1e-9
             self._clock_warned = False
             self._start_when_clock()
-        await done
+        while not done.wait(0.2):
+            if not self.context.ok():     # shut down mid-mission: rclpy aborts the goal
+                return result
         with self._lock:
             res = self.sm.result()
             conv.fill_result(result, res, self.graph)
@@ -344,8 +349,8 @@ class MissionManagerNode(Node):
             self._leg_goal = None
             self._pending = None
             self.get_logger().info(f"mission finished: success={cmd.success}: {cmd.reason}")
-            if self._done is not None and not self._done.done():
-                self._done.set_result(cmd.success)
+            if self._done is not None:
+                self._done.set()
             return []
         return []
 

@@ -23,10 +23,14 @@ RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 def spin_node(factory: Callable[[], Node], args=None, name: str = "",
               fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "") -> None:
-    """rclpy.init, spin the node under a MultiThreadedExecutor, shut down cleanly on SIGINT.
+    """rclpy.init, spin the node under a SingleThreadedExecutor, shut down cleanly on SIGINT.
+
+    The three nodes put all their callbacks in one mutually exclusive group, so a multi-threaded
+    executor ran them one at a time anyway, at more CPU per callback (its thread pool and
+    futures list): at 200x, 200 sonar pings and 100 clock ticks per wall second.
 
     ``name`` is the node/executable name (logger of the refusal line); an exception of a
     ``fatal`` type raised while building the node (a bad scenario file, ...) is logged as
     ``<fatal_prefix>: <message>``; a bad parameter as ``bad parameter: <message>``; both exit 2.
     """
-    run_node(factory, args, name=name, fatal=fatal, fatal_prefix=fatal_prefix)
+    run_node(factory, args, name=name, num_threads=1, fatal=fatal, fatal_prefix=fatal_prefix)

@@ -14,7 +14,7 @@ from typing import Callable
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 
 #: Exit code of a node refused at start-up (bad parameter / bad input file).
@@ -51,13 +51,15 @@ def describe_startup_error(exc: BaseException) -> str:
 
 def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: int | None = None,
              fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "") -> int:
-    """rclpy.init, build the node, spin it under a MultiThreadedExecutor, shut down cleanly.
+    """rclpy.init, build the node, spin it under an executor, shut down cleanly.
 
     Args:
         factory: builds the node (its constructor declares and validates the parameters).
         args: command-line arguments for ``rclpy.init`` (``--ros-args -p name:=value``).
         name: the executable/node name, used as the logger name of the refusal line.
-        num_threads: executor threads (None: the rclpy default).
+        num_threads: executor threads: 1 is a SingleThreadedExecutor (for a node whose callbacks
+            share one mutually exclusive group: the same order, less CPU per callback), else a
+            MultiThreadedExecutor (None: rclpy's default thread count).
         fatal: further exception types that refuse the start-up (printed with ``fatal_prefix``).
         fatal_prefix: text before the message of a ``fatal`` exception (default ``bad input``).
 
@@ -76,7 +78,8 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         except (ParameterException, ValueError) as exc:
             refusal = f"bad parameter: {describe_startup_error(exc)}"
         if refusal is None:
-            executor = MultiThreadedExecutor(num_threads=num_threads)
+            executor = (SingleThreadedExecutor() if num_threads == 1
+                        else MultiThreadedExecutor(num_threads=num_threads))
             executor.add_node(node)
             executor.spin()
         else:
