@@ -5,7 +5,9 @@ Loads the waypoint graph named by ``graph_file`` (default: the installed mission
 starts, logs the loader's message and answers every request with ``NO_GRAPH`` and that message.
 
 Serves ``plan_route`` (auv_interfaces/srv/PlanRoute) in its own mutually exclusive callback group
-under a MultiThreadedExecutor, so planning never blocks the other callbacks. Publishes, after every
+under a SingleThreadedExecutor: a plan (0.1-1 s) holds back ``/clock`` and the parameter services,
+which nothing here needs meanwhile, and the node spends far less CPU per ``/clock`` message than
+under rclpy's MultiThreadedExecutor (the clock ticks 100 times per wall second). Publishes, after every
 successful plan, ``route`` (auv_interfaces/Route; reliable, transient local, depth 1) and
 ``route_planner/route_markers``; ``route_planner/graph_markers`` once at start (both MarkerArray,
 reliable, transient local, depth 1). Every bad request gets its error code and message; the
@@ -23,7 +25,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
@@ -231,7 +233,7 @@ def _safe_float(v) -> float:
 
 
 def main(args=None) -> None:
-    """Jazzy main: spin the node under a MultiThreadedExecutor."""
+    """Jazzy main: spin the node under a SingleThreadedExecutor."""
     rclpy.init(args=args)
     node = None
     try:
@@ -244,7 +246,7 @@ def main(args=None) -> None:
             text = " ".join(str(exc).split())
             rclpy.logging.get_logger("route_planner").fatal(f"bad parameter: {text}")
             raise SystemExit(2) from None
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
