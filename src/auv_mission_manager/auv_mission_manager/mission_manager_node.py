@@ -139,6 +139,9 @@ class MissionManagerNode(Node):
         self._position: np.ndarray | None = None
         self._goal_handle = None
         self._done: threading.Event | None = None
+        self._closing = False                  # destroy_node has begun
+        self._execute_idle = threading.Event()  # no execute_mission callback is running
+        self._execute_idle.set()
         self._waiting_goal: tuple[int, int, float] | None = None   # accepted, waiting for the clock
         self._waiting_since = math.nan
         self._clock_warned = False
@@ -255,11 +258,29 @@ class MissionManagerNode(Node):
             self.get_logger().error(f"cancel failed: {exc}")
         return CancelResponse.ACCEPT
 
+    def destroy_node(self):
+        """End a running ``execute_mission`` callback first (its goal is aborted while the action
+        server still exists), then destroy the node."""
+        self._closing = True
+        with self._lock:
+            done = self._done
+        if done is not None:
+            done.set()
+            self._execute_idle.wait(2.0)
+        return super().destroy_node()
+
     def _execute(self, goal_handle):
         # A plain callback that blocks its pool thread on an Event. An ``async`` callback awaiting
         # a Future for the whole mission made rclpy 7.1's MultiThreadedExecutor spin on it: it
         # yields a waiting task on every pass and keeps a copy per pass in its list of futures
         # (measured: 45.7 s of CPU in one 88 s mission, 30 s of it in Task.done()).
+        self._execute_idle.clear()
+        try:
+            return self._run_goal(goal_handle)
+        finally:
+            self._execute_idle.set()
+
+    def _run_goal(self, goal_handle):
         result = ExecuteMission.Result()
         done = threading.Event()
         with self._lock:
@@ -271,9 +292,14 @@ class MissionManagerNode(Node):
             self._waiting_since = self._steady.now().nanoseconds * 1e-9
             self._clock_warned = False
             self._start_when_clock()
-        while not done.wait(0.2):
-            if not self.context.ok():     # shut down mid-mission: rclpy aborts the goal
-                return result
+        while not done.wait(0.2) and self.context.ok():
+            pass
+        if self._closing or not self.context.ok():     # the node goes away mid-mission
+            try:
+                goal_handle.abort()
+            except Exception:  # noqa: BLE001 - the context is already down: nobody to tell
+                pass
+            return result
         with self._lock:
             res = self.sm.result()
             conv.fill_result(result, res, self.graph)
