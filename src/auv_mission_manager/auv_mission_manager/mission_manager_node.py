@@ -466,8 +466,7 @@ class MissionManagerNode(Node):
                     return
                 if dist <= self.cfg.arrival_radius:
                     self._leg_goal = None
-                    t = dec.arrival_time(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
-                                         self._depart, now)
+                    t = dec.arrival_time(conv.time_to_sec(msg.header.stamp), self._depart, now)
                     self._dispatch(LegArrived(t, flight_time=t - self._depart))
         except Exception as exc:  # noqa: BLE001
             self.dropped_odom += 1

@@ -167,7 +167,6 @@ class PathPlannerNode(Node):
             replan_rate=g["replan_rate"], replan_horizon=g["replan_horizon"],
             replan_min_interval=g["replan_min_interval"], frame_id=str(g["frame_id"]))
         self._lock = threading.Lock()
-        self._field = ObstacleField.empty()          # tracks + charted obstacles: what is planned on
         self._tracks_field = ObstacleField.empty()   # from obstacles/tracks
         self._known_field = ObstacleField.empty()    # from obstacles/known (the chart)
         self._tracks_version = 0
@@ -255,8 +254,13 @@ class PathPlannerNode(Node):
                 self._tracks_field = field
             else:
                 self._known_field = field
-            self._field = ObstacleField.concatenate([self._tracks_field, self._known_field])
             self._tracks_version += 1
+
+    @property
+    def _field(self) -> ObstacleField:
+        """What is planned on: the tracks + the chart (read under ``_lock``; built when a plan or
+        a check needs it, not on every tracks message)."""
+        return ObstacleField.concatenate([self._tracks_field, self._known_field])
 
     def _on_odom(self, msg: Odometry) -> None:
         try:

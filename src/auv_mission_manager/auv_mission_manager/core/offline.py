@@ -333,6 +333,7 @@ class _OfflineDriver:
         self.t = 0.0
         self.worlds: dict[int, Any] = {}
         self.known: dict[int, Any] = {}          # edge -> ObstacleField of STATIC_KNOWN obstacles
+        self.chart = None                        # all of them in edge order (None: none yet)
         self.sm = MissionStateMachine(graph, scenario.mission_config())
         self.ping_id = 0
         self.route_requests: list[RequestRoute] = []
@@ -366,8 +367,10 @@ class _OfflineDriver:
                              depart_time=self.t if depart_time is None else float(depart_time),
                              speed=self.sc.speed)
             self.worlds[edge_id] = w
-            self.known[edge_id] = ObstacleField.from_specs(
-                [s for s in w.specs if s.kind == ObstacleKind.STATIC_KNOWN])
+            known = ObstacleField.from_specs([s for s in w.specs if s.kind == ObstacleKind.STATIC_KNOWN])
+            if len(known):      # the chart changes only here, not on every plan and check
+                self.known[edge_id] = known
+                self.chart = ObstacleField.concatenate([k for _, k in sorted(self.known.items())])
         return self.worlds[edge_id]
 
     def _truth(self):
@@ -399,8 +402,7 @@ class _OfflineDriver:
             sig = np.sqrt(np.maximum(np.linalg.eigvalsh(np.asarray(tr.covariance)[:, :3, :3])[:, -1], 0.0))
             keep = sig <= self.sc.max_track_sigma
             f = f.subset(keep) if not keep.all() else f
-        known = [k for _, k in sorted(self.known.items()) if len(k)]
-        return ObstacleField.concatenate([f] + known) if known else f
+        return f if self.chart is None else ObstacleField.concatenate([f, self.chart])
 
     # ---------------------------------------------------------------- commands
     def run(self, start_id: int, target_id: int, budget: float) -> None:
