@@ -12,10 +12,10 @@ make its remaining part violate a keep-out at its passing times, and ``path_plan
 (std_msgs/Bool, transient local: true while a plan is being computed, for a simulator that runs
 faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
 it would cost on the vehicle). Planning and the replan checks
-run in one mutually exclusive callback group, subscriptions in another; ``main`` spins the node
-under a SingleThreadedExecutor: odometry, tracks and ``/clock`` arrive a hundred times or more per
-wall second at 200x, and rclpy's MultiThreadedExecutor spent most of the node's CPU on them
-(45.9 s against 25.4 s in one main-job mission). Messages that arrive during a plan wait for it.
+run in one mutually exclusive callback group, subscriptions in another, under a
+MultiThreadedExecutor, so tracks, odometry and ``/clock`` keep arriving while a plan computes.
+(A SingleThreadedExecutor used half the CPU at 200x, 25.4 s against 45.9 s in one main-job
+mission, but its missions fared worse: 7 of 8 against 8 of 8, 13.25 replans against 11.0.)
 """
 from __future__ import annotations
 
@@ -447,7 +447,7 @@ def _densify(points: np.ndarray, times: np.ndarray, spacing: float
 
 def main(args=None) -> None:
     """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
-    run_node(PathPlannerNode, args, name="path_planner", num_threads=1)
+    run_node(PathPlannerNode, args, name="path_planner", num_threads=3)
 
 
 if __name__ == "__main__":  # pragma: no cover
