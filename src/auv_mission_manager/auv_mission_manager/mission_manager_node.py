@@ -28,7 +28,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, ReplanFlag
 from auv_interfaces.srv import PlanPath, PlanRoute
-from auv_path_planner.node_main import run_node
+from auv_path_planner.node_main import OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec
@@ -214,9 +214,10 @@ class MissionManagerNode(Node):
                 return GoalResponse.REJECT
             why = self.sm.validate_goal(goal.start_id, goal.target_id, goal.budget)
             with self._lock:
-                busy = self._done is not None and not self._done.is_set()
-            if busy:
-                why = "a mission is already running"
+                if not why and self._done is not None and not self._done.is_set():
+                    why = "a mission is already running"
+                if not why:   # reserved now: a second goal before this one executes is refused
+                    self._done = threading.Event()
             if why:
                 self.get_logger().warn(f"goal rejected: {why}")
                 return GoalResponse.REJECT
@@ -282,10 +283,9 @@ class MissionManagerNode(Node):
 
     def _run_goal(self, goal_handle):
         result = ExecuteMission.Result()
-        done = threading.Event()
         with self._lock:
+            done = self._done       # made when the goal was accepted
             self._goal_handle = goal_handle
-            self._done = done
             self._mission_no += 1
             g = goal_handle.request
             self._waiting_goal = (int(g.start_id), int(g.target_id), float(g.budget))
@@ -574,9 +574,16 @@ class MissionManagerNode(Node):
             self.get_logger().error(f"cannot write report to {self.cfg.report_dir}: {exc}")
 
 
+def executor_for(node: MissionManagerNode) -> OffloadingExecutor:
+    """The manager's executor: subscriptions, timers and service responses on the spin thread;
+    the ``execute_mission`` callback (it blocks for the whole mission) and the done callbacks of
+    the planner calls on two pool threads."""
+    return OffloadingExecutor(tasks=True, workers=2, context=node.context)
+
+
 def main(args=None) -> None:
     """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
-    run_node(MissionManagerNode, args, name="mission_manager", num_threads=4)
+    run_node(MissionManagerNode, args, name="mission_manager", executor=executor_for)
 
 
 if __name__ == "__main__":

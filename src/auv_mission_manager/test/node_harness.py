@@ -1,5 +1,7 @@
-"""In-process harness of the mission_manager node tests: the node and a test peer spun on one
-MultiThreadedExecutor in a background thread (the test thread only polls futures)."""
+"""In-process harness of the mission_manager node tests: the node and a test peer spun in a
+background thread on the executor of the node's main (an OffloadingExecutor: entity-less tasks,
+such as the ``execute_mission`` callback, on two pool threads; the test thread only polls
+futures)."""
 from __future__ import annotations
 
 import contextlib
@@ -12,8 +14,8 @@ def spinning(*nodes):
     """Spin ``nodes`` in a background thread; on exit stop the executor, destroy the nodes and
     shut rclpy down (the caller did ``rclpy.init``)."""
     import rclpy
-    from rclpy.executors import MultiThreadedExecutor
-    ex = MultiThreadedExecutor(num_threads=4)
+    from auv_mission_manager.mission_manager_node import executor_for
+    ex = executor_for(nodes[0])
     for n in nodes:
         ex.add_node(n)
     threading.Thread(target=ex.spin, daemon=True).start()

@@ -9,12 +9,17 @@ exits with code 2, instead of a Python traceback. rows N11-N13 of docs/reliabili
 from __future__ import annotations
 
 import re
-from typing import Callable
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, Iterable
 
 import rclpy
+from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import (ConditionReachedException, Executor, ExternalShutdownException,
+                             MultiThreadedExecutor, ShutdownException, SingleThreadedExecutor,
+                             TimeoutException)
 from rclpy.node import Node
 
 #: Exit code of a node refused at start-up (bad parameter / bad input file).
@@ -49,7 +54,79 @@ def describe_startup_error(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+class OffloadingExecutor(SingleThreadedExecutor):
+    """A SingleThreadedExecutor that hands the callbacks of some callback groups (and, optionally,
+    the tasks that belong to no entity: an action's execute callback, a future's done callbacks)
+    to a small thread pool. The spin thread keeps taking subscriptions and timers while a long
+    callback (a plan, a mission) runs, without the MultiThreadedExecutor of rclpy 7.1, whose spin
+    thread loops without waiting while a submitted callback has not started yet
+    (ros2/rclpy#1452; with 200 odometry, clock and tracks messages per wall second on two cores
+    that was most of a core).
+
+    A handler is submitted once; while it waits for a worker, the spin thread waits on its start
+    (a ``threading.Event``, at most ``START_WAIT`` s) instead of spinning. A coroutine handler that
+    suspended is submitted again when it is yielded again (rclpy resumes a task by calling it).
+
+    Args:
+        groups: the callback groups whose callbacks run on the pool (mutually exclusive groups:
+            one of their callbacks at a time).
+        tasks: also run the tasks without an entity (``Executor.create_task``) on the pool.
+        workers: pool threads; a callback that blocks for long holds one of them.
+    """
+
+    START_WAIT = 0.05
+
+    def __init__(self, groups: Iterable[CallbackGroup] = (), *, tasks: bool = False,
+                 workers: int = 1, context=None) -> None:
+        super().__init__(context=context)
+        self._offloaded = tuple(groups)
+        self._offload_tasks = bool(tasks)
+        self._pool = ThreadPoolExecutor(max_workers=int(workers), thread_name_prefix="offloaded")
+        self._submitted: dict[int, tuple] = {}   # id(handler) -> (handler, started, pool future)
+
+    def _offload(self, entity) -> bool:
+        if entity is None:
+            return self._offload_tasks
+        group = getattr(entity, "callback_group", None)
+        return any(group is g for g in self._offloaded)
+
+    @staticmethod
+    def _run(handler, started: threading.Event) -> None:
+        started.set()
+        handler()
+
+    def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False) -> None:
+        try:
+            handler, entity, _ = self.wait_for_ready_callbacks(timeout_sec, None, wait_condition)
+        except (ShutdownException, TimeoutException, ConditionReachedException):
+            return
+        if not self._offload(entity):
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+            handler.result()
+        else:
+            record = self._submitted.get(id(handler))
+            if record is None or record[2].done():      # new, or a coroutine that suspended
+                started = threading.Event()
+                self._submitted[id(handler)] = (handler, started,
+                                                self._pool.submit(self._run, handler, started))
+            else:                                       # yielded again before a worker took it
+                record[1].wait(self.START_WAIT)
+        for key, (h, _, fut) in list(self._submitted.items()):
+            if h.done() and fut.done():
+                del self._submitted[key]
+                fut.result()
+                h.result()                              # raise any exception of the callback
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        done = super().shutdown(timeout_sec)
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        return done
+
+
 def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: int | None = None,
+             executor: Callable[[Node], Executor] | None = None,
              fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "") -> int:
     """rclpy.init, build the node, spin it under an executor, shut down cleanly.
 
@@ -60,6 +137,8 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         num_threads: executor threads: 1 is a SingleThreadedExecutor (for a node whose callbacks
             share one mutually exclusive group: the same order, less CPU per callback), else a
             MultiThreadedExecutor (None: rclpy's default thread count).
+        executor: builds the executor for the node instead (``num_threads`` is then unused),
+            e.g. ``lambda node: OffloadingExecutor([node.plan_group])``.
         fatal: further exception types that refuse the start-up (printed with ``fatal_prefix``).
         fatal_prefix: text before the message of a ``fatal`` exception (default ``bad input``).
 
@@ -78,10 +157,14 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         except (ParameterException, ValueError) as exc:
             refusal = f"bad parameter: {describe_startup_error(exc)}"
         if refusal is None:
-            executor = (SingleThreadedExecutor() if num_threads == 1
-                        else MultiThreadedExecutor(num_threads=num_threads))
-            executor.add_node(node)
-            executor.spin()
+            if executor is not None:
+                spinner = executor(node)
+            elif num_threads == 1:
+                spinner = SingleThreadedExecutor()
+            else:
+                spinner = MultiThreadedExecutor(num_threads=num_threads)
+            spinner.add_node(node)
+            spinner.spin()
         else:
             rclpy.logging.get_logger(name).fatal(refusal)
     except (KeyboardInterrupt, ExternalShutdownException):

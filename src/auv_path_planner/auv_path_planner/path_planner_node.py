@@ -12,10 +12,12 @@ make its remaining part violate a keep-out at its passing times, and ``path_plan
 (std_msgs/Bool, transient local: true while a plan is being computed, for a simulator that runs
 faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
 it would cost on the vehicle). Planning and the replan checks
-run in one mutually exclusive callback group, subscriptions in another, under a
-MultiThreadedExecutor, so tracks, odometry and ``/clock`` keep arriving while a plan computes.
-(A SingleThreadedExecutor used half the CPU at 200x, 25.4 s against 45.9 s in one main-job
-mission, but its missions fared worse: 7 of 8 against 8 of 8, 13.25 replans against 11.0.)
+run in one mutually exclusive callback group, on the worker thread of an
+:class:`~auv_path_planner.node_main.OffloadingExecutor`; subscriptions and the diagnostics timer
+run on the spin thread, so tracks, odometry and ``/clock`` keep arriving while a plan computes.
+(A SingleThreadedExecutor used half the CPU of rclpy's MultiThreadedExecutor at 200x, 25.4 s
+against 45.9 s in one main-job mission, but its missions fared worse - 7 of 8 against 8 of 8,
+13.25 replans against 11.0 - as the tracks and odometry that came during a plan waited for it.)
 """
 from __future__ import annotations
 
@@ -40,7 +42,7 @@ from .conversions import (markers_for, point_to_array, result_to_path, result_to
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, plan_path
-from .node_main import run_node
+from .node_main import OffloadingExecutor, run_node
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
 SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -178,7 +180,7 @@ class PathPlannerNode(Node):
         self.tracks_dropped = 0
         self.odom_dropped = 0
 
-        self._plan_group = MutuallyExclusiveCallbackGroup()
+        self.plan_group = MutuallyExclusiveCallbackGroup()
         self._sub_group = MutuallyExclusiveCallbackGroup()
         reliable10 = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
@@ -210,12 +212,12 @@ class PathPlannerNode(Node):
         self.replans = 0
         self.last_planning_time = float("nan")
         self.create_service(PlanPath, "plan_path", self._on_plan, qos_profile=SERVICE_QOS,
-                            callback_group=self._plan_group)
+                            callback_group=self.plan_group)
         self.create_timer(5.0, self._publish_diagnostics, callback_group=self._sub_group)
         self._timer = None
         if self.cfg.replan_checks:
             self._timer = self.create_timer(1.0 / self.cfg.replan_rate, self._check_active,
-                                            callback_group=self._plan_group)
+                                            callback_group=self.plan_group)
         self.get_logger().info("path_planner ready (method=%s, pop=%d, iter=%d)" % (
             self.cfg.planner.method, self.cfg.planner.population, self.cfg.planner.iterations))
 
@@ -447,7 +449,8 @@ def _densify(points: np.ndarray, times: np.ndarray, spacing: float
 
 def main(args=None) -> None:
     """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
-    run_node(PathPlannerNode, args, name="path_planner", num_threads=3)
+    run_node(PathPlannerNode, args, name="path_planner",
+             executor=lambda node: OffloadingExecutor([node.plan_group], context=node.context))
 
 
 if __name__ == "__main__":  # pragma: no cover
