@@ -9,6 +9,7 @@ to place obstacles on the route's legs, and `sonar_sim` publishes them as
 from __future__ import annotations
 
 import math
+import signal
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -64,3 +65,33 @@ def test_service_and_custom_messages_between_processes(probe, ros_domain, log_di
         truth = truths[-1]
         assert len(truth.tracks) >= 2
         assert all(math.isfinite(t.position.x) and t.radius > 0 for t in truth.tracks)
+
+
+def test_sigint_during_a_plan_stops_path_planner_cleanly(probe, ros_domain, log_dir):
+    """SIGINT while ``plan_path`` computes: the plan finishes on its pool thread before the node
+    is destroyed, and the process exits 0 without an error line (it used to log "internal
+    error: InvalidHandle ... destruction was requested" and an unretrieved exception)."""
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import Bool
+
+    from auv_interfaces.srv import PlanPath
+
+    spec = NodeSpec("auv_path_planner", "path_planner",
+                    params={"population": 1000, "iterations": 1000})
+    busy: list[bool] = []
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    probe.create_subscription(Bool, "/path_planner/busy", lambda m: busy.append(m.data), latched)
+    with Bringup([spec], domain_id=ros_domain, log_dir=log_dir) as bringup:
+        bringup.wait_ready(probe, services=["/plan_path"], timeout=20.0)
+        client = probe.create_client(PlanPath, "/plan_path")
+        assert client.wait_for_service(timeout_sec=10.0)
+        req = PlanPath.Request(start=Point(x=0.0, y=0.0, z=10.0), goal=Point(x=6000.0, y=4000.0, z=30.0))
+        client.call_async(req)
+        _spin_until(probe, lambda: bool(busy) and busy[-1], 20.0, bringup)
+        code = bringup.kill("path_planner", sig=signal.SIGINT, timeout=60.0)
+        rclpy.spin_once(probe, timeout_sec=0.1)
+        text = (log_dir / "path_planner.log").read_text(errors="replace")
+    assert busy[-1], "the plan (about 3 s) ended before the SIGINT: nothing was tested"
+    assert code == 0, text[-2000:]
+    assert "[ERROR]" not in text and "never retrieved" not in text and "Traceback" not in text, text[-2000:]

@@ -72,6 +72,10 @@ class OffloadingExecutor(SingleThreadedExecutor):
             one of their callbacks at a time).
         tasks: also run the tasks without an entity (``Executor.create_task``) on the pool.
         workers: pool threads; a callback that blocks for long holds one of them.
+
+    An offloaded callback still running at shutdown (SIGINT during a plan) runs to its end; what
+    then fails on the destroyed node (the service response) is dropped, not reported as an
+    exception never retrieved.
     """
 
     START_WAIT = 0.05
@@ -90,10 +94,11 @@ class OffloadingExecutor(SingleThreadedExecutor):
         group = getattr(entity, "callback_group", None)
         return any(group is g for g in self._offloaded)
 
-    @staticmethod
-    def _run(handler, started: threading.Event) -> None:
+    def _run(self, handler, started: threading.Event) -> None:
         started.set()
         handler()
+        if self._is_shutdown:
+            handler.exception()   # fetched: after shutdown nobody is left to tell
 
     def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False) -> None:
         try:
@@ -164,7 +169,10 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             else:
                 spinner = MultiThreadedExecutor(num_threads=num_threads)
             spinner.add_node(node)
-            spinner.spin()
+            try:
+                spinner.spin()
+            finally:
+                spinner.shutdown()
         else:
             rclpy.logging.get_logger(name).fatal(refusal)
     except (KeyboardInterrupt, ExternalShutdownException):

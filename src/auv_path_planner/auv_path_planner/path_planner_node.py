@@ -384,7 +384,8 @@ class PathPlannerNode(Node):
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             resp.error_code = PlanPath.Response.INTERNAL_ERROR
             resp.error_msg = f"internal error: {type(exc).__name__}: {exc}"
-            self.get_logger().error(resp.error_msg)
+            if self.context.ok():   # else: shutting down (SIGINT during a plan), nobody to answer
+                self.get_logger().error(resp.error_msg)
         return resp
 
     def _check_active(self) -> None:
@@ -432,6 +433,8 @@ class PathPlannerNode(Node):
             self.pub_replanned.publish(result_to_path(res.points, res.times, self.cfg.frame_id))
             self._publish(res, field, leg.edge_id, leg.expected_time, True)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
+            if not self.context.ok():   # shutting down during a check
+                return
             self.get_logger().error(f"active-leg check failed: {type(exc).__name__}: {exc}",
                                     throttle_duration_sec=5.0)
 
