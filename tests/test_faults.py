@@ -266,8 +266,11 @@ def test_path_planner_sonar_and_estimator_faults(probe, ros_domain, log_dir):
         assert hold is not None, f"no hold reported: {fg.last().message}"
         assert hold.state == MissionStatus.STATE_PLANNING_PATH
         h_seq = next(s for s, _, st in fg.seen.statuses if st is hold)
-        fg.until(lambda: sum("path planner not answering" in st.message
-                             for s, _, st in fg.seen.statuses if s > k_seq) >= 3, 120.0, "a second unanswered call")
+        # three unanswered calls: the message counts them ("... (N unanswered)"), and the 1 Hz
+        # status repeats a message, so count distinct messages, not statuses
+        fg.until(lambda: len({st.message for s, _, st in fg.seen.statuses
+                              if s > k_seq and "path planner not answering" in st.message}) >= 3,
+                 120.0, "three unanswered calls")
         while_down = [st for s, _, st in fg.seen.statuses if s >= h_seq]
         assert all(st.state == MissionStatus.STATE_PLANNING_PATH and list(st.visited) == list(hold.visited)
                    for st in while_down), "a leg was started without a checked path"
