@@ -66,16 +66,15 @@ class OffloadingExecutor(SingleThreadedExecutor):
     A handler is submitted once; while it waits for a worker, the spin thread waits on its start
     (a ``threading.Event``, at most ``START_WAIT`` s) instead of spinning. A coroutine handler that
     suspended is submitted again when it is yielded again (rclpy resumes a task by calling it).
+    An offloaded callback still running at shutdown (SIGINT during a plan) runs to its end; what
+    then fails on the destroyed node (the service response) is dropped, not reported as an
+    exception never retrieved.
 
     Args:
         groups: the callback groups whose callbacks run on the pool (mutually exclusive groups:
             one of their callbacks at a time).
         tasks: also run the tasks without an entity (``Executor.create_task``) on the pool.
         workers: pool threads; a callback that blocks for long holds one of them.
-
-    An offloaded callback still running at shutdown (SIGINT during a plan) runs to its end; what
-    then fails on the destroyed node (the service response) is dropped, not reported as an
-    exception never retrieved.
     """
 
     START_WAIT = 0.05

@@ -180,19 +180,15 @@ class PathPlannerNode(Node):
         self.tracks_dropped = 0
         self.odom_dropped = 0
 
-        self.plan_group = MutuallyExclusiveCallbackGroup()
-        self._sub_group = MutuallyExclusiveCallbackGroup()
+        self.plan_group = MutuallyExclusiveCallbackGroup()   # the rest: the default group
         reliable10 = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
-        self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10,
-                                 callback_group=self._sub_group)
-        self.create_subscription(Odometry, "odom", self._on_odom, reliable10,
-                                 callback_group=self._sub_group)
+        self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10)
+        self.create_subscription(Odometry, "odom", self._on_odom, reliable10)
         self.create_subscription(
             ObstacleTracks, "obstacles/known", self._on_known,
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                       depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-            callback_group=self._sub_group)
+                       depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.pub_report = self.create_publisher(
             PathReport, "path_report",
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
@@ -213,7 +209,7 @@ class PathPlannerNode(Node):
         self.last_planning_time = float("nan")
         self.create_service(PlanPath, "plan_path", self._on_plan, qos_profile=SERVICE_QOS,
                             callback_group=self.plan_group)
-        self.create_timer(5.0, self._publish_diagnostics, callback_group=self._sub_group)
+        self.create_timer(5.0, self._publish_diagnostics)
         self._timer = None
         if self.cfg.replan_checks:
             self._timer = self.create_timer(1.0 / self.cfg.replan_rate, self._check_active,
