@@ -170,7 +170,7 @@ def graph_nodes(tmp_path_factory):
         h.path = h.add(PathPlannerNode(context=h.ctx, parameter_overrides=[
             Parameter("population", value=10), Parameter("iterations", value=5),
             Parameter("keep", value=2), Parameter("refine_iterations", value=1),
-            Parameter("replan_checks", value=False)]))
+            Parameter("replan_checks", value=False), Parameter("hold_guard", value=False)]))
         h.mm = h.add(MissionManagerNode(context=h.ctx, parameter_overrides=[
             Parameter("graph_file", value=str(gfile))]))
         h.sonar = h.add(SonarSimNode(context=h.ctx, parameter_overrides=[
@@ -179,6 +179,7 @@ def graph_nodes(tmp_path_factory):
         h.tracks = h.client.create_publisher(ObstacleTracks, "obstacles/tracks", RELIABLE)
         h.chart = h.client.create_publisher(ObstacleTracks, "obstacles/known", LATCHED)
         h.replanned = h.client.create_publisher(Path, "path_planner/replanned_path", RELIABLE)
+        h.evasion = h.client.create_publisher(Path, "path_planner/evasion_path", RELIABLE)
         h.budget = h.client.create_publisher(Float64, "mission/set_budget", LATCHED)
         h.route = h.client.create_publisher(Route, "route", LATCHED)
         h.path_cli = h.service_client(PlanPath, "plan_path")
@@ -312,11 +313,13 @@ REPLANNED_ROWS = {
 }
 
 
+@pytest.mark.parametrize("topic", ["replanned", "evasion"])
 @pytest.mark.parametrize("row", sorted(REPLANNED_ROWS))
-def test_replanned_path_dropped_and_counted_by_manager(graph_nodes, row):
+def test_replanned_path_dropped_and_counted_by_manager(graph_nodes, row, topic):
+    """Also on path_planner/evasion_path (a hold-guard retreat is flown only while following)."""
     h = graph_nodes
     n0 = h.mm.dropped_paths
-    assert h.publish_and_wait(h.replanned, REPLANNED_ROWS[row], lambda: h.mm.dropped_paths == n0 + 1)
+    assert h.publish_and_wait(getattr(h, topic), REPLANNED_ROWS[row], lambda: h.mm.dropped_paths == n0 + 1)
     assert h.mm.sm.state.name == "IDLE"
 
 

@@ -34,7 +34,7 @@ from . import conversions as conv
 from .core import decisions as dec
 from .core import state_machine as smod
 from .core.state_machine import (
-    BudgetChanged, Cancel, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    BudgetChanged, Cancel, Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
     RouteAnswer, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -122,6 +122,8 @@ class MissionManagerNode(Node):
         self.pub_path = self.create_publisher(Path, "local_path", _latched(1))
         self.create_subscription(Odometry, "odom", self._on_odom, QoSProfile(depth=10), callback_group=self._cb_topics)
         self.create_subscription(Path, "path_planner/replanned_path", self._on_replanned, QoSProfile(depth=10),
+                                 callback_group=self._cb_topics)
+        self.create_subscription(Path, "path_planner/evasion_path", self._on_evasion, QoSProfile(depth=10),
                                  callback_group=self._cb_topics)
         self.create_subscription(Float64, "mission/set_budget", self._on_budget, _latched(1),
                                  callback_group=self._cb_topics)
@@ -344,7 +346,8 @@ class MissionManagerNode(Node):
             return []
         if isinstance(cmd, RequestPath):
             req = PlanPath.Request()
-            req.start, req.goal = conv.point(cmd.start), conv.point(cmd.goal)
+            start = dec.path_start(cmd.start, self._position, self.cfg.arrival_radius)
+            req.start, req.goal = conv.point(start), conv.point(cmd.goal)
             req.departure_time = conv.sec_to_time(0.0)      # zero = the planner's now (the call takes time)
             req.expected_time = float(cmd.expected_time)
             req.edge_id = int(cmd.edge_id)
@@ -486,6 +489,27 @@ class MissionManagerNode(Node):
         except Exception as exc:  # noqa: BLE001
             self.dropped_paths += 1
             self.get_logger().warn(f"replanned path dropped: {exc}")
+
+    def _on_evasion(self, msg: Path) -> None:
+        """A hold-guard retreat from the path planner (the vehicle holds still and a predicted
+        keep-out comes over it); the state machine flies it in FOLLOWING only."""
+        try:
+            info = conv.path_info_from_msg(msg)
+            with self._lock:
+                if info is None or self.sm is None:
+                    self.dropped_paths += 1
+                    return
+                n = self.sm.evasions
+                self._dispatch(Evade(self._now(), path=info,
+                                     reason=f"hold-guard retreat of {info.length:.0f} m from the path planner"))
+                if self.sm.evasions == n:
+                    self.dropped_paths += 1
+                else:
+                    self.get_logger().warn(f"evasion {self.sm.evasions}: flying a {info.length:.0f} m retreat "
+                                           "from a predicted keep-out")
+        except Exception as exc:  # noqa: BLE001
+            self.dropped_paths += 1
+            self.get_logger().warn(f"evasion path dropped: {exc}")
 
     def _on_budget(self, msg: Float64) -> None:
         try:

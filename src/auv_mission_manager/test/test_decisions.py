@@ -104,3 +104,11 @@ def test_arrival_time_is_the_odometry_stamp_within_the_leg_else_now():
     assert arrival_time(0.0, 100.0, 112.0) == 112.0       # no stamp (0) / before the departure
     assert arrival_time(115.0, 100.0, 112.0) == 112.0     # in the future
     assert arrival_time(float("nan"), 100.0, 112.0) == 112.0
+
+
+def test_path_start_is_the_vehicle_once_it_moved_off_the_waypoint():
+    wp = (100.0, 0.0, 10.0)
+    assert d.path_start(wp, None, 5.0) == wp                              # no odometry yet
+    assert d.path_start(wp, (103.0, 0.0, 10.0), 5.0) == wp                # at the waypoint
+    assert d.path_start(wp, (100.0, 250.0, 10.0), 5.0) == (100.0, 250.0, 10.0)   # after a retreat
+    assert d.path_start(wp, (float("nan"), 0.0, 10.0), 5.0) == wp         # garbage odometry

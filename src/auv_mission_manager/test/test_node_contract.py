@@ -27,7 +27,7 @@ from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E
 
 DOMAIN = 41
 SPEED = 50.0
-TASK_35 = 0.25      # [s] task duration of edge 35
+TASK_35 = 2.0       # [s] task duration of edge 35
 
 
 def graph():
@@ -117,13 +117,15 @@ def ros(tmp_path):
             arrive(p)
 
     h.create_subscription(Path, "local_path", on_path, latched)
+    h.create_subscription(Path, "local_path", lambda m: rec.setdefault("paths", []).append(m), latched)
+    evasion_pub = h.create_publisher(Path, "path_planner/evasion_path", 10)
     h.create_subscription(ReplanFlag, "mission/replan_flag", lambda m: rec["flags"].append(m),
                           QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
     h.create_subscription(MissionStatus, "mission/status", lambda m: rec["status"].append(m), latched)
     client = ActionClient(h, ExecuteMission, "execute_mission")
     with spinning(mm, h):
-        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path}
+        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path, "evasion_pub": evasion_pub}
 
 
 def send(client, start, target, budget):
@@ -188,6 +190,33 @@ def test_a_task_ends_at_its_until_not_at_the_tick_that_notices_it(ros):
     res = wait(gh.get_result_async(), 60.0).result
     assert res.success, res.reason
     assert [t.edge_id for t in res.tasks_done] == [35]
+    import json
+    log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
+    row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]
+    assert row["task_time"] == pytest.approx(TASK_35, abs=1e-6)
+
+
+def test_a_hold_guard_retreat_is_flown_during_the_task(ros):
+    """path_planner/evasion_path during the task at waypoint 5: the manager hands the retreat to
+    the vehicle (local_path) and the task still ends when it was due."""
+    from auv_mission_manager.conversions import path_msg
+    from auv_mission_manager.core.state_machine import PathInfo
+    mm = ros["mm"]
+    gh = send(ros["client"], 3, 5, 100.0)
+    assert gh.accepted
+    t_end = time.monotonic() + 10.0
+    while time.monotonic() < t_end and not mm.sm._in_task:
+        time.sleep(0.01)
+    assert mm.sm._in_task, "the task at waypoint 5 never started"
+    now = mm.get_clock().now().nanoseconds * 1e-9
+    a, b = np.array([300.0, 0.0, 10.0]), np.array([300.0, 60.0, 10.0])
+    ros["evasion_pub"].publish(path_msg(PathInfo(np.stack([a, b]), np.array([now, now + 60.0 / SPEED]),
+                                                 60.0 / SPEED, 60.0), now))
+    res = wait(gh.get_result_async(), 30.0).result
+    assert res.success, res.reason
+    assert mm.sm.evasions == 1
+    ends = [(p.poses[-1].pose.position.x, p.poses[-1].pose.position.y) for p in ros["rec"]["paths"] if p.poses]
+    assert (300.0, 60.0) in ends                          # the retreat went to the vehicle
     import json
     log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]

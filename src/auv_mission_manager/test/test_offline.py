@@ -101,3 +101,18 @@ def test_truth_holds_every_leg_world_keyed_by_edge_and_id(graph):
     assert len(set(raw)) < n                                 # (the raw ids do repeat)
     far = np.linalg.norm(truth.positions - drv.vehicle.position, axis=1) > drv.sonar.max_range + 250.0
     assert far.any()                                         # the test route has far legs, and they count
+
+
+def test_hold_guard_moves_a_holding_vehicle_out_of_the_way(graph):
+    """Moving obstacles on every leg: without the hold guard they run over the vehicle while it
+    holds at a waypoint for a task (the cause of most ground-truth collisions measured in the
+    paper-scale study); with it the vehicle retreats, through the state machine (Evade)."""
+    sc = dataclasses.replace(SMALL, obstacle_kinds=("moving",), obstacle_leg_probability=1.0,
+                             obstacles_per_leg=(4, 6))
+    on = [run_offline_mission(sc, graph=graph, seed=s) for s in (1, 2)]
+    off = [run_offline_mission(dataclasses.replace(sc, hold_guard=False), graph=graph, seed=s) for s in (1, 2)]
+    assert all(r.evasions == 0 for r in off)
+    assert sum(r.evasions for r in on) >= 2
+    assert any("during the task" in t for r in on for t in r.trace if "evasion" in t)
+    hits_on, hits_off = sum(r.collision_steps for r in on), sum(r.collision_steps for r in off)
+    assert hits_off > 0 and hits_on <= 0.5 * hits_off, (hits_on, hits_off)

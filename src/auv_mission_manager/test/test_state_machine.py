@@ -7,7 +7,7 @@ import pytest
 
 from auv_mission_manager.core import state_machine as sm
 from auv_mission_manager.core.state_machine import (
-    Cancel, BudgetChanged, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    Cancel, BudgetChanged, Evade, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
     RouteAnswer, RouteInfo, State, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -519,3 +519,21 @@ def test_an_arrival_noticed_late_starts_the_task_when_the_vehicle_was_there(grap
     assert row.actual_time == pytest.approx(row.expected_time)
     assert not row.replan_flag                            # on time: before, 7 s late -> replan flag
     assert m.remaining == pytest.approx(400.0 - flight - d)
+
+
+def test_evasion_is_flown_while_following_and_the_task_clock_keeps_running(graph):
+    m, p = start_mission(graph)
+    retreat = PathInfo(points=np.array([[100.0, 0.0, 10.0], [100.0, 100.0, 10.0]]), times=np.array([0.0, 100.0]),
+                       flight_time=100.0, length=100.0)
+    assert m.handle(Evade(1.0, path=retreat)) == [] and m.evasions == 0       # planning: dropped
+    one(m.handle(PathAnswer(2.0, p.request_id, 0, path=straight(p))), FlyPath)
+    task = one(m.handle(LegArrived(102.0, flight_time=100.0)), PerformTask)
+    fly = one(m.handle(Evade(104.0, path=retreat, reason="track 7")), FlyPath)
+    assert fly.midleg and fly.edge_id == 12 and fly.path is retreat and m.evasions == 1
+    assert m.state == State.FOLLOWING and any("evasion 1 on edge 12 during the task: track 7" in t for t in m.trace)
+    # the task ends when it was due; the leg is accounted as flown + task, and the next leg goes on
+    cmds = m.handle(TaskCompleted(task.until))
+    assert one(cmds, RequestPath).edge_id != 12
+    assert m.log.paths[0].flight_time == pytest.approx(100.0)
+    m.handle(Cancel(200.0))
+    assert m.handle(Evade(201.0, path=retreat)) == [] and m.evasions == 1      # terminal: dropped

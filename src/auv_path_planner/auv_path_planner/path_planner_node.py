@@ -8,7 +8,9 @@ the chart of obstacles known before the mission, planned around together with th
 serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
 (auv_interfaces/PathReport, one per plan), ``path_planner/markers`` (MarkerArray) and
 ``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
-make its remaining part violate a keep-out at its passing times, and ``path_planner/busy``
+make its remaining part violate a keep-out at its passing times, ``path_planner/evasion_path``
+(nav_msgs/Path) when the hold guard moves a vehicle that holds still out of the way of a predicted
+keep-out (``core.retreat``), and ``path_planner/busy``
 (std_msgs/Bool, transient local: true while a plan is being computed, for a simulator that runs
 faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
 it would cost on the vehicle). Planning and the replan checks
@@ -42,6 +44,7 @@ from .conversions import (markers_for, point_to_array, result_to_path, result_to
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, plan_path
+from .core.retreat import plan_retreat, retreat_path
 from .node_main import OffloadingExecutor, run_node
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
@@ -101,6 +104,18 @@ PARAMS = [
      (1.0, 1e6)),
     ("replan_min_interval", 15.0, _F, "minimum time between two mid-leg replans of a leg [s]",
      (0.0, 3600.0)),
+    ("hold_guard", True, _B, "hold guard: a vehicle holding still (speed below hold_speed for "
+     "hold_time) whose position is predicted within evade_margin of a keep-out in the next "
+     "evade_horizon s is sent a checked straight retreat on path_planner/evasion_path [-]", None),
+    ("hold_speed", 0.2, _F, "hold guard: below this speed the vehicle holds still [m/s]", (0.0, 20.0)),
+    ("hold_time", 10.0, _F, "hold guard: the vehicle holds after this long below hold_speed [s]",
+     (0.0, 3600.0)),
+    ("evade_horizon", 60.0, _F, "hold guard: look-ahead of the held position and of a retreat's "
+     "end [s]", (1.0, 3600.0)),
+    ("evade_margin", 10.0, _F, "hold guard: a held position predicted closer than this to a "
+     "keep-out is left [m]", (0.0, 1000.0)),
+    ("evade_interval", 5.0, _F, "hold guard: time between two checks of a held position [s]",
+     (0.1, 3600.0)),
     ("frame_id", "map", _S, "world frame of paths and markers [-]", None),
 ]
 
@@ -124,6 +139,12 @@ class NodeConfig:
     replan_rate: float
     replan_horizon: float
     replan_min_interval: float
+    hold_guard: bool
+    hold_speed: float
+    hold_time: float
+    evade_horizon: float
+    evade_margin: float
+    evade_interval: float
     frame_id: str
 
 
@@ -167,13 +188,18 @@ class PathPlannerNode(Node):
             track_sigma_horizon=g["track_sigma_horizon"], max_track_sigma=g["max_track_sigma"],
             confirmed_only=bool(g["confirmed_only"]), replan_checks=bool(g["replan_checks"]),
             replan_rate=g["replan_rate"], replan_horizon=g["replan_horizon"],
-            replan_min_interval=g["replan_min_interval"], frame_id=str(g["frame_id"]))
+            replan_min_interval=g["replan_min_interval"], hold_guard=bool(g["hold_guard"]),
+            hold_speed=g["hold_speed"], hold_time=g["hold_time"], evade_horizon=g["evade_horizon"],
+            evade_margin=g["evade_margin"], evade_interval=g["evade_interval"],
+            frame_id=str(g["frame_id"]))
         self._lock = threading.Lock()
         self._tracks_field = ObstacleField.empty()   # from obstacles/tracks
         self._known_field = ObstacleField.empty()    # from obstacles/known (the chart)
         self._tracks_version = 0
         self._checked_version = 0
         self._odom_pos: np.ndarray | None = None
+        self._still_since = math.nan      # ROS time [s] since the vehicle holds still (nan: moving)
+        self._last_guard = -math.inf      # ROS time [s] of the last hold-guard check
         self._active: ActiveLeg | None = None
         self._last_replan = -math.inf     # ROS time [s] of the last mid-leg replan
         self._call_no = 0
@@ -194,6 +220,7 @@ class PathPlannerNode(Node):
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=50))
         self.pub_replanned = self.create_publisher(Path, "path_planner/replanned_path", reliable10)
+        self.pub_evasion = self.create_publisher(Path, "path_planner/evasion_path", reliable10)
         self.pub_markers = self.create_publisher(
             MarkerArray, "path_planner/markers",
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
@@ -206,13 +233,14 @@ class PathPlannerNode(Node):
         self.pub_busy.publish(Bool(data=False))
         self.plans = 0
         self.replans = 0
+        self.evasions = 0
         self.last_planning_time = float("nan")
         self.create_service(PlanPath, "plan_path", self._on_plan, qos_profile=SERVICE_QOS,
                             callback_group=self.plan_group)
         self.create_timer(5.0, self._publish_diagnostics)
         self._timer = None
-        if self.cfg.replan_checks:
-            self._timer = self.create_timer(1.0 / self.cfg.replan_rate, self._check_active,
+        if self.cfg.replan_checks or self.cfg.hold_guard:
+            self._timer = self.create_timer(1.0 / self.cfg.replan_rate, self._on_check_timer,
                                             callback_group=self.plan_group)
         self.get_logger().info("path_planner ready (method=%s, pop=%d, iter=%d)" % (
             self.cfg.planner.method, self.cfg.planner.population, self.cfg.planner.iterations))
@@ -268,8 +296,17 @@ class PathPlannerNode(Node):
         if not np.all(np.isfinite(p)):
             self.odom_dropped += 1
             return
+        try:
+            v = msg.twist.twist.linear
+            speed = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
+        except Exception:  # noqa: BLE001 - a callback never raises (malformed message)
+            speed = math.nan
         with self._lock:
             self._odom_pos = p
+            if not (speed < self.cfg.hold_speed):       # moving (or no speed): not holding
+                self._still_since = math.nan
+            elif math.isnan(self._still_since):
+                self._still_since = self._now()
 
     # ------------------------------------------------------------------ planning
     def _plan(self, start, goal, departure: float, seed: int) -> PathResult:
@@ -292,7 +329,7 @@ class PathPlannerNode(Node):
             with self._lock:
                 n_obs = len(self._field)
                 active = self._active is not None
-            vals = {"plans": self.plans, "midleg_replans": self.replans,
+            vals = {"plans": self.plans, "midleg_replans": self.replans, "evasions": self.evasions,
                     "tracks_dropped": self.tracks_dropped, "odom_dropped": self.odom_dropped,
                     "obstacles": n_obs, "active_leg": active,
                     "last_planning_time_s": self.last_planning_time}
@@ -384,10 +421,48 @@ class PathPlannerNode(Node):
                 self.get_logger().error(resp.error_msg)
         return resp
 
-    def _check_active(self) -> None:
+    def _on_check_timer(self) -> None:
+        now = self._now()
+        if self.cfg.hold_guard:
+            self._guard_hold(now)
+        if self.cfg.replan_checks:
+            self._check_active(now)
+
+    def _guard_hold(self, now: float) -> None:
+        """The hold guard (``core.retreat``): a vehicle that holds still is not flying its path,
+        so the active-leg check does not see a moving keep-out coming over it; every
+        ``evade_interval`` s of holding the held position is predicted over ``evade_horizon`` s
+        and, when it comes within ``evade_margin`` of a keep-out, a checked straight retreat is
+        published on ``path_planner/evasion_path`` (the mission manager flies it)."""
+        try:
+            with self._lock:
+                pos, still = self._odom_pos, self._still_since
+                if pos is None or not now - still >= self.cfg.hold_time \
+                        or now - self._last_guard < self.cfg.evade_interval:
+                    return
+                self._last_guard = now
+                field = self._field
+            r = plan_retreat(pos, now, field, self.cfg.planner.speed, horizon=self.cfg.evade_horizon,
+                             margin=self.cfg.evade_margin, depth_floor=self.cfg.planner.depth_floor)
+            if r is None:
+                return
+            pts, times = retreat_path(pos, r.target, now, self.cfg.planner.speed)
+            with self._lock:
+                self._still_since = math.nan            # a new hold starts once the retreat is flown
+            self.evasions += 1
+            self.get_logger().info(
+                f"hold guard: track {r.obstacle_id} predicted {r.stay_clearance:.1f} m from the held "
+                f"position ({pos[0]:.0f}, {pos[1]:.0f}, {pos[2]:.0f}) within {self.cfg.evade_horizon:.0f} s; "
+                f"retreat to ({r.target[0]:.0f}, {r.target[1]:.0f}, {r.target[2]:.0f}) clears {r.clearance:.1f} m")
+            self.pub_evasion.publish(result_to_path(pts, times, self.cfg.frame_id))
+        except Exception as exc:  # noqa: BLE001 - a callback never raises
+            if self.context.ok():
+                self.get_logger().error(f"hold guard failed: {type(exc).__name__}: {exc}",
+                                        throttle_duration_sec=5.0)
+
+    def _check_active(self, now: float) -> None:
         """Replan the rest of the active leg when new tracks make it violate."""
         try:
-            now = self._now()
             with self._lock:
                 leg, field, pos = self._active, self._field, self._odom_pos
                 version = self._tracks_version

@@ -265,3 +265,55 @@ def test_midleg_replan_only_for_a_cut_within_the_horizon_and_not_too_often():
         publish_track(1000.0)          # the replan may cut this one, but the interval is 1 h
         _spin_until(ex, lambda: False, 1.0)
         assert len(replanned) == 1 and node._checked_version < node._tracks_version
+
+
+def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track():
+    """A vehicle holding still (odom speed 0) with a moving track coming over it gets a checked
+    straight retreat on path_planner/evasion_path; a vehicle on the move, or not threatened, none."""
+    with _planner(hold_time=0.5, evade_interval=0.2, evade_horizon=120.0, replan_checks=False) as (node, client, ex):
+        evasions = []
+        client.create_subscription(Path, "path_planner/evasion_path", evasions.append,
+                                   QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+        pub_odom = client.create_publisher(Odometry, "odom", 10)
+
+        def odom(speed):
+            msg = Odometry()
+            msg.pose.pose.position = Point(x=0.0, y=0.0, z=30.0)
+            msg.twist.twist.linear.x = float(speed)
+            pub_odom.publish(msg)
+
+        def track(x, vx):
+            msg = ObstacleTracks()
+            msg.header.stamp = node.get_clock().now().to_msg()
+            tr = ObstacleTrack(track_id=5, kind=ObstacleTrack.KIND_MOVING, radius=50.0, radius_sigma=0.0,
+                               confirmed=True, process_noise=1e-6, position_diffusion=1e-6)
+            tr.position = Point(x=float(x), y=0.0, z=30.0)
+            tr.velocity.x = float(vx)
+            tr.covariance = list(np.diag([1.0, 1.0, 1.0, 1e-4, 1e-4, 1e-4]).reshape(-1))
+            msg.tracks = [tr]
+            v0 = node._tracks_version
+            pub_tracks.publish(msg)
+            assert _spin_until(ex, lambda: node._tracks_version > v0, 5.0)
+
+        track(1500.0, 1.0)                   # far and moving away: no threat
+        odom(0.0)
+        assert _spin_until(ex, lambda: node._still_since == node._still_since, 5.0)   # holding
+        _spin_until(ex, lambda: False, 1.5)
+        assert evasions == []
+        odom(1.0)                            # on the move: not holding, whatever comes
+        assert _spin_until(ex, lambda: math.isnan(node._still_since), 5.0)
+        track(150.0, -1.0)                   # over the held position in about 100 s
+        _spin_until(ex, lambda: False, 1.5)
+        assert evasions == []
+        odom(0.0)
+        assert _spin_until(ex, lambda: len(evasions) == 1, 10.0), "no evasion path"
+        pts, times = path_to_arrays(evasions[0])
+        np.testing.assert_allclose(pts[0], [0.0, 0.0, 30.0], atol=1e-6)
+        assert np.linalg.norm(pts[-1] - pts[0]) >= 100.0 - 1e-6 and np.allclose(pts[:, 2], 30.0)
+        assert np.all(np.diff(times) > 0) and node.evasions == 1
+        # the retreat's end is clear of the track's predicted keep-out for the horizon
+        with node._lock:
+            field = node._field
+        th = times[-1] + np.arange(0.0, 121.0, 5.0)
+        assert float(np.min(field.clearance(np.broadcast_to(pts[-1], (th.size, 3)), th))) >= 10.0

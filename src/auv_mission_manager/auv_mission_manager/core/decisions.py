@@ -26,7 +26,7 @@ import numpy as np
 __all__ = [
     "replan_tolerance", "should_replan", "must_divert", "update_remaining", "leg_actual_time",
     "edges_to_exclude", "simple_route_exclusions", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
-    "validate_route", "arrival_time",
+    "validate_route", "arrival_time", "path_start",
 ]
 
 
@@ -74,6 +74,20 @@ def arrival_time(stamp: float, departure: float, now: float) -> float:
     if math.isfinite(stamp) and math.isfinite(departure) and departure <= stamp <= now:
         return stamp
     return now
+
+
+def path_start(planned: Sequence[float], vehicle: Sequence[float] | None, radius: float) -> tuple[float, ...]:
+    """Where a leg's path starts [m]: the vehicle's position when it is known and farther than
+    ``radius`` from the planned start (it moved off the waypoint: a hold-guard retreat), else the
+    planned start. A path from a waypoint the vehicle is not at would begin with an unchecked
+    straight line to it."""
+    a = tuple(float(v) for v in planned)
+    if vehicle is None:
+        return a
+    p = tuple(float(v) for v in vehicle)
+    if len(p) == len(a) and all(math.isfinite(v) for v in p) and math.dist(p, a) > float(radius):
+        return p
+    return a
 
 
 def update_remaining(budget: float, t_start: float, now: float) -> float:

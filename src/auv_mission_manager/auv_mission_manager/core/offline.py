@@ -41,10 +41,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import decisions as dec
 from . import state_machine as smod
 from .log import MissionLog
 from .state_machine import (
-    Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig, MissionResultInfo,
+    Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig, MissionResultInfo,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath,
     RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -101,15 +102,15 @@ class MissionScenario:
             collision-free replan is found, the vehicle keeps flying while the first cut is more
             than this far ahead [s] and otherwise stops where it is (its clear position) and asks
             for a path from there every stop period (the recovery of a vehicle stopped short).
-        evade_horizon, evade_margin: a holding vehicle (stopped short, or at a waypoint for a
-            task) whose position is predicted within ``evade_margin`` [m] of a keep-out in the
-            next ``evade_horizon`` [s] flies a checked straight retreat (see
-            ``_OfflineDriver._evade_if_threatened``).
-        safety_stops: True = the hold / evade behaviour above (use with accept_violation = 0);
-            False (default, the behaviour the 10/10 study was measured with) = mid-leg, an
-            invalid replan with less violation than the active path is flown, the active path
-            is kept otherwise; no retreat while holding. Measured (README): safety on removes
-            most true collisions but holds end missions by leg timeout.
+        hold_guard, evade_horizon, evade_margin: the hold guard (default on; the path planner
+            node's ``hold_guard`` parameters): a vehicle holding still (at a waypoint for a task,
+            or stopped short) whose position is predicted within ``evade_margin`` [m] of a
+            keep-out in the next ``evade_horizon`` [s] flies a checked straight retreat
+            (``auv_path_planner.core.retreat``; see ``_OfflineDriver._evade_if_threatened``).
+        safety_stops: True = the mid-leg hold above (use with accept_violation = 0); False
+            (default) = mid-leg, an invalid replan with less violation than the active path is
+            flown, the active path is kept otherwise. Measured (README): safety stops remove the
+            rest of the true collisions but holds end missions by leg timeout or overrun.
     """
 
     name: str = "paper-6C"
@@ -154,6 +155,7 @@ class MissionScenario:
     midleg_hold_lead: float = 60.0
     evade_horizon: float = 60.0
     evade_margin: float = 10.0
+    hold_guard: bool = True
     safety_stops: bool = False
 
     def __post_init__(self) -> None:
@@ -465,9 +467,7 @@ class _OfflineDriver:
 
     def _path(self, cmd: RequestPath) -> list:
         self._world_for(cmd.edge_id, cmd.start, cmd.goal)
-        start = np.asarray(cmd.start, float)
-        if float(np.linalg.norm(self.vehicle.position - start)) > self.sc.arrival_radius:
-            start = self.vehicle.position.copy()      # moved off the waypoint (a retreat): plan from here
+        start = np.asarray(dec.path_start(cmd.start, self.vehicle.position, self.sc.arrival_radius))
         try:
             res = self._plan(start, cmd.goal)
         except ValueError as exc:
@@ -538,7 +538,7 @@ class _OfflineDriver:
                 next_check = self.t + self.sc.replan_check_interval
                 if self.vehicle.done:
                     # held short of the goal: move off when a predicted keep-out comes at it
-                    self._evade_if_threatened(pos, goal)
+                    self._evade_if_threatened(pos)
                     continue
                 out = self._check_midleg(pos, goal)
                 if out is not None:
@@ -567,43 +567,30 @@ class _OfflineDriver:
             ping = self.sonar.ping(self.t, pose, truth, self.rng_sonar, self.ping_id)
             self.tracker.process(ping, now=self.t)
 
-    def _evade_if_threatened(self, pos: np.ndarray, goal) -> bool:
-        """A vehicle holding still (stopped short of the leg goal, or at a waypoint for a task)
-        is run over by a moving obstacle unless it moves: when its position is predicted inside
-        a keep-out (less ``evade_margin``) within ``evade_horizon`` s, it flies a checked straight
-        retreat: among 16 headings x (100, 200, 400) m, the segment whose predicted clearance,
-        flying it and then holding at its end for the horizon, is largest (and better than
-        staying). Returns True when a retreat was set."""
-        if not self.sc.safety_stops:
+    def _evade_if_threatened(self, pos: np.ndarray) -> bool:
+        """The hold guard (``auv_path_planner.core.retreat``, as the path planner node runs it):
+        a vehicle holding still (at a waypoint for a task, or stopped short of the leg goal) whose
+        position is predicted within ``evade_margin`` of a keep-out in the next ``evade_horizon``
+        s gets a checked straight retreat, through the state machine (``Evade``). Returns True
+        when a retreat was flown."""
+        from auv_path_planner.core.retreat import plan_retreat, retreat_path
+        if not self.sc.hold_guard:
             return False
-        field = self._field()
-        if not len(field):
+        r = plan_retreat(pos, self.t, self._field(), self.sc.speed, horizon=self.sc.evade_horizon,
+                         margin=self.sc.evade_margin)
+        if r is None:
             return False
-        H, m, v = self.sc.evade_horizon, self.sc.evade_margin, self.sc.speed
-        th = np.arange(0.0, H + 1e-9, 5.0)
-        stay = float(np.min(field.clearance(np.broadcast_to(pos, (th.size, 3)), self.t + th)))
-        if stay >= m:
-            return False
-        best = (stay, None)
-        ang = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
-        for r in (100.0, 200.0, 400.0):
-            for a in ang:
-                q = np.array([pos[0] + r * math.cos(a), pos[1] + r * math.sin(a), pos[2]])
-                u = np.linspace(0.0, 1.0, int(r / 10.0) + 1)[1:]
-                pts = pos + u[:, None] * (q - pos)
-                t_seg = self.t + u * r / v
-                c_seg = float(np.min(field.clearance(pts, t_seg)))
-                c_hold = float(np.min(field.clearance(np.broadcast_to(q, (th.size, 3)), t_seg[-1] + th)))
-                score = min(c_seg, c_hold)
-                if score > best[0]:
-                    best = (score, q)
-            if best[0] >= m:
-                break
-        if best[1] is None:
-            return False
-        self.evasions += 1
-        self.vehicle.set_path([pos, best[1]])
-        return True
+        pts, times = retreat_path(pos, r.target, self.t, self.sc.speed)
+        path = PathInfo(points=pts, times=times, flight_time=float(times[-1] - times[0]),
+                        length=float(np.linalg.norm(r.target - pos)), min_clearance=r.clearance)
+        why = (f"track {r.obstacle_id} predicted {r.stay_clearance:.1f} m from the held position "
+               f"within {self.sc.evade_horizon:.0f} s; retreat clears {r.clearance:.1f} m")
+        out = self.sm.handle(Evade(self.t, path=path, reason=why))
+        for c in out:
+            if isinstance(c, FlyPath):
+                self._fly(c)
+        self.evasions += sum(isinstance(c, FlyPath) for c in out)
+        return bool(out)
 
     def _task(self, cmd: PerformTask) -> list:
         """The vehicle holds at the waypoint for the task: the clock advances in ``dt`` steps,
@@ -617,7 +604,7 @@ class _OfflineDriver:
         while self.t < until - 1e-9:
             if n_obs and leg is not None and self.t >= next_check:
                 next_check = self.t + self.sc.replan_check_interval
-                if self.vehicle.done and self._evade_if_threatened(self.vehicle.position, None):
+                if self.vehicle.done and self._evade_if_threatened(self.vehicle.position):
                     leg["task_evasions"] = leg.get("task_evasions", 0) + 1
             h = min(self.sc.dt, until - self.t)
             st = self.vehicle.step(h)

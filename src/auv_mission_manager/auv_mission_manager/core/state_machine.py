@@ -44,7 +44,7 @@ from .log import MissionLog, PathCallRow, RouteCallRow
 __all__ = [
     "State", "MissionConfig", "RouteInfo", "PathInfo", "MissionStatusInfo", "MissionResultInfo",
     "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
-    "MidLegReplan", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
+    "MidLegReplan", "Evade", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
     "Command", "RequestRoute", "RequestPath", "FlyPath", "PerformTask", "RaiseReplanFlag",
     "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_UNREACHABLE", "ERR_NO_FEASIBLE_ROUTE",
     "ERR_NO_COLLISION_FREE_PATH",
@@ -261,6 +261,17 @@ class MidLegReplan(Event):
 
 
 @dataclass(frozen=True, eq=False)
+class Evade(Event):
+    """The vehicle holds still (a task, a blocked hold, stopped short) and a predicted keep-out
+    comes over it: the path planner's hold guard sends a checked straight retreat
+    (``auv_path_planner.core.retreat``). Flown in FOLLOWING only; the leg, its task clock and
+    departure keep running, and the next path starts where the vehicle is."""
+
+    path: PathInfo = None  # type: ignore[assignment]
+    reason: str = ""
+
+
+@dataclass(frozen=True, eq=False)
 class VehicleStopped(Event):
     """The vehicle stopped short of the active leg goal (it started on its path, then held for
     the driver's stop time farther than the arrival radius from the goal). ``position`` [m]."""
@@ -450,6 +461,7 @@ class MissionStateMachine:
         self._recovering = False
         self._stop_pos: tuple[float, float, float] | None = None
         self.recoveries = 0
+        self.evasions = 0                # hold-guard retreats flown (Evade)
         self._overrun_sum = 0.0          # sum of max(actual - expected, 0) over flown legs [s]
         self._expected_sum = 0.0         # sum of expected times of the flown legs [s]
         self._flight_over_sum = 0.0      # sum of max(flight - expected transit, 0) over flown legs [s]
@@ -582,7 +594,7 @@ class MissionStateMachine:
             handler = {
                 RouteAnswer: self._on_route, PathAnswer: self._on_path, LegArrived: self._on_arrived,
                 TaskCompleted: self._on_task_done, MidLegReplan: self._on_midleg,
-                VehicleStopped: self._on_stopped,
+                Evade: self._on_evade, VehicleStopped: self._on_stopped,
                 BudgetChanged: self._on_budget, Tick: self._on_tick, Cancel: self._on_cancel,
             }.get(type(event))
             if handler is None:
@@ -1049,6 +1061,17 @@ class MissionStateMachine:
         self._log_path_row(eid, a, b, p, planned_flight_time=predicted, midleg=True)
         self._note(f"mid-leg replan of edge {eid}: predicted flight {predicted:.1f} s")
         return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+
+    def _on_evade(self, ev: Evade) -> list[Command]:
+        if self.state != State.FOLLOWING or ev.path is None or self.route is None:
+            self.dropped += 1
+            return []
+        eid = self.route.edge_ids[self.leg]
+        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        self.evasions += 1
+        self._note(f"evasion {self.evasions} on edge {eid}"
+                   f"{' during the task' if self._in_task else ''}: {ev.reason or 'predicted keep-out'}")
+        return [FlyPath(eid, a, b, self._pos(b), ev.path, midleg=True)]
 
     def _on_arrived(self, ev: LegArrived) -> list[Command]:
         if self.state != State.FOLLOWING or self._in_task:

@@ -1,0 +1,108 @@
+"""Hold guard: a vehicle holding still moves out of the way of a predicted keep-out.
+
+A vehicle that holds at a waypoint (performing the edge's task, or waiting out a blocked hold)
+or that stopped short of its leg goal does not move, so the path planner's active-leg check never
+sees it threatened; a moving or drifting obstacle (eq. 11-12) whose predicted keep-out comes over
+it runs it over. Measured in the offline study (seeds 1-10, before this guard): 1194 simulation
+steps inside an obstacle, about 80 % of them while holding for a task.
+
+``plan_retreat(position, now, field, speed, ...)`` predicts the clearance of staying where the
+vehicle is over the next ``horizon`` seconds; when it falls below ``margin`` it searches short
+straight retreats at the same depth (``headings`` directions x ``distances``) and scores each by
+the smallest predicted clearance along the flight and while holding at its end for the horizon.
+The shortest distance ring that has a retreat clearing the margin wins (the best score in it);
+without one, the best score overall if it beats staying. Pure numpy; used by the path planner
+node's hold guard and by the offline driver.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .obstacles import ObstacleField
+
+__all__ = ["Retreat", "plan_retreat", "retreat_path"]
+
+
+@dataclass(frozen=True)
+class Retreat:
+    """A planned retreat. ``target`` [m] is where to go, ``clearance`` [m] its score (the
+    smallest predicted clearance flying there and holding there for the horizon), and
+    ``stay_clearance`` [m] the score of staying put. ``obstacle_id`` is the track whose keep-out
+    threatens the held position."""
+
+    target: np.ndarray
+    clearance: float
+    stay_clearance: float
+    obstacle_id: int
+
+
+def _hold_times(t: float, horizon: float, step: float) -> np.ndarray:
+    return t + np.arange(0.0, horizon + 1e-9, step)
+
+
+def plan_retreat(position: Sequence[float], now: float, field: ObstacleField, speed: float,
+                 horizon: float = 60.0, margin: float = 10.0,
+                 distances: Sequence[float] = (100.0, 200.0, 400.0), headings: int = 16,
+                 step: float = 5.0, spacing: float = 10.0, depth_floor: float = 100.0
+                 ) -> Retreat | None:
+    """The retreat of a vehicle holding at ``position`` [m] at time ``now`` [s], or None.
+
+    Args:
+        field: the obstacles' predicted keep-outs (``ObstacleField.clearance``).
+        speed: vehicle speed [m/s] (> 0) for the passing times of a retreat.
+        horizon: look-ahead [s] of the hold and of the holding at a retreat's end.
+        margin: a held position whose predicted clearance stays at least this [m] needs none.
+        distances, headings: the candidate retreats (same depth, clamped to [0, depth_floor]).
+        step: time step [s] of the hold prediction; spacing: sampling [m] of a retreat's flight.
+
+    Returns:
+        None when staying is clear by ``margin`` over the horizon (or the field is empty), or when
+        no candidate beats staying; else the :class:`Retreat`.
+    """
+    if not (math.isfinite(speed) and speed > 0):
+        raise ValueError(f"speed: must be > 0, got {speed!r}")
+    if not len(field):
+        return None
+    pos = np.asarray(position, dtype=float).reshape(3)
+    th = _hold_times(float(now), float(horizon), float(step))
+    stay_all = field.clearance(np.broadcast_to(pos, (th.size, 3)), th)      # (T, N)
+    stay = float(np.min(stay_all))
+    if stay >= margin:
+        return None
+    threat = int(field.ids[int(np.argmin(np.min(stay_all, axis=0)))])
+    ang = np.linspace(0.0, 2.0 * math.pi, int(headings), endpoint=False)
+    unit = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)   # (H, 3)
+    best_score, best_target = stay, None
+    for r in sorted(float(d) for d in distances):
+        targets = pos + r * unit
+        targets[:, 2] = min(max(pos[2], 0.0), depth_floor)
+        u = np.linspace(0.0, 1.0, max(int(r / spacing), 1) + 1)[1:]           # (S,)
+        pts = pos + u[None, :, None] * (targets - pos)[:, None, :]             # (H, S, 3)
+        t_fly = float(now) + u * r / speed
+        c_fly = np.min(field.clearance(pts, np.broadcast_to(t_fly, pts.shape[:2])), axis=(1, 2))
+        t_hold = _hold_times(t_fly[-1], float(horizon), float(step))
+        hold_pts = np.broadcast_to(targets[:, None, :], (targets.shape[0], t_hold.size, 3))
+        c_hold = np.min(field.clearance(hold_pts, np.broadcast_to(t_hold, hold_pts.shape[:2])), axis=(1, 2))
+        score = np.minimum(c_fly, c_hold)
+        k = int(np.argmax(score))
+        if score[k] > best_score:
+            best_score, best_target = float(score[k]), targets[k].copy()
+        if best_score >= margin:
+            break
+    if best_target is None:
+        return None
+    return Retreat(target=best_target, clearance=best_score, stay_clearance=stay, obstacle_id=threat)
+
+
+def retreat_path(position: Sequence[float], target: Sequence[float], now: float, speed: float,
+                 spacing: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+    """The straight retreat as (points (K, 3) every ``spacing`` m, passing times (K,) [s])."""
+    a = np.asarray(position, dtype=float).reshape(3)
+    b = np.asarray(target, dtype=float).reshape(3)
+    length = float(np.linalg.norm(b - a))
+    u = np.linspace(0.0, 1.0, max(int(math.ceil(length / spacing)), 1) + 1)
+    return a + u[:, None] * (b - a), float(now) + u * length / float(speed)
