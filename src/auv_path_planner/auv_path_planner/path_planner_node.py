@@ -43,7 +43,7 @@ from visualization_msgs.msg import MarkerArray
 from .conversions import (markers_for, point_to_array, result_to_path, result_to_report,
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
-from .core.planner import PathPlannerConfig, PathResult, plan_path
+from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path
 from .core.retreat import plan_retreat, retreat_path
 from .node_main import OffloadingExecutor, run_node
 
@@ -497,6 +497,12 @@ class PathPlannerNode(Node):
                 [int(field.ids[i]) for i in bad[:10]])
             res, field = self._plan(start, leg.goal, now, -1)
             self._last_replan = now
+            adopt, current = adopt_replan(res, np.vstack([start, pts[ts > now]]), now, field, self.cfg.planner)
+            if not adopt:
+                self.get_logger().info(
+                    f"mid-leg replan not collision free (violation {res.violation:.3g}) and no better than "
+                    f"the active leg's rest ({current:.3g}): the active leg is kept")
+                return
             with self._lock:
                 if self._active is leg:
                     self._active = ActiveLeg(goal=leg.goal, points=res.points, times=res.times,

@@ -298,3 +298,22 @@ def test_exit_from_a_young_track_whose_keepout_outgrows_the_vehicle():
     d = np.linalg.norm(res.points - c[:, 0], axis=1)
     assert np.all(d >= np.linalg.norm(a - c[0, 0]) - 1.0 - 1e-6)
     assert np.all(d - 120.0 > 0)          # never into the body itself
+
+
+def test_a_midleg_replan_is_adopted_only_when_valid_or_less_in_conflict():
+    from auv_path_planner.core.planner import PathResult, adopt_replan, evaluate_path
+    f = ObstacleField.from_specs([ObstacleSpec(kind=ObstacleKind.STATIC_KNOWN, position=(1000.0, 0.0, 30.0),
+                                               radius=100.0)])
+    rest = np.stack([np.linspace(0.0, 2000.0, 401), np.zeros(401), np.full(401, 30.0)], axis=1)  # through it
+    cfg = PathPlannerConfig()
+    current = evaluate_path(rest, 0.0, f, cfg)[1]
+    assert current > 0
+
+    def res(valid, violation):
+        return PathResult(points=rest, times=np.linspace(0.0, 1.0, 401), length=2000.0, flight_time=1.0,
+                          violation=violation, valid=valid, min_clearance=-1.0, cost=0.0, planning_time=0.0)
+    assert adopt_replan(res(True, 0.0), rest, 0.0, f, cfg)[0]
+    ok, cur = adopt_replan(res(False, 0.5 * current), rest, 0.0, f, cfg)
+    assert ok and cur == pytest.approx(current)
+    assert not adopt_replan(res(False, 2.0 * current), rest, 0.0, f, cfg)[0]
+    assert not adopt_replan(res(False, current), rest, 0.0, f, cfg)[0]

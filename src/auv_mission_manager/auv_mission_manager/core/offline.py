@@ -351,7 +351,6 @@ class _OfflineDriver:
         self.finished = False
         self._last_midleg = -math.inf
         self.holds = 0                 # mid-leg stops in front of a predicted keep-out
-        self.evasions = 0              # retreats of a holding vehicle from an approaching keep-out
 
     # ---------------------------------------------------------------- world
     ID_STRIDE = 1_000_000    # evaluation/estimator key of an obstacle: edge * ID_STRIDE + its id in the leg world
@@ -589,7 +588,6 @@ class _OfflineDriver:
         for c in out:
             if isinstance(c, FlyPath):
                 self._fly(c)
-        self.evasions += sum(isinstance(c, FlyPath) for c in out)
         return bool(out)
 
     def _task(self, cmd: PerformTask) -> list:
@@ -651,10 +649,9 @@ class _OfflineDriver:
         if not self.sc.safety_stops:
             if res is None:
                 return None
-            # earlier behaviour: fly the new path when it is less in conflict than the active one
-            from auv_path_planner.core.planner import evaluate_path
-            cur_viol = evaluate_path(samples, self.t, field, self.path_cfg)[1]
-            if float(res.violation) >= float(cur_viol):
+            # fly the new path only when it is less in conflict than the active one (as the node)
+            from auv_path_planner.core.planner import adopt_replan
+            if not adopt_replan(res, samples, self.t, field, self.path_cfg)[0]:
                 return None
             return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
         # no collision-free replan: never fly into a predicted keep-out (the cause of the
@@ -689,7 +686,7 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
         wall_time=time.perf_counter() - wall0,
         min_clearance=min([drv.min_clear] + [float(lg["min_clearance"]) for lg in drv.legs]),
         collision_steps=int(sum(int(lg["collision_steps"]) for lg in drv.legs)), visited_edges=list(sm.visited_edges),
-        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=drv.evasions)
+        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions)
 
 
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],

@@ -25,7 +25,8 @@ from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_cor
 from .cost import CostModel
 from .obstacles import ObstacleField
 
-__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "validate_request", "exit_field"]
+__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "validate_request",
+           "exit_field"]
 
 
 @dataclass(frozen=True)
@@ -265,6 +266,20 @@ def evaluate_path(points: np.ndarray, departure_time: float, field: ObstacleFiel
     r = cm.evaluate(np.asarray(points, dtype=float)[None], exact=True)
     return (float(r.cost[0]), float(r.violation[0]), float(r.flight_time[0]), float(r.length[0]),
             float(r.min_clearance[0]))
+
+
+def adopt_replan(res: "PathResult", rest: np.ndarray, now: float, field: ObstacleField,
+                 config: PathPlannerConfig) -> tuple[bool, float]:
+    """Whether a mid-leg replan replaces the active path, and the active path's violation.
+
+    ``rest`` (K, 3) is the rest of the active path from the vehicle's position, flown from
+    ``now``. A collision-free replan is adopted; one that is not only when its violation is below
+    the rest's (a replan from inside the trouble can be worse than staying on course). Both the
+    path planner node and the offline driver decide with this."""
+    if res.valid:
+        return True, math.nan
+    current = evaluate_path(np.asarray(rest, dtype=float), now, field, config)[1]
+    return float(res.violation) < float(current), float(current)
 
 
 def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: float,
