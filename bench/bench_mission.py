@@ -199,7 +199,7 @@ def main(argv=None) -> int:
           f"{np.mean([r['cpu_route'] + r['cpu_path'] for r in rows]):14.2f} {'paper ~380 s':>26}")
     print(f"{'missions with a true collision (ground truth)':<58} {sum(r['collision_steps'] > 0 for r in rows):14d} {'0':>26}")
     print(f"{'  true-collision steps, all missions':<58} {sum(r['collision_steps'] for r in rows):14d} {'0':>26}")
-    print(f"{'mean holds / evasions per mission (offline safety stops)':<58} "
+    print(f"{'mean mid-leg holds (safety stops) / hold-guard evasions':<58} "
           f"{format(np.mean([r.get('holds', 0) for r in rows]), '.1f') + ' / ' + format(np.mean([r.get('evasions', 0) for r in rows]), '.1f'):>14}")
     print(f"{'CPU of the study [s] (process_time) / load average':<58} "
           f"{format(time.process_time(), '.0f') + ' / ' + format(__import__('os').getloadavg()[0], '.1f'):>14}")

@@ -537,3 +537,25 @@ def test_evasion_is_flown_while_following_and_the_task_clock_keeps_running(graph
     assert m.log.paths[0].flight_time == pytest.approx(100.0)
     m.handle(Cancel(200.0))
     assert m.handle(Evade(201.0, path=retreat)) == [] and m.evasions == 1      # terminal: dropped
+
+
+def test_a_task_is_skipped_when_the_way_home_scaled_by_the_measured_overrun_does_not_fit(graph):
+    """The task-fit check at an arrival counts the way home as the other on-time checks do: its
+    nominal time x (1 + the measured transit overrun, here the 2 % prior: 1.9 %). Leg 3-4 flew
+    2.5x: at WP 4 with 121 s left, the 20 s task + 100 s home nominal would fit, + 1.9 s not."""
+    cfg = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1000.0, divert_margin=0.0,
+                        route_reserve_fraction=0.02, reserve_prior_time=3600.0)
+    m = MissionStateMachine(graph, cfg)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 581.0)), RequestRoute)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 2, 3, 4, 5], [12, 23, 34, 45]))),
+            RequestPath)
+    cmds, t = fly_leg(m, p, 0.0, 100.0)                       # 1-2 on time + 10 s task: t = 110
+    p = one(cmds, RequestPath)
+    cmds, t = fly_leg(m, p, t, 100.0)                         # 2-3 on time: t = 210
+    p = one(cmds, RequestPath)
+    assert m.transit_overrun_fraction() == pytest.approx(0.02 * 3600.0 / (3600.0 + 200.0))
+    one(m.handle(PathAnswer(t, p.request_id, 0, path=straight(p))), FlyPath)
+    cmds = m.handle(LegArrived(t + 250.0, flight_time=250.0))   # at WP 4 with 121 s left
+    assert not [c for c in cmds if isinstance(c, PerformTask)]
+    assert any("task on edge 34 (20.0 s) skipped: remaining 121.0 s" in line for line in m.trace)
+    assert 34 not in m.result().tasks_done

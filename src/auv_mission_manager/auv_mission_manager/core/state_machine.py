@@ -1090,12 +1090,13 @@ class MissionStateMachine:
         if not self.diverting and self.graph.has_task[k]:
             d = float(self.graph.duration[k])
             b = self.route.node_ids[self.leg + 1]
-            onward = 0.0 if b == self.target_id else self._fastest(b)[0]
+            # the way home as the other on-time checks count it: scaled by the measured transit overrun
+            onward = 0.0 if b == self.target_id else self._home_estimate(self._fastest(b)[0])
             margin = 0.0 if b == self.target_id else self.config.divert_margin
             if not dec.route_fits(d + onward, self.remaining, margin):
                 # on-time termination first: a task that would leave no time to get home is skipped
                 self._note(f"task on edge {eid} ({d:.1f} s) skipped: remaining {self.remaining:.1f} s, "
-                           f"fastest onward {onward:.1f} s")
+                           f"fastest onward {onward:.1f} s (measured overrun included)")
                 return self._leg_done(0.0)
             self._task_performed = True
             if d <= 0:
