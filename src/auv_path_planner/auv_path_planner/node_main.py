@@ -170,6 +170,12 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             spinner.add_node(node)
             try:
                 spinner.spin()
+            except Exception:
+                # SIGINT/SIGTERM shut the context down while a message was being taken: rclpy then
+                # raises from the subscription handle (seen once in obstacle_estimator: "Unable to
+                # convert call argument '0' to Python object"); that is the shutdown, not a failure
+                if node.context.ok():
+                    raise
             finally:
                 spinner.shutdown()
         else:
