@@ -754,10 +754,15 @@ class MissionStateMachine:
         self.path_call_no = 0
         return self._next_leg()
 
+    def _leg_ids(self) -> tuple[int, int, int]:
+        """(edge id, from waypoint, to waypoint) of the current leg of the route."""
+        assert self.route is not None
+        r, k = self.route, self.leg
+        return r.edge_ids[k], r.node_ids[k], r.node_ids[k + 1]
+
     def _next_leg(self) -> list[Command]:
         assert self.route is not None
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         self._attempt = 0
         return self._request_path(eid, a, b)
 
@@ -790,8 +795,7 @@ class MissionStateMachine:
                 or len(pos) != 3 or not all(math.isfinite(v) for v in pos):
             self.dropped += 1
             return []
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         self._recovering = True
         self._stop_pos = pos
         self._attempt = 0
@@ -874,8 +878,7 @@ class MissionStateMachine:
 
     def _on_recovery_path(self, ev: PathAnswer) -> list[Command]:
         assert self.route is not None
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         p = ev.path
         usable = self._path_usable(ev)
         if p is not None:
@@ -991,8 +994,7 @@ class MissionStateMachine:
         assert self.route is not None
         if self._recovering:
             return self._on_recovery_path(ev)
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         p = ev.path
         usable = self._path_usable(ev)
         if p is not None:
@@ -1053,8 +1055,7 @@ class MissionStateMachine:
             return []
         assert self.route is not None
         p = ev.path
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         self.path_calls += 1
         self.path_call_no += 1
         predicted = (self.now - self._departure) + float(p.flight_time)
@@ -1066,8 +1067,7 @@ class MissionStateMachine:
         if self.state != State.FOLLOWING or ev.path is None or self.route is None:
             self.dropped += 1
             return []
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         self.evasions += 1
         self._note(f"evasion {self.evasions} on edge {eid}"
                    f"{' during the task' if self._in_task else ''}: {ev.reason or 'predicted keep-out'}")
@@ -1163,8 +1163,7 @@ class MissionStateMachine:
 
     def _leg_done(self, task_time: float) -> list[Command]:
         assert self.route is not None
-        eid = self.route.edge_ids[self.leg]
-        a, b = self.route.node_ids[self.leg], self.route.node_ids[self.leg + 1]
+        eid, a, b = self._leg_ids()
         k = self._edge(eid)
         performed = self._task_performed
         actual = dec.leg_actual_time(self._flight, task_time)

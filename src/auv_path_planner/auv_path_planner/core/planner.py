@@ -268,7 +268,7 @@ def evaluate_path(points: np.ndarray, departure_time: float, field: ObstacleFiel
             float(r.min_clearance[0]))
 
 
-def adopt_replan(res: "PathResult", rest: np.ndarray, now: float, field: ObstacleField,
+def adopt_replan(res: PathResult, rest: np.ndarray, now: float, field: ObstacleField,
                  config: PathPlannerConfig) -> tuple[bool, float]:
     """Whether a mid-leg replan replaces the active path, and the active path's violation.
 
