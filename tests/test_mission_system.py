@@ -125,7 +125,8 @@ class MissionGraph:
 def _route_time_of(mg: "MissionGraph", node_ids: tuple) -> float:
     """The time of an adopted route: the planner's route_time when the route came from
     plan_route (published on /route), else (the manager's own direct way to the destination, its
-    on-time-termination divert, which skips tasks) the transit time of its edges."""
+    on-time-termination divert, timed as transit: a task on it is added on arrival only when it
+    fits) the transit time of its edges."""
     times = [r.route_time for _, r in mg.seen.routes if tuple(r.node_ids) == node_ids]
     if times:
         return times[-1]

@@ -202,6 +202,37 @@ def test_route_errors_fall_back_to_direct_route(graph, code):
     assert m.diverting and m.log.routes[0].error_code == code
 
 
+def _divert_at_3(graph):
+    """Route 1-2-3-5, leg 2-3 overruns (150 s vs 100), the route planner answers "no feasible
+    route": the direct way home from 3 is 3-5, an edge with a 5 s task. Returns (m, path
+    request of 3-5, t)."""
+    m, p = start_mission(graph)
+    cmds, t = fly_leg(m, p, 0.0, 100.0)               # 1-2 + 10 s task: t = 110
+    cmds, t = fly_leg(m, one(cmds, RequestPath), t, 150.0)
+    req = one(cmds, RequestRoute)
+    cmds = m.handle(RouteAnswer(t, req.request_id, sm.ERR_NO_FEASIBLE_ROUTE, message="no route fits"))
+    p = one(cmds, RequestPath)
+    assert m.diverting and p.edge_id == 35 and p.expected_time == pytest.approx(100.0)
+    return m, p, t
+
+
+def test_a_direct_route_home_does_the_tasks_that_still_fit(graph):
+    m, p, t = _divert_at_3(graph)
+    cmds, t = fly_leg(m, p, t, 100.0)                 # at 5 with 40 s left: the 5 s task fits
+    assert m.state == State.DONE and one(cmds, Finish).success
+    assert m.result().tasks_done == (12, 35)
+    assert m.result().remaining_time == pytest.approx(35.0)
+    # the leg's expected time counts the task done on it: no overrun of the direct leg
+    assert m.log.paths[-1].actual_time == pytest.approx(105.0) and not m.log.paths[-1].replan_flag
+    # ... and skips the ones that do not: 3 s left at the destination
+    m, p, t = _divert_at_3(graph)
+    m.handle(PathAnswer(t, p.request_id, 0, path=straight(p)))
+    cmds = m.handle(LegArrived(t + 137.0, flight_time=137.0))
+    assert not [c for c in cmds if isinstance(c, PerformTask)]
+    assert one(cmds, Finish).success and m.result().tasks_done == (12,)
+    assert m.result().remaining_time == pytest.approx(3.0)
+
+
 def test_invalid_goals_fail_with_reason(graph):
     m = MissionStateMachine(graph, CFG)
     assert "unknown start" in m.validate_goal(99, 5, 100.0)

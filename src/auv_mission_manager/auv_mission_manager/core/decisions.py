@@ -168,7 +168,7 @@ def fastest_route_nodes(
         excluded_edges: edge ids that may not be used.
         overrides: {edge_id: measured time [s]} replacing the nominal time (flight + task).
             With ``transit_only`` the override's task share is removed (time - delta, >= d/v).
-        transit_only: True -> edge time = d/v (go directly, tasks skipped: the divert case);
+        transit_only: True -> edge time = d/v (go directly, tasks not counted: the divert case);
             False -> d/v + delta (eq. 4).
 
     Returns:

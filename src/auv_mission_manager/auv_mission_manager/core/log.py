@@ -79,7 +79,7 @@ class PathCallRow:
         replan_flag: the leg overran and a new route was requested.
         midleg: this row is a mid-leg replan (path planner replanned during the leg).
         valid: the planner's path was collision free.
-        divert: the leg was flown as part of a direct return (tasks skipped).
+        divert: the leg was flown as part of a direct return (its task done only if it fit).
     """
 
     route_id: int

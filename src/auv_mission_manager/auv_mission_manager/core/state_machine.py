@@ -16,7 +16,7 @@ States (values equal ``auv_interfaces/msg/MissionStatus`` ``STATE_*``)::
         rest of route no longer fits           -> REPLANNING (RaiseReplanFlag + RequestRoute)
         otherwise                              -> PLANNING_PATH (next leg)
     whenever a new route is needed: fastest way unreachable / over remaining -> FAILED;
-        must_divert (no room for tasks)        -> direct route (fastest, tasks skipped), no planner call
+        must_divert (no room for tasks)        -> direct route (fastest; tasks only if they fit), no planner call
     REPLANNING --RouteAnswer ok--> PLANNING_PATH
     RouteAnswer error / timeout / infeasible / over remaining -> direct route (or FAILED)
     PathAnswer error or no collision-free path (after retries) -> edge blocked -> new route
@@ -1087,7 +1087,8 @@ class MissionStateMachine:
         eid = self.route.edge_ids[self.leg]
         k = self._edge(eid)
         self._task_performed = False
-        if not self.diverting and self.graph.has_task[k]:
+        if self.graph.has_task[k]:
+            # on a direct route home too, a task on the edge flown is done when it still fits
             d = float(self.graph.duration[k])
             b = self.route.node_ids[self.leg + 1]
             # the way home as the other on-time checks count it: scaled by the measured transit overrun
@@ -1168,6 +1169,8 @@ class MissionStateMachine:
         performed = self._task_performed
         actual = dec.leg_actual_time(self._flight, task_time)
         expected = float(self.route.leg_times[self.leg])
+        if self.diverting and performed:
+            expected += task_time   # a direct leg's time is its transit; the task was chosen on arrival
         self.visited_edges.append(eid)
         self.visited_nodes.append(b)
         self._blocked_here = []
