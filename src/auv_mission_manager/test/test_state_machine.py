@@ -92,7 +92,7 @@ def start_mission(graph, budget=400.0, cfg=CFG):
 
 
 def test_overrun_raises_flag_and_requests_route_from_current_waypoint(graph):
-    m, p = start_mission(graph)
+    m, p = start_mission(graph, budget=500.0)
     cmds, t = fly_leg(m, p, 0.0, 150.0)            # actual 150 + 10 task = 160 > 110 expected
     flag = one(cmds, RaiseReplanFlag)
     req = one(cmds, RequestRoute)
@@ -103,7 +103,7 @@ def test_overrun_raises_flag_and_requests_route_from_current_waypoint(graph):
     assert req.start_id == 2 and req.target_id == 5
     # the detour reserve follows the measured overrun ratio (prior fraction 0): 50 s over 110 s
     frac = 50.0 / (CFG.reserve_prior_time + 110.0)
-    assert req.available_time == pytest.approx((400.0 - 160.0) * (1.0 - frac))
+    assert req.available_time == pytest.approx((500.0 - 160.0) * (1.0 - frac))
     assert req.excluded_edge_ids == (12, 21)          # flown edge + every edge into a visited WP
     ov = dict(zip(req.override_edge_ids, req.override_edge_times))
     assert ov[12] == pytest.approx(160.0)           # measured flight + task duration
@@ -294,7 +294,7 @@ def test_tick_budget_exhausted_and_leg_timeout(graph):
 
 
 def test_midleg_replan_is_flown_and_logged(graph):
-    m, p = start_mission(graph)
+    m, p = start_mission(graph, budget=500.0)
     m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
     newp = straight(p, flight=80.0)
     cmds = m.handle(MidLegReplan(40.0, path=newp))
@@ -570,13 +570,16 @@ def test_evasion_is_flown_while_following_and_the_task_clock_keeps_running(graph
     assert m.handle(Evade(201.0, path=retreat)) == [] and m.evasions == 1      # terminal: dropped
 
 
+_CFG_PRIOR = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1000.0, divert_margin=0.0,
+                           route_reserve_fraction=0.02, reserve_prior_time=3600.0)
+
+
 def test_a_task_is_skipped_when_the_way_home_scaled_by_the_measured_overrun_does_not_fit(graph):
     """The task-fit check at an arrival counts the way home as the other on-time checks do: its
-    nominal time x (1 + the measured transit overrun, here the 2 % prior: 1.9 %). Leg 3-4 flew
-    2.5x: at WP 4 with 121 s left, the 20 s task + 100 s home nominal would fit, + 1.9 s not."""
-    cfg = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1000.0, divert_margin=0.0,
-                        route_reserve_fraction=0.02, reserve_prior_time=3600.0)
-    m = MissionStateMachine(graph, cfg)
+    nominal time x (1 + the measured transit overrun, here the 2 % prior: 1.9 %). All legs on
+    time, the budget cut by 150 s during leg 3-4: at WP 4 with 121 s left, the 20 s task + 100 s
+    home nominal would fit, + 1.9 s not."""
+    m = MissionStateMachine(graph, _CFG_PRIOR)
     req = one(m.handle(GoalReceived(0.0, 1, 5, 581.0)), RequestRoute)
     p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 2, 3, 4, 5], [12, 23, 34, 45]))),
             RequestPath)
@@ -586,7 +589,32 @@ def test_a_task_is_skipped_when_the_way_home_scaled_by_the_measured_overrun_does
     p = one(cmds, RequestPath)
     assert m.transit_overrun_fraction() == pytest.approx(0.02 * 3600.0 / (3600.0 + 200.0))
     one(m.handle(PathAnswer(t, p.request_id, 0, path=straight(p))), FlyPath)
-    cmds = m.handle(LegArrived(t + 250.0, flight_time=250.0))   # at WP 4 with 121 s left
+    m.handle(BudgetChanged(t + 50.0, budget=431.0))
+    cmds = m.handle(LegArrived(t + 100.0, flight_time=100.0))   # at WP 4 with 121 s left
     assert not [c for c in cmds if isinstance(c, PerformTask)]
     assert any("task on edge 34 (20.0 s) skipped: remaining 121.0 s" in line for line in m.trace)
     assert 34 not in m.result().tasks_done
+
+
+def test_a_task_is_skipped_when_the_way_home_at_the_overrun_of_the_leg_just_flown_does_not_fit(graph):
+    """The way home leaves from where the leg ended, among the obstacles that leg met: when that
+    leg's transit overran by more than the mission's ratio, the task check counts the way home at
+    the leg's ratio (offline seed 35 did a 124.5 s task at WP 21 after 9-21 flew 1.6x, then 21-40
+    flew 1.4x and the budget ran out). Leg 1-2 flies 150 s instead of 100 (ratio 0.5): at WP 2 with
+    250 s left, the 10 s task + 200 s home (x 1.019 at the mission's ratio) + 30 s margin would
+    fit; at 1.5 x 200 s it does not. A leg on time leaves the check as it was."""
+    m = MissionStateMachine(graph, replace(_CFG_PRIOR, divert_margin=30.0))
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 2, 3, 5], [12, 23, 35]))),
+            RequestPath)
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    cmds = m.handle(LegArrived(150.0, flight_time=150.0))
+    assert not [c for c in cmds if isinstance(c, PerformTask)]
+    assert any("task on edge 12 (10.0 s) skipped: remaining 250.0 s, fastest onward 300.0 s" in line
+               for line in m.trace)
+    m = MissionStateMachine(graph, replace(_CFG_PRIOR, divert_margin=30.0))
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=route(graph, [1, 2, 3, 5], [12, 23, 35]))),
+            RequestPath)
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    one(m.handle(LegArrived(100.0, flight_time=100.0)), PerformTask)     # 10 + 203.8 + 30 <= 300

@@ -828,13 +828,13 @@ class MissionStateMachine:
             return None
         return nxt
 
-    def _home_estimate(self, fastest: float) -> float:
+    def _home_estimate(self, fastest: float, floor: float = 0.0) -> float:
         """The fastest way home [s] as the on-time termination checks count it: its nominal time
         scaled by the transit overrun ratio measured in this mission
         (``transit_overrun_fraction``), since its legs are flown around the same obstacles as the
         legs so far (a direct run planned at nominal time that then overran was how a mission
         exhausted its budget)."""
-        return fastest * (1.0 + self.transit_overrun_fraction())
+        return fastest * (1.0 + max(self.transit_overrun_fraction(), floor))
 
     def _log_path_row(self, eid: int, a: int, b: int, p: PathInfo | None = None, **fields) -> None:
         """Append the Table 2 B row of a path call for edge ``eid`` (``a`` -> ``b``) of the current
@@ -1092,7 +1092,11 @@ class MissionStateMachine:
             d = float(self.graph.duration[k])
             b = self.route.node_ids[self.leg + 1]
             # the way home as the other on-time checks count it: scaled by the measured transit overrun
-            onward = 0.0 if b == self.target_id else self._home_estimate(self._fastest(b)[0])
+            # the way home leaves from where this leg ended, among the obstacles it just met: its
+            # transit overrun counts when it exceeds the mission's ratio
+            transit = float(self.route.leg_times[self.leg]) - (0.0 if self.diverting else d)
+            leg_ratio = max(flight - transit, 0.0) / transit if transit > 0 else 0.0
+            onward = 0.0 if b == self.target_id else self._home_estimate(self._fastest(b)[0], leg_ratio)
             margin = 0.0 if b == self.target_id else self.config.divert_margin
             if not dec.route_fits(d + onward, self.remaining, margin):
                 # on-time termination first: a task that would leave no time to get home is skipped
