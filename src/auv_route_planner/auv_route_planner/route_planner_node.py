@@ -248,7 +248,13 @@ def main(args=None) -> None:
             raise SystemExit(2) from None
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        try:
+            executor.spin()
+        except Exception:
+            # SIGINT/SIGTERM shut the context down while a request was being taken: rclpy then
+            # raises from the handle; that is the shutdown (as in node_main.run_node)
+            if node.context.ok():
+                raise
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -833,7 +833,8 @@ class MissionStateMachine:
         scaled by the transit overrun ratio measured in this mission
         (``transit_overrun_fraction``), since its legs are flown around the same obstacles as the
         legs so far (a direct run planned at nominal time that then overran was how a mission
-        exhausted its budget)."""
+        exhausted its budget); ``floor``: a smallest ratio to use instead (the task check passes
+        the overrun of the leg just flown)."""
         return fastest * (1.0 + max(self.transit_overrun_fraction(), floor))
 
     def _log_path_row(self, eid: int, a: int, b: int, p: PathInfo | None = None, **fields) -> None:
@@ -1091,9 +1092,8 @@ class MissionStateMachine:
             # on a direct route home too, a task on the edge flown is done when it still fits
             d = float(self.graph.duration[k])
             b = self.route.node_ids[self.leg + 1]
-            # the way home as the other on-time checks count it: scaled by the measured transit overrun
-            # the way home leaves from where this leg ended, among the obstacles it just met: its
-            # transit overrun counts when it exceeds the mission's ratio
+            # the way home as the other on-time checks count it (scaled by the measured transit
+            # overrun), and at least at this leg's overrun: it leaves among the obstacles this leg met
             transit = float(self.route.leg_times[self.leg]) - (0.0 if self.diverting else d)
             leg_ratio = max(flight - transit, 0.0) / transit if transit > 0 else 0.0
             onward = 0.0 if b == self.target_id else self._home_estimate(self._fastest(b)[0], leg_ratio)
