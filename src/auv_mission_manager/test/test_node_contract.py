@@ -221,3 +221,17 @@ def test_a_hold_guard_retreat_is_flown_during_the_task(ros):
     log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]
     assert row["task_time"] == pytest.approx(TASK_35, abs=1e-6)
+
+
+def test_every_mission_config_field_is_a_node_parameter():
+    """The node builds its MissionConfig from parameters of the same names (and the main job sets
+    the scenario's MISSION_PARAMETERS by those names): a field without a parameter would be
+    stuck at its default in the node graph while the offline mode could change it."""
+    from dataclasses import fields
+
+    from auv_mission_manager.core.offline import MISSION_PARAMETERS
+    from auv_mission_manager.core.state_machine import MissionConfig
+    from auv_mission_manager.mission_manager_node import _PARAMS
+    declared = {p[0] for p in _PARAMS}
+    assert {f.name for f in fields(MissionConfig)} <= declared
+    assert set(MISSION_PARAMETERS) <= {f.name for f in fields(MissionConfig)}
