@@ -618,3 +618,32 @@ def test_a_task_is_skipped_when_the_way_home_at_the_overrun_of_the_leg_just_flow
             RequestPath)
     one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
     one(m.handle(LegArrived(100.0, flight_time=100.0)), PerformTask)     # 10 + 203.8 + 30 <= 300
+
+
+def test_the_only_edge_home_in_time_is_waited_for_then_flown_not_blocked():
+    """A path that cuts a keep-out on the only edge that gets the vehicle home in time: blocking
+    the edge would be a sure failure (offline: "cannot reach destination 40 within the budget:
+    fastest 942.8 s > remaining 884.4 s" right after 12-40's path came back with 17.5 m of
+    violation). The vehicle holds while the hold still fits, then flies the least-violation path.
+    Graph: 1 -> 5 directly 100 m, or 1 -> 2 -> 5 in 400 m; budget 240 s."""
+    from auv_route_planner.core.graph import WaypointGraph
+    g = WaypointGraph.build([1, 2, 5], [(0, 0, 10), (100, 100, 10), (100, 0, 10)], [15, 12, 25],
+                            [1, 1, 2], [5, 2, 5], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    m = MissionStateMachine(g, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 240.0)), RequestRoute)
+    direct = RouteInfo((1, 5), (15,), (100.0,), 100.0)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=direct)), RequestPath)
+    p = one(m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 20.0))), RequestPath)
+    cmds = m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 20.0)))
+    hold = one(cmds, PerformTask)                       # 100 + 60 hold + 30 margin <= 240: hold
+    assert 15 not in m.blocked_edges and hold.duration == pytest.approx(CFG.blocked_hold_time)
+    assert "edge 15 is the only way home in time" in m.trace[-1]
+    req = one(m.handle(TaskCompleted(hold.until)), RequestRoute)
+    p = one(m.handle(RouteAnswer(60.0, req.request_id, 0, route=direct)), RequestPath)
+    p = one(m.handle(PathAnswer(60.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 20.0))), RequestPath)
+    cmds = m.handle(PathAnswer(60.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 20.0)))
+    fly = one(cmds, FlyPath)                            # 180 s left: no second hold; escape
+    assert fly.edge_id == 15 and 15 not in m.blocked_edges and m.state == State.FOLLOWING
+    assert any("escape: flying edge 15 with violation 20.0 m" in line for line in m.trace)
+    # (an edge with another way home in time is still blocked:
+    # test_blocked_edge_after_path_retries_replans_without_it)

@@ -1017,6 +1017,14 @@ class MissionStateMachine:
                 if hold is not None:
                     return hold
                 return self._fail(f"no usable path for {self._path_failures} consecutive legs (last: edge {eid}: {why})")
+        if not usable and not escape and self._only_way_home(eid, a):
+            # blocking this edge would leave no way home within the remaining time (a sure
+            # failure): wait here for the keep-out to move on, then fly the least-violation path
+            hold = self._try_hold(eid, a, why, cause=f"edge {eid} is the only way home in time")
+            if hold is not None:
+                return hold
+            escape = (p is not None and math.isfinite(p.flight_time) and math.isfinite(p.violation)
+                      and p.violation <= self.config.escape_violation)
         if not usable and escape:
             # every way out of this waypoint cuts a predicted keep-out (typically the vehicle waits
             # inside the k-sigma margin of a track): fly the least-violation path rather than stop
@@ -1120,7 +1128,13 @@ class MissionStateMachine:
             return self._hold_done()
         return self._leg_done(max(self.now - self._arrival, 0.0))
 
-    def _try_hold(self, eid: int, a: int, why: str) -> list[Command] | None:
+    def _only_way_home(self, eid: int, a: int) -> bool:
+        """True when edge ``eid`` out of waypoint ``a`` is the only way to the destination within
+        the remaining time: without it the fastest way (nominal transit) is longer than what is
+        left, or there is none."""
+        return self.current == a and not self._fastest(a, extra_excl=[eid])[0] <= self.remaining
+
+    def _try_hold(self, eid: int, a: int, why: str, cause: str = "") -> list[Command] | None:
         """No usable path out of waypoint ``a`` for ``max_path_failures`` legs: hold there for
         ``blocked_hold_time`` (the obstacle may move on, its track settle), release the edges
         blocked here and ask for a new route afterwards. None when no hold is allowed (the caller
@@ -1143,9 +1157,9 @@ class MissionStateMachine:
         self._in_task = True
         self._hold_start = self.now
         self.state = State.FOLLOWING
+        cause = cause or f"no usable path for {self.config.max_path_failures} legs"
         self._note(f"hold {self._holds_here}/{self.config.blocked_holds} at waypoint {a} for {hold:.1f} s: "
-                   f"no usable path for {self.config.max_path_failures} legs (last: edge {eid}: {why}); "
-                   f"released blocked edges {released}")
+                   f"{cause} (last: edge {eid}: {why}); released blocked edges {released}")
         return [PerformTask(eid, hold, self.now + hold)]
 
     def _hold_done(self) -> list[Command]:
