@@ -1017,9 +1017,11 @@ class MissionStateMachine:
                 if hold is not None:
                     return hold
                 return self._fail(f"no usable path for {self._path_failures} consecutive legs (last: edge {eid}: {why})")
-        if not usable and not escape and self._only_way_home(eid, a):
-            # blocking this edge would leave no way home within the remaining time (a sure
-            # failure): wait here for the keep-out to move on, then fly the least-violation path
+        if not usable and not escape and p is not None and math.isfinite(p.violation) \
+                and self._only_way_home(eid, a):
+            # a path that cuts a keep-out, and blocking this edge would leave no way home within
+            # the remaining time (a sure failure): wait here for the keep-out to move on, then fly
+            # the least-violation path (an error or a malformed answer is blocked as before)
             hold = self._try_hold(eid, a, why, cause=f"edge {eid} is the only way home in time")
             if hold is not None:
                 return hold
