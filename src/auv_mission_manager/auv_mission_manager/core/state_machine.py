@@ -1025,8 +1025,7 @@ class MissionStateMachine:
             hold = self._try_hold(eid, a, why, cause=f"edge {eid} is the only way home in time")
             if hold is not None:
                 return hold
-            escape = (p is not None and math.isfinite(p.flight_time) and math.isfinite(p.violation)
-                      and p.violation <= self.config.escape_violation)
+            escape = math.isfinite(p.flight_time) and p.violation <= self.config.escape_violation
         if not usable and escape:
             # every way out of this waypoint cuts a predicted keep-out (typically the vehicle waits
             # inside the k-sigma margin of a track): fly the least-violation path rather than stop
