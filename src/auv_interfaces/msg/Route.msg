@@ -6,8 +6,10 @@ uint32 route_id                    # increments with every route the planner ret
 uint32[] node_ids                  # visited node ids, start first, target last
 uint32[] edge_ids                  # traversed edge ids; len(edge_ids) == len(node_ids) - 1
 geometry_msgs/Point[] points       # node positions [m], one per node id
-float64[] leg_times                # expected time of each edge [s]: d / v + task duration (or override)
-Task[] tasks                       # tasks on the traversed edges, in route order
+float64[] leg_times                # expected time of each edge [s]: d / v + task duration (or override),
+                                   # without the duration when the route does not do the edge's task
+Task[] tasks                       # tasks the route does, in route order (all tasks on its edges
+                                   # unless the request made tasks optional)
 float64 route_time                 # sum of leg_times [s]
 float64 priority                   # sum of task priorities collected [dimensionless]
 float64 available_time             # budget the route was planned against [s]

@@ -3,7 +3,7 @@
 ``plan_route --graph FILE --start ID --target ID --budget SECONDS [--speed M_S]
 [--solver bbo|exact|auto] [--objective priority|paper] [--method improved|strong|paper] [--seed N]
 [--population N] [--iterations N] [--keep-rate R] [--mutation M] [--exclude-edges ID,ID]
-[--override-edges ID:SEC,ID:SEC] [--time-limit S] [--json]``
+[--override-edges ID:SEC,ID:SEC] [--optional-tasks] [--time-limit S] [--json]``
 
 Exit codes: 0 a valid route; 1 no route (unreachable / no feasible route; the JSON says why);
 2 bad arguments (one-line error on stderr, in terms of the options: bad option, unreadable /
@@ -140,6 +140,8 @@ def _plan_parser() -> _Parser:
     p.add_argument("--mutation", type=_float, default=0.8, help="maximum mutation rate")
     p.add_argument("--exclude-edges", default="", help="comma-separated edge ids not to use")
     p.add_argument("--override-edges", default="", help="measured edge times: ID:SEC,ID:SEC")
+    p.add_argument("--optional-tasks", action="store_true",
+                   help="the route may fly an edge without doing its task (default: every edge flown does it)")
     p.add_argument("--time-limit", type=_float, default=10.0, help="solver wall-time limit [s]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
@@ -188,7 +190,7 @@ def plan_route_main(argv: list[str] | None = None) -> int:
         if unknown:
             return _one_line_error(prog, f"{opt}: no edge {unknown[0]} in {a.graph} "
                                          f"(the graph has {graph.n_edges} edges)")
-    req = RouteRequest(a.start, a.target, a.budget, a.speed, tuple(excluded), overrides)
+    req = RouteRequest(a.start, a.target, a.budget, a.speed, tuple(excluded), overrides, a.optional_tasks)
     with _stdout_to_devnull():
         res = plan_route(graph, req, cfg, np.random.default_rng(a.seed))
     if res.status in (RouteStatus.INVALID_REQUEST, RouteStatus.UNKNOWN_NODE, RouteStatus.UNKNOWN_EDGE):

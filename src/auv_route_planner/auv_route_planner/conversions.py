@@ -49,7 +49,8 @@ def request_from_msg(msg, speed: float):
     req = RouteRequest(start=int(msg.start_id), target=int(msg.target_id),
                        available_time=float(msg.available_time), speed=speed,
                        excluded_edge_ids=tuple(int(e) for e in msg.excluded_edge_ids),
-                       edge_time_overrides=dict(zip(ov_ids, ov_t)) if bad is None else {})
+                       edge_time_overrides=dict(zip(ov_ids, ov_t)) if bad is None else {},
+                       optional_tasks=bool(msg.optional_tasks))
     return (req, solver or None, tl if tl > 0 else None, seed if seed >= 0 else None, bad)
 
 
@@ -57,61 +58,52 @@ def _point(p) -> Point:
     return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
 
 
-def route_to_msg(res: RouteResult, graph: WaypointGraph | None, route_id: int, header: Header) -> Route:
-    """The ``auv_interfaces/Route`` of a result (empty, ``valid=false`` without a route)."""
-    m = Route()
-    m.header = header
-    m.available_time = float(res.available_time)
-    if not res.node_ids or graph is None:
-        return m
-    m.route_id = int(route_id)
-    m.node_ids = [int(n) for n in res.node_ids]
-    m.edge_ids = [int(e) for e in res.edge_ids]
-    m.points = [_point(graph.positions[graph.node_index(n)]) for n in res.node_ids]
-    m.leg_times = [float(t) for t in res.leg_times]
-    for e in res.edge_ids:
-        k = graph.edge_index(e)
-        if graph.has_task[k]:
-            m.tasks.append(Task(edge_id=int(e), start_id=int(graph.node_ids[graph.edge_src[k]]),
-                                end_id=int(graph.node_ids[graph.edge_dst[k]]),
-                                priority=float(graph.priority[k]), duration=float(graph.duration[k])))
-    m.route_time = float(res.route_time)
-    m.priority = float(res.priority)
-    m.valid = bool(res.valid)
-    return m
-
-
-def fastest_to_msg(f: FastestRoute, graph: WaypointGraph | None, times, available_time: float,
-                   header: Header) -> Route:
-    """The fastest route as a ``Route`` (route_id 0; ``valid`` when it fits the budget)."""
+def _route_msg(node_ids, edge_ids, leg_times, task_edge_ids, graph: WaypointGraph, header: Header,
+               available_time: float, route_time: float, valid: bool) -> Route:
     m = Route()
     m.header = header
     m.available_time = float(available_time)
-    if not f.node_ids or graph is None:
-        return m
-    m.node_ids = [int(n) for n in f.node_ids]
-    m.edge_ids = [int(e) for e in f.edge_ids]
-    m.points = [_point(graph.positions[graph.node_index(n)]) for n in f.node_ids]
-    idx = [graph.edge_index(e) for e in f.edge_ids]
-    m.leg_times = [float(times[k]) for k in idx] if times is not None else []
-    for e, k in zip(f.edge_ids, idx):
-        if graph.has_task[k]:
-            m.tasks.append(Task(edge_id=int(e), start_id=int(graph.node_ids[graph.edge_src[k]]),
-                                end_id=int(graph.node_ids[graph.edge_dst[k]]),
-                                priority=float(graph.priority[k]), duration=float(graph.duration[k])))
-    m.route_time = float(f.time)
-    m.priority = float(sum(graph.priority[k] for k in idx))
-    m.valid = bool(f.time <= available_time)
+    m.node_ids = [int(n) for n in node_ids]
+    m.edge_ids = [int(e) for e in edge_ids]
+    m.points = [_point(graph.positions[graph.node_index(n)]) for n in node_ids]
+    m.leg_times = [float(t) for t in leg_times]
+    for e in task_edge_ids:
+        k = graph.edge_index(e)
+        m.tasks.append(Task(edge_id=int(e), start_id=int(graph.node_ids[graph.edge_src[k]]),
+                            end_id=int(graph.node_ids[graph.edge_dst[k]]),
+                            priority=float(graph.priority[k]), duration=float(graph.duration[k])))
+    m.route_time = float(route_time)
+    m.priority = float(sum(t.priority for t in m.tasks))
+    m.valid = bool(valid)
     return m
 
 
-def fill_response(resp, res: RouteResult, graph: WaypointGraph | None, route_id: int, header: Header,
-                  times=None):
+def route_to_msg(res: RouteResult, graph: WaypointGraph | None, route_id: int, header: Header) -> Route:
+    """The ``auv_interfaces/Route`` of a result (empty, ``valid=false`` without a route). Its
+    ``tasks`` are the tasks the route does (``res.task_edge_ids``)."""
+    if not res.node_ids or graph is None:
+        return Route(header=header, available_time=float(res.available_time))
+    m = _route_msg(res.node_ids, res.edge_ids, res.leg_times, res.task_edge_ids, graph, header,
+                   res.available_time, res.route_time, res.valid)
+    m.route_id = int(route_id)
+    return m
+
+
+def fastest_to_msg(f: FastestRoute, graph: WaypointGraph | None, available_time: float,
+                   header: Header) -> Route:
+    """The fastest route as a ``Route`` (route_id 0; ``valid`` when it fits the budget)."""
+    if not f.node_ids or graph is None:
+        return Route(header=header, available_time=float(available_time))
+    return _route_msg(f.node_ids, f.edge_ids, f.leg_times, f.task_edge_ids, graph, header,
+                      available_time, f.time, f.time <= available_time)
+
+
+def fill_response(resp, res: RouteResult, graph: WaypointGraph | None, route_id: int, header: Header):
     """Fill a ``PlanRoute.Response`` from a result. Returns the response."""
     resp.error_code = int(res.status)
     resp.error_msg = str(res.message)
     resp.route = route_to_msg(res, graph, route_id, header)
-    resp.fastest_route = fastest_to_msg(res.fastest, graph, times, res.available_time, header)
+    resp.fastest_route = fastest_to_msg(res.fastest, graph, res.available_time, header)
     resp.solver_used = str(res.solver)
     resp.planning_time = float(res.planning_time)
     resp.upper_bound = float(res.upper_bound)

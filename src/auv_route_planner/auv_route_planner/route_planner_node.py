@@ -201,9 +201,6 @@ class RoutePlannerNode(Node):
                 cfg = replace(pc, solver=solver or pc.solver, time_limit=time_limit or pc.time_limit)
             rng = np.random.default_rng(self.cfg.seed if seed is None else seed)
             res = plan_route(self.graph, req, cfg, rng)
-        times = None
-        if self.graph is not None and res.fastest.node_ids:
-            times = self.graph.edge_times(pc.speed, req.edge_time_overrides or None)
         if res.ok:
             with self._lock:
                 self.route_id += 1
@@ -211,7 +208,7 @@ class RoutePlannerNode(Node):
         else:
             rid = 0
             self.failures += 1
-        fill_response(response, res, self.graph, rid, header, times)
+        fill_response(response, res, self.graph, rid, header)
         if res.ok:
             self.pub_route.publish(response.route)
             self.pub_route_markers.publish(route_markers(response.route, header))

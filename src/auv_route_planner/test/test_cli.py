@@ -29,6 +29,22 @@ def test_make_graph_and_plan(tmp_path, capsys):
     assert rc == 0 and res2["gap"] == 0.0 and res["edges"][0] not in res2["edges"]
 
 
+def test_plan_route_optional_tasks(tmp_path, capsys):
+    import sys
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from auv_route_planner.core.graph import write_geojson
+    from route_planner_testlib import hand_graph
+    gfile = tmp_path / "hand.geojson"
+    write_geojson(hand_graph(), gfile)
+    base = ["--graph", str(gfile), "--start", "1", "--target", "4", "--budget", "25", "--solver", "exact", "--json"]
+    assert plan_route_main(base) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["priority"] == 6 and res["task_edges"] == res["edges"]
+    assert plan_route_main(base + ["--optional-tasks"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["priority"] == 8 and res["edges"] == [101, 105, 104] and res["task_edges"] == [101, 104]
+
+
 @pytest.mark.parametrize("argv", [
     ["--start", "1", "--target", "2", "--budget", "10"],                     # missing --graph
     ["--graph", "G", "--start", "x", "--target", "2", "--budget", "10"],    # non-integer id

@@ -102,6 +102,12 @@ def test_service_contract(ctx, tmp_path):
         assert rp.error_code == 0 and list(rp.route.node_ids) == [2, 3, 4]
         assert rp.route.leg_times[1] == pytest.approx(12.0)
 
+        # optional tasks (hand graph, 25 s): 1-2-3-4 without the task of 105; tasks lists the two done
+        op = _call(ex, cli, _req(budget=25.0, solver="exact", optional_tasks=True))
+        assert op.error_code == 0 and list(op.route.edge_ids) == [101, 105, 104]
+        assert [t.edge_id for t in op.route.tasks] == [101, 104] and op.route.priority == 8
+        assert list(op.route.leg_times) == [10.0, 0.0, 10.0] and op.route.route_time == 20.0
+
         R = PlanRoute.Response
         bad = [
             (_req(start=99), R.UNKNOWN_NODE),
@@ -129,13 +135,13 @@ def test_service_contract(ctx, tmp_path):
         assert list(nf.fastest_route.node_ids) == [1, 4] and not nf.fastest_route.valid
         # still serving after all the bad requests
         again = _call(ex, cli, _req())
-        assert again.error_code == 0 and again.route.route_id == 4
+        assert again.error_code == 0 and again.route.route_id == 5
 
         end = time.monotonic() + 5
         while (not got_routes or not got_graph or not got_rm) and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.1)
         assert got_graph and any(m.ns == "graph_nodes" for m in got_graph[-1].markers)
-        assert got_routes and got_routes[-1].route_id == 4
+        assert got_routes and got_routes[-1].route_id == 5
         assert got_rm and any(m.ns == "route" for m in got_rm[-1].markers)
     finally:
         ex.shutdown()

@@ -83,6 +83,73 @@ def test_replan_exclusions_and_overrides():
     assert r.ok and r.node_ids == (2, 3, 4) and r.priority == 4
 
 
+def test_optional_tasks_fly_an_edge_without_its_task():
+    """Hand graph, 25 s: with every task done the best is 6 (1-5-4, 24 s); with optional tasks
+    1-2-3-4 doing the tasks of 101 and 104 but not 105 (a 0 s transit here) collects 8 in 20 s."""
+    g = hand_graph()
+    cfg = PlannerConfig(solver="exact")
+    mandatory = plan_route(g, RouteRequest(1, 4, 25.0), cfg)
+    assert mandatory.priority == 6 and set(mandatory.task_edge_ids) == set(mandatory.edge_ids)
+    r = plan_route(g, RouteRequest(1, 4, 25.0, optional_tasks=True), cfg)
+    assert r.ok and r.valid and r.node_ids == (1, 2, 3, 4) and r.edge_ids == (101, 105, 104)
+    assert r.task_edge_ids == (101, 104) and r.tasks == 2 and r.priority == 8
+    assert r.leg_times == (10.0, 0.0, 10.0) and r.route_time == pytest.approx(20.0)
+    # the BBO collects at least what it collects with every task done
+    bbo = PlannerConfig(population=30, iterations=40)
+    assert plan_route(g, RouteRequest(1, 4, 25.0, optional_tasks=True), bbo).priority >= \
+        plan_route(g, RouteRequest(1, 4, 25.0), bbo).priority
+    # an excluded edge is excluded with its task or without it
+    r = plan_route(g, RouteRequest(1, 4, 25.0, excluded_edge_ids=(105,), optional_tasks=True), cfg)
+    assert 105 not in r.edge_ids and r.priority == 6
+    # a measured override (flight + task) counts without the task duration on a pass-through:
+    # 25 s on 105 leaves its 15 s flight, and 1-2-3-4 (10 + 15 + 10) no longer fits
+    r = plan_route(g, RouteRequest(1, 4, 25.0, edge_time_overrides={105: 25.0}, optional_tasks=True), cfg)
+    assert r.priority == 6 and r.node_ids == (1, 5, 4) and r.route_time == pytest.approx(24.0)
+    # the fastest route skips every task: 1-4 takes its 0 s transit
+    f = r.fastest
+    assert f.time == 0.0 and f.task_edge_ids == () and f.leg_times == (0.0,)
+
+
+def test_best_parallel_edges_chooses_which_tasks_to_do_on_a_route():
+    """On 1-2-3-4 (25 s) a greedy choice that does the tasks of 101 and 105 leaves no time for
+    104's (priority 6); doing 101 and 104 instead collects 8, the most on that node sequence."""
+    from auv_route_planner.core.graph import pass_through_graph
+    from auv_route_planner.core.planner import best_parallel_edges
+    from auv_route_planner.core.problem import build_problem
+    g = hand_graph()
+    aug, origin = pass_through_graph(g)
+    times = np.maximum(g.edge_times(3.0)[origin] - g.duration[origin] + aug.duration, 0.0)
+    prob = build_problem(aug, 0, 3, 25.0, times)
+    twin = {int(g.edge_ids[origin[k]]): k for k in range(g.n_edges, aug.n_edges)}
+    greedy = [g.edge_index(101), g.edge_index(105), twin[104]]
+    best = best_parallel_edges(prob, [0, 1, 2, 3], greedy)
+    assert best == [g.edge_index(101), twin[105], g.edge_index(104)]
+    assert best_parallel_edges(prob, [0, 1, 2, 3], best) == best      # already the best: kept
+
+
+def test_optional_tasks_match_brute_force_on_the_pass_through_graph():
+    from auv_route_planner.core.graph import pass_through_graph
+    for seed in range(4):
+        g = make_paper_graph(7, np.random.default_rng(seed), edge_density=0.6)
+        aug, origin = pass_through_graph(g)
+        assert pass_through_graph(g)[0] is aug      # cached
+        assert aug.n_edges == g.n_edges + int(g.has_task.sum())
+        assert not aug.has_task[g.n_edges:].any() and np.all(aug.priority[g.n_edges:] == 0)
+        t = g.edge_times(3.0)
+        times = np.maximum(t[origin] - g.duration[origin] + aug.duration, 0.0)
+        ids = [int(n) for n in g.node_ids]
+        budget = 0.6 * float(t.sum()) / 4
+        best = brute_force(aug, ids[0], ids[-1], budget, times)
+        r = plan_route(g, RouteRequest(ids[0], ids[-1], budget, optional_tasks=True),
+                       PlannerConfig(solver="exact"))
+        if best is None:
+            assert not r.ok
+            continue
+        assert r.ok and r.priority == pytest.approx(best[0]) and r.route_time <= budget + 1e-9
+        mandatory = plan_route(g, RouteRequest(ids[0], ids[-1], budget), PlannerConfig(solver="exact"))
+        assert not mandatory.ok or mandatory.priority <= r.priority + 1e-9
+
+
 def test_fastest_route():
     g = hand_graph()
     f = fastest_route(g, 1, 4)

@@ -33,7 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 __all__ = ["GraphError", "WaypointGraph", "load_geojson", "write_geojson", "graph_to_geojson",
-           "graph_from_geojson"]
+           "graph_from_geojson", "pass_through_graph"]
 
 _UINT32_MAX = 2 ** 32 - 1
 
@@ -216,6 +216,34 @@ class WaypointGraph:
         """Edge indices from node id ``src_id`` to node id ``dst_id`` (several in a multigraph)."""
         s, d = self.node_index(src_id), self.node_index(dst_id)
         return np.flatnonzero((self.edge_src == s) & (self.edge_dst == d))
+
+
+def pass_through_graph(graph: WaypointGraph) -> tuple[WaypointGraph, np.ndarray]:
+    """The graph with, for every task edge, a parallel *pass-through* edge: the same corridor
+    flown without doing its task (priority 0, duration 0). Planning on it makes every task
+    optional (``RouteRequest.optional_tasks``).
+
+    Returns ``(augmented, origin)``: edges ``0..M-1`` of ``augmented`` are the graph's own, edges
+    ``M..`` the pass-throughs; ``origin[k]`` is the index in ``graph`` of augmented edge ``k``. A
+    pass-through's id is ``2^32 + origin id``, outside the uint32 id range of real edges, so it
+    never leaves the planner. Computed once per graph (cached on it).
+    """
+    cached = getattr(graph, "_pass_through", None)
+    if cached is not None:
+        return cached
+    task = np.flatnonzero(graph.has_task)
+    origin = np.concatenate([np.arange(graph.n_edges, dtype=np.int64), task])
+    zeros = np.zeros(task.size)
+    edge_ids = np.concatenate([graph.edge_ids, graph.edge_ids[task] + (_UINT32_MAX + 1)])
+    arrays = (edge_ids, graph.edge_src[origin], graph.edge_dst[origin],
+              np.concatenate([graph.priority, zeros]), np.concatenate([graph.duration, zeros]),
+              np.concatenate([graph.has_task, zeros.astype(bool)]), graph.length[origin])
+    for a in arrays + (origin,):
+        a.setflags(write=False)
+    aug = WaypointGraph(graph.node_ids, graph.positions, *arrays, graph.frame_id, graph.name,
+                        graph._node_index, {int(e): k for k, e in enumerate(edge_ids.tolist())})
+    object.__setattr__(graph, "_pass_through", (aug, origin))
+    return aug, origin
 
 
 # ---------------------------------------------------------------------- GeoJSON

@@ -19,7 +19,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .graph import WaypointGraph
+from .graph import WaypointGraph, pass_through_graph
 from .problem import Problem, build_problem
 
 __all__ = ["RouteStatus", "RouteRequest", "FastestRoute", "RouteResult", "PlannerConfig",
@@ -54,6 +54,9 @@ class RouteRequest:
         speed: vehicle speed [m/s]; ``None`` = the config's speed.
         excluded_edge_ids: edge ids that may not be used (e.g. already visited ones).
         edge_time_overrides: {edge_id: seconds} measured edge times (finite, >= 0) replacing eq. 4.
+        optional_tasks: the route may fly an edge without doing its task (collecting nothing
+            there; its time is then the edge's minus the task duration: d / v, or the override
+            minus the duration). False: the paper's model, every edge flown has its task done.
     """
 
     start: int
@@ -62,15 +65,20 @@ class RouteRequest:
     speed: float | None = None
     excluded_edge_ids: tuple[int, ...] = ()
     edge_time_overrides: Mapping[int, float] = field(default_factory=dict)
+    optional_tasks: bool = False
 
 
 @dataclass(frozen=True)
 class FastestRoute:
-    """The minimum-time start->target path (Dijkstra on edge time); empty and ``time=inf`` if none."""
+    """The minimum-time start->target path (Dijkstra on edge time); empty and ``time=inf`` if none.
+    ``leg_times`` [s] per edge; ``task_edge_ids`` the edges whose task it does (as in
+    :class:`RouteResult`)."""
 
     node_ids: tuple[int, ...] = ()
     edge_ids: tuple[int, ...] = ()
     time: float = math.inf
+    leg_times: tuple[float, ...] = ()
+    task_edge_ids: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -80,10 +88,13 @@ class RouteResult:
     Attributes:
         status, message: outcome (``RouteStatus``) and human-readable reason ("" on success).
         node_ids, edge_ids: the route (start first, target last); ``len(edge_ids) == len(node_ids)-1``.
-        leg_times: expected time of each edge [s] (eq. 4, or the override).
+        leg_times: expected time of each edge [s] (eq. 4, or the override; without the task
+            duration for an edge whose task the route does not do).
         route_time: sum of leg_times [s] (eq. 5).
-        priority: collected task priority (sum of rho over the route's edges).
-        tasks: number of task-carrying edges on the route.
+        priority: collected task priority (sum of rho over the tasks the route does).
+        tasks: number of tasks the route does.
+        task_edge_ids: the edges whose task the route does, in route order (every task edge of
+            the route unless the request made tasks optional).
         valid: route_time <= available_time and status == SUCCESS (never True over budget).
         available_time: the budget planned against [s].
         solver: what produced the route: ``"bbo"``, ``"bbo+ls"``, ``"bbo-paper"``, ``"exact"``, ...
@@ -104,6 +115,7 @@ class RouteResult:
     route_time: float = 0.0
     priority: float = 0.0
     tasks: int = 0
+    task_edge_ids: tuple[int, ...] = ()
     valid: bool = False
     available_time: float = 0.0
     solver: str = ""
@@ -127,7 +139,8 @@ class RouteResult:
         return {"status": self.status.name, "error_code": int(self.status), "message": self.message,
                 "route": list(self.node_ids), "edges": list(self.edge_ids),
                 "leg_times": [float(v) for v in self.leg_times], "route_time": float(self.route_time),
-                "priority": float(self.priority), "tasks": int(self.tasks), "valid": bool(self.valid),
+                "priority": float(self.priority), "tasks": int(self.tasks),
+                "task_edges": list(self.task_edge_ids), "valid": bool(self.valid),
                 "available_time": float(self.available_time), "solver": self.solver,
                 "planning_time": float(self.planning_time), "upper_bound": f(self.upper_bound),
                 "gap": f(self.gap), "cost": f(self.cost), "iterations": int(self.iterations),
@@ -237,11 +250,18 @@ def fastest_route(graph: WaypointGraph, start: int, target: int, excluded: Seque
     if s == g:
         return FastestRoute((int(start),), (), 0.0)
     prob = build_problem(graph, s, g, math.inf, times, [graph.edge_index(e) for e in excluded])
+    return _fastest_result(prob, np.arange(graph.n_edges, dtype=np.int64), graph)
+
+
+def _fastest_result(prob: Problem, origin: np.ndarray, graph: WaypointGraph) -> FastestRoute:
+    """The fastest route of ``prob`` as ids of ``graph`` (``origin``: planned edge index -> graph's)."""
     nodes, edges, t = _fastest_from_problem(prob)
     if not nodes:
         return FastestRoute()
     return FastestRoute(tuple(int(graph.node_ids[i]) for i in nodes),
-                        tuple(int(graph.edge_ids[e]) for e in edges), t)
+                        tuple(int(graph.edge_ids[origin[e]]) for e in edges), t,
+                        tuple(float(prob.times[e]) for e in edges),
+                        tuple(int(graph.edge_ids[origin[e]]) for e in edges if prob.graph.has_task[e]))
 
 
 def evaluate_route(graph: WaypointGraph, edge_ids: Sequence[int], times: np.ndarray) -> tuple[float, float, int]:
@@ -259,6 +279,36 @@ def _is_simple_path(graph: WaypointGraph, prob: Problem, nodes: list[int], edges
         if not prob.usable[e] or graph.edge_src[e] != a or graph.edge_dst[e] != b:
             return False
     return True
+
+
+def best_parallel_edges(prob: Problem, nodes: Sequence[int], edges: Sequence[int]) -> list[int]:
+    """For a node sequence of a multigraph problem, the choice between each leg's fastest and most
+    valuable parallel edge (with optional tasks: flying the leg without or with its task) that
+    collects the most priority within the budget, then uses the most of it (eq. 6); an exact
+    Pareto-front dynamic programme over the legs. ``edges``, the solver's choice, is returned when
+    it is already as good."""
+    a, b = np.asarray(nodes[:-1], dtype=np.int64), np.asarray(nodes[1:], dtype=np.int64)
+    opts = [((float(prob.t_fast[i, j]), float(prob.p_val[i, j]) if prob.e_fast[i, j] == prob.e_val[i, j]
+              else float(prob.graph.priority[prob.e_fast[i, j]]), int(prob.e_fast[i, j])),
+             (float(prob.t_val[i, j]), float(prob.p_val[i, j]), int(prob.e_val[i, j])))
+            for i, j in zip(a.tolist(), b.tolist())]
+    rest = np.concatenate([np.cumsum([o[0][0] for o in opts][::-1])[::-1][1:], [0.0]])
+    front = [(0.0, 0.0, ())]                       # (time, priority, chosen edges), Pareto-optimal
+    for (fast, val), after in zip(opts, rest.tolist()):
+        cand = [(t + o[0], p + o[1], ch + (o[2],)) for t, p, ch in front for o in {fast, val}
+                if t + o[0] + after <= prob.budget + 1e-9]
+        cand.sort(key=lambda x: (x[0], -x[1]))
+        front, top = [], -math.inf
+        for c in cand:
+            if c[1] > top + 1e-12:
+                front.append(c)
+                top = c[1]
+    if not front:
+        return list(edges)
+    t, p, ch = max(front, key=lambda x: (round(x[1], 9), x[0]))
+    e0 = np.asarray(edges, dtype=np.int64)
+    p0, t0 = float(prob.graph.priority[e0].sum()), float(prob.times[e0].sum())
+    return list(ch) if (p > p0 + 1e-9 or (p >= p0 - 1e-9 and t0 < t <= prob.budget)) else list(edges)
 
 
 def _eq17_cost(route_time: float, budget: float, prios: np.ndarray, penalty: float) -> float:
@@ -334,31 +384,43 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
     times = graph.edge_times(speed, overrides)
     s, g = graph.node_index(request.start), graph.node_index(request.target)
     excl = [graph.edge_index(int(e)) for e in request.excluded_edge_ids]
-    prob = build_problem(graph, s, g, budget, times, excl)
-    fn, fe, ft = _fastest_from_problem(prob)
-    fastest = FastestRoute(tuple(int(graph.node_ids[i]) for i in fn),
-                           tuple(int(graph.edge_ids[e]) for e in fe), ft)
+    # planned on: the graph itself, or with optional tasks its pass-through twins too (origin maps
+    # a planned edge index to the graph's edge; a twin's time is the edge's minus its task)
+    if request.optional_tasks:
+        pg, origin = pass_through_graph(graph)
+        times = np.maximum(times[origin] - graph.duration[origin] + pg.duration, 0.0)
+        excl = np.flatnonzero(np.isin(origin, excl)).tolist()
+    else:
+        pg, origin = graph, np.arange(graph.n_edges, dtype=np.int64)
+
+    def ids(edges) -> tuple[int, ...]:
+        return tuple(int(graph.edge_ids[origin[e]]) for e in edges)
+
+    prob = build_problem(pg, s, g, budget, times, excl)
+    fastest = _fastest_result(prob, origin, graph)
+    fn = [graph.node_index(n) for n in fastest.node_ids]
+    fe = [int(k) for k in prob.e_fast[fn[:-1], fn[1:]]]
+    ft = fastest.time
     if not fn:
         return _fail(RouteStatus.UNREACHABLE,
                      f"target {request.target} is unreachable from {request.start}"
                      + (" with the excluded edges" if excl else ""), t0, budget, fastest)
     if ft > budget:
         return _fail(RouteStatus.NO_FEASIBLE_ROUTE,
-                     f"no route fits the budget: the fastest route takes {ft:.1f} s > {budget:.1f} s",
+                     f"no route fits the budget: the fastest route takes {ft:.1f} s > {budget:.1f} s"
+                     + (" (tasks optional)" if request.optional_tasks else ""),
                      t0, budget, fastest)
     nodes, edges, solver, ub, iters, hist = _solve(prob, config, rng, (fn, fe), t0)
-    if not _is_simple_path(graph, prob, nodes, edges):   # defensive: never return a broken route
+    if not _is_simple_path(pg, prob, nodes, edges):   # defensive: never return a broken route
         nodes, edges, solver = fn, fe, solver + "(fallback-fastest)"
-    leg = times[np.asarray(edges, dtype=np.int64)]
-    rt = float(leg.sum())
-    prios = graph.priority[np.asarray(edges, dtype=np.int64)]
-    prio = float(prios.sum())
-    valid = rt <= budget
-    if not valid:  # cannot happen (fastest fits); never report an over-budget route as valid
-        nodes, edges = fn, fe
-        leg = times[np.asarray(edges, dtype=np.int64)]
-        rt, prios = float(leg.sum()), graph.priority[np.asarray(edges, dtype=np.int64)]
-        prio, valid, solver = float(prios.sum()), rt <= budget, solver + "(fallback-fastest)"
+    if config.objective == "priority" and prob.multigraph:
+        edges = best_parallel_edges(prob, nodes, edges)
+    if float(times[np.asarray(edges, dtype=np.int64)].sum()) > budget:
+        # cannot happen (fastest fits); never report an over-budget route as valid
+        nodes, edges, solver = fn, fe, solver + "(fallback-fastest)"
+    e = np.asarray(edges, dtype=np.int64)
+    leg, prios, performed = times[e], pg.priority[e], pg.has_task[e]
+    rt, prio = float(leg.sum()), float(prios.sum())
     if config.objective == "paper":
         cost = _eq17_cost(rt, budget, prios, config.penalty)
     else:
@@ -371,10 +433,9 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
             gap = 0.0
     return RouteResult(
         status=RouteStatus.SUCCESS, message="",
-        node_ids=tuple(int(graph.node_ids[i]) for i in nodes),
-        edge_ids=tuple(int(graph.edge_ids[e]) for e in edges),
+        node_ids=tuple(int(graph.node_ids[i]) for i in nodes), edge_ids=ids(edges),
         leg_times=tuple(float(v) for v in leg), route_time=rt, priority=prio,
-        tasks=int(graph.has_task[np.asarray(edges, dtype=np.int64)].sum()), valid=bool(valid),
+        tasks=int(performed.sum()), task_edge_ids=ids(e[performed]), valid=rt <= budget,
         available_time=budget, solver=solver, planning_time=time.perf_counter() - t0,
         upper_bound=float(ub), gap=gap, cost=float(cost), fastest=fastest, iterations=int(iters),
         history=tuple(float(h) for h in hist))
