@@ -43,7 +43,8 @@ def route_info_from_msg(route, planning_time: float = 0.0, solver: str = "", gap
                      leg_times=tuple(float(t) for t in route.leg_times), route_time=float(route.route_time),
                      priority=float(route.priority), n_tasks=len(route.tasks), valid=bool(route.valid),
                      available_time=float(route.available_time), cpu_time=float(planning_time),
-                     planner_route_id=int(route.route_id), solver=str(solver), gap=float(gap))
+                     planner_route_id=int(route.route_id), solver=str(solver), gap=float(gap),
+                     task_edge_ids=tuple(int(t.edge_id) for t in route.tasks))
 
 
 def path_info_from_msg(path: Path, violation: float = 0.0, valid: bool = True, cost: float = math.nan,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path as FsPath
 
 import numpy as np
@@ -81,6 +81,7 @@ _PARAMS = [
     ("blocked_holds", 10, _INT, "holds at a waypoint with no usable path out (then its blocked edges are released and a new route asked), 0 = fail at once [-]", (0, 100)),
     ("blocked_hold_time", 60.0, _FLOAT, "duration of each such hold [s] (mission time)", (0.0, 100000.0)),
     ("fill_slack", 0.0, _FLOAT, "ask plan_route again at a waypoint when the route leaves this much of the remaining time unused; the answer is used only if it collects more priority, 0 = never [s]", (0.0, 1e5)),
+    ("optional_tasks", False, "bool", "ask plan_route for routes that may fly an edge without doing its task (PlanRoute.optional_tasks) [-]", None),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
     ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),
@@ -173,16 +174,10 @@ class MissionManagerNode(Node):
             # else every plan_route call of the mission would be answered INVALID_REQUEST
             raise ValueError(f"parameter route_solver must be '', 'bbo', 'exact' or 'auto', "
                              f"got {vals['route_solver']!r}")
-        mission = MissionConfig(
-            speed=float(vals["speed"]), replan_rel_tol=float(vals["replan_rel_tol"]),
-            replan_abs_tol=float(vals["replan_abs_tol"]), divert_margin=float(vals["divert_margin"]),
-            route_reserve=float(vals["route_reserve"]), route_reserve_fraction=float(vals["route_reserve_fraction"]),
-            reserve_prior_time=float(vals["reserve_prior_time"]), reclaim_slack=float(vals["reclaim_slack"]),
-            path_retries=int(vals["path_retries"]), blocked_holds=int(vals["blocked_holds"]),
-            blocked_hold_time=float(vals["blocked_hold_time"]), fill_slack=float(vals["fill_slack"]),
-            max_path_failures=int(vals["max_path_failures"]), leg_timeout_factor=float(vals["leg_timeout_factor"]),
-            leg_timeout_abs=float(vals["leg_timeout_abs"]), override_reverse_edges=bool(vals["override_reverse_edges"]),
-            accept_violation=float(vals["accept_violation"]), escape_violation=float(vals["escape_violation"]))
+        # every MissionConfig field is a parameter of the same name
+        cast = {_FLOAT: float, _INT: int, "bool": bool, "str": str}
+        kinds = {name: cast[kind] for name, _, kind, _, _ in _PARAMS}
+        mission = MissionConfig(**{f.name: kinds[f.name](vals[f.name]) for f in fields(MissionConfig)})
         return NodeConfig(
             graph_file=str(vals["graph_file"]), arrival_radius=float(vals["arrival_radius"]),
             stop_speed=float(vals["stop_speed"]), stop_time=float(vals["stop_time"]),
@@ -337,6 +332,7 @@ class MissionManagerNode(Node):
             req.excluded_edge_ids = [int(e) for e in cmd.excluded_edge_ids]
             req.override_edge_ids = [int(e) for e in cmd.override_edge_ids]
             req.override_edge_times = [float(t) for t in cmd.override_edge_times]
+            req.optional_tasks = bool(cmd.optional_tasks)
             req.solver = self.cfg.route_solver
             req.time_limit = self.cfg.route_time_limit
             req.seed = self.cfg.seed

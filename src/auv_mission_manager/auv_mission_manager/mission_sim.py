@@ -15,9 +15,7 @@ Exit codes: 0 every mission succeeded, 1 a mission failed, 2 bad arguments / sce
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 import time
 from dataclasses import replace

@@ -13,6 +13,7 @@
     blocked_holds: 10              # holds at a waypoint with no usable path out, then re-route; 0 = fail at once [-]
     blocked_hold_time: 60.0        # duration of each such hold [s, mission time]
     fill_slack: 0.0                # re-ask plan_route when the route leaves this much unused (used only if more priority); 0 = never [s]
+    optional_tasks: false          # ask plan_route for routes that may fly an edge without its task (false = every edge flown does its task) [-]
     path_retries: 1                # extra plan_path attempts for a leg without a usable path [-]
     max_path_failures: 3           # consecutive legs without a usable path before the mission fails [-]
     leg_timeout_factor: 3.0        # a leg fails after factor * expected + leg_timeout_abs [-]

@@ -21,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from auv_interfaces.action import ExecuteMission  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from node_harness import spinning, wait  # noqa: E402
-from auv_interfaces.msg import MissionStatus, ReplanFlag, Route  # noqa: E402
+from auv_interfaces.msg import MissionStatus, ReplanFlag, Route, Task  # noqa: E402
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
 
@@ -46,6 +46,9 @@ def route_msg(g, nodes, edges, budget):
     r.leg_times = [float(g.length[g.edge_index(e)]) / SPEED for e in edges]
     r.route_time = float(sum(r.leg_times))
     r.priority = float(sum(g.priority[g.edge_index(e)] for e in edges))
+    # the route does every task on its edges (Route.tasks, as the planner sends it)
+    r.tasks = [Task(edge_id=e, priority=float(g.priority[g.edge_index(e)]),
+                    duration=float(g.duration[g.edge_index(e)])) for e in edges if g.has_task[g.edge_index(e)]]
     r.available_time = budget
     r.valid = True
     return r
@@ -150,6 +153,7 @@ def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
     assert len(rec["route_reqs"]) == 2
     first, second = rec["route_reqs"]
     assert (first.start_id, first.target_id) == (1, 5) and list(first.excluded_edge_ids) == []
+    assert not first.optional_tasks            # the paper's model unless optional_tasks is set
     assert second.start_id == 2 and list(second.excluded_edge_ids) == [12]
     assert second.available_time < 100.0 - 2.5            # about 3 s of the budget were used
     assert 12 in list(second.override_edge_ids)

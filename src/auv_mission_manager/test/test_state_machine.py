@@ -83,6 +83,36 @@ def test_nominal_mission_reaches_destination(graph):
     assert m.log.paths[-1].available_time == pytest.approx(85.0)
 
 
+def test_a_task_the_route_leaves_out_is_flown_past_and_its_leg_expected_without_it(graph):
+    """Optional tasks: the planner's route does the task of 35 but not of 12 (Route.tasks); the
+    vehicle flies 12 without stopping, the leg is expected at its 100 s transit (no overrun, no
+    replan), and the route requests ask for optional-task routes (``optional_tasks``)."""
+    m = MissionStateMachine(graph, replace(CFG, optional_tasks=True))
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    assert req.optional_tasks is True
+    r = replace(route(graph, [1, 2, 3, 5], [12, 23, 35]), leg_times=(100.0, 100.0, 105.0),
+                route_time=305.0, priority=3.0, n_tasks=1, task_edge_ids=(35,))
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=r)), RequestPath)
+    assert p.expected_time == pytest.approx(100.0)
+    cmds = m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    one(cmds, FlyPath)
+    cmds = m.handle(LegArrived(100.0, flight_time=100.0))
+    assert not [c for c in cmds if isinstance(c, (PerformTask, RaiseReplanFlag, RequestRoute))]
+    p = one(cmds, RequestPath)
+    for _ in range(2):
+        cmds, t = fly_leg(m, p, m.now, 100.0)
+        if m.state == State.DONE:
+            break
+        p = one(cmds, RequestPath)
+    assert m.state == State.DONE and m.replans == 0
+    res = m.result()
+    assert res.tasks_done == (35,) and res.priority_collected == pytest.approx(3.0)
+    assert res.remaining_time == pytest.approx(400.0 - 305.0)
+    # the default is the paper's model: every edge flown has its task done
+    m = MissionStateMachine(graph, CFG)
+    assert one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute).optional_tasks is False
+
+
 def start_mission(graph, budget=400.0, cfg=CFG):
     m = MissionStateMachine(graph, cfg)
     req = one(m.handle(GoalReceived(0.0, 1, 5, budget)), RequestRoute)

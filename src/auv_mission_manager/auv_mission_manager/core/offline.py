@@ -37,7 +37,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +57,8 @@ __all__ = ["MissionScenario", "MISSION_PARAMETERS", "OfflineMissionResult", "run
 #: ``mission_manager`` node parameters of the same names).
 MISSION_PARAMETERS = ("speed", "replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                       "route_reserve_fraction", "reserve_prior_time", "reclaim_slack", "fill_slack",
-                      "blocked_hold_time", "blocked_holds", "accept_violation", "escape_violation")
+                      "blocked_hold_time", "blocked_holds", "accept_violation", "escape_violation",
+                      "optional_tasks")
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,7 @@ class MissionScenario:
         path_population, path_iterations: path BBO settings (paper 50, 100).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
         reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
-        accept_violation, escape_violation: MissionConfig
+        accept_violation, escape_violation, optional_tasks: MissionConfig
             fields (route_reserve_fraction is the prior of the measured overrun ratio, see
             ``MissionStateMachine.overrun_fraction``). ``accept_violation`` = 0 flies only paths
             the planner reports collision free (a path with a known keep-out violation was the
@@ -152,6 +153,7 @@ class MissionScenario:
     blocked_holds: int = 10
     accept_violation: float = 15.0
     escape_violation: float = 60.0
+    optional_tasks: bool = False
     midleg_hold_lead: float = 60.0
     evade_horizon: float = 60.0
     evade_margin: float = 10.0
@@ -186,8 +188,8 @@ class MissionScenario:
         """{name: value} of the :data:`MISSION_PARAMETERS` fields (the main job passes them to
         the ``mission_manager`` node, which has parameters of the same names, so the node
         graph and the offline mode run the state machine with one configuration)."""
-        return {n: (int(getattr(self, n)) if n == "blocked_holds" else float(getattr(self, n)))
-                for n in MISSION_PARAMETERS}
+        kinds = {"blocked_holds": int, "optional_tasks": bool}
+        return {n: kinds.get(n, float)(getattr(self, n)) for n in MISSION_PARAMETERS}
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -240,7 +242,7 @@ def route_info_from_result(res) -> RouteInfo | None:
                      leg_times=tuple(float(t) for t in res.leg_times), route_time=float(res.route_time),
                      priority=float(res.priority), n_tasks=int(res.tasks), valid=bool(res.valid),
                      available_time=float(res.available_time), cpu_time=float(res.planning_time),
-                     solver=str(res.solver), gap=float(res.gap))
+                     solver=str(res.solver), gap=float(res.gap), task_edge_ids=tuple(res.task_edge_ids))
 
 
 def path_info_from_result(res) -> PathInfo:
@@ -437,7 +439,8 @@ class _OfflineDriver:
         self.route_requests.append(cmd)
         req = RouteRequest(start=cmd.start_id, target=cmd.target_id, available_time=cmd.available_time,
                            speed=self.sc.speed, excluded_edge_ids=tuple(cmd.excluded_edge_ids),
-                           edge_time_overrides=dict(zip(cmd.override_edge_ids, cmd.override_edge_times)))
+                           edge_time_overrides=dict(zip(cmd.override_edge_ids, cmd.override_edge_times)),
+                           optional_tasks=cmd.optional_tasks)
         res = plan_route(self.graph, req, self.route_cfg, self.rng_route)
         self.cpu_route += float(res.planning_time)
         self.route_hist.append(list(getattr(res, "history", []) or []))
@@ -692,13 +695,14 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],
                       time_limit: float = 10.0, rng_seed: int = 0) -> dict:
     """The hindsight optimum: the best route from start to target on the edge times actually
-    flown (``measured`` overrides, nominal eq. 4 elsewhere) within the budget, by the route
+    flown (``measured`` overrides, nominal eq. 4 elsewhere) within the budget, with tasks
+    optional when the scenario's mission asks for optional-task routes, by the route
     planner's exact mode (MILP, time-limited; its proven bound is reported) and, as a lower
     bound when the MILP stops on an incumbent, the BBO on the same times. Returns
     ``{"priority": best known, "bound": proven upper bound or NaN, "exact": ..., "bbo": ...}``."""
     from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
     req = RouteRequest(scenario.start_id, scenario.target_id, scenario.budget, speed=scenario.speed,
-                       edge_time_overrides=dict(measured))
+                       edge_time_overrides=dict(measured), optional_tasks=bool(scenario.optional_tasks))
     ex = plan_route(graph, req, PlannerConfig(solver="exact", time_limit=time_limit, speed=scenario.speed),
                     np.random.default_rng(rng_seed))
     bb = plan_route(graph, req, PlannerConfig(solver="bbo", speed=scenario.speed), np.random.default_rng(rng_seed))

@@ -32,7 +32,7 @@ Time accounting: see :mod:`auv_mission_manager.core.decisions`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Sequence
 
@@ -125,6 +125,11 @@ class MissionConfig:
             requested from it; at most ``blocked_holds`` holds per waypoint, and only while the
             fastest way home + the hold + ``divert_margin`` fits the remaining time; then the
             mission fails with the reason as before. ``blocked_holds`` = 0: fail at once.
+        optional_tasks: ask the route planner for routes that may fly an edge without doing its
+            task (``PlanRoute.optional_tasks``); False (default): the paper's model, every edge
+            flown carries its task. Either way the vehicle does the tasks the route does
+            (``Route.tasks``), each only when it still fits on arrival. Measured offline on seeds
+            1-40 as not better than the paper's model (README of the package), so off.
     """
 
     speed: float = 3.0
@@ -145,6 +150,7 @@ class MissionConfig:
     fill_slack: float = 0.0
     blocked_hold_time: float = 60.0
     blocked_holds: int = 10
+    optional_tasks: bool = False
 
     def __post_init__(self) -> None:
         for name in ("speed",):
@@ -175,7 +181,9 @@ class RouteInfo:
     """A planned route as the machine needs it (from PlanRoute or the route planner core).
 
     ``leg_times`` [s] per edge (eq. 4 or override); ``route_time`` their sum [s];
-    ``priority`` total task priority; ``cpu_time`` planning time [s]."""
+    ``priority`` total task priority; ``cpu_time`` planning time [s]; ``task_edge_ids`` the edges
+    whose task the route does (``None``: every task edge on it; with optional tasks the planner
+    may fly an edge without its task, and that leg's time is then its transit)."""
 
     node_ids: tuple[int, ...]
     edge_ids: tuple[int, ...]
@@ -189,6 +197,12 @@ class RouteInfo:
     planner_route_id: int = 0
     solver: str = ""
     gap: float = math.nan
+    task_edge_ids: tuple[int, ...] | None = None
+
+    def does_task(self, graph, edge_id: int) -> bool:
+        """The route does the task of its edge ``edge_id`` (``graph``: the mission's graph)."""
+        k = graph.edge_index(edge_id)
+        return bool(graph.has_task[k]) and (self.task_edge_ids is None or edge_id in self.task_edge_ids)
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,6 +325,7 @@ class RequestRoute(Command):
     override_edge_ids: tuple[int, ...]
     override_edge_times: tuple[float, ...]
     reason: str
+    optional_tasks: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -713,7 +728,8 @@ class MissionStateMachine:
             request_id=self._next_id(), call_no=self.route_calls, start_id=self.current,
             target_id=self.target_id, available_time=available,
             excluded_edge_ids=self._exclusions(),
-            override_edge_ids=ids, override_edge_times=times, reason=reason)
+            override_edge_ids=ids, override_edge_times=times, reason=reason,
+            optional_tasks=self.config.optional_tasks)
         self._pending_route_req = cmd
         self._t_request = self.now
         self.state = State.REPLANNING if replan else State.PLANNING_ROUTE
@@ -737,7 +753,7 @@ class MissionStateMachine:
             legs.append(max(m - float(self.graph.duration[k]), base) if m is not None else base)
         info = RouteInfo(node_ids=tuple(nodes), edge_ids=tuple(edges), leg_times=tuple(legs),
                          route_time=float(sum(legs)), priority=0.0, n_tasks=0, valid=True,
-                         available_time=rem, solver="divert")
+                         available_time=rem, solver="divert", task_edge_ids=())
         self.log.routes.append(RouteCallRow(
             call_no=len(self.log.routes) + 1, route_id=self.route_no + 1, start=self.current,
             target=self.target_id, tasks=0, weight=0.0, cost=dec.route_cost(info.route_time, rem, []),
@@ -913,7 +929,7 @@ class MissionStateMachine:
             tasks=int(r.n_tasks) if r else 0, weight=float(r.priority) if r else 0.0,
             cost=dec.route_cost(r.route_time, req.available_time,
                                 [float(self.graph.priority[self._edge(e)]) for e in r.edge_ids
-                                 if self.graph.has_edge(e) and self.graph.has_task[self._edge(e)]])
+                                 if self.graph.has_edge(e) and r.does_task(self.graph, e)])
             if r else math.nan,
             cpu_time=float(ev.cpu_time), available_time=req.available_time,
             route_time=float(r.route_time) if r else math.nan, valid=False,
@@ -935,8 +951,9 @@ class MissionStateMachine:
                 problem = (f"route time {sum(r.leg_times):.1f} s exceeds the remaining {rem:.1f} s")
         reclaim, self._reclaiming = self._reclaiming, False
         if problem is None and reclaim and self.route is not None:
-            rest = [self._edge(e) for e in self.route.edge_ids[self.leg + 1:]]
-            rest_priority = float(sum(float(self.graph.priority[k]) for k in rest if self.graph.has_task[k]))
+            rest_priority = float(sum(float(self.graph.priority[self._edge(e)])
+                                      for e in self.route.edge_ids[self.leg + 1:]
+                                      if self.route.does_task(self.graph, e)))
             if float(r.priority) < rest_priority:
                 problem = f"priority {r.priority:.1f} below the current route's rest {rest_priority:.1f}"
             elif self._filling and float(r.priority) <= rest_priority:
@@ -1040,8 +1057,7 @@ class MissionStateMachine:
                                                    self.remaining, reason)]
             return cmds + self._need_route(reason)
         self._path_failures = 0
-        k = self._edge(eid)
-        task = 0.0 if self.diverting else float(self.graph.duration[k])
+        task = self._planned_task(eid)
         if not self.diverting:
             after = self.remaining - (p.flight_time + task)
             f_after, _, _ = self._fastest(b, extra_excl=[eid])
@@ -1097,13 +1113,13 @@ class MissionStateMachine:
         eid = self.route.edge_ids[self.leg]
         k = self._edge(eid)
         self._task_performed = False
-        if self.graph.has_task[k]:
+        if (self.diverting and self.graph.has_task[k]) or self.route.does_task(self.graph, eid):
             # on a direct route home too, a task on the edge flown is done when it still fits
             d = float(self.graph.duration[k])
             b = self.route.node_ids[self.leg + 1]
             # the way home as the other on-time checks count it (scaled by the measured transit
             # overrun), and at least at this leg's overrun: it leaves among the obstacles this leg met
-            transit = float(self.route.leg_times[self.leg]) - (0.0 if self.diverting else d)
+            transit = float(self.route.leg_times[self.leg]) - self._planned_task(eid)
             leg_ratio = max(flight - transit, 0.0) / transit if transit > 0 else 0.0
             onward = 0.0 if b == self.target_id else self._home_estimate(self._fastest(b)[0], leg_ratio)
             margin = 0.0 if b == self.target_id else self.config.divert_margin
@@ -1181,6 +1197,15 @@ class MissionStateMachine:
         self.replans += 1
         return self._need_route(reason)
 
+    def _planned_task(self, eid: int) -> float:
+        """The task time [s] in the current route's expected time of its edge ``eid``: the task's
+        duration when the route does it, 0 on a direct route (its legs are transits, the tasks
+        are chosen on arrival) or when the planner left the task out (optional tasks)."""
+        assert self.route is not None
+        if self.diverting or not self.route.does_task(self.graph, eid):
+            return 0.0
+        return float(self.graph.duration[self._edge(eid)])
+
     def _leg_done(self, task_time: float) -> list[Command]:
         assert self.route is not None
         eid, a, b = self._leg_ids()
@@ -1207,7 +1232,7 @@ class MissionStateMachine:
         if not self.diverting and math.isfinite(actual) and math.isfinite(expected):
             self._overrun_sum += max(actual - expected, 0.0)
             self._expected_sum += max(expected, 0.0)
-            transit = max(expected - float(self.graph.duration[k]), 0.0)
+            transit = max(expected - self._planned_task(eid), 0.0)
             if math.isfinite(self._flight):
                 self._flight_over_sum += max(self._flight - transit, 0.0)
                 self._transit_sum += transit
