@@ -250,12 +250,13 @@ def fastest_route(graph: WaypointGraph, start: int, target: int, excluded: Seque
     if s == g:
         return FastestRoute((int(start),), (), 0.0)
     prob = build_problem(graph, s, g, math.inf, times, [graph.edge_index(e) for e in excluded])
-    return _fastest_result(prob, np.arange(graph.n_edges, dtype=np.int64), graph)
+    return _as_fastest(prob, np.arange(graph.n_edges, dtype=np.int64), graph, *_fastest_from_problem(prob))
 
 
-def _fastest_result(prob: Problem, origin: np.ndarray, graph: WaypointGraph) -> FastestRoute:
-    """The fastest route of ``prob`` as ids of ``graph`` (``origin``: planned edge index -> graph's)."""
-    nodes, edges, t = _fastest_from_problem(prob)
+def _as_fastest(prob: Problem, origin: np.ndarray, graph: WaypointGraph, nodes: list[int],
+                edges: list[int], t: float) -> FastestRoute:
+    """The fastest route (node / edge indices of ``prob``) as ids of ``graph`` (``origin``: planned
+    edge index -> graph's)."""
     if not nodes:
         return FastestRoute()
     return FastestRoute(tuple(int(graph.node_ids[i]) for i in nodes),
@@ -288,8 +289,7 @@ def best_parallel_edges(prob: Problem, nodes: Sequence[int], edges: Sequence[int
     Pareto-front dynamic programme over the legs. ``edges``, the solver's choice, is returned when
     it is already as good."""
     a, b = np.asarray(nodes[:-1], dtype=np.int64), np.asarray(nodes[1:], dtype=np.int64)
-    opts = [((float(prob.t_fast[i, j]), float(prob.p_val[i, j]) if prob.e_fast[i, j] == prob.e_val[i, j]
-              else float(prob.graph.priority[prob.e_fast[i, j]]), int(prob.e_fast[i, j])),
+    opts = [((float(prob.t_fast[i, j]), float(prob.graph.priority[prob.e_fast[i, j]]), int(prob.e_fast[i, j])),
              (float(prob.t_val[i, j]), float(prob.p_val[i, j]), int(prob.e_val[i, j])))
             for i, j in zip(a.tolist(), b.tolist())]
     rest = np.concatenate([np.cumsum([o[0][0] for o in opts][::-1])[::-1][1:], [0.0]])
@@ -397,10 +397,8 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
         return tuple(int(graph.edge_ids[origin[e]]) for e in edges)
 
     prob = build_problem(pg, s, g, budget, times, excl)
-    fastest = _fastest_result(prob, origin, graph)
-    fn = [graph.node_index(n) for n in fastest.node_ids]
-    fe = [int(k) for k in prob.e_fast[fn[:-1], fn[1:]]]
-    ft = fastest.time
+    fn, fe, ft = _fastest_from_problem(prob)
+    fastest = _as_fastest(prob, origin, graph, fn, fe, ft)
     if not fn:
         return _fail(RouteStatus.UNREACHABLE,
                      f"target {request.target} is unreachable from {request.start}"
