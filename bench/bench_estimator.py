@@ -17,6 +17,8 @@ Never fails on timing (exit code 0 unless it crashes).
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import json
 import math

@@ -19,6 +19,8 @@ run is then reported as such). Never fails on timing; exit 0 unless an invariant
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import os
 import sys

@@ -24,6 +24,8 @@ reported. ``--quick``: 15 s of sonar load, 5 route requests (< 60 s). Never fail
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import math
 import os

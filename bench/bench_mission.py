@@ -21,6 +21,8 @@ Never fails on timing. ``--quick``: 3 missions with reduced planner settings, no
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import math
 import sys

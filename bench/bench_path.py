@@ -28,6 +28,8 @@ moving/current success denominator (the target's wording).
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import heapq
 import math

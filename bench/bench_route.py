@@ -23,6 +23,8 @@ at the same time, so timings are indicative. ``--quick``: reduced instance count
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import contextlib
 import csv

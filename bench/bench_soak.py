@@ -31,6 +31,8 @@ the exit code is non-zero only on a crash. ``--json FILE`` writes the figures.
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import json
 import math

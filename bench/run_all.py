@@ -10,6 +10,8 @@ a benchmark crashed.
 """
 from __future__ import annotations
 
+import _bench_env  # noqa: F401  (first: a clear error outside the built workspace)
+
 import argparse
 import importlib.util
 import sys

@@ -45,3 +45,17 @@ def test_installed_executables_match_readme(pkg):
         path = lib / exe
         assert path.is_file() and os.access(path, os.X_OK), f"README names {pkg}/{exe}, not installed at {path}"
     assert installed <= named, f"{pkg} installs executables the README does not name: {sorted(installed - named)}"
+
+
+def test_a_benchmark_outside_the_workspace_says_how_to_run_it():
+    """`python bench/...` without `source ros2_ws/env.sh`: a one-line hint and exit 2, not a
+    ModuleNotFoundError from deep inside the script."""
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    for script in ("bench_route.py", "run_all.py"):
+        p = subprocess.run([sys.executable, str(ROOT / "bench" / script)], env=env, cwd=ROOT,
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2, (script, p.stderr)
+        assert "make bench" in p.stderr and "auv_route_planner" in p.stderr
+        assert "Traceback" not in p.stderr
