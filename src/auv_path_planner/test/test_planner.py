@@ -7,7 +7,7 @@ from auv_path_planner.core.bbo import BBOConfig, bbo_minimise
 from auv_path_planner.core.bspline import arc_lengths, basis_matrix, curves, make_corridor
 from auv_path_planner.core.cost import CostModel
 from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind, ObstacleSpec
-from auv_path_planner.core.planner import PathPlannerConfig, plan_path
+from auv_path_planner.core.planner import PathPlannerConfig, plan_path, replan_interval
 from auv_path_planner.core.scenario import make_leg_scenario
 
 FAST = PathPlannerConfig(iterations=40)
@@ -179,6 +179,31 @@ def test_unreachable_goal_is_invalid_with_reason():
     assert not r.valid and r.violation > 0
     assert "goal inside the keep-out of obstacle id 42" in r.reason
     assert r.points.shape[1] == 3 and len(r.times) == len(r.points)
+
+
+def test_restarts_only_when_a_restart_could_help():
+    """No collision-free path: the planner restarts (``restarts`` extra BBO runs) when the best
+    path cuts a keep-out on the way, but not when the goal itself is inside one at the arrival."""
+    a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+
+    def evaluations(centre, radius, restarts):
+        spec = ObstacleSpec(ObstacleKind.STATIC_KNOWN, centre, radius=radius, obstacle_id=7)
+        cfg = PathPlannerConfig(iterations=10, restarts=restarts)
+        r = plan_path(a, b, 0.0, ObstacleField.from_specs([spec]), cfg, np.random.default_rng(0))
+        assert not r.valid
+        return r.evaluations
+
+    one_run = evaluations((3000.0, 0.0, 50.0), 200.0, 0)
+    assert evaluations((3000.0, 0.0, 50.0), 200.0, 2) == one_run          # goal blocked: one run
+    wall = ((1500.0, 0.0, 50.0), 1400.0)                                  # wider than the corridor
+    assert evaluations(*wall, 2) == 3 * evaluations(*wall, 0)
+
+
+def test_replan_interval_doubles_after_each_replan_not_adopted_up_to_the_cap():
+    assert [replan_interval(15.0, 60.0, k) for k in range(5)] == [15.0, 30.0, 60.0, 60.0, 60.0]
+    assert replan_interval(15.0, 5.0, 3) == 15.0          # a cap below the minimum: the minimum
+    assert replan_interval(0.0, 60.0, 4) == 0.0
+    assert replan_interval(15.0, 60.0, 10 ** 6) == 60.0   # no overflow
 
 
 def test_determinism_under_seed():
