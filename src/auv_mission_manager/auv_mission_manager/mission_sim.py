@@ -167,6 +167,7 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
         ("auv_path_planner", "path_planner",
          {"seed": int(seed), "max_track_sigma": float(sc.max_track_sigma),
           "replan_horizon": float(sc.midleg_horizon), "replan_min_interval": float(sc.midleg_min_interval),
+          "replan_max_interval": float(sc.midleg_max_interval),
           "hold_guard": bool(sc.hold_guard), "evade_horizon": float(sc.evade_horizon),
           "evade_margin": float(sc.evade_margin), "use_sim_time": True}),
         ("auv_obstacle_sim", "sonar_sim",

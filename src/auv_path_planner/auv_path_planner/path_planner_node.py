@@ -43,7 +43,7 @@ from visualization_msgs.msg import MarkerArray
 from .conversions import (markers_for, point_to_array, result_to_path, result_to_report,
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
-from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path
+from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval
 from .core.retreat import plan_retreat, retreat_path
 from .node_main import OffloadingExecutor, run_node
 
@@ -104,6 +104,9 @@ PARAMS = [
      (1.0, 1e6)),
     ("replan_min_interval", 15.0, _F, "minimum time between two mid-leg replans of a leg [s]",
      (0.0, 3600.0)),
+    ("replan_max_interval", 60.0, _F, "after a mid-leg replan that is not adopted (nothing less in "
+     "conflict found) the interval to the next doubles, up to this; reset by an adopted replan or "
+     "a new leg [s]", (0.0, 3600.0)),
     ("hold_guard", True, _B, "hold guard: a vehicle holding still (speed below hold_speed for "
      "hold_time) whose position is predicted within evade_margin of a keep-out in the next "
      "evade_horizon s is sent a checked straight retreat on path_planner/evasion_path [-]", None),
@@ -139,6 +142,7 @@ class NodeConfig:
     replan_rate: float
     replan_horizon: float
     replan_min_interval: float
+    replan_max_interval: float
     hold_guard: bool
     hold_speed: float
     hold_time: float
@@ -188,7 +192,8 @@ class PathPlannerNode(Node):
             track_sigma_horizon=g["track_sigma_horizon"], max_track_sigma=g["max_track_sigma"],
             confirmed_only=bool(g["confirmed_only"]), replan_checks=bool(g["replan_checks"]),
             replan_rate=g["replan_rate"], replan_horizon=g["replan_horizon"],
-            replan_min_interval=g["replan_min_interval"], hold_guard=bool(g["hold_guard"]),
+            replan_min_interval=g["replan_min_interval"], replan_max_interval=g["replan_max_interval"],
+            hold_guard=bool(g["hold_guard"]),
             hold_speed=g["hold_speed"], hold_time=g["hold_time"], evade_horizon=g["evade_horizon"],
             evade_margin=g["evade_margin"], evade_interval=g["evade_interval"],
             frame_id=str(g["frame_id"]))
@@ -202,6 +207,7 @@ class PathPlannerNode(Node):
         self._last_guard = -math.inf      # ROS time [s] of the last hold-guard check
         self._active: ActiveLeg | None = None
         self._last_replan = -math.inf     # ROS time [s] of the last mid-leg replan
+        self._replan_failures = 0         # the active leg's consecutive mid-leg replans not adopted
         self._call_no = 0
         self.tracks_dropped = 0
         self.odom_dropped = 0
@@ -413,6 +419,7 @@ class PathPlannerNode(Node):
                                          expected_time=float(req.expected_time))
                 self._checked_version = self._tracks_version
                 self._last_replan = -math.inf
+                self._replan_failures = 0
             self._publish(res, field, int(req.edge_id), float(req.expected_time), False)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             resp.error_code = PlanPath.Response.INTERNAL_ERROR
@@ -468,7 +475,9 @@ class PathPlannerNode(Node):
                 version = self._tracks_version
                 if leg is None or version == self._checked_version:
                     return
-                if now - self._last_replan < self.cfg.replan_min_interval:
+                if now - self._last_replan < replan_interval(self.cfg.replan_min_interval,
+                                                             self.cfg.replan_max_interval,
+                                                             self._replan_failures):
                     return                  # checked again (same tracks) once the interval is over
                 self._checked_version = version
             rem = leg.times >= now
@@ -499,12 +508,19 @@ class PathPlannerNode(Node):
             self._last_replan = now
             adopt, current = adopt_replan(res, np.vstack([start, pts[ts > now]]), now, field, self.cfg.planner)
             if not adopt:
+                with self._lock:
+                    if self._active is leg:
+                        self._replan_failures += 1
+                    wait = replan_interval(self.cfg.replan_min_interval, self.cfg.replan_max_interval,
+                                           self._replan_failures)
                 self.get_logger().info(
                     f"mid-leg replan not collision free (violation {res.violation:.3g}) and no better than "
-                    f"the active leg's rest ({current:.3g}): the active leg is kept")
+                    f"the active leg's rest ({current:.3g}): the active leg is kept, next replan in "
+                    f">= {wait:.0f} s")
                 return
             with self._lock:
                 if self._active is leg:
+                    self._replan_failures = 0
                     self._active = ActiveLeg(goal=leg.goal, points=res.points, times=res.times,
                                              edge_id=leg.edge_id, expected_time=leg.expected_time)
             self.pub_replanned.publish(result_to_path(res.points, res.times, self.cfg.frame_id))

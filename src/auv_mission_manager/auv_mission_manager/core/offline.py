@@ -82,7 +82,10 @@ class MissionScenario:
             ``max_track_sigma`` and the mid-leg horizon / interval to the nodes.)
         dt: simulation step [s]; replan_check_interval: mid-leg path check period [s].
         midleg_horizon: only a cut of the active path within this many seconds ahead triggers a
-            mid-leg replan [s]; midleg_min_interval: minimum time between mid-leg replans [s].
+            mid-leg replan [s]; midleg_min_interval: minimum time between mid-leg replans [s];
+            midleg_max_interval: the interval doubles after each mid-leg replan of the leg that is
+            not adopted, up to this [s] (``auv_path_planner.core.planner.replan_interval``, the
+            node's ``replan_max_interval``).
         max_track_sigma: confirmed tracks whose largest position sigma now exceeds this are
             left out of the planner's field [m] (path_planner ``max_track_sigma``).
         arrival_radius: leg done within this distance of the leg goal [m].
@@ -131,6 +134,7 @@ class MissionScenario:
     replan_check_interval: float = 5.0
     midleg_horizon: float = 180.0
     midleg_min_interval: float = 15.0
+    midleg_max_interval: float = 60.0
     max_track_sigma: float = 20.0
     arrival_radius: float = 5.0
     sonar_max_range: float = 150.0
@@ -168,8 +172,9 @@ class MissionScenario:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and > 0, got {v}")
-        if not (math.isfinite(float(self.midleg_hold_lead)) and self.midleg_hold_lead >= 0):
-            raise ValueError("MissionScenario.midleg_hold_lead must be finite and >= 0")
+        for name in ("midleg_hold_lead", "midleg_min_interval", "midleg_max_interval"):
+            if not (math.isfinite(float(getattr(self, name))) and getattr(self, name) >= 0):
+                raise ValueError(f"MissionScenario.{name} must be finite and >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.obstacle_leg_probability <= 1.0:
             raise ValueError("MissionScenario.obstacle_leg_probability must be in [0, 1]")
         lo, hi = self.obstacles_per_leg
@@ -352,6 +357,7 @@ class _OfflineDriver:
         self.collisions = 0
         self.finished = False
         self._last_midleg = -math.inf
+        self._midleg_failures = 0      # the leg's consecutive mid-leg replans not adopted
         self.holds = 0                 # mid-leg stops in front of a predicted keep-out
 
     # ---------------------------------------------------------------- world
@@ -470,6 +476,7 @@ class _OfflineDriver:
     def _path(self, cmd: RequestPath) -> list:
         self._world_for(cmd.edge_id, cmd.start, cmd.goal)
         start = np.asarray(dec.path_start(cmd.start, self.vehicle.position, self.sc.arrival_radius))
+        self._last_midleg, self._midleg_failures = -math.inf, 0      # a new active leg (as the node)
         try:
             res = self._plan(start, cmd.goal)
         except ValueError as exc:
@@ -620,6 +627,7 @@ class _OfflineDriver:
     def _check_midleg(self, pos: np.ndarray, goal: np.ndarray):
         """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
         from auv_obstacle_sim.core.estimator import TrackManager  # noqa: F401 (documented dependency)
+        from auv_path_planner.core.planner import adopt_replan, replan_interval
         field = self._field()
         if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
             return None
@@ -641,22 +649,23 @@ class _OfflineDriver:
             return None
         t_cut = float(times[cut[0]]) - self.t        # [s] until the active path enters a keep-out
         res = None
-        if self.t - self._last_midleg >= self.sc.midleg_min_interval:
+        if self.t - self._last_midleg >= replan_interval(self.sc.midleg_min_interval, self.sc.midleg_max_interval,
+                                                         self._midleg_failures):
             self._last_midleg = self.t
             try:
                 res = self._plan(pos, goal)
             except ValueError:
                 res = None
-        if res is not None and res.valid:
+        # fly the new path when it is collision free or else, without safety stops, less in
+        # conflict than the active one (the node's rule, adopt_replan)
+        if res is not None and (res.valid or not self.sc.safety_stops
+                                and adopt_replan(res, samples, self.t, field, self.path_cfg)[0]):
+            self._midleg_failures = 0
             return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
+        if res is not None:
+            self._midleg_failures += 1
         if not self.sc.safety_stops:
-            if res is None:
-                return None
-            # fly the new path only when it is less in conflict than the active one (as the node)
-            from auv_path_planner.core.planner import adopt_replan
-            if not adopt_replan(res, samples, self.t, field, self.path_cfg)[0]:
-                return None
-            return self.sm.handle(MidLegReplan(self.t, path=path_info_from_result(res)))
+            return None
         # no collision-free replan: never fly into a predicted keep-out (the cause of the
         # ground-truth collisions measured before): keep going while the cut is far ahead,
         # else stop here; the stop recovery asks for a path from the stop position every
