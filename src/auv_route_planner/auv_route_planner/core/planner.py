@@ -409,12 +409,12 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
                      + (" (tasks optional)" if request.optional_tasks else ""),
                      t0, budget, fastest)
     nodes, edges, solver, ub, iters, hist = _solve(prob, config, rng, (fn, fe), t0)
-    if not _is_simple_path(pg, prob, nodes, edges):   # defensive: never return a broken route
-        nodes, edges, solver = fn, fe, solver + "(fallback-fastest)"
-    if config.objective == "priority" and prob.multigraph:
+    simple = _is_simple_path(pg, prob, nodes, edges)
+    if simple and config.objective == "priority" and prob.multigraph:
         edges = best_parallel_edges(prob, nodes, edges)
-    if float(times[np.asarray(edges, dtype=np.int64)].sum()) > budget:
-        # cannot happen (fastest fits); never report an over-budget route as valid
+    if not simple or float(times[np.asarray(edges, dtype=np.int64)].sum()) > budget:
+        # defensive, cannot happen (the fastest route fits): never return a broken route or
+        # report an over-budget one as valid
         nodes, edges, solver = fn, fe, solver + "(fallback-fastest)"
     e = np.asarray(edges, dtype=np.int64)
     leg, prios, performed = times[e], pg.priority[e], pg.has_task[e]
