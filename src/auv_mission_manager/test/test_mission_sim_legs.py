@@ -114,3 +114,19 @@ def test_the_node_graph_runs_the_mission_core_with_the_scenario_configuration():
     assert {n: params[n] for n in MISSION_PARAMETERS} == sc.mission_parameters()
     assert (params["route_reserve"], params["route_reserve_fraction"], params["blocked_holds"]) == (12.5, 0.03, 4)
     assert sc.mission_config().route_reserve == 12.5
+
+
+def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
+    """route_planner and path_planner get the scenario's BBO and mid-leg replan settings, the
+    ones the offline driver plans with."""
+    from dataclasses import replace
+
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO
+    from auv_mission_manager.mission_sim import mission_node_specs
+
+    sc = replace(DEFAULT_SCENARIO, route_population=40, route_iterations=70, route_stall_iterations=9,
+                 path_population=20, path_iterations=30, midleg_min_interval=7.0, midleg_max_interval=21.0)
+    specs = {s.executable: s.params for s in mission_node_specs(sc, "g.geojson", "/tmp/r", 200.0, 3, (0, 0, 10))}
+    r, p = specs["route_planner"], specs["path_planner"]
+    assert (r["population"], r["iterations"], r["stall_iterations"]) == (40, 70, 9)
+    assert (p["population"], p["iterations"], p["replan_min_interval"], p["replan_max_interval"]) == (20, 30, 7.0, 21.0)

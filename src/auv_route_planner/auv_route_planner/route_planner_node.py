@@ -54,6 +54,8 @@ PARAMS = [
     ("method", "improved", _S, "BBO variant: 'improved', 'strong' (improved + stronger local search) or 'paper' [-]", None),
     ("population", 150, _I, "BBO habitats nPop [-]", (2, 5000)),
     ("iterations", 300, _I, "BBO iterations Iter_max [-]", (1, 100000)),
+    ("stall_iterations", 0, _I, "stop the BBO after this many iterations without improvement; 0 = "
+     "always run all iterations [-]", (0, 100000)),
     ("keep_rate", 0.6, _F, "BBO habitat keep rate (elitism) [-]", (0.0, 0.99)),
     ("emigration", 0.2, _F, "BBO maximum emigration rate E (lambda = 1 - mu) [-]", (0.01, 1.0)),
     ("mutation", 0.8, _F, "BBO maximum mutation rate m_max (eq. 3) [-]", (0.0, 1.0)),
@@ -111,6 +113,7 @@ class RoutePlannerNode(Node):
             graph_file=str(g["graph_file"]) or default_graph_file(),
             planner=PlannerConfig(solver=g["solver"], objective=g["objective"], method=g["method"],
                                   population=int(g["population"]), iterations=int(g["iterations"]),
+                                  stall_iterations=int(g["stall_iterations"]),
                                   keep_rate=float(g["keep_rate"]), emigration=float(g["emigration"]),
                                   max_mutation=float(g["mutation"]), time_limit=float(g["time_limit"]),
                                   auto_time_limit=float(g["auto_time_limit"]), speed=float(g["speed"])),

@@ -7,6 +7,7 @@
     method: "improved"        # BBO variant: improved (budget-aware decode + local search) | strong (improved + stronger local search) | paper [-]
     population: 150           # BBO habitats nPop, 2..5000 (paper 6B: 150) [-]
     iterations: 300           # BBO iterations Iter_max, 1..100000 (paper 6B: 300) [-]
+    stall_iterations: 0       # stop after this many iterations without improvement, 0..100000; 0 = never [-]
     keep_rate: 0.6            # fraction of best habitats kept each generation, 0..0.99 (paper: 0.6) [-]
     emigration: 0.2           # maximum emigration rate E, lambda = 1 - mu, 0.01..1 (paper: 0.2) [-]
     mutation: 0.8             # maximum mutation rate m_max (eq. 3), 0..1 (paper: 0.8) [-]

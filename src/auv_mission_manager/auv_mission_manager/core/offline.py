@@ -92,7 +92,10 @@ class MissionScenario:
         sonar_max_range: sonar range [m] (150 m, sonar_sim's default; a forward-looking
             obstacle-avoidance sonar); sonar_fov_deg: horizontal field of view [deg].
         route_solver: route planner solver ("bbo", "exact", "auto"); route_time_limit [s].
-        route_population, route_iterations: BBO settings (paper 150, 300).
+        route_population, route_iterations: BBO settings (paper 150, 300);
+            route_stall_iterations: the route BBO stops after this many iterations without
+            improvement, 0 = never (route_planner ``stall_iterations``; measured with 100 on
+            seeds 1-40: route CPU -32 %, 37/40 missions at the destination against 39/40).
         path_population, path_iterations: path BBO settings (paper 50, 100).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
         reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
@@ -143,6 +146,7 @@ class MissionScenario:
     route_time_limit: float = 5.0
     route_population: int = 150
     route_iterations: int = 300
+    route_stall_iterations: int = 0
     path_population: int = 50
     path_iterations: int = 100
     replan_rel_tol: float = 0.01
@@ -331,6 +335,7 @@ class _OfflineDriver:
         self.rng_place = np.random.default_rng(seeds[4])
         self.route_cfg = PlannerConfig(solver=scenario.route_solver, population=scenario.route_population,
                                        iterations=scenario.route_iterations, speed=scenario.speed,
+                                       stall_iterations=scenario.route_stall_iterations,
                                        time_limit=scenario.route_time_limit)
         self.path_cfg = PathPlannerConfig(speed=scenario.speed, population=scenario.path_population,
                                           iterations=scenario.path_iterations)
