@@ -685,7 +685,7 @@ def _local_search(prob: Problem, nodes: list[int], max_moves: int = 400, drop_ad
             continue
         if r.size < 3:
             break
-        pre, mid, post = r[:-2], r[1:-1], r[2:]
+        pre, post = r[:-2], r[2:]                     # mid = r[1:-1]
         base_t = tab[:-1] + tab[1:]                   # T[pre, mid] + T[mid, post]
         base_p = pab[:-1] + pab[1:]
         pp = pre * N
