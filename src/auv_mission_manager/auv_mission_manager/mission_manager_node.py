@@ -67,9 +67,11 @@ class NodeConfig:
 
 _FLOAT = "float"
 _INT = "int"
+_BOOL = "bool"
+_STR = "str"
 _PARAMS = [
     # name, default, type, description, (lo, hi)
-    ("graph_file", "", "str", "mission graph GeoJSON; empty = the route planner's installed mission_graph.geojson", None),
+    ("graph_file", "", _STR, "mission graph GeoJSON; empty = the route planner's installed mission_graph.geojson", None),
     ("speed", 3.0, _FLOAT, "vehicle speed v [m/s] (eq. 4)", (0.01, 50.0)),
     ("replan_rel_tol", 0.01, _FLOAT, "relative leg overrun tolerated before the replan flag [-]", (0.0, 10.0)),
     ("replan_abs_tol", 5.0, _FLOAT, "absolute leg overrun tolerated before the replan flag [s]", (0.0, 10000.0)),
@@ -81,12 +83,12 @@ _PARAMS = [
     ("blocked_holds", 10, _INT, "holds at a waypoint with no usable path out (then its blocked edges are released and a new route asked), 0 = fail at once [-]", (0, 100)),
     ("blocked_hold_time", 60.0, _FLOAT, "duration of each such hold [s] (mission time)", (0.0, 100000.0)),
     ("fill_slack", 0.0, _FLOAT, "ask plan_route again at a waypoint when the route leaves this much of the remaining time unused; the answer is used only if it collects more priority, 0 = never [s]", (0.0, 1e5)),
-    ("optional_tasks", False, "bool", "ask plan_route for routes that may fly an edge without doing its task (PlanRoute.optional_tasks) [-]", None),
+    ("optional_tasks", False, _BOOL, "ask plan_route for routes that may fly an edge without doing its task (PlanRoute.optional_tasks) [-]", None),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
     ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),
     ("leg_timeout_abs", 600.0, _FLOAT, "see leg_timeout_factor [s]", (0.0, 100000.0)),
-    ("override_reverse_edges", True, "bool", "send a flown corridor's measured time also for its reverse edge [-]", None),
+    ("override_reverse_edges", True, _BOOL, "send a flown corridor's measured time also for its reverse edge [-]", None),
     ("accept_violation", 15.0, _FLOAT, "on the last attempt a path with at most this violation is flown even if not collision free [m]", (0.0, 1000.0)),
     ("escape_violation", 60.0, _FLOAT, "after max_path_failures legs, a path with at most this violation is flown as an escape [m]", (0.0, 1000.0)),
     ("arrival_radius", 10.0, _FLOAT, "leg done within this distance of the leg goal [m]", (0.1, 1000.0)),
@@ -97,11 +99,11 @@ _PARAMS = [
     ("clock_timeout", 30.0, _FLOAT, "wall time an accepted goal waits for the first /clock message (use_sim_time) before it is aborted [s]", (0.1, 600.0)),
     ("service_retries", 2, _INT, "extra service calls after a timeout [-]", (0, 20)),
     ("tick_period", 0.05, _FLOAT, "steady-clock period of the supervision timer [s]", (0.005, 5.0)),
-    ("report_dir", "", "str", "directory for the Table 2 log (JSON + CSV); empty = do not write", None),
-    ("route_solver", "", "str", "solver asked of plan_route: bbo | exact | auto | '' (planner's parameter)", None),
+    ("report_dir", "", _STR, "directory for the Table 2 log (JSON + CSV); empty = do not write", None),
+    ("route_solver", "", _STR, "solver asked of plan_route: bbo | exact | auto | '' (planner's parameter)", None),
     ("route_time_limit", 0.0, _FLOAT, "solver time limit asked of plan_route, 0 = planner's parameter [s]", (0.0, 600.0)),
     ("seed", -1, _INT, "seed sent to the planners, -1 = their parameter [-]", (-1, 2 ** 31 - 1)),
-    ("frame_id", "map", "str", "world frame of paths and status", None),
+    ("frame_id", "map", _STR, "world frame of paths and status", None),
 ]
 
 
@@ -175,7 +177,7 @@ class MissionManagerNode(Node):
             raise ValueError(f"parameter route_solver must be '', 'bbo', 'exact' or 'auto', "
                              f"got {vals['route_solver']!r}")
         # every MissionConfig field is a parameter of the same name
-        cast = {_FLOAT: float, _INT: int, "bool": bool, "str": str}
+        cast = {_FLOAT: float, _INT: int, _BOOL: bool, _STR: str}
         kinds = {name: cast[kind] for name, _, kind, _, _ in _PARAMS}
         mission = MissionConfig(**{f.name: kinds[f.name](vals[f.name]) for f in fields(MissionConfig)})
         return NodeConfig(
