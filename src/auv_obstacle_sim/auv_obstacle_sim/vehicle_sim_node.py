@@ -12,7 +12,10 @@ While the vehicle holds position AND the mission manager says it is planning (``
 state PLANNING_ROUTE, PLANNING_PATH or REPLANNING), the clock runs at ``idle_time_scale``
 (default 1: real time) instead, so that planning costs the mission time it would cost on the
 vehicle (a 2 s route plan costs 2 s of the budget, not 2 s x 200). Holding for a task, or
-without a mission manager, runs at ``time_scale``.
+without a mission manager, runs at ``time_scale``. At ``idle_time_scale`` the ticks still run at
+``clock_rate`` but ``/clock`` and ``odom`` go out at ``idle_clock_rate`` (default 10 Hz): every
+node on sim time spends CPU on each ``/clock`` and ``odom`` message, and at 100 Hz the six nodes
+took about 45 % of this 2-core machine with nothing else to do, CPU the planners then wait on.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ class VehicleSimParams:
     idle_time_scale: float
     busy_timeout: float
     clock_rate: float
+    idle_clock_rate: float
     start_time: float
     publish_clock: bool
     follow_times: bool
@@ -94,6 +98,9 @@ class VehicleSimNode(Node):
             floating_point_range=_fr(0.1, 3600.0)))
         d("clock_rate", 100.0, ParameterDescriptor(
             description="wall-clock rate of /clock and odom ticks [Hz]", floating_point_range=_fr(1.0, 1000.0)))
+        d("idle_clock_rate", 10.0, ParameterDescriptor(
+            description="wall-clock rate of /clock and odom while the clock runs at idle_time_scale "
+                        "(at most clock_rate) [Hz]", floating_point_range=_fr(1.0, 1000.0)))
         d("start_time", 0.0, ParameterDescriptor(
             description="simulated time at start [s]", floating_point_range=_fr(0.0, 1e9)))
         d("publish_clock", True, ParameterDescriptor(description="publish /clock (bool)"))
@@ -109,7 +116,9 @@ class VehicleSimNode(Node):
         self.params = VehicleSimParams(tuple(float(x) for x in pos), float(g("initial_yaw")),
                                        float(g("speed")), float(g("time_scale")),
                                        float(g("idle_time_scale")), float(g("busy_timeout")),
-                                       float(g("clock_rate")), float(g("start_time")),
+                                       float(g("clock_rate")),
+                                       min(float(g("idle_clock_rate")), float(g("clock_rate"))),
+                                       float(g("start_time")),
                                        bool(g("publish_clock")), bool(g("follow_times")),
                                        str(g("frame_id")), str(g("child_frame_id")))
         p = self.params
@@ -126,6 +135,8 @@ class VehicleSimNode(Node):
         self.slow_wall = {"planning": 0.0, "busy": 0.0}   # wall seconds at idle_time_scale, by cause
         self.tick_wall = 0.0                              # wall seconds the ticks covered
         self._last_tick = math.nan                        # time.monotonic() of the last tick
+        self._last_publish = math.nan                     # time.monotonic() of the last /clock + odom
+        self._pending = 0.0                               # sim seconds not yet stepped and published
         self._ended = False    # mission/status last said DONE, FAILED or ABORTED
         group = MutuallyExclusiveCallbackGroup()
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
@@ -206,8 +217,13 @@ class VehicleSimNode(Node):
                 self.slow_wall[cause] += wall
             self.tick_wall += wall
             scale = self.params.idle_time_scale if cause is not None else self.params.time_scale
-            dt = scale * wall
-            self.sim_time += dt
+            self.sim_time += scale * wall
+            self._pending += scale * wall
+            now = self._last_tick
+            if cause is not None and now - self._last_publish < 1.0 / self.params.idle_clock_rate:
+                return    # at idle_time_scale /clock and odom go out at idle_clock_rate only
+            self._last_publish = now
+            dt, self._pending = self._pending, 0.0
             if self.params.publish_clock:
                 self.clock_pub.publish(Clock(clock=sec_to_stamp(self.sim_time)))
             state = self.vehicle.step(dt)

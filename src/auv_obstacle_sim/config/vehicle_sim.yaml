@@ -9,6 +9,7 @@
     idle_time_scale: 1.0             # [-] ... while holding and mission/status says planning, or path_planner/busy, [0.01, 10000]
     busy_timeout: 10.0               # [s wall] a path_planner/busy true for longer is ignored, [0.1, 3600]
     clock_rate: 100.0                # [Hz wall] /clock and odom ticks, [1, 1000]
+    idle_clock_rate: 10.0            # [Hz wall] /clock and odom while at idle_time_scale (<= clock_rate), [1, 1000]
     start_time: 0.0                  # [s] simulated time at start, [0, 1e9]
     publish_clock: true              # [bool] publish /clock
     follow_times: false              # [bool] follow the path's pose stamps instead of the constant speed

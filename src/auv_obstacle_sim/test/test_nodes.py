@@ -143,13 +143,14 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
 
 def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx):
     """path_planner/busy true -> /clock advances at idle_time_scale (a mid-leg replan costs the
-    mission real time, not time_scale x that); false -> at time_scale; a busy older than
-    busy_timeout is ignored."""
+    mission real time, not time_scale x that), published at idle_clock_rate (the planners get the
+    CPU the other nodes spend on /clock and odom); false -> at time_scale and clock_rate; a busy
+    older than busy_timeout is ignored."""
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Bool
     from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
     veh = _make(VehicleSimNode, ctx, time_scale=100.0, idle_time_scale=1.0, clock_rate=50.0,
-                busy_timeout=1.0)
+                idle_clock_rate=10.0, busy_timeout=3.0)
     probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(veh)
@@ -164,24 +165,26 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         _spin_until(ex, lambda: len(stamps) > n + 3)
         return [b - a for a, b in zip(stamps[3:], stamps[4:])]
 
-    def at(scale, d):        # each step is scale x the wall time since the last tick: nominally
-        # scale / 50 Hz, never more than MAX_TICK_LAG (3) periods' worth; on average near nominal
-        assert all(0.0 <= x <= 3.0 * scale / 50.0 + 1e-9 for x in d), d
-        assert 0.5 * scale / 50.0 <= sum(d) / len(d) <= 2.0 * scale / 50.0, d
+    def at(scale, d, rate=50.0):   # each step is scale x the wall time since the last message:
+        # nominally scale / rate; one 50 Hz tick covers at most MAX_TICK_LAG (3) periods, so a
+        # full-scale step is at most 3 periods' worth and an idle one 1 / rate + 3 periods
+        top = 3.0 * scale / 50.0 + (scale / rate if rate < 50.0 else 0.0)
+        assert all(0.0 <= x <= top + 1e-9 for x in d), d
+        assert 0.5 * scale / rate <= sum(d) / len(d) <= 2.0 * scale / rate, d
     try:
         at(100.0, steps())
         assert dict(veh.slow_wall) == {"planning": 0.0, "busy": 0.0}
         busy.publish(Bool(data=True))
         _spin_until(ex, lambda: veh.slow_cause() is not None)
-        at(1.0, steps())
+        at(1.0, steps(), rate=10.0)
         busy.publish(Bool(data=False))
         _spin_until(ex, lambda: veh.slow_cause() is None)
         slow = dict(veh.slow_wall)                                    # the 8+ slow steps seen
-        assert slow["busy"] >= 8 / 50.0 * 0.5 and slow["planning"] == 0.0
+        assert slow["busy"] >= 8 / 10.0 * 0.5 and slow["planning"] == 0.0
         at(100.0, steps())
         busy.publish(Bool(data=True))                                  # a planner that dies busy
         _spin_until(ex, lambda: veh.slow_cause() is not None)
-        _spin_until(ex, lambda: veh.slow_cause() is None, timeout=5.0)   # ignored after 1 s
+        _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)  # ignored after 3 s
         at(100.0, steps())
     finally:
         ex.shutdown()
