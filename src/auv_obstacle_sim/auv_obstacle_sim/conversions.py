@@ -16,7 +16,7 @@ from geometry_msgs.msg import Point, Quaternion, Vector3
 from nav_msgs.msg import Odometry, Path
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .core.estimator import EstimatorStats, TrackArrays
+from .core.tracks import EstimatorStats, TrackArrays
 from .core.sonar import Ping, Pose
 from .core.vehicle import VehicleState
 from .core.world import Truth

@@ -245,3 +245,15 @@ def test_sonar_sim_publishes_the_chart_of_its_static_known_obstacles(ctx):
         ex.shutdown()
         client.destroy_node()
         node.destroy_node()
+
+
+def test_the_sim_nodes_start_without_the_filter_and_scipy_stats():
+    """vehicle_sim drives the mission clock and starts last on a loaded machine: its module (and
+    sonar_sim's) imports neither filterpy nor scipy.stats (1.4 s of its 2.4 s start-up)."""
+    import subprocess
+    import sys
+    code = ("import sys, auv_obstacle_sim.vehicle_sim_node, auv_obstacle_sim.sonar_sim_node; "
+            "print(sorted(m for m in ('filterpy', 'scipy.stats') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout

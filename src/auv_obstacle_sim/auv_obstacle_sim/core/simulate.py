@@ -26,14 +26,16 @@ from __future__ import annotations
 import time
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.stats import chi2
 
-from .estimator import TrackManager
 from .sonar import SonarModel
 from .vehicle import VehicleFollower
 from .world import World
+
+if TYPE_CHECKING:
+    from .estimator import TrackManager
 
 __all__ = ["SimLog", "run_offline", "evaluate", "SonarSimulation"]
 
@@ -106,6 +108,7 @@ def _label(log: SimLog, tid: int) -> int:
 def evaluate(log: SimLog, min_pings_in_range: int = 10, warmup_updates: int = 0) -> dict:
     """Metrics of an offline run (see the module docstring)."""
     raw_sq, trk_sq, vel_sq, nees, coast_sq, nees_obs = [], [], [], [], [], []
+    from scipy.stats import chi2   # here: sonar_sim needs none of scipy.stats (1 s to import)
     lo, hi, up = chi2.ppf(0.025, 6), chi2.ppf(0.975, 6), chi2.ppf(0.95, 6)
     held: dict[int, set] = defaultdict(set)
     false_ids: set = set()

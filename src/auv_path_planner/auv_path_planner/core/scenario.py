@@ -48,7 +48,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.stats import truncnorm
 
 from .obstacles import DEFAULT_K_SIGMA, RADIUS_BOUND_SIGMAS, ObstacleKind, ObstacleSpec
 
@@ -140,6 +139,7 @@ def _truncnorm(rng: np.random.Generator, mean: float, sd: float, lo: float, hi: 
     if hi - lo < 1e-12 or sd <= 0:
         return float(min(max(mean, lo), hi))
     a, b = (lo - mean) / sd, (hi - mean) / sd
+    from scipy.stats import truncnorm   # here: scipy.stats takes 1 s to import (node start-up)
     return float(truncnorm.rvs(a, b, loc=mean, scale=sd, random_state=rng))
 
 
