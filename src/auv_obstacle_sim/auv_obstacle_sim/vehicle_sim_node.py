@@ -14,8 +14,8 @@ state PLANNING_ROUTE, PLANNING_PATH or REPLANNING), the clock runs at ``idle_tim
 vehicle (a 2 s route plan costs 2 s of the budget, not 2 s x 200). Holding for a task, or
 without a mission manager, runs at ``time_scale``. At ``idle_time_scale`` the ticks still run at
 ``clock_rate`` but ``/clock`` and ``odom`` go out at ``idle_clock_rate`` (default 10 Hz): every
-node on sim time spends CPU on each ``/clock`` and ``odom`` message, and at 100 Hz the six nodes
-took about 45 % of this 2-core machine with nothing else to do, CPU the planners then wait on.
+node on sim time spends CPU on each ``/clock`` and ``odom`` message: at 100 Hz the six idle nodes
+of the main job took 43-46 % of this 2-core machine, at 10 Hz 9 %, CPU the planners then wait on.
 """
 
 from __future__ import annotations
