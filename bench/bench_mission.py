@@ -130,7 +130,8 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
             ratio = 100.0 * s["priority"] / h["priority"] if h["priority"] > 0 else math.nan
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
                   f"{s['remaining_time']:.1f} s, priority {s['priority']:.1f} / hindsight {h['priority']:.1f} "
-                  f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s, ground truth "
+                  f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s "
+                  f"(1x: {_num(s.get('wall_planning'))} s plans, {_num(s.get('wall_busy'))} s busy), ground truth "
                   f"{s['collision_samples']}/{s['truth_samples']} odom samples inside an obstacle  {s['reason'][:60]}",
                   flush=True)
         except Exception as exc:  # noqa: BLE001
@@ -143,7 +144,15 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                    ros_wall_max=float(np.max([r["wall_time"] for r in runs])),
                    ros_remaining=float(np.mean([r["remaining_time"] for r in runs])),
                    ros_reason=runs[-1]["reason"], ros_replans=float(np.mean([r["replans"] for r in runs])))
+        split = [(r["wall_planning"], r["wall_busy"]) for r in runs if r.get("wall_planning") is not None]
+        if split:
+            out.update(ros_wall_planning=float(np.mean([a for a, _ in split])),
+                       ros_wall_busy=float(np.mean([b for _, b in split])))
     return out
+
+
+def _num(v) -> str:
+    return "?" if v is None else f"{v:.1f}"
 
 
 def ros_hindsight(graph, sc, log) -> dict:
@@ -217,6 +226,9 @@ def main(argv=None) -> int:
             print(f"{'ROS graph missions run / at the destination':<58} {str(res['ros_runs']) + ' / ' + str(res['ros_success']):>14}")
             print(f"{'one mission through the ROS graph, mean wall [s]':<58} {res['ros_wall']:14.1f} {'<= 90 s':>26}")
             print(f"{'  max wall [s] / mean remaining [s]':<58} {format(res['ros_wall_max'], '.1f') + ' / ' + format(res['ros_remaining'], '.1f'):>14}")
+            if "ros_wall_planning" in res:
+                print(f"{'  of it at 1x [s]: waiting for plans / planner busy':<58} "
+                      f"{format(res['ros_wall_planning'], '.1f') + ' / ' + format(res['ros_wall_busy'], '.1f'):>14}")
             print(f"{'  ROS mean priority / hindsight best':<58} {100 * res['ros_priority_ratio']:13.1f}% {'>= 90 %':>26}")
         if "ros_error" in res:
             print(f"{'one mission through the ROS graph':<58} {'error':>14}   {res['ros_error'][:60]}")

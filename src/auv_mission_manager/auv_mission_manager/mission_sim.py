@@ -81,6 +81,9 @@ def print_summary(summary: dict, log: MissionLog) -> None:
           f"{summary['replans']} replans")
     print(f"  planning time    : route {summary['cpu_route']:.2f} s, path {summary['cpu_path']:.2f} s "
           f"(as the planners report it); wall {summary['wall_time']:.1f} s")
+    if summary.get("wall_planning") is not None:     # ROS mode: vehicle_sim's clock at 1x
+        print(f"  wall at 1x       : {summary['wall_planning']:.1f} s waiting for a plan, "
+              f"{summary['wall_busy']:.1f} s while path_planner/busy (mid-leg replans)")
     mc = summary.get("min_true_clearance")
     mc = "none in range" if mc is None else f"{mc:.1f} m"
     if "collision_samples" in summary:     # ROS mode: odom samples against sonar/ground_truth
@@ -275,6 +278,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     executable). Returns (summary, Table 2 log, legs for the plots)."""
     import numpy as np
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from nav_msgs.msg import Path as PathMsg
     from rclpy.action import ActionClient
@@ -296,6 +300,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     now_truth: list[tuple] = []        # the last ground-truth message: (stamp, centre, velocity, radius)
     clear = {"active": False, "samples": 0, "collisions": 0, "min": math.inf}
     flown: list[tuple[float, list, bool]] = []   # odometry for the leg plots (every 5th sample)
+    slow: dict[str, float] = {}        # vehicle_sim's wall seconds at idle_time_scale, by cause
     rclpy.init(domain_id=domain_id)
     try:
         with Bringup(specs, domain_id=domain_id, log_dir=out / "logs") as b:
@@ -328,7 +333,17 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                 clear["collisions"] += c < 0.0
                 if c < 0.0 or clear["samples"] % 5 == 0:
                     flown.append((t, [p.x, p.y, p.z], c < 0.0))
+            def on_diag(msg):
+                for st in msg.status:
+                    if st.name == "vehicle_sim":
+                        kv = {v.key: v.value for v in st.values}
+                        try:
+                            slow.update(planning=float(kv["slow_wall_planning"]),
+                                        busy=float(kv["slow_wall_busy"]), ended=kv.get("mission_ended") == "True")
+                        except (KeyError, ValueError):
+                            pass
             node.create_subscription(PathMsg, "local_path", on_path, latched)
+            node.create_subscription(DiagnosticArray, "diagnostics", on_diag, QoSProfile(depth=10))
             node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10))
             node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=50))
             b.wait_ready(node, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
@@ -368,9 +383,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                     raise TimeoutError(f"mission not finished after {deadline - wall0:.0f} s wall")
             r = res_f.result().result
             clear["active"] = False
-            # let the manager write its report
+            # let the manager write its report (and vehicle_sim send its final wall split)
             t_end = time.monotonic() + 5.0
-            while time.monotonic() < t_end and not list(mm_dir.glob("mission_*.json")):
+            while time.monotonic() < t_end and not (list(mm_dir.glob("mission_*.json")) and slow.get("ended")):
                 rclpy.spin_once(node, timeout_sec=0.1)
             node.destroy_node()
     finally:
@@ -390,6 +405,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",
         "truth_samples": clear["samples"], "collision_samples": clear["collisions"],
         "min_true_clearance": clear["min"] if math.isfinite(clear["min"]) else None,
+        "wall_planning": slow.get("planning"), "wall_busy": slow.get("busy"),
     }
     return summary, log, legs
 

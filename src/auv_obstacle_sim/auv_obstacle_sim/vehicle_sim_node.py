@@ -170,11 +170,13 @@ class VehicleSimNode(Node):
                                           MissionStatus.STATE_REPLANNING)
             ended = msg.state in (MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED)
             if ended and not self._ended:
+                self._ended = True
                 w = self.slow_wall
                 self.get_logger().info(
                     f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
                     f"the manager waited for a plan and {w['busy']:.1f} s while path_planner/busy "
                     f"({self.tick_wall:.1f} s of wall time so far, {self.ticks} ticks)")
+                self._publish_diagnostics(self.vehicle.state())   # the final split, at once
             self._ended = ended
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
             self.get_logger().warning(f"mission/status dropped: {exc}", throttle_duration_sec=5.0)
@@ -232,15 +234,21 @@ class VehicleSimNode(Node):
                                                         self.params.child_frame_id))
             self.ticks += 1
             if self.ticks % int(max(self.params.clock_rate, 1)) == 0:
-                self.diag_pub.publish(stats_to_diagnostics(
-                    "vehicle_sim", "vehicle_sim",
-                    {"sim_time": f"{self.sim_time:.1f}", "paths_received": self.paths_received,
-                     "paths_dropped": self.paths_dropped, "done": state.done,
-                     "distance_along": f"{state.distance_along:.1f}",
-                     **{f"slow_wall_{k}": f"{v:.1f}" for k, v in self.slow_wall.items()}},
-                    self.sim_time))
+                self._publish_diagnostics(state)
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"tick failed: {exc}")
+
+    def _publish_diagnostics(self, state) -> None:
+        """``diagnostics``: sim time, paths, and the wall seconds at idle_time_scale by cause
+        (``slow_wall_planning``, ``slow_wall_busy``; ``mission_sim`` reports the ones published
+        when ``mission/status`` ended, ``mission_ended`` True)."""
+        self.diag_pub.publish(stats_to_diagnostics(
+            "vehicle_sim", "vehicle_sim",
+            {"sim_time": f"{self.sim_time:.1f}", "paths_received": self.paths_received,
+             "paths_dropped": self.paths_dropped, "done": state.done,
+             "distance_along": f"{state.distance_along:.1f}", "mission_ended": self._ended,
+             **{f"slow_wall_{k}": f"{v:.2f}" for k, v in self.slow_wall.items()}},
+            self.sim_time))
 
 
 def main(args=None) -> None:

@@ -192,6 +192,39 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         probe.destroy_node()
 
 
+def test_vehicle_sim_reports_its_wall_split_when_the_mission_ends(ctx):
+    """mission/status DONE -> one diagnostics message at once, mission_ended True, with the wall
+    seconds at idle_time_scale by cause (what mission_sim prints as "wall at 1x")."""
+    from auv_interfaces.msg import MissionStatus
+    from std_msgs.msg import Bool
+    from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
+    veh = _make(VehicleSimNode, ctx, time_scale=100.0, clock_rate=50.0, busy_timeout=3.0)
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(veh)
+    ex.add_node(probe)
+    diags: list[dict] = []
+    probe.create_subscription(
+        DiagnosticArray, "diagnostics",
+        lambda m: diags.extend({v.key: v.value for v in st.values} for st in m.status if st.name == "vehicle_sim"), 10)
+    status = probe.create_publisher(MissionStatus, "mission/status", LATCHED)
+    busy = probe.create_publisher(Bool, "path_planner/busy", LATCHED)
+    try:
+        busy.publish(Bool(data=True))
+        _spin_until(ex, lambda: veh.slow_wall["busy"] > 0.2)
+        busy.publish(Bool(data=False))
+        _spin_until(ex, lambda: veh.slow_cause() is None)
+        status.publish(MissionStatus(state=MissionStatus.STATE_DONE))
+        _spin_until(ex, lambda: any(d.get("mission_ended") == "True" for d in diags))
+        end = next(d for d in diags if d.get("mission_ended") == "True")
+        assert float(end["slow_wall_busy"]) >= 0.2 and float(end["slow_wall_planning"]) == 0.0
+        assert all(d.get("mission_ended") == "False" for d in diags[:diags.index(end)])
+    finally:
+        ex.shutdown()
+        veh.destroy_node()
+        probe.destroy_node()
+
+
 def test_sonar_sim_node_places_a_kind_list_with_a_count_range_and_a_leg_probability(ctx):
     from auv_obstacle_sim.sonar_sim_node import SonarSimNode
     node = _make(SonarSimNode, ctx, scenario_kind="static, current", obstacles_per_leg=2,
