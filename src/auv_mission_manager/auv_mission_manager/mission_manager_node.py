@@ -2,7 +2,8 @@
 
 Action server ``execute_mission``; clients ``plan_route`` / ``plan_path`` (call_async, timeouts,
 retries); publishes ``local_path`` (the one commander of the vehicle), ``mission/status``,
-``mission/replan_flag``; subscribes ``odom``, ``path_planner/replanned_path`` and
+``mission/replan_flag``; subscribes ``odom``, ``path_planner/replanned_path`` (with its
+``path_report``: violation, cost and CPU time of the Table 2 B row of a mid-leg replan) and
 ``mission/set_budget`` (std_msgs/Float64: a new total budget, e.g. a budget cut). Every state
 machine call happens under one lock; callbacks never block (a steady-clock timer drives
 timeouts, task completion, ticks and feedback).
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import deque
 from dataclasses import dataclass, fields
 from pathlib import Path as FsPath
 
@@ -26,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64
 
 from auv_interfaces.action import ExecuteMission
-from auv_interfaces.msg import MissionStatus, ReplanFlag
+from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag
 from auv_interfaces.srv import PlanPath, PlanRoute
 from auv_path_planner.node_main import OffloadingExecutor, run_node
 
@@ -128,6 +130,8 @@ class MissionManagerNode(Node):
                                  callback_group=self._cb_topics)
         self.create_subscription(Path, "path_planner/evasion_path", self._on_evasion, QoSProfile(depth=10),
                                  callback_group=self._cb_topics)
+        self.create_subscription(PathReport, "path_report", self._on_path_report, QoSProfile(depth=50),
+                                 callback_group=self._cb_topics)
         self.create_subscription(Float64, "mission/set_budget", self._on_budget, _latched(1),
                                  callback_group=self._cb_topics)
         self.cli_route = self.create_client(PlanRoute, "plan_route", callback_group=self._cb_services)
@@ -158,6 +162,10 @@ class MissionManagerNode(Node):
         self._recovered_at = -math.inf    # mission time [s] of the last stop report
         self.stop_recoveries = 0
         self.dropped_paths = 0
+        # mid-leg replans: path_planner sends the path (replanned_path) and its numbers (path_report)
+        # on two topics; whichever comes second completes the Table 2 B row (paired by flight time)
+        self._midleg_reports: deque = deque(maxlen=8)   # reports not yet matched to a path
+        self._midleg_rows: deque = deque(maxlen=8)      # (flight time, row) not yet reported
         if self.graph is not None:
             self.get_logger().info(f"mission graph: {self.graph.n_nodes} nodes, {self.graph.n_edges} edges")
         self._publish_status()
@@ -483,10 +491,35 @@ class MissionManagerNode(Node):
                 if float(np.linalg.norm(info.points[-1] - self._leg_goal)) > 4 * self.cfg.arrival_radius:
                     self.dropped_paths += 1      # not for the active leg
                     return
+                report = next((r for r in self._midleg_reports if _same_flight(r.flight_time, info.flight_time)), None)
+                if report is not None:
+                    self._midleg_reports.remove(report)
+                    info = conv.path_info_from_msg(msg, **_report_fields(report))
+                n_rows = len(self.sm.log.paths)
                 self._dispatch(MidLegReplan(self._now(), path=info))
+                if report is None and len(self.sm.log.paths) > n_rows:
+                    self._midleg_rows.append((info.flight_time, self.sm.log.paths[-1]))
         except Exception as exc:  # noqa: BLE001
             self.dropped_paths += 1
             self.get_logger().warn(f"replanned path dropped: {exc}")
+
+    def _on_path_report(self, msg: PathReport) -> None:
+        """The numbers of a mid-leg replan: fill its Table 2 B row (logged when the path came
+        first), else keep them for the path."""
+        try:
+            if not msg.replanned_midleg:
+                return
+            with self._lock:
+                hit = next((x for x in self._midleg_rows if _same_flight(x[0], msg.flight_time)), None)
+                if hit is None:
+                    self._midleg_reports.append(msg)
+                    return
+                self._midleg_rows.remove(hit)
+                f = _report_fields(msg)
+                for k in ("violation", "valid", "cost", "cpu_time"):
+                    setattr(hit[1], k, f[k])
+        except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
+            self.get_logger().warn(f"path_report dropped: {exc}", throttle_duration_sec=5.0)
 
     def _on_evasion(self, msg: Path) -> None:
         """A hold-guard retreat from the path planner (the vehicle holds still and a predicted
@@ -601,6 +634,17 @@ def executor_for(node: MissionManagerNode) -> OffloadingExecutor:
     the ``execute_mission`` callback (it blocks for the whole mission) and the done callbacks of
     the planner calls on two pool threads."""
     return OffloadingExecutor(tasks=True, workers=2, context=node.context)
+
+
+def _same_flight(a: float, b: float) -> bool:
+    """A replanned path and its PathReport carry the same planned flight time [s]."""
+    return math.isfinite(a) and math.isfinite(b) and abs(float(a) - float(b)) <= 1e-6 * max(1.0, abs(float(b)))
+
+
+def _report_fields(r: PathReport) -> dict:
+    v = float(r.violation)
+    return dict(violation=v, valid=bool(v <= 0.0), cost=float(r.cost), cpu_time=float(r.cpu_time),
+                min_clearance=float(r.min_clearance))
 
 
 def main(args=None) -> None:

@@ -127,8 +127,11 @@ def ros(tmp_path):
                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
     h.create_subscription(MissionStatus, "mission/status", lambda m: rec["status"].append(m), latched)
     client = ActionClient(h, ExecuteMission, "execute_mission")
+    from auv_interfaces.msg import PathReport
+    pubs = {"replanned_pub": h.create_publisher(Path, "path_planner/replanned_path", 10),
+            "report_pub": h.create_publisher(PathReport, "path_report", 10)}
     with spinning(mm, h):
-        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path, "evasion_pub": evasion_pub}
+        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path, "evasion_pub": evasion_pub, **pubs}
 
 
 def send(client, start, target, budget):
@@ -225,6 +228,51 @@ def test_a_hold_guard_retreat_is_flown_during_the_task(ros):
     log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]
     assert row["task_time"] == pytest.approx(TASK_35, abs=1e-6)
+
+
+@pytest.mark.parametrize("report_first", [True, False])
+def test_a_midleg_replan_row_carries_its_path_report(ros, report_first):
+    """path_planner sends a mid-leg replan as a path (path_planner/replanned_path) and its numbers
+    (path_report) on two topics: in either order the replan's Table 2 B row gets the report's
+    violation, validity, cost and CPU time, not a collision-free placeholder."""
+    import json
+    from auv_interfaces.msg import PathReport
+    from auv_mission_manager.conversions import path_msg
+    from auv_mission_manager.core.state_machine import PathInfo
+    mm, rec = ros["mm"], ros["rec"]
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    t_end = time.monotonic() + 10.0      # the vehicle flies the (late) first leg, 1 -> 2
+    while time.monotonic() < t_end and not (rec["status"] and rec["status"][-1].state == MissionStatus.STATE_FOLLOWING):
+        time.sleep(0.01)
+    now = mm.get_clock().now().nanoseconds * 1e-9
+    a, b = np.array([10.0, 0.0, 10.0]), np.array([100.0, 0.0, 10.0])     # the rest of leg 1 -> 2
+    ft = 90.0 / SPEED
+    path = path_msg(PathInfo(np.stack([a, b]), np.array([now, now + ft]), ft, 90.0), now)
+    report = PathReport(edge_id=12, violation=7.5, cost=123.0, cpu_time=0.25, flight_time=ft,
+                        min_clearance=-2.0, replanned_midleg=True)
+
+    def midleg_rows():
+        return [r for r in mm.sm.log.paths if r.midleg]
+    if report_first:
+        ros["report_pub"].publish(report)
+        t_end = time.monotonic() + 5.0
+        while time.monotonic() < t_end and not mm._midleg_reports:
+            time.sleep(0.01)
+        ros["replanned_pub"].publish(path)
+    else:
+        ros["replanned_pub"].publish(path)
+        t_end = time.monotonic() + 5.0
+        while time.monotonic() < t_end and not midleg_rows():
+            time.sleep(0.01)
+        assert midleg_rows() and midleg_rows()[0].valid     # logged before its report came
+        ros["report_pub"].publish(report)
+    res = wait(gh.get_result_async(), 60.0).result
+    assert res.success, res.reason
+    log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
+    rows = [r for r in log["paths"] if r["midleg"]]
+    assert len(rows) == 1 and rows[0]["edge_id"] == 12
+    assert (rows[0]["violation"], rows[0]["valid"], rows[0]["cost"], rows[0]["cpu_time"]) == (7.5, False, 123.0, 0.25)
 
 
 def test_every_mission_config_field_is_a_node_parameter():

@@ -523,8 +523,9 @@ class PathPlannerNode(Node):
                     self._replan_failures = 0
                     self._active = ActiveLeg(goal=leg.goal, points=res.points, times=res.times,
                                              edge_id=leg.edge_id, expected_time=leg.expected_time)
-            self.pub_replanned.publish(result_to_path(res.points, res.times, self.cfg.frame_id))
+            # the report first: mission_manager completes the replan's Table 2 B row with it
             self._publish(res, field, leg.edge_id, leg.expected_time, True)
+            self.pub_replanned.publish(result_to_path(res.points, res.times, self.cfg.frame_id))
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             if not self.context.ok():   # shutting down during a check
                 return
