@@ -179,9 +179,11 @@ def test_sonar_and_estimator_processes_track_the_ground_truth(ros, tmp_path):
 
     _spin_until(ex, procs, matched, 90.0, "3 confirmed tracks within 3 m of the ground truth")
     first = _match(tracks[-1], truth[-1], 3.0)
-    # keep tracking for a while: same ids, still within tolerance, no false confirmed tracks
+    # keep tracking for a while: same ids, still within tolerance, no false confirmed tracks; 60
+    # more pings (30 s of sim time) so that the moving track's velocity has settled (six runs: after
+    # 20 the 12 s old track's vy was 0.10-0.43 m/s for 0.4, and failed a CI run; after 60 0.34-0.40)
     n0 = len(tracks)
-    _spin_until(ex, procs, lambda: len(tracks) >= n0 + 20, 60.0, "20 more track messages")
+    _spin_until(ex, procs, lambda: len(tracks) >= n0 + 60, 60.0, "60 more track messages")
     last = _match(tracks[-1], truth[-1], 3.0)
     assert last == first
     confirmed = [t for t in tracks[-1].tracks if t.confirmed]
