@@ -136,7 +136,7 @@ class VehicleSimNode(Node):
         self.tick_wall = 0.0                              # wall seconds the ticks covered
         self._last_tick = math.nan                        # time.monotonic() of the last tick
         self._last_publish = math.nan                     # time.monotonic() of the last /clock + odom
-        self._pending = 0.0                               # sim seconds not yet stepped and published
+        self._stepped_to = p.start_time                   # sim time the vehicle was last stepped to
         self._ended = False    # mission/status last said DONE, FAILED or ABORTED
         group = MutuallyExclusiveCallbackGroup()
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
@@ -220,12 +220,11 @@ class VehicleSimNode(Node):
             self.tick_wall += wall
             scale = self.params.idle_time_scale if cause is not None else self.params.time_scale
             self.sim_time += scale * wall
-            self._pending += scale * wall
-            now = self._last_tick
+            now = self._last_tick                         # this tick's time.monotonic()
             if cause is not None and now - self._last_publish < 1.0 / self.params.idle_clock_rate:
                 return    # at idle_time_scale /clock and odom go out at idle_clock_rate only
             self._last_publish = now
-            dt, self._pending = self._pending, 0.0
+            dt, self._stepped_to = self.sim_time - self._stepped_to, self.sim_time
             if self.params.publish_clock:
                 self.clock_pub.publish(Clock(clock=sec_to_stamp(self.sim_time)))
             state = self.vehicle.step(dt)
