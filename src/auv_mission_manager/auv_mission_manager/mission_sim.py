@@ -46,7 +46,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--report-dir", default="reports/mission", help="report folder (default reports/mission)")
     ap.add_argument("--hindsight", action="store_true", help="offline: also compute the hindsight optimum")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
-    ap.add_argument("--quiet", action="store_true", help="less progress output")
+    ap.add_argument("--quiet", action="store_true", help="less output: no progress lines, no Table 2 on the console (it is in the report folder)")
     a = ap.parse_args(argv)
     if a.missions < 1:
         ap.error("--missions must be >= 1")
@@ -68,11 +68,16 @@ def load_scenario(a: argparse.Namespace) -> MissionScenario:
     return sc
 
 
-def print_summary(summary: dict, log: MissionLog) -> None:
-    print(log.format_tables())
-    print()
+def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
+    """The Table 2 log (unless ``tables`` is False: ``--quiet``; it is in the report folder) and
+    the summary lines."""
+    if tables:
+        print(log.format_tables())
+        print()
     print("Summary")
-    print(f"  success          : {summary['success']} ({summary['reason']})")
+    inside = summary.get("collision_samples", summary.get("collision_steps", 0)) or 0
+    print(f"  success          : {summary['success']} ({summary['reason']})"
+          + ("; NOT collision free: see ground truth below" if inside else ""))
     print(f"  final route      : {'-'.join(str(n) for n in summary['final_route'])}")
     print(f"  tasks / priority : {summary['n_tasks']} / {summary['priority']:.1f}")
     print(f"  mission time     : {summary['elapsed_time']:.1f} s of {summary['budget']:.1f} s "
@@ -84,6 +89,10 @@ def print_summary(summary: dict, log: MissionLog) -> None:
     if summary.get("wall_planning") is not None:     # ROS mode: vehicle_sim's clock at 1x
         print(f"  wall at 1x       : {summary['wall_planning']:.1f} s waiting for a plan, "
               f"{summary['wall_busy']:.1f} s while path_planner/busy (mid-leg replans)")
+    if math.isfinite(summary.get("end_reserve", math.nan)):
+        print(f"  end game         : at route call {summary['end_call']}, {summary['end_reserve']:.1f} s withheld "
+              f"(planning reserve) + {summary['end_unused']:.1f} s the route left unused (no further task "
+              f"fitted); the legs after it took {summary['end_overrun']:.1f} s more than planned")
     mc = summary.get("min_true_clearance")
     mc = "none in range" if mc is None else f"{mc:.1f} m"
     if "collision_samples" in summary:     # ROS mode: odom samples against sonar/ground_truth
@@ -111,7 +120,7 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         report.write_mission_report(sub, graph, res.log, s, res.legs, res.route_histories, res.path_histories)
         if a.missions == 1 or not a.quiet:
             print(f"--- mission {i + 1}/{a.missions} (seed {seed}) ---")
-            print_summary(s, res.log) if a.missions == 1 else print(
+            print_summary(s, res.log, tables=not a.quiet) if a.missions == 1 else print(
                 f"  {'ok' if s['success'] else 'FAILED'}: {s['reason']}; priority {s['priority']:.1f}, "
                 f"remaining {s['remaining_time']:.1f} s, replans {s['replans']}, wall {s['wall_time']:.1f} s")
     if a.missions > 1:
@@ -168,7 +177,8 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
         ("auv_route_planner", "route_planner",
          {"graph_file": graph_file, "seed": int(seed), "speed": float(sc.speed),
           "population": int(sc.route_population), "iterations": int(sc.route_iterations),
-          "stall_iterations": int(sc.route_stall_iterations), "use_sim_time": True}),
+          "stall_iterations": int(sc.route_stall_iterations), "solver": sc.route_solver,
+          "time_limit": float(sc.route_time_limit), "use_sim_time": True}),
         ("auv_path_planner", "path_planner",
          {"seed": int(seed), "max_track_sigma": float(sc.max_track_sigma),
           "population": int(sc.path_population), "iterations": int(sc.path_iterations),
@@ -181,7 +191,7 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
         ("auv_obstacle_sim", "obstacle_estimator", {"use_sim_time": True}),
         ("auv_mission_manager", "mission_manager",
          {"graph_file": graph_file, "report_dir": str(report_dir), **sc.mission_parameters(),
-          "use_sim_time": True}),
+          "arrival_radius": float(sc.arrival_radius), "use_sim_time": True}),
     ]
     overrides = dict(overrides or {})
     unknown = set(overrides) - {exe for _, exe, _ in base}
@@ -358,8 +368,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                 now = time.monotonic()
                 if not quiet and now - last["t"] > 2.0:
                     last["t"] = now
-                    print(f"  [{now - wall0:6.1f} s] {st.state_name:<14} at {st.current_node_id:>3} -> "
-                          f"{st.next_node_id:>3}  remaining {st.remaining_time:8.1f} s  route calls "
+                    leg = f"{st.current_node_id:>3}" + (f" -> {st.next_node_id:>3}" if st.next_node_id != st.current_node_id
+                                                       else "       ")      # next == current: not flying
+                    print(f"  [{now - wall0:6.1f} s] {st.state_name:<14} at {leg}  remaining {st.remaining_time:8.1f} s  route calls "
                           f"{st.route_calls}  path calls {st.path_calls}  replans {st.replans}  "
                           f"tasks {st.tasks_done}", flush=True)
             goal = ExecuteMission.Goal(start_id=sc.start_id, target_id=sc.target_id, budget=float(sc.budget))
@@ -406,6 +417,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "truth_samples": clear["samples"], "collision_samples": clear["collisions"],
         "min_true_clearance": clear["min"] if math.isfinite(clear["min"]) else None,
         "wall_planning": slow.get("planning"), "wall_busy": slow.get("busy"),
+        **log.end_game(float(r.elapsed_time) + float(r.remaining_time), float(r.remaining_time)),
     }
     return summary, log, legs
 
@@ -438,7 +450,7 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         logs.append(log)
         ok &= s["success"]
         report.write_mission_report(sub, graph, log, s, legs)
-        print_summary(s, log)
+        print_summary(s, log, tables=not a.quiet)
     if a.missions > 1:
         report.write_study_report(out, rows, logs)
         print(report.study_table(rows))

@@ -41,7 +41,7 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path) ->
     """The graph, every accepted route (dashed) and the route actually flown (bold); replanned
     parts start where a later route starts."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 7))
+    fig, ax = plt.subplots(figsize=(9.5, 7))
     pos = {int(n): graph.positions[i] for i, n in enumerate(graph.node_ids)}
     src = graph.positions[graph.edge_src]
     dst = graph.positions[graph.edge_dst]
@@ -60,10 +60,16 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path) ->
     fr = np.array([pos[n] for n in final_route if n in pos])
     if len(fr) > 1:
         ax.plot(fr[:, 1], fr[:, 0], "-", color="crimson", lw=2.5, alpha=0.7, label="flown")
+    first = next((r for r in log.routes if r.valid and r.sequence), None)
+    ends = (first.sequence[0], first.sequence[-1]) if first is not None else tuple(final_route[:1]) + tuple(final_route[-1:])
+    for n, marker, name in zip(ends, ("^", "*"), ("start", "destination")):
+        if n in pos:
+            ax.scatter([pos[n][1]], [pos[n][0]], s=160, marker=marker, c="gold", edgecolors="k", zorder=4,
+                       label=f"{name} WP {n}")
     ax.set_xlabel("y east [m]")
     ax.set_ylabel("x north [m]")
     ax.set_title("Route on the mission graph (dashed: planned routes; red: flown)")
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)   # beside the graph
     ax.set_aspect("equal")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -250,17 +256,37 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
 
 
 def study_table(rows: Sequence[dict]) -> str:
-    """Summary table of a study (one line per mission + the mean)."""
-    head = ["exp", "seed", "ok", "T_mission", "T_remain", "tasks", "priority", "optimum", "ratio",
-            "routes", "paths", "replans", "cpu_route", "cpu_path", "wall"]
+    """Summary table of a study: one line per mission and the mean. ``unused`` / ``reserve``:
+    the remaining time's sources at the last accepted route (``MissionLog.end_game``)."""
+    head = ["exp", "seed", "ok", "T_mission", "T_remain", "unused", "reserve", "tasks", "priority",
+            "optimum", "ratio", "routes", "paths", "replans", "cpu_route", "cpu_path", "wall"]
+
+    def num(v, nd=1):
+        return f"{v:.{nd}f}" if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+
+    def ratio(r):
+        opt = r.get("hindsight_priority", math.nan)
+        return r["priority"] / opt if opt and math.isfinite(opt) and opt > 0 else math.nan
+
+    cols = [("elapsed_time", 1), ("remaining_time", 1), ("end_unused", 1), ("end_reserve", 1), ("n_tasks", 1),
+            ("priority", 1), ("hindsight_priority", 1), (ratio, 3), ("route_calls", 1), ("path_calls", 1),
+            ("replans", 1), ("cpu_route", 2), ("cpu_path", 2), ("wall_time", 1)]
+
+    def value(r, key):
+        v = key(r) if callable(key) else r.get(key, math.nan)
+        return float(v) if isinstance(v, (int, float)) else math.nan
+
     lines = ["  ".join(f"{h:>9}" for h in head)]
     for i, r in enumerate(rows, 1):
-        opt = r.get("hindsight_priority", math.nan)
-        ratio = r["priority"] / opt if opt and math.isfinite(opt) and opt > 0 else math.nan
-        vals = [i, r.get("seed", ""), "yes" if r["success"] else "NO", f"{r['elapsed_time']:.1f}",
-                f"{r['remaining_time']:.1f}", r["n_tasks"], f"{r['priority']:.1f}",
-                f"{opt:.1f}" if math.isfinite(opt) else "-", f"{ratio:.3f}" if math.isfinite(ratio) else "-",
-                r["route_calls"], r["path_calls"], r["replans"], f"{r['cpu_route']:.2f}", f"{r['cpu_path']:.2f}",
-                f"{r['wall_time']:.1f}"]
+        vals = [i, r.get("seed", ""), "yes" if r["success"] else "NO"]
+        vals += [r[k] if k in ("n_tasks", "route_calls", "path_calls", "replans") else num(value(r, k), nd)
+                 for k, nd in cols]
+        lines.append("  ".join(f"{str(v):>9}" for v in vals))
+    if len(rows) > 1:
+        ok = sum(1 for r in rows if r["success"])
+        vals = ["mean", "", f"{ok}/{len(rows)}"]
+        for k, nd in cols:
+            xs = [x for x in (value(r, k) for r in rows) if math.isfinite(x)]
+            vals.append(num(sum(xs) / len(xs), nd) if xs else "-")
         lines.append("  ".join(f"{str(v):>9}" for v in vals))
     return "\n".join(lines)

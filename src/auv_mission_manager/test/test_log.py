@@ -51,3 +51,29 @@ def test_tables_print_every_row():
     assert "Table 2 A" in text and "Table 2 B" in text
     assert "1-24-7-25-40" in text and "7-25" in text
     assert len(text.splitlines()) == 3 + 2 + 1 + 3 + 2
+
+
+def test_end_game_splits_the_remaining_time_at_the_last_accepted_route():
+    log = sample_log()
+    log.routes.append(RouteCallRow(3, 2, 25, 40, 2, 10.0, 0.1, 0.2, 900.0, 700.0, True, [25, 21, 40],
+                                   mission_time=9800.0))
+    log.routes.append(RouteCallRow(4, 0, 21, 40, 0, 0.0, math.nan, 0.0, 300.0, math.nan, False, []))
+    # call 3 (the last accepted one): 1000 s left, 900 s asked for, a 700 s route; 150 s left at the end
+    eg = log.end_game(10800.0, 150.0)
+    assert eg["end_call"] == 3
+    assert math.isclose(eg["end_reserve"], 100.0) and math.isclose(eg["end_unused"], 200.0)
+    assert math.isclose(eg["end_overrun"], 150.0)
+    none = MissionLog().end_game(10800.0, 150.0)
+    assert none["end_call"] == 0 and math.isnan(none["end_unused"])
+
+
+def test_study_table_has_the_end_game_columns_and_a_mean_row():
+    from auv_mission_manager.report import study_table
+    row = dict(success=True, seed=1, elapsed_time=10600.0, remaining_time=200.0, end_unused=150.0,
+               end_reserve=80.0, n_tasks=19, priority=160.0, hindsight_priority=175.0, route_calls=12,
+               path_calls=70, replans=10, cpu_route=3.0, cpu_path=8.0, wall_time=30.0)
+    rows = [row, dict(row, seed=2, success=False, remaining_time=-2.0, end_unused=math.nan)]
+    lines = study_table(rows).splitlines()
+    assert lines[0].split()[5:7] == ["unused", "reserve"]
+    mean = lines[-1].split()
+    assert mean[:2] == ["mean", "1/2"] and mean[3] == "99.0" and mean[4] == "150.0"

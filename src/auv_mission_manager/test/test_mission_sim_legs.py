@@ -130,3 +130,30 @@ def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
     r, p = specs["route_planner"], specs["path_planner"]
     assert (r["population"], r["iterations"], r["stall_iterations"]) == (40, 70, 9)
     assert (p["population"], p["iterations"], p["replan_min_interval"], p["replan_max_interval"]) == (20, 30, 7.0, 21.0)
+
+
+@pytest.mark.parametrize("data,text", [
+    ({"route_solver": "milp"}, "route_solver must be 'bbo', 'exact' or 'auto', got 'milp'"),
+    ({"start_id": 40, "target_id": 40}, "start_id and target_id are the same waypoint (40)"),
+])
+def test_mission_sim_refuses_a_bad_scenario_with_exit_2(tmp_path, capsys, data, text):
+    """Both modes: a scenario the mission core would refuse later (a traceback offline, a rejected
+    goal or a silently ignored solver in the node graph) is refused before anything starts."""
+    import json
+    from auv_mission_manager.mission_sim import main
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(data))
+    for mode in (["--offline"], []):
+        assert main(["--scenario", str(f), "--report-dir", str(tmp_path / "r"), *mode]) == 2
+        err = capsys.readouterr().err
+        assert text in err and err.count("\n") == 1
+
+
+def test_the_node_graph_gets_the_scenario_route_solver_time_limit_and_arrival_radius():
+    from dataclasses import replace
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO
+    from auv_mission_manager.mission_sim import mission_node_specs
+    sc = replace(DEFAULT_SCENARIO, route_solver="auto", route_time_limit=7.5, arrival_radius=4.0)
+    specs = {s.executable: s.params for s in mission_node_specs(sc, "g.geojson", "r", 200.0, 1, (0, 0, 0))}
+    assert specs["route_planner"]["solver"] == "auto" and specs["route_planner"]["time_limit"] == 7.5
+    assert specs["mission_manager"]["arrival_radius"] == 4.0

@@ -169,6 +169,23 @@ class MissionLog:
         text = p.read_text() if p is not None else str(text_or_path)
         return cls.from_dict(json.loads(text))
 
+    # ---------------------------------------------------------------- analysis
+    def end_game(self, budget: float, remaining: float) -> dict[str, float]:
+        """Where the remaining time of a finished mission comes from, at its last accepted route
+        (a planner route or a direct one): ``end_reserve`` [s] = remaining then minus the
+        route's available time (withheld: planning reserve), ``end_unused`` [s] = available
+        minus the route's expected time (no further task fitted), ``end_overrun`` [s] = how much
+        longer the legs after that call took than planned (``end_reserve + end_unused -
+        remaining``; tasks skipped there count as negative). All NaN without such a route."""
+        last = next((r for r in reversed(self.routes) if r.valid), None)
+        if last is None or not all(math.isfinite(float(v)) for v in
+                                   (budget, remaining, last.available_time, last.route_time)):
+            return {"end_call": 0, "end_reserve": math.nan, "end_unused": math.nan, "end_overrun": math.nan}
+        reserve = float(budget) - float(last.mission_time) - float(last.available_time)
+        unused = float(last.available_time) - float(last.route_time)
+        return {"end_call": int(last.call_no), "end_reserve": reserve, "end_unused": unused,
+                "end_overrun": reserve + unused - float(remaining)}
+
     # ---------------------------------------------------------------- CSV
     def save_csv(self, stem: str | Path) -> tuple[Path, Path]:
         """Write ``<stem>_routes.csv`` and ``<stem>_paths.csv``; returns both paths.
@@ -222,8 +239,9 @@ class MissionLog:
                   "T_task", "T_actual", "T_Expected", "T_Avail", "Replan", "Mid", "Divert"]
         b_rows = [[f(p.route_id), f(p.call_no), f(p.edge_id), f"{p.start}-{p.end}",
                    f"{p.violation:.6f}" if math.isfinite(p.violation) else f(p.violation),
-                   f(p.cost), f(p.cpu_time, 3), f(p.planned_flight_time), f(p.flight_time),
-                   f(p.task_time), f(p.actual_time), f(p.expected_time), f(p.available_time),
+                   f(p.cost), f(p.cpu_time, 3), f(p.planned_flight_time),
+                   *(["-"] * 3 if p.midleg else [f(p.flight_time), f(p.task_time), f(p.actual_time)]),
+                   f(p.expected_time), "-" if p.midleg else f(p.available_time),
                    "1" if p.replan_flag else "0", "1" if p.midleg else "0", "1" if p.divert else "0"]
                   for p in self.paths]
 
@@ -236,4 +254,5 @@ class MissionLog:
             return "\n".join(lines)
 
         return (table("Table 2 A. Global route calls", a_head, a_rows) + "\n\n"
-                + table("Table 2 B. Local path calls", b_head, b_rows))
+                + table("Table 2 B. Local path calls (Cost [s] = flight time + penalty x violation; Mid 1 = a "
+                        "mid-leg replan: the times flown are on its leg's row)", b_head, b_rows))

@@ -187,6 +187,10 @@ class MissionScenario:
         for k in self.obstacle_kinds:
             if k not in ("static", "moving", "current"):
                 raise ValueError(f"MissionScenario.obstacle_kinds: unknown kind {k!r}")
+        if self.route_solver not in ("bbo", "exact", "auto"):
+            raise ValueError(f"MissionScenario.route_solver must be 'bbo', 'exact' or 'auto', got {self.route_solver!r}")
+        if int(self.start_id) == int(self.target_id):
+            raise ValueError(f"MissionScenario.start_id and target_id are the same waypoint ({self.start_id})")
         self.mission_config()
 
     def mission_config(self) -> MissionConfig:
@@ -312,6 +316,7 @@ class OfflineMissionResult:
                                if int(lg.get("collision_steps", 0)) > 0],
             "seed": self.scenario.seed,
             "budget": self.scenario.budget,
+            **self.log.end_game(r.elapsed_time + r.remaining_time, r.remaining_time),
         }
 
 
