@@ -8,6 +8,7 @@ Subprocess: the installed executables exit non-zero with the message on stderr.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -168,30 +169,26 @@ def test_sonar_sim_declares_exactly_its_params_table(ros):
     assert {row[0] for row in mod.PARAMS} <= set(params)
 
 
-#: row -> (node, parameter, value, check of the fallback)
-FALLBACK = {
-    "N7_estimator_default_kind": ("obstacle_estimator", "default_kind", "rock",
-                                  lambda n: n.manager.config.default_kind == 0),
-    "N8_estimator_inconsistent_config": ("obstacle_estimator", "confirm_m", 9,
-                                         lambda n: n.manager.config.confirm_m == 3),
-    "N9_sonar_sim_scenario_kind": ("sonar_sim", "scenario_kind", "lava", lambda n: n.kinds == ("moving",)),
+#: row -> (node, parameter, value, text of the refusal): refused at start-up like every other bad
+#: parameter (until session 14 these four were logged and replaced by a default)
+REFUSED = {
+    "N7_estimator_default_kind": ("obstacle_estimator", "default_kind", "rock", "default_kind 'rock' unknown"),
+    "N8_estimator_inconsistent_config": ("obstacle_estimator", "confirm_m", 9, "confirm_m"),
+    "N9_sonar_sim_scenario_kind": ("sonar_sim", "scenario_kind", "lava", "scenario_kind 'lava' unknown"),
     "N9b_sonar_sim_kind_list_with_an_unknown": ("sonar_sim", "scenario_kind", "static,lava",
-                                                lambda n: n.kinds == ("moving",)),
+                                                "scenario_kind 'static,lava' unknown"),
     "N9c_sonar_sim_max_count_below_count": ("sonar_sim", "obstacles_per_leg_max", 2,
-                                            lambda n: n.sim.count == (5, 5)),
+                                            "obstacles_per_leg_max 2 < obstacles_per_leg 5"),
     "N10_vehicle_sim_initial_position": ("vehicle_sim", "initial_position", [1.0, 2.0],
-                                         lambda n: n.params.initial_position == (0.0, 0.0, 0.0)),
+                                         "initial_position must be 3 finite numbers"),
 }
 
 
-@pytest.mark.parametrize("row", sorted(FALLBACK))
-def test_bad_parameter_logged_and_replaced(ros, row):
-    node, name, value, check = FALLBACK[row]
-    n = _cls(node)(context=ros.ctx, parameter_overrides=[Parameter(name, value=value)])
-    try:
-        assert check(n)
-    finally:
-        n.destroy_node()
+@pytest.mark.parametrize("row", sorted(REFUSED))
+def test_bad_parameter_refused_with_its_name(ros, row):
+    node, name, value, text = REFUSED[row]
+    with pytest.raises(ValueError, match=re.escape(text)):
+        _cls(node)(context=ros.ctx, parameter_overrides=[Parameter(name, value=value)])
 
 
 def _run(pkg, exe, domain, *ros_args, timeout=60.0):
@@ -238,6 +235,8 @@ N13 = [
      "bad parameter: obstacles_per_leg out of range"),
     ("N13h_vehicle_sim_type", "auv_obstacle_sim", "vehicle_sim", "speed:=abc",
      "bad parameter: speed: 'abc' is a STRING"),
+    ("N13i_path_planner_integer_for_a_double", "auv_path_planner", "path_planner", "k_sigma:=-1",
+     "bad parameter: k_sigma: '-1' is a INTEGER, expecting type 'DOUBLE' (write a double: -1.0)"),
 ]
 
 
@@ -252,3 +251,36 @@ def test_executable_bad_parameter_one_line_exit_2(row, pkg, exe, arg, text):
     assert "Traceback" not in out, out[-2000:]
     lines = [ln for ln in out.splitlines() if "bad parameter" in ln]
     assert len(lines) == 1 and f"[{exe}]" in lines[0], out[-2000:]
+
+
+@pytest.mark.parametrize("pkg,exe", [("auv_route_planner", "route_planner"),
+                                     ("auv_path_planner", "path_planner"),
+                                     ("auv_obstacle_sim", "obstacle_estimator")])
+def test_executable_warns_about_an_unknown_parameter(pkg, exe):
+    """N14: a mistyped parameter name (rclpy ignores undeclared overrides) is named in one warning
+    at start-up; the node keeps running with its declared parameters."""
+    import selectors
+    import time
+    from auv_mission_manager.bringup import DomainClaim
+    with DomainClaim(60, 101) as claim:
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(claim.id),
+                   RCUTILS_COLORIZED_OUTPUT="0")
+        p = subprocess.Popen([str(INSTALL / pkg / "lib" / pkg / exe), "--ros-args", "-p", "nosuch_param:=3"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        out = []
+        try:
+            sel = selectors.DefaultSelector()
+            sel.register(p.stdout, selectors.EVENT_READ)
+            deadline = time.monotonic() + 30.0
+            while time.monotonic() < deadline and not any("unknown parameter" in ln for ln in out):
+                if sel.select(timeout=1.0):
+                    line = p.stdout.readline()
+                    if not line:
+                        break
+                    out.append(line)
+            assert p.poll() is None, "".join(out)          # still running
+        finally:
+            p.terminate()
+            p.wait(timeout=20)
+    warn = [ln for ln in out if "unknown parameter" in ln]
+    assert len(warn) == 1 and "nosuch_param" in warn[0] and f"[{exe}]" in warn[0], "".join(out)

@@ -80,15 +80,10 @@ class ObstacleEstimatorNode(Node):
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         kind_name = str(g("default_kind")).lower()
         if kind_name not in _KIND_NAMES:
-            self.get_logger().error(f"default_kind {kind_name!r} unknown; using 'unknown'")
-            kind_name = "unknown"
+            raise ValueError(f"default_kind {kind_name!r} unknown (expected one of {', '.join(sorted(_KIND_NAMES))})")
         kw = {n: float(g(n)) for n in FLOAT_PARAMS}
         kw.update({n: int(g(n)) for n in INT_PARAMS})
-        try:
-            cfg = TrackManagerConfig(default_kind=_KIND_NAMES[kind_name], **kw)
-        except ValueError as exc:
-            self.get_logger().error(f"invalid estimator parameters ({exc}); using the defaults")
-            cfg = TrackManagerConfig()
+        cfg = TrackManagerConfig(default_kind=_KIND_NAMES[kind_name], **kw)    # ValueError: refused
         self.manager = TrackManager(cfg)
         self.publish_tentative = bool(g("publish_tentative"))
         self.marker_period = 1.0 / float(g("marker_rate")) if float(g("marker_rate")) > 0 else None

@@ -122,13 +122,11 @@ class SonarSimNode(Node):
         self.sonar = SonarModel(**{n: float(g(n)) for n in SONAR_PARAMS})
         self.kinds = tuple(k.strip() for k in str(g("scenario_kind")).split(","))
         if not self.kinds or any(k not in LEG_KINDS for k in self.kinds):
-            self.get_logger().error(f"scenario_kind {g('scenario_kind')!r} unknown (expected "
-                                    f"{' | '.join(LEG_KINDS)} or a comma list of them); using 'moving'")
-            self.kinds = ("moving",)
+            raise ValueError(f"scenario_kind {g('scenario_kind')!r} unknown (expected "
+                             f"{' | '.join(LEG_KINDS)} or a comma list of them)")
         lo, hi = int(g("obstacles_per_leg")), int(g("obstacles_per_leg_max"))
         if 0 <= hi < lo:
-            self.get_logger().error(f"obstacles_per_leg_max {hi} < obstacles_per_leg {lo}; "
-                                    f"placing exactly {lo} per leg")
+            raise ValueError(f"obstacles_per_leg_max {hi} < obstacles_per_leg {lo} (-1 = exactly obstacles_per_leg)")
         self.count = (lo, max(lo, hi))
         self.leg_probability = float(g("leg_probability"))
         self.speed = float(g("vehicle_speed"))

@@ -111,8 +111,7 @@ class VehicleSimNode(Node):
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         pos = list(g("initial_position"))
         if len(pos) != 3 or not all(math.isfinite(float(x)) for x in pos):
-            self.get_logger().error(f"initial_position must be 3 finite numbers, got {pos}; using 0,0,0")
-            pos = [0.0, 0.0, 0.0]
+            raise ValueError(f"initial_position must be 3 finite numbers [m], got {pos}")
         self.params = VehicleSimParams(tuple(float(x) for x in pos), float(g("initial_yaw")),
                                        float(g("speed")), float(g("time_scale")),
                                        float(g("idle_time_scale")), float(g("busy_timeout")),

@@ -238,12 +238,8 @@ def test_sonar_sim_node_places_a_kind_list_with_a_count_range_and_a_leg_probabil
         assert 2 * 10 <= added <= 4 * 30        # about half of the 40 legs, 2-4 obstacles each
     finally:
         node.destroy_node()
-    node = _make(SonarSimNode, ctx, obstacles_per_leg=3, obstacles_per_leg_max=1)
-    try:
-        assert node.sim.count == (3, 3)          # a max below the count: exactly the count (logged)
-        assert node.sim.kinds == ("moving",) and node.sim.leg_probability == 1.0
-    finally:
-        node.destroy_node()
+    with pytest.raises(ValueError, match="obstacles_per_leg_max 1 < obstacles_per_leg 3"):
+        _make(SonarSimNode, ctx, obstacles_per_leg=3, obstacles_per_leg_max=1)   # refused at start-up
 
 
 def test_sonar_sim_publishes_the_chart_of_its_static_known_obstacles(ctx):

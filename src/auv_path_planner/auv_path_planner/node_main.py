@@ -49,9 +49,23 @@ def describe_startup_error(exc: BaseException) -> str:
     if isinstance(exc, InvalidParameterTypeException):
         m = _TYPE_RE.match(text)
         if m:
+            hint = ""
+            if m.group("got") == "INTEGER" and m.group("want") == "DOUBLE":
+                hint = f" (write a double: {m.group('value')}.0)"
             return (f"{m.group('name')}: '{m.group('value')}' is a {m.group('got')}, "
-                    f"expecting type '{m.group('want')}'")
+                    f"expecting type '{m.group('want')}'{hint}")
     return text or type(exc).__name__
+
+
+def warn_unknown_overrides(node: Node) -> list[str]:
+    """Log one warning naming the parameter overrides (``-p name:=value``, a parameter file) that
+    the node does not declare: rclpy ignores them silently, so a mistyped name would otherwise
+    leave its default in force. Returns the names."""
+    unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - set(getattr(node, "_parameters", {})))
+    if unknown:
+        node.get_logger().warning(f"unknown parameter(s) ignored: {', '.join(unknown)} (not declared by "
+                                  f"{node.get_name()}; check the spelling)")
+    return unknown
 
 
 class OffloadingExecutor(SingleThreadedExecutor):
@@ -161,6 +175,7 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         except (ParameterException, ValueError) as exc:
             refusal = f"bad parameter: {describe_startup_error(exc)}"
         if refusal is None:
+            warn_unknown_overrides(node)
             if executor is not None:
                 spinner = executor(node)
             elif num_threads == 1:

@@ -246,6 +246,11 @@ def main(args=None) -> None:
             text = " ".join(str(exc).split())
             rclpy.logging.get_logger("route_planner").fatal(f"bad parameter: {text}")
             raise SystemExit(2) from None
+        # rclpy ignores undeclared overrides silently (as auv_path_planner.node_main warns too)
+        unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+        if unknown:
+            node.get_logger().warning(f"unknown parameter(s) ignored: {', '.join(unknown)} (not declared by "
+                                      f"route_planner; check the spelling)")
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
