@@ -6,7 +6,7 @@ Examples::
     plan_path --scenario my_leg.json --json --plot leg.png
 
 Exit status: 0 collision-free path, 3 no collision-free path (least-violation path printed),
-2 bad arguments or scenario file.
+2 bad arguments, scenario file or an output file that cannot be written.
 """
 from __future__ import annotations
 
@@ -88,6 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"plan_path: {_in_user_terms(exc)}", file=sys.stderr)
         return 2
+    for opt, out in (("--plot", args.plot), ("--save-scenario", args.save_scenario)):
+        if out and not Path(out).resolve().parent.is_dir():
+            print(f"plan_path: {opt} {out}: no such directory {str(Path(out).resolve().parent)!r}", file=sys.stderr)
+            return 2
     if args.departure is not None and not math.isfinite(args.departure):
         print(f"plan_path: --departure must be finite [s], got {args.departure}", file=sys.stderr)
         return 2
@@ -112,7 +116,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             scen = load_scenario(args.scenario)
         except ScenarioError as exc:
-            print(f"plan_path: {exc}", file=sys.stderr)
+            hint = "" if Path(args.scenario).exists() else \
+                f" (--scenario takes {' | '.join(SCENARIO_KINDS)} or a scenario FILE.json)"
+            print(f"plan_path: {exc}{hint}", file=sys.stderr)
             return 2
         start = args.start or scen.start
         goal = args.goal or scen.goal
@@ -154,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
                         f"{len(scen.obstacles)} obstacles, seed {args.seed}")
         except OSError as exc:   # the results above are already out; say why there is no plot
             print(f"plan_path: --plot {args.plot}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
     return 0 if res.valid else 3
 
 

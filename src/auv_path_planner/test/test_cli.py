@@ -39,3 +39,9 @@ def test_cli_errors(tmp_path, capsys):
     assert "invalid request" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["--scenario", "static", "--start", "1,2"])
+    # a mistyped kind reads as a missing file: the error lists the kinds too
+    assert main(["--scenario", "movign"]) == 2
+    assert "--scenario takes static | moving | current or a scenario FILE.json" in capsys.readouterr().err
+    # an output file in a missing folder: refused before planning (it used to plan, then exit 0)
+    assert main(["--scenario", "static", "--plot", str(tmp_path / "no" / "x.png")]) == 2
+    assert "--plot" in capsys.readouterr().err and not (tmp_path / "no").exists()

@@ -116,6 +116,13 @@ def _pos_int(text: str) -> int:
     return v
 
 
+def _seed(text: str) -> int:
+    v = int(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
+    return v
+
+
 def _float(text: str) -> float:
     v = float(text)
     if not math.isfinite(v):
@@ -130,14 +137,14 @@ def _plan_parser() -> _Parser:
     p.add_argument("--target", required=True, type=int, help="target node id")
     p.add_argument("--budget", required=True, type=float, help="available time [s], > 0")
     p.add_argument("--speed", type=float, default=3.0, help="vehicle speed [m/s] (default 3)")
-    p.add_argument("--solver", choices=SOLVERS, default="bbo")
-    p.add_argument("--objective", choices=OBJECTIVES, default="priority")
-    p.add_argument("--method", choices=METHODS, default="improved", help="BBO variant")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--population", type=_pos_int, default=150)
-    p.add_argument("--iterations", type=_pos_int, default=300)
-    p.add_argument("--keep-rate", type=_float, default=0.6)
-    p.add_argument("--mutation", type=_float, default=0.8, help="maximum mutation rate")
+    p.add_argument("--solver", choices=SOLVERS, default="bbo", help="route solver (default bbo)")
+    p.add_argument("--objective", choices=OBJECTIVES, default="priority", help="objective (default priority)")
+    p.add_argument("--method", choices=METHODS, default="improved", help="BBO variant (default improved)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed, >= 0 (default 0)")
+    p.add_argument("--population", type=_pos_int, default=150, help="BBO habitats (default 150)")
+    p.add_argument("--iterations", type=_pos_int, default=300, help="BBO generations (default 300)")
+    p.add_argument("--keep-rate", type=_float, default=0.6, help="elite fraction kept (default 0.6)")
+    p.add_argument("--mutation", type=_float, default=0.8, help="maximum mutation rate (default 0.8)")
     p.add_argument("--exclude-edges", default="", help="comma-separated edge ids not to use")
     p.add_argument("--override-edges", default="", help="measured edge times: ID:SEC,ID:SEC")
     p.add_argument("--optional-tasks", action="store_true",
@@ -211,7 +218,7 @@ def plan_route_main(argv: list[str] | None = None) -> int:
 def _graph_parser() -> _Parser:
     p = _Parser(prog="make_graph", description="Write a paper-like random waypoint graph (GeoJSON).")
     p.add_argument("--nodes", required=True, type=int, help="number of waypoints (>= 2)")
-    p.add_argument("--seed", required=True, type=int, help="random seed")
+    p.add_argument("--seed", required=True, type=_seed, help="random seed, >= 0")
     p.add_argument("--out", required=True, help="output GeoJSON file")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--edges", type=int, default=None, help="exact number of directed edges")

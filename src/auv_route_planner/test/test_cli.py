@@ -57,6 +57,7 @@ def test_plan_route_optional_tasks(tmp_path, capsys):
     ["--graph", "G", "--start", "1", "--target", "2", "--budget", "10", "--exclude-edges", "12345"],
     ["--graph", "MISSING", "--start", "1", "--target", "2", "--budget", "10"],
     ["--graph", "G", "--start", "1", "--target", "2", "--budget", "10", "--keep-rate", "1.5"],
+    ["--graph", "G", "--start", "1", "--target", "2", "--budget", "10", "--seed", "-5"],  # numpy refuses it
 ])
 def test_plan_route_bad_args(tmp_path, capsys, argv):
     gfile = tmp_path / "g.geojson"
@@ -72,8 +73,10 @@ def test_make_graph_bad_args(tmp_path, capsys):
     assert make_graph_main(["--nodes", "1", "--seed", "1", "--out", str(tmp_path / "x")]) == 2
     assert make_graph_main(["--nodes", "5", "--seed", "1"]) == 2
     assert make_graph_main(["--nodes", "5", "--seed", "1", "--out", str(tmp_path / "x"), "--edges", "99"]) == 2
+    assert make_graph_main(["--nodes", "5", "--seed", "-1", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 3 and all(e.startswith("make_graph: error:") for e in err)
+    assert len(err) == 4 and all(e.startswith("make_graph: error:") for e in err)
+    assert "argument --seed: must be an integer >= 0, got -1" in err[-1]
 
 
 def test_installed_executable_json_stdout_clean(tmp_path):
