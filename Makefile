@@ -20,7 +20,7 @@ test-system: build ## multi-process system tests only
 bench: build      ## benchmarks: print figures next to the named baselines (never fail on timing)
 	@$(ENV) cd $(ROOT) && python bench/run_all.py $(BENCH_ARGS)
 
-soak: build       ## soak (issue 7): 200 offline missions + 30 min of the node graph, niced (~1 h)
+soak: build       ## soak (issue 7): 200 offline missions + 30 min of the node graph, niced (~1-1.5 h)
 	@$(ENV) cd $(ROOT) && nice -n 10 python bench/bench_soak.py --soak $(SOAK_ARGS)
 
 demo: build       ## the main job: the simulated mission on the embedded default scenario

@@ -49,7 +49,9 @@ mkdir -p "$WS/log"
 exec 9>"$WS/.build.lock"
 flock 9
 echo "== colcon build in $WS"
-if ! colcon --log-base log build --base-paths "$ROOT/src" --event-handlers console_cohesion- summary+ \
+# byte-compile the installed packages even where PYTHONDONTWRITEBYTECODE is set (setuptools
+# then warns "byte-compiling is disabled" on every package); the nodes start from the .pyc files
+if ! env -u PYTHONDONTWRITEBYTECODE colcon --log-base log build --base-paths "$ROOT/src" --event-handlers console_cohesion- summary+ \
       --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" >"$WS/log/build_last.txt" 2>&1; then
   tail -n 30 "$WS/log/build_last.txt" >&2
   die "colcon build failed; full output in ros2_ws/log/build_last.txt, per-package logs in ros2_ws/log/latest_build/"
