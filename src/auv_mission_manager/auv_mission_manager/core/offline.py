@@ -91,7 +91,8 @@ class MissionScenario:
         arrival_radius: leg done within this distance of the leg goal [m].
         sonar_max_range: sonar range [m] (150 m, sonar_sim's default; a forward-looking
             obstacle-avoidance sonar); sonar_fov_deg: horizontal field of view [deg].
-        route_solver: route planner solver ("bbo", "exact", "auto"); route_time_limit [s].
+        route_solver: route planner solver ("bbo", "exact", "auto"); route_time_limit [s] (10: the
+            route_planner node's default ``time_limit``; the main job passes both to the node).
         route_population, route_iterations: BBO settings (paper 150, 300);
             route_stall_iterations: the route BBO stops after this many iterations without
             improvement, 0 = never (route_planner ``stall_iterations``; measured with 100 on
@@ -143,7 +144,7 @@ class MissionScenario:
     sonar_max_range: float = 150.0
     sonar_fov_deg: float = 130.0
     route_solver: str = "bbo"
-    route_time_limit: float = 5.0
+    route_time_limit: float = 10.0
     route_population: int = 150
     route_iterations: int = 300
     route_stall_iterations: int = 0
