@@ -22,7 +22,6 @@ import math
 import time
 
 import numpy as np
-import rclpy
 from auv_interfaces.msg import ObstacleTracks, Route, SonarContacts
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry

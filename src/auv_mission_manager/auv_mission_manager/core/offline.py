@@ -637,7 +637,6 @@ class _OfflineDriver:
 
     def _check_midleg(self, pos: np.ndarray, goal: np.ndarray):
         """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
-        from auv_obstacle_sim.core.estimator import TrackManager  # noqa: F401 (documented dependency)
         from auv_path_planner.core.planner import adopt_replan, replan_interval
         field = self._field()
         if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
