@@ -218,7 +218,11 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
         def new_route(st):   # a route planned from the current waypoint (not the kept one)
             return len(st.visited) > 1 and len(st.route) > 1 and st.route[0] == st.visited[-1]
         fg.until(lambda: fg.status_after(r_seq, new_route), 240.0, "a route of the restarted planner in use")
-        assert any(s > r_seq for s, _ in fg.seen.requests), "the restarted planner got no request"
+        # its request event may come after the manager's status: the probe matches the restarted
+        # planner's event publisher only after discovery (transient local: then it gets the history).
+        # Asserting at once failed CI once (session 13: "the restarted planner got no request")
+        fg.until(lambda: any(s > r_seq for s, _ in fg.seen.requests), 60.0,
+                 "the restarted planner's plan_route request event")
         # (e) restart it slow (clean stop, SIGTERM): its answers come after the manager's timeout
         assert fg.b.restart("route_planner", params={"population": 400, "iterations": 100000,
                                                       "time_limit": 25.0}, sig=signal.SIGTERM)
