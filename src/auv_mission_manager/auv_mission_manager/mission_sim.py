@@ -422,10 +422,23 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     return summary, log, legs
 
 
+#: scenario fields only the offline driver reads (the node graph has no counterpart for them)
+OFFLINE_ONLY = ("dt", "replan_check_interval", "safety_stops", "midleg_hold_lead")
+
+
+def offline_only_changes(sc: MissionScenario) -> list[str]:
+    """The :data:`OFFLINE_ONLY` fields ``sc`` sets to other than the default (no effect in ROS mode)."""
+    return [n for n in OFFLINE_ONLY if getattr(sc, n) != getattr(DEFAULT_SCENARIO, n)]
+
+
 def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
     from .bringup import DomainClaim, NodeDied, NotReady
     from auv_route_planner.core.graph import write_geojson
 
+    ignored = offline_only_changes(sc)
+    if ignored:
+        print(f"mission_sim: note: scenario field(s) {', '.join(ignored)} apply to --offline only; "
+              f"the node graph runs without them", file=sys.stderr)
     out = Path(a.report_dir)
     out.mkdir(parents=True, exist_ok=True)
     graph_file = sc.graph_file

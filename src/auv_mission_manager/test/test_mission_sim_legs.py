@@ -157,3 +157,11 @@ def test_the_node_graph_gets_the_scenario_route_solver_time_limit_and_arrival_ra
     specs = {s.executable: s.params for s in mission_node_specs(sc, "g.geojson", "r", 200.0, 1, (0, 0, 0))}
     assert specs["route_planner"]["solver"] == "auto" and specs["route_planner"]["time_limit"] == 7.5
     assert specs["mission_manager"]["arrival_radius"] == 4.0
+
+
+def test_offline_only_scenario_fields_are_named_for_ros_mode():
+    from dataclasses import replace
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO
+    from auv_mission_manager.mission_sim import offline_only_changes
+    assert offline_only_changes(DEFAULT_SCENARIO) == []
+    assert offline_only_changes(replace(DEFAULT_SCENARIO, safety_stops=True, dt=0.5)) == ["dt", "safety_stops"]
