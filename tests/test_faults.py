@@ -227,11 +227,14 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
         assert fg.b.restart("route_planner", params={"population": 400, "iterations": 100000,
                                                       "time_limit": 25.0}, sig=signal.SIGTERM)
         e_seq = fg.seen.seq
-        fg.until(lambda: fg.status_after(e_seq, lambda st: "timed out" in st.message), 240.0,
-                 "a timeout of the slow planner")
-        late = fg.status_after(e_seq, lambda st: "timed out" in st.message)
+        # the timeout is seen from the service traffic: the status message that says "timed out"
+        # is overwritten at once when the manager goes on with a divert (a blocked edge at the
+        # waypoint: a run failed waiting for that message, while Table 2 shows the timeout)
+        fg.until(lambda: any(s > e_seq for s, _ in fg.seen.requests), 240.0, "a request to the slow planner")
+        t_out = next(w for s, w in fg.seen.requests if s > e_seq) + mm["route_timeout"]   # wall clock
+        fg.until(lambda: any(w > t_out + 1.0 for _, w, _ in fg.seen.statuses), 60.0, "a status after the timeout")
+        late = next(st for _, w, st in fg.seen.statuses if w > t_out + 1.0)
         assert late.state not in (MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED), late.message
-        t_out = next(w for s, w, st in fg.seen.statuses if s > e_seq and "timed out" in st.message)
         fg.until(lambda: any(w > t_out for _, w in fg.seen.responses), 90.0, "the late answer of the slow planner")
         n_late = sum(1 for _, w in fg.seen.responses if w > t_out)
         res, log = fg.finish(result)
