@@ -516,8 +516,7 @@ class MissionManagerNode(Node):
                     return
                 self._midleg_rows.remove(hit)
                 f = _report_fields(msg)
-                for k in ("violation", "valid", "cost", "cpu_time"):
-                    setattr(hit[1], k, f[k])
+                hit[1].set_planner_figures(f["violation"], f["valid"], f["cost"], f["cpu_time"])
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
             self.get_logger().warn(f"path_report dropped: {exc}", throttle_duration_sec=5.0)
 

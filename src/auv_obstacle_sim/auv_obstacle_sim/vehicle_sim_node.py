@@ -168,15 +168,14 @@ class VehicleSimNode(Node):
             self.planning = msg.state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
                                           MissionStatus.STATE_REPLANNING)
             ended = msg.state in (MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED)
-            if ended and not self._ended:
-                self._ended = True
+            was_ended, self._ended = self._ended, ended
+            if ended and not was_ended:
                 w = self.slow_wall
                 self.get_logger().info(
                     f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
                     f"the manager waited for a plan and {w['busy']:.1f} s while path_planner/busy "
                     f"({self.tick_wall:.1f} s of wall time so far, {self.ticks} ticks)")
                 self._publish_diagnostics(self.vehicle.state())   # the final split, at once
-            self._ended = ended
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
             self.get_logger().warning(f"mission/status dropped: {exc}", throttle_duration_sec=5.0)
 

@@ -89,8 +89,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plan_path: {_in_user_terms(exc)}", file=sys.stderr)
         return 2
     for opt, out in (("--plot", args.plot), ("--save-scenario", args.save_scenario)):
-        if out and not Path(out).resolve().parent.is_dir():
-            print(f"plan_path: {opt} {out}: no such directory {str(Path(out).resolve().parent)!r}", file=sys.stderr)
+        folder = Path(out).resolve().parent if out else None
+        if folder is not None and not folder.is_dir():
+            print(f"plan_path: {opt} {out}: no such directory {str(folder)!r}", file=sys.stderr)
             return 2
     if args.departure is not None and not math.isfinite(args.departure):
         print(f"plan_path: --departure must be finite [s], got {args.departure}", file=sys.stderr)

@@ -101,6 +101,11 @@ class PathCallRow:
     valid: bool = True
     divert: bool = False
 
+    def set_planner_figures(self, violation: float, valid: bool, cost: float, cpu_time: float) -> None:
+        """Fill in the planner's numbers of a row logged before they were known (a mid-leg replan
+        whose ``path_report`` arrives after its path in the node graph)."""
+        self.violation, self.valid, self.cost, self.cpu_time = float(violation), bool(valid), float(cost), float(cpu_time)
+
 
 def _jsonable(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
