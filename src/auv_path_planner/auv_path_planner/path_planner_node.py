@@ -80,6 +80,11 @@ PARAMS = [
      "that keep-out shrunk to just exclude the start (never deeper) instead of failing [-]", None),
     ("exit_margin", 1.0, _F, "exit mode: the start lies this far outside the shrunk keep-out [m]",
      (0.0, 1000.0)),
+    ("hold_short_wait", 120.0, _F, "a path to a goal inside a predicted keep-out at the arrival stops "
+     "short of it (valid, not reaching the goal) when the goal is predicted clear within this; 0 = "
+     "off: the least-violation path to the goal is returned [s]", (0.0, 3600.0)),
+    ("hold_short_margin", 10.0, _F, "hold short: clearance kept by the path, by the hold and by the "
+     "cleared goal [m]", (0.0, 1000.0)),
     ("track_process_noise", 1e-4, _F,
      "FALLBACK white-noise acceleration of moving/unknown tracks, used only for a track whose "
      "process_noise/position_diffusion fields are NaN or both 0 (otherwise the estimator's "
@@ -184,7 +189,8 @@ class PathPlannerNode(Node):
                 output_spacing=g["output_spacing"], population=g["population"],
                 iterations=g["iterations"], keep=g["keep"], mutation=g["mutation"],
                 method=g["method"], depth_floor=g["depth_floor"], penalty=g["penalty"],
-                exit_keepout=bool(g["exit_keepout"]), exit_margin=g["exit_margin"]),
+                exit_keepout=bool(g["exit_keepout"]), exit_margin=g["exit_margin"],
+                hold_short_wait=g["hold_short_wait"], hold_short_margin=g["hold_short_margin"]),
             seed=int(g["seed"]), k_sigma=g["k_sigma"], k_radius=g["k_radius"],
             past_tolerance=g["past_tolerance"], track_process_noise=g["track_process_noise"],
             track_process_noise_static=g["track_process_noise_static"],
@@ -322,9 +328,12 @@ class PathPlannerNode(Node):
         # plans never overlap (one mutually exclusive group), so a flag suffices
         self.pub_busy.publish(Bool(data=True))
         try:
-            return plan_path(start, goal, departure, field, self.cfg.planner, rng), field
+            res = plan_path(start, goal, departure, field, self.cfg.planner, rng)
         finally:
             self.pub_busy.publish(Bool(data=False))
+        if res.short_of_goal > 0:
+            self.get_logger().info(res.reason)          # held short of a goal inside a keep-out
+        return res, field
 
     def _publish_diagnostics(self) -> None:
         """Counters on ``diagnostics`` every 5 s."""
@@ -409,7 +418,7 @@ class PathPlannerNode(Node):
             resp.planning_time = float(res.planning_time)
             if res.valid:
                 resp.error_code = PlanPath.Response.SUCCESS
-                resp.error_msg = ""
+                resp.error_msg = res.reason         # "" unless the path holds short of the goal
             else:
                 resp.error_code = PlanPath.Response.NO_COLLISION_FREE_PATH
                 resp.error_msg = res.reason

@@ -22,6 +22,8 @@
     past_tolerance: 5.0  # accepted age of a request's departure time [s]; range [0.0, 1000000.0]
     exit_keepout: true  # start inside a predicted keep-out: plan an exit against it shrunk to just exclude the start (never deeper) [-]
     exit_margin: 1.0  # exit mode: the start lies this far outside the shrunk keep-out [m]; range [0.0, 1000.0]
+    hold_short_wait: 120.0  # a goal inside a predicted keep-out at the arrival that clears within this: the path stops short of it (valid, the goal not reached); 0 = off [s]; range [0.0, 3600.0]
+    hold_short_margin: 10.0  # hold short: clearance kept by the path, by the hold and by the cleared goal [m]; range [0.0, 1000.0]
     track_process_noise: 0.0001  # FALLBACK white-noise acceleration of moving/unknown tracks, only for tracks whose process_noise/position_diffusion are NaN or both 0 [m^2/s^3]; range [0.0, 100.0]
     track_process_noise_static: 0.0  # FALLBACK white-noise acceleration of static tracks (same rule) [m^2/s^3]; range [0.0, 100.0]
     track_position_diffusion: 0.09  # FALLBACK position random walk (eq. 11, q^2) of moving/unknown tracks, only for tracks whose position_diffusion is NaN or both noise fields 0 [m^2/s]; range [0.0, 100.0]

@@ -181,6 +181,53 @@ def test_unreachable_goal_is_invalid_with_reason():
     assert r.points.shape[1] == 3 and len(r.times) == len(r.points)
 
 
+def _crossing_goal(vy: float):
+    """A moving obstacle (radius 150 m, no position noise) that crosses the goal of a 600 m leg
+    (flown in 200 s; too short for a detour that waits it out) eastward at ``vy`` m/s, centred on
+    the goal 200 s after departure."""
+    spec = ObstacleSpec(ObstacleKind.MOVING, (3000.0, -200.0 * vy, 50.0), radius=150.0,
+                        velocity=(0.0, vy, 0.0), position_sigma_rate=0.0, obstacle_id=9)
+    return ObstacleField.from_specs([spec])
+
+
+def test_hold_short_of_a_goal_an_obstacle_is_passing_over():
+    """The goal lies inside a moving keep-out at the arrival: with ``hold_short_wait`` the path
+    stops short of it (collision free, the goal not reached) when the obstacle is predicted to
+    have passed within the wait; without it (or when it passes too late) the least-violation path
+    to the goal comes back as before."""
+    a, b = (2400.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    field = _crossing_goal(0.2)                       # the goal is clear again ~800 s after arrival
+    off = plan_path(a, b, 0.0, field, FAST, np.random.default_rng(1))
+    assert not off.valid and "goal inside the keep-out of obstacle id 9" in off.reason
+    assert off.short_of_goal == 0.0
+    cfg = PathPlannerConfig(iterations=40, hold_short_wait=900.0)
+    r = plan_path(a, b, 0.0, field, cfg, np.random.default_rng(1))
+    assert r.valid and r.violation == 0.0 and r.short_of_goal > 0.0
+    assert "holding" in r.reason and "obstacle id 9" in r.reason
+    end = r.points[-1]
+    assert np.linalg.norm(end - np.array(b)) == pytest.approx(r.short_of_goal)
+    assert r.min_clearance >= cfg.hold_short_margin - 1e-6
+    # the hold at the end stays clear until the goal has cleared
+    assert np.all(field.clearance(np.broadcast_to(end, (30, 3)), r.times[-1] + np.arange(30) * 5.0) > 0)
+    assert r.flight_time == pytest.approx(r.length / cfg.speed)
+    slow = plan_path(a, b, 0.0, _crossing_goal(0.05), cfg, np.random.default_rng(1))   # passes in ~3200 s
+    assert not slow.valid and slow.short_of_goal == 0.0
+
+
+def test_hold_short_where_the_vehicle_already_is():
+    """The vehicle is already within the margin of a keep-out that covers the goal and moves off
+    it slowly: the path holds where the vehicle is (two equal points, zero length)."""
+    spec = ObstacleSpec(ObstacleKind.MOVING, (3000.0, 0.0, 50.0), radius=150.0, velocity=(0.0, 0.05, 0.0),
+                        position_sigma_rate=0.0, obstacle_id=4)
+    field = ObstacleField.from_specs([spec])
+    a = (3000.0, -155.0, 50.0)                           # 5 m behind it
+    cfg = PathPlannerConfig(iterations=40, hold_short_wait=1500.0)
+    r = plan_path(a, (3000.0, -100.0, 50.0), 0.0, field, cfg, np.random.default_rng(1))
+    assert r.valid and r.length == 0.0 and r.flight_time == 0.0
+    assert len(r.points) == 2 and np.allclose(r.points, np.array(a))
+    assert r.short_of_goal == pytest.approx(55.0)
+
+
 def test_restarts_only_when_a_restart_could_help():
     """No collision-free path: the planner restarts (``restarts`` extra BBO runs) when the best
     path cuts a keep-out on the way, but not when the goal itself is inside one at the arrival."""

@@ -27,7 +27,7 @@ from .cost import CostModel
 from .obstacles import ObstacleField
 
 __all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "validate_request",
-           "exit_field", "replan_interval"]
+           "exit_field", "replan_interval", "hold_short"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,8 @@ class PathPlannerConfig:
     restarts: int = 2                  # extra BBO runs when no collision-free path (improved) [-]
     exit_keepout: bool = True          # plan an exit when the start lies inside a keep-out [-]
     exit_margin: float = 1.0           # the start lies this far outside the shrunk keep-out [m]
+    hold_short_wait: float = 0.0       # hold short of a goal inside a predicted keep-out when it clears within this [s]; 0 = off
+    hold_short_margin: float = 10.0    # clearance kept by the held-short path, its hold and the cleared goal [m]
 
     def __post_init__(self) -> None:
         pos = ("speed", "sample_spacing", "refine_spacing", "check_spacing", "output_spacing", "depth_floor")
@@ -70,7 +72,7 @@ class PathPlannerConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
         nonneg = ("penalty", "along_margin", "cross_frac", "cross_min", "depth_margin",
-                  "mutation_sigma", "exit_margin")
+                  "mutation_sigma", "exit_margin", "hold_short_wait", "hold_short_margin")
         for name in nonneg:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
@@ -125,6 +127,7 @@ class PathResult:
     evaluations: int = 0
     exit_obstacles: tuple = ()
     start_clearance: float = math.inf
+    short_of_goal: float = 0.0
 
     def to_dict(self, with_history: bool = True) -> dict:
         """JSON-ready dict."""
@@ -138,6 +141,7 @@ class PathResult:
             "method": self.method, "evaluations": self.evaluations,
             "exit_obstacles": list(self.exit_obstacles),
             "start_clearance": self.start_clearance if math.isfinite(self.start_clearance) else None,
+            "short_of_goal": self.short_of_goal,
             "control_points": None if self.control_points is None else self.control_points.tolist(),
         }
         if with_history:
@@ -394,17 +398,72 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     p = pts[k]
     _, cum = arc_lengths(p[None])
     times = t_dep + cum[0] / cfg.speed
+    length, flight, violation, cost = (float(ex.length[k]), float(ex.flight_time[k]),
+                                       float(ex.violation[k]), float(ex.cost[k]))
+    short_by = 0.0
+    hold = hold_short(p, times, field, cfg) if not valid and cfg.hold_short_wait > 0 else None
+    if hold is not None:
+        i, wait, oid = hold
+        short_by = float(np.linalg.norm(b - p[i]))
+        reason = (f"goal inside the keep-out of obstacle id {oid} at the arrival, predicted clear in "
+                  f"{wait:.0f} s: holding {short_by:.0f} m short of it")
+        p, times = p[:i + 1], times[:i + 1]
+        length = float(cum[0, i])
+        flight = cost = length / cfg.speed
+        violation, valid = 0.0, True
+        min_clear = float(np.min(full_field.clearance(p, times))) if len(p) else min_clear
+        if len(p) < 2:                                   # already there: hold where it is
+            p, times = np.vstack([p, p]), np.append(times, times)
     step = max(int(round(cfg.output_spacing / cfg.check_spacing)), 1)
     idx = np.arange(0, p.shape[0], step)
     if idx[-1] != p.shape[0] - 1:
         idx = np.append(idx, p.shape[0] - 1)
     planning_time = time.perf_counter() - t_start
-    return PathResult(points=p[idx].copy(), times=times[idx].copy(), length=float(ex.length[k]),
-                      flight_time=float(ex.flight_time[k]), violation=float(ex.violation[k]),
-                      valid=valid, min_clearance=min_clear, cost=float(ex.cost[k]),
+    return PathResult(points=p[idx].copy(), times=times[idx].copy(), length=length,
+                      flight_time=flight, violation=violation,
+                      valid=valid, min_clearance=min_clear, cost=cost,
                       planning_time=planning_time, history=history, reason=reason,
                       control_points=ctrl[k].copy(), method=cfg.method,
-                      evaluations=evaluations, exit_obstacles=exit_ids, start_clearance=start_clear)
+                      evaluations=evaluations, exit_obstacles=exit_ids, start_clearance=start_clear,
+                      short_of_goal=short_by)
+
+
+def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: PathPlannerConfig,
+               step: float = 5.0) -> tuple[int, float, int] | None:
+    """Where to hold short of a goal that lies inside a predicted keep-out at the arrival.
+
+    ``pts`` (S, 3) is the best path found, flown at ``times`` (S,). A vehicle flying it would
+    enter the keep-out of an obstacle over the goal (every path to the goal does). Holding short
+    instead: the path is cut at its last point before its clearance first falls below
+    ``hold_short_margin``, when (a) the obstacle it then meets is one over the goal, (b) the goal,
+    flown to from the cut after a wait (the rest of this path's flight time), is clear by the
+    margin after at most ``hold_short_wait`` s (5 s steps), and (c) holding at the cut keeps clear
+    of every predicted keep-out until then. Returns (index of the cut, predicted wait [s], id of
+    the obstacle over the goal) or None (fly the path as it is). The vehicle stops at the cut;
+    its stop recovery then asks for a path again.
+    """
+    if not len(field) or len(pts) < 2:
+        return None
+    m = float(cfg.hold_short_margin)
+    cl = field.clearance(pts, times)                              # (S, N)
+    over_goal = cl[-1] < 0.0
+    if not over_goal.any():
+        return None
+    low = np.nonzero(np.min(cl, axis=1) < m)[0]
+    first = int(low[0])
+    if not over_goal[int(np.argmin(cl[first]))]:
+        return None                                               # cut first by another obstacle
+    i = max(first - 1, 0)
+    rest = times[-1] - times[i]                                   # flight from the cut to the goal
+    waits = np.arange(0.0, float(cfg.hold_short_wait) + step, step)
+    t_go = times[i] + waits
+    goal_ok = np.min(field.clearance(np.broadcast_to(pts[-1], (waits.size, 3)), t_go + rest), axis=1) >= m
+    if not goal_ok.any():
+        return None
+    j = int(np.argmax(goal_ok))
+    if np.min(field.clearance(np.broadcast_to(pts[i], (j + 1, 3)), t_go[:j + 1])) < 0.0:
+        return None                                               # the hold itself gets run over
+    return i, float(waits[j]), int(field.ids[int(np.argmin(cl[-1]))])
 
 
 def _goal_blocked(pts: np.ndarray, t_dep: float, field: ObstacleField, speed: float) -> bool:
