@@ -159,6 +159,8 @@ class MissionManagerNode(Node):
         self.dropped_odom = 0
         self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
         self._started = False             # it moved since the last local_path was published
+        self._path_end = math.inf         # mission time [s] that path's flight time is over
+        self._leg_from = None             # [m] where the active leg's first path starts
         self._recovered_at = -math.inf    # mission time [s] of the last stop report
         self.stop_recoveries = 0
         self.dropped_paths = 0
@@ -364,7 +366,8 @@ class MissionManagerNode(Node):
             self._leg_goal = np.asarray(cmd.goal, float)
             if not cmd.midleg:
                 self._depart = now
-            self._path_published(now)
+                self._leg_from = np.asarray(cmd.path.points[0], float)
+            self._path_published(now, float(cmd.path.flight_time))
             self.pub_path.publish(conv.path_msg(cmd.path, now, self.cfg.frame_id))
             return []
         if isinstance(cmd, PerformTask):
@@ -389,10 +392,13 @@ class MissionManagerNode(Node):
             return []
         return []
 
-    def _path_published(self, now: float) -> None:
-        """A new local_path restarts the stop detection: the vehicle must first move on it."""
+    def _path_published(self, now: float, flight_time: float = math.inf) -> None:
+        """A new local_path restarts the stop detection: the vehicle must first move on it, or its
+        ``flight_time`` [s] pass (a path too short to show in odometry at 200x, down to two equal
+        points: the path planner holding the vehicle short of a goal inside a keep-out)."""
         self._started = False
         self._moving_at = now
+        self._path_end = now + (flight_time if math.isfinite(flight_time) and flight_time >= 0 else math.inf)
 
     def _call(self, kind: str, client, req, request_id: int, timeout: float, attempt: int = 0) -> None:
         """Start a service call; it is sent as soon as the server is matched (a request sent
@@ -463,7 +469,7 @@ class MissionManagerNode(Node):
                     return
                 dist = float(np.linalg.norm(pos - self._leg_goal))
                 # stopped = moved on the path last published, then held for stop_time (mission time)
-                stopped = self._started and now - self._moving_at > self.cfg.stop_time
+                stopped = (self._started or now >= self._path_end) and now - self._moving_at > self.cfg.stop_time
                 if stopped and dist > self.cfg.arrival_radius and now - self._recovered_at > self.cfg.stop_time:
                     # short of the leg goal (a path that does not end there): never an unchecked
                     # straight line; the state machine asks plan_path from here to the leg goal
@@ -488,7 +494,7 @@ class MissionManagerNode(Node):
                 if info is None or self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None:
                     self.dropped_paths += 1
                     return
-                if float(np.linalg.norm(info.points[-1] - self._leg_goal)) > 4 * self.cfg.arrival_radius:
+                if not dec.replan_is_for_leg(info.points[-1], self._leg_from, self._leg_goal, 4 * self.cfg.arrival_radius):
                     self.dropped_paths += 1      # not for the active leg
                     return
                 report = next((r for r in self._midleg_reports if _same_flight(r.flight_time, info.flight_time)), None)

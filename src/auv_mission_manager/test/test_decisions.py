@@ -106,6 +106,14 @@ def test_arrival_time_is_the_odometry_stamp_within_the_leg_else_now():
     assert arrival_time(float("nan"), 100.0, 112.0) == 112.0
 
 
+def test_a_replan_belongs_to_the_leg_it_ends_on():
+    start, goal = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    assert d.replan_is_for_leg((3010.0, 5.0, 50.0), start, goal, 20.0)          # at the goal
+    assert d.replan_is_for_leg((2800.0, -60.0, 50.0), start, goal, 20.0)        # held short of it
+    assert not d.replan_is_for_leg((30.0, 0.0, 50.0), start, goal, 20.0)        # the previous leg's
+    assert not d.replan_is_for_leg((2800.0, 0.0, 50.0), None, goal, 20.0)       # start unknown: near only
+
+
 def test_path_start_is_the_vehicle_once_it_moved_off_the_waypoint():
     wp = (100.0, 0.0, 10.0)
     assert d.path_start(wp, None, 5.0) == wp                              # no odometry yet

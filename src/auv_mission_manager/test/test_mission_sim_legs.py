@@ -125,11 +125,13 @@ def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
     from auv_mission_manager.mission_sim import mission_node_specs
 
     sc = replace(DEFAULT_SCENARIO, route_population=40, route_iterations=70, route_stall_iterations=9,
-                 path_population=20, path_iterations=30, midleg_min_interval=7.0, midleg_max_interval=21.0)
+                 path_population=20, path_iterations=30, midleg_min_interval=7.0, midleg_max_interval=21.0,
+                 hold_short_wait=33.0)
     specs = {s.executable: s.params for s in mission_node_specs(sc, "g.geojson", "/tmp/r", 200.0, 3, (0, 0, 10))}
     r, p = specs["route_planner"], specs["path_planner"]
     assert (r["population"], r["iterations"], r["stall_iterations"]) == (40, 70, 9)
     assert (p["population"], p["iterations"], p["replan_min_interval"], p["replan_max_interval"]) == (20, 30, 7.0, 21.0)
+    assert p["hold_short_wait"] == 33.0
 
 
 @pytest.mark.parametrize("data,text", [

@@ -38,7 +38,8 @@ def graph():
 
 
 @pytest.fixture
-def ros(tmp_path):
+def ros(tmp_path, request):
+    hold_first = bool(getattr(request, "param", False))   # answer the first recovery with a hold
     os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
     rclpy.init(domain_id=DOMAIN)
     g = graph()
@@ -70,6 +71,8 @@ def ros(tmp_path):
         with lock:
             rec["path_reqs"].append((a, b))
             rec["planned_starts"].append(a)
+        if hold_first and len([r for r in rec["path_reqs"] if not np.allclose(r[0], [0, 0, 10])]) == 1:
+            b = a + np.array([3.0, 0.0, 0.0])   # held short of the goal (path planner hold_short_wait)
         L = float(np.linalg.norm(b - a))
         from auv_mission_manager.conversions import path_msg
         from auv_mission_manager.core.state_machine import PathInfo
@@ -85,7 +88,11 @@ def ros(tmp_path):
         with lock:
             rec["local_paths"].append(start)
             recovery = float(np.linalg.norm(start - np.array([0.0, 0.0, 10.0]))) > 1.0
-            veh.update(phase="recover" if recovery else "hold", t=time.monotonic(), goal=end)
+            short = float(np.linalg.norm(end - start)) < 10.0   # flown between two odom samples: never seen moving
+            phase = ("stuck" if short else "recover") if recovery else "hold"
+            veh.update(phase=phase, t=time.monotonic(), goal=end)
+            if recovery and short:
+                veh["pos"] = end
 
     def step():
         with lock:
@@ -138,3 +145,21 @@ def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(
         assert any(np.allclose(start, p) for p in planned)
     assert ros["mm"].stop_recoveries == 1
     assert list(res.final_route) == [1, 5]
+
+
+@pytest.mark.parametrize("ros", [True], indirect=True)
+def test_a_path_that_holds_where_the_vehicle_is_is_asked_again(ros):
+    """The first recovery answer holds the vehicle 3 m on (the goal is inside a keep-out that is
+    passing); the vehicle is there by the next odometry, never seen moving. The manager still asks
+    again once the path's flight time and stop_time are over, instead of waiting for the leg
+    timeout, from where the vehicle holds, and the second answer flies."""
+    assert ros["client"].wait_for_server(timeout_sec=10.0)
+    gh = wait(ros["client"].send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1000.0)), 10.0)
+    assert gh.accepted
+    res = wait(gh.get_result_async(), 30.0).result
+    assert res.success, res.reason
+    with ros["lock"]:
+        recov = [r for r in ros["rec"]["path_reqs"] if not np.allclose(r[0], [0, 0, 10])]
+    assert len(recov) == 2
+    assert np.allclose(recov[0][0], [150, 0, 10]) and np.allclose(recov[1][0], [153, 0, 10])
+    assert ros["mm"].stop_recoveries == 2

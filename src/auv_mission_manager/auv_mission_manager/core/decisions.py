@@ -26,7 +26,7 @@ import numpy as np
 __all__ = [
     "replan_tolerance", "should_replan", "must_divert", "update_remaining", "leg_actual_time",
     "edges_to_exclude", "simple_route_exclusions", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
-    "validate_route", "arrival_time", "path_start",
+    "validate_route", "arrival_time", "path_start", "replan_is_for_leg",
 ]
 
 
@@ -88,6 +88,19 @@ def path_start(planned: Sequence[float], vehicle: Sequence[float] | None, radius
     if len(p) == len(a) and all(math.isfinite(v) for v in p) and math.dist(p, a) > float(radius):
         return p
     return a
+
+
+def replan_is_for_leg(end: Sequence[float], leg_from: Sequence[float] | None, goal: Sequence[float],
+                      near: float) -> bool:
+    """Whether a path replanned during a leg, ending at ``end`` [m], belongs to the active leg
+    from ``leg_from`` to ``goal``: it ends within ``near`` of the goal, or closer to the goal than
+    to the leg's start (a path held short of a goal inside a keep-out). A late replan of the
+    previous leg ends at that leg's goal, the active leg's start."""
+    d_goal = math.dist(tuple(float(v) for v in end), tuple(float(v) for v in goal))
+    if d_goal <= float(near):
+        return True
+    return leg_from is not None and d_goal < math.dist(tuple(float(v) for v in end),
+                                                       tuple(float(v) for v in leg_from))
 
 
 def update_remaining(budget: float, t_start: float, now: float) -> float:

@@ -98,6 +98,10 @@ class MissionScenario:
             improvement, 0 = never (route_planner ``stall_iterations``; measured with 100 on
             seeds 1-40: route CPU -32 %, 37/40 missions at the destination against 39/40).
         path_population, path_iterations: path BBO settings (paper 50, 100).
+        hold_short_wait: path planner ``hold_short_wait`` [s]: a path to a goal inside a
+            predicted keep-out at the arrival stops short of it when the goal is predicted clear
+            within this; the stop recovery then asks again from there. 0 = off (the
+            least-violation path into the keep-out is flown, as before session 15).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
         reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
         accept_violation, escape_violation, optional_tasks: MissionConfig
@@ -150,6 +154,7 @@ class MissionScenario:
     route_stall_iterations: int = 0
     path_population: int = 50
     path_iterations: int = 100
+    hold_short_wait: float = 120.0
     replan_rel_tol: float = 0.01
     replan_abs_tol: float = 5.0
     divert_margin: float = 30.0
@@ -177,7 +182,7 @@ class MissionScenario:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and > 0, got {v}")
-        for name in ("midleg_hold_lead", "midleg_min_interval", "midleg_max_interval"):
+        for name in ("midleg_hold_lead", "midleg_min_interval", "midleg_max_interval", "hold_short_wait"):
             if not (math.isfinite(float(getattr(self, name))) and getattr(self, name) >= 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.obstacle_leg_probability <= 1.0:
@@ -344,7 +349,8 @@ class _OfflineDriver:
                                        stall_iterations=scenario.route_stall_iterations,
                                        time_limit=scenario.route_time_limit)
         self.path_cfg = PathPlannerConfig(speed=scenario.speed, population=scenario.path_population,
-                                          iterations=scenario.path_iterations)
+                                          iterations=scenario.path_iterations,
+                                          hold_short_wait=scenario.hold_short_wait)
         self.sonar = SonarModel(max_range=scenario.sonar_max_range,
                                 horizontal_fov=math.radians(scenario.sonar_fov_deg))
         self.tracker = TrackManager()
