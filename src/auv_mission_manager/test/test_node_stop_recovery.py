@@ -71,7 +71,8 @@ def ros(tmp_path, request):
         with lock:
             rec["path_reqs"].append((a, b))
             rec["planned_starts"].append(a)
-        if hold_first and len([r for r in rec["path_reqs"] if not np.allclose(r[0], [0, 0, 10])]) == 1:
+            first_recovery = len(_recoveries(rec)) == 1
+        if hold_first and first_recovery:
             b = a + np.array([3.0, 0.0, 0.0])   # held short of the goal (path planner hold_short_wait)
         L = float(np.linalg.norm(b - a))
         from auv_mission_manager.conversions import path_msg
@@ -123,12 +124,23 @@ def ros(tmp_path, request):
         yield {"client": client, "rec": rec, "mm": mm, "lock": lock}
 
 
-def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(ros):
+def _recoveries(rec) -> list:
+    """The plan_path requests that do not start at WP 1: the stop recoveries."""
+    return [r for r in rec["path_reqs"] if not np.allclose(r[0], [0, 0, 10])]
+
+
+def _fly_mission(ros, timeout: float):
+    """Send the mission 1 -> 5 and return its result, asserting it succeeded."""
     assert ros["client"].wait_for_server(timeout_sec=10.0)
     gh = wait(ros["client"].send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1000.0)), 10.0)
     assert gh.accepted
-    res = wait(gh.get_result_async(), 60.0).result
+    res = wait(gh.get_result_async(), timeout).result
     assert res.success, res.reason
+    return res
+
+
+def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(ros):
+    res = _fly_mission(ros, 60.0)
     with ros["lock"]:
         reqs = list(ros["rec"]["path_reqs"])
         planned = list(ros["rec"]["planned_starts"])
@@ -136,7 +148,7 @@ def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(
     # the first request is the leg from WP 1; the hold after it did not count as "stopped"
     assert np.allclose(reqs[0][0], [0, 0, 10])
     # exactly one recovery request, from where the vehicle stopped, to the leg goal
-    recov = [r for r in reqs if not np.allclose(r[0], [0, 0, 10])]
+    recov = _recoveries({"path_reqs": reqs})
     assert len(recov) == 1
     assert np.allclose(recov[0][0], [150, 0, 10]) and np.allclose(recov[0][1], [300, 0, 10])
     # every path the vehicle got was planned by plan_path (no unchecked straight line)
@@ -153,13 +165,9 @@ def test_a_path_that_holds_where_the_vehicle_is_is_asked_again(ros):
     passing); the vehicle is there by the next odometry, never seen moving. The manager still asks
     again once the path's flight time and stop_time are over, instead of waiting for the leg
     timeout, from where the vehicle holds, and the second answer flies."""
-    assert ros["client"].wait_for_server(timeout_sec=10.0)
-    gh = wait(ros["client"].send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1000.0)), 10.0)
-    assert gh.accepted
-    res = wait(gh.get_result_async(), 30.0).result
-    assert res.success, res.reason
+    _fly_mission(ros, 30.0)
     with ros["lock"]:
-        recov = [r for r in ros["rec"]["path_reqs"] if not np.allclose(r[0], [0, 0, 10])]
+        recov = _recoveries(ros["rec"])
     assert len(recov) == 2
     assert np.allclose(recov[0][0], [150, 0, 10]) and np.allclose(recov[1][0], [153, 0, 10])
     assert ros["mm"].stop_recoveries == 2

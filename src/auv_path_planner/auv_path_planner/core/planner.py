@@ -411,7 +411,7 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
         length = float(cum[0, i])
         flight = cost = length / cfg.speed
         violation, valid = 0.0, True
-        min_clear = float(np.min(full_field.clearance(p, times))) if len(p) else min_clear
+        min_clear = float(np.min(full_field.clearance(p, times)))
         if len(p) < 2:                                   # already there: hold where it is
             p, times = np.vstack([p, p]), np.append(times, times)
     step = max(int(round(cfg.output_spacing / cfg.check_spacing)), 1)
