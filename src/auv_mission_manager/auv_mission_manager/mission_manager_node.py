@@ -104,7 +104,8 @@ _PARAMS = [
     ("report_dir", "", _STR, "directory for the Table 2 log (JSON + CSV); empty = do not write", None),
     ("route_solver", "", _STR, "solver asked of plan_route: bbo | exact | auto | '' (planner's parameter)", None),
     ("route_time_limit", 0.0, _FLOAT, "solver time limit asked of plan_route, 0 = planner's parameter [s]", (0.0, 600.0)),
-    ("seed", -1, _INT, "seed sent to the planners, -1 = their parameter [-]", (-1, 2 ** 31 - 1)),
+    ("seed", -1, _INT, "seed sent to the planners (a leg's retry k sends seed + k), -1 = their own "
+     "random streams [-]", (-1, 2 ** 31 - 1)),
     ("frame_id", "map", _STR, "world frame of paths and status", None),
 ]
 

@@ -32,6 +32,6 @@
     report_dir: ""                 # Table 2 log directory (JSON + CSV); "" = not written [path]
     route_solver: ""               # solver asked of plan_route: bbo | exact | auto | "" (planner's parameter)
     route_time_limit: 0.0          # solver time limit asked of plan_route; 0 = planner's parameter [s]
-    seed: -1                       # seed sent to the planners; -1 = their parameter [-]
+    seed: -1                       # seed sent to the planners (a leg's retry k sends seed + k); -1 = their own random streams [-]
     frame_id: "map"                # world frame of paths and status
     use_sim_time: true             # ROS time from /clock (vehicle_sim) [-]

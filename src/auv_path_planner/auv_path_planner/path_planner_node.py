@@ -70,7 +70,8 @@ PARAMS = [
     ("keep", 10, _I, "BBO kept habitats (must be < population) [-]", (0, 999)),
     ("mutation", 0.1, _F, "BBO maximum mutation rate [-]", (0.0, 1.0)),
     ("method", "improved", _S, "BBO variant: 'improved' or 'paper' [-]", None),
-    ("seed", 0, _I, "RNG seed used when a request's seed is -1 [-]", (0, 2 ** 31 - 1)),
+    ("seed", 0, _I, "seed of the node's random stream, which every plan with request seed -1 draws on "
+     "(seeded once at start: the same requests in the same order get the same plans) [-]", (0, 2 ** 31 - 1)),
     ("k_sigma", 3.0, _F, "keep-out multiplier of the largest position sigma [-]", (0.0, 10.0)),
     ("k_radius", 3.0, _F, "keep-out multiplier of the radius sigma [-]", (0.0, 10.0)),
     ("depth_floor", 100.0, _F, "deepest allowed depth [m]", (1.0, 11000.0)),
@@ -219,6 +220,9 @@ class PathPlannerNode(Node):
         self.odom_dropped = 0
 
         self.plan_group = MutuallyExclusiveCallbackGroup()   # the rest: the default group
+        # one stream for the plans with request seed -1 (mid-leg replans, retries): a fresh draw
+        # each plan, as the offline driver's generator; used only in plan_group (never concurrently)
+        self._rng = np.random.default_rng(self.cfg.seed)
         reliable10 = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
         self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10)
@@ -324,7 +328,7 @@ class PathPlannerNode(Node):
     def _plan(self, start, goal, departure: float, seed: int) -> PathResult:
         with self._lock:
             field = self._field
-        rng = np.random.default_rng(seed if seed >= 0 else self.cfg.seed)
+        rng = np.random.default_rng(seed) if seed >= 0 else self._rng
         # plans never overlap (one mutually exclusive group), so a flag suffices
         self.pub_busy.publish(Bool(data=True))
         try:

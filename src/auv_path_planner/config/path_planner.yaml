@@ -14,7 +14,7 @@
     keep: 10  # BBO kept habitats (must be < population) [-]; range [0, 999]
     mutation: 0.1  # BBO maximum mutation rate [-]; range [0.0, 1.0]
     method: "improved"  # BBO variant: 'improved' or 'paper' [-]
-    seed: 0  # RNG seed used when a request's seed is -1 [-]; range [0, 2147483647]
+    seed: 0  # seed of the node's random stream, drawn on by every plan with request seed -1 (seeded once at start) [-]; range [0, 2147483647]
     k_sigma: 3.0  # keep-out multiplier of the largest position sigma [-]; range [0.0, 10.0]
     k_radius: 3.0  # keep-out multiplier of the radius sigma [-]; range [0.0, 10.0]
     depth_floor: 100.0  # deepest allowed depth [m]; range [1.0, 11000.0]

@@ -210,6 +210,32 @@ def test_the_chart_on_obstacles_known_is_planned_around_with_the_tracks(ros):
     assert r.length == pytest.approx(3000.0, rel=1e-3)
 
 
+def test_plans_with_seed_minus_one_draw_on_one_stream_seeded_at_start():
+    """Request seed -1 (mid-leg replans, the manager's retries): every plan draws on the node's
+    one random stream, seeded once from parameter ``seed``. Two such plans of one problem are two
+    searches (they used to restart from ``seed`` each, so a retry repeated the failed search),
+    and a node started again with the same seed plans the same sequence."""
+    from rclpy.qos import DurabilityPolicy
+    runs = []
+    for _ in range(2):
+        with _planner(seed=3) as (node, client, ex):
+            cli = client.create_client(PlanPath, "plan_path")
+            pub = client.create_publisher(ObstacleTracks, "obstacles/known", QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            chart = ObstacleTracks()
+            chart.header.frame_id = "map"
+            tr = ObstacleTrack(track_id=1, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=150.0,
+                               radius_sigma=0.0, confirmed=True, covariance=[0.0] * 36)
+            tr.position = Point(x=1000.0, y=0.0, z=30.0)
+            chart.tracks.append(tr)
+            pub.publish(chart)
+            assert _spin_until(ex, lambda: len(node._field) == 1, 10.0), "chart not received"
+            plans = [_call(ex, cli, _req((0, 0, 30), (3000, 0, 30))) for _ in range(3)]
+            assert all(p.error_code == PlanPath.Response.SUCCESS and p.valid for p in plans)
+            runs.append([path_to_arrays(p.path)[0].tolist() for p in plans])
+    first, again = runs
+    assert first[0] != first[1] and first[1] != first[2]          # a new search each time
+    assert first == again                                         # the same stream after a restart
 def test_busy_is_true_while_a_plan_is_computed_and_false_after(ros):
     """path_planner/busy (transient local): false at rest, true during each plan, false after
     (vehicle_sim slows its clock meanwhile)."""

@@ -59,7 +59,8 @@ PARAMS = [
     ("keep_rate", 0.6, _F, "BBO habitat keep rate (elitism) [-]", (0.0, 0.99)),
     ("emigration", 0.2, _F, "BBO maximum emigration rate E (lambda = 1 - mu) [-]", (0.01, 1.0)),
     ("mutation", 0.8, _F, "BBO maximum mutation rate m_max (eq. 3) [-]", (0.0, 1.0)),
-    ("seed", 0, _I, "RNG seed used when a request's seed is -1 [-]", (0, 2 ** 31 - 1)),
+    ("seed", 0, _I, "seed of the node's random stream, which every plan with request seed -1 draws on "
+     "(seeded once at start: the same requests in the same order get the same routes) [-]", (0, 2 ** 31 - 1)),
     ("speed", 3.0, _F, "vehicle speed V_AUV for eq. 4 edge times [m/s]", (0.01, 50.0)),
     ("time_limit", 10.0, _F, "solver wall-time limit when a request's is 0 [s]", (0.01, 3600.0)),
     ("auto_time_limit", 1.0, _F, "exact-solver limit tried first by solver 'auto' [s]", (0.01, 3600.0)),
@@ -121,6 +122,9 @@ class RoutePlannerNode(Node):
         if self.cfg.planner.solver == "exact" and self.cfg.planner.objective not in EXACT_OBJECTIVES:
             raise ValueError(f"parameters solver 'exact' and objective '{self.cfg.planner.objective}': "
                              f"{EXACT_OBJECTIVE_REFUSAL}")
+        # one stream for the plans with request seed -1: a fresh draw each route call (re-plans
+        # of a similar problem would otherwise repeat one search); callbacks run one at a time
+        self._rng = np.random.default_rng(self.cfg.seed)
         self.graph: WaypointGraph | None = None
         self.graph_error = ""
         self._load_graph()
@@ -202,7 +206,7 @@ class RoutePlannerNode(Node):
             if solver is not None or time_limit is not None:
                 from dataclasses import replace
                 cfg = replace(pc, solver=solver or pc.solver, time_limit=time_limit or pc.time_limit)
-            rng = np.random.default_rng(self.cfg.seed if seed is None else seed)
+            rng = self._rng if seed is None else np.random.default_rng(seed)
             res = plan_route(self.graph, req, cfg, rng)
         if res.ok:
             with self._lock:

@@ -149,6 +149,40 @@ def test_service_contract(ctx, tmp_path):
         cn.destroy_node()
 
 
+def test_requests_with_seed_minus_one_draw_on_one_stream_seeded_at_start(ctx, tmp_path, monkeypatch):
+    """Seed -1: each call draws on the node's one stream (seeded once from parameter ``seed``),
+    so a re-plan of a similar problem is a new search, and a restarted node repeats the
+    sequence; a seed >= 0 is that seed's search every time."""
+    import auv_route_planner.route_planner_node as rpn
+    starts = []                                   # the generator's state as each plan starts
+    real = rpn.plan_route
+
+    def spy(graph, req, cfg, rng):
+        starts.append(rng.bit_generator.state["state"]["state"])
+        return real(graph, req, cfg, rng)
+
+    monkeypatch.setattr(rpn, "plan_route", spy)
+    gfile = tmp_path / "hand.geojson"
+    write_geojson(hand_graph(), gfile)
+    for requests in ((_req(), _req(), _req(seed=7), _req(seed=7)), (_req(),)):
+        node, cn, ex = _start(ctx, gfile)
+        try:
+            cli = cn.create_client(PlanRoute, "plan_route")
+            end = time.monotonic() + 10
+            while not cli.service_is_ready() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.1)
+            for r in requests:
+                assert _call(ex, cli, r).error_code == PlanRoute.Response.SUCCESS
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+            cn.destroy_node()
+    assert len(starts) == 5
+    assert starts[0] != starts[1]          # the second -1 call goes on where the first ended
+    assert starts[2] == starts[3]          # seed 7: the same search both times
+    assert starts[4] == starts[0]          # restarted with the same seed: the same sequence
+
+
 def test_bad_graph_file_answers_no_graph(ctx, tmp_path):
     bad = tmp_path / "bad.geojson"
     bad.write_text(json.dumps({"type": "FeatureCollection", "features": [
