@@ -182,6 +182,7 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
         ("auv_path_planner", "path_planner",
          {"seed": int(seed), "max_track_sigma": float(sc.max_track_sigma),
           "population": int(sc.path_population), "iterations": int(sc.path_iterations),
+          "replan_rate": 1.0 / float(sc.replan_check_interval),     # the offline driver's check period
           "replan_horizon": float(sc.midleg_horizon), "replan_min_interval": float(sc.midleg_min_interval),
           "replan_max_interval": float(sc.midleg_max_interval),
           "hold_guard": bool(sc.hold_guard), "evade_horizon": float(sc.evade_horizon),
@@ -424,7 +425,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
 
 
 #: scenario fields only the offline driver reads (the node graph has no counterpart for them)
-OFFLINE_ONLY = ("dt", "replan_check_interval", "safety_stops", "midleg_hold_lead")
+OFFLINE_ONLY = ("dt", "safety_stops", "midleg_hold_lead")
 
 
 def offline_only_changes(sc: MissionScenario) -> list[str]:

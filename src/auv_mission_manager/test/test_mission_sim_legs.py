@@ -126,17 +126,19 @@ def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
 
     sc = replace(DEFAULT_SCENARIO, route_population=40, route_iterations=70, route_stall_iterations=9,
                  path_population=20, path_iterations=30, midleg_min_interval=7.0, midleg_max_interval=21.0,
-                 hold_short_wait=33.0)
+                 hold_short_wait=33.0, replan_check_interval=4.0)
     specs = {s.executable: s.params for s in mission_node_specs(sc, "g.geojson", "/tmp/r", 200.0, 3, (0, 0, 10))}
     r, p = specs["route_planner"], specs["path_planner"]
     assert (r["population"], r["iterations"], r["stall_iterations"]) == (40, 70, 9)
     assert (p["population"], p["iterations"], p["replan_min_interval"], p["replan_max_interval"]) == (20, 30, 7.0, 21.0)
     assert p["hold_short_wait"] == 33.0
+    assert p["replan_rate"] == 0.25                  # the offline driver's check period, as a rate
 
 
 @pytest.mark.parametrize("data,text", [
     ({"route_solver": "milp"}, "route_solver must be 'bbo', 'exact' or 'auto', got 'milp'"),
     ({"start_id": 40, "target_id": 40}, "start_id and target_id are the same waypoint (40)"),
+    ({"replan_check_interval": 500.0}, "replan_check_interval must be in [0.01, 100] s, got 500.0"),
 ])
 def test_mission_sim_refuses_a_bad_scenario_with_exit_2(tmp_path, capsys, data, text):
     """Both modes: a scenario the mission core would refuse later (a traceback offline, a rejected

@@ -80,7 +80,8 @@ class MissionScenario:
             (These three are ``World.add_random_leg``'s draw, which ``sonar_sim`` makes in the
             node graph too: the main job passes them, the sonar range and field of view,
             ``max_track_sigma`` and the mid-leg horizon / interval to the nodes.)
-        dt: simulation step [s]; replan_check_interval: mid-leg path check period [s].
+        dt: simulation step [s]; replan_check_interval: mid-leg path check period [s] (the node
+            graph's path_planner ``replan_rate`` is its inverse).
         midleg_horizon: only a cut of the active path within this many seconds ahead triggers a
             mid-leg replan [s]; midleg_min_interval: minimum time between mid-leg replans [s];
             midleg_max_interval: the interval doubles after each mid-leg replan of the leg that is
@@ -182,6 +183,10 @@ class MissionScenario:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and > 0, got {v}")
+        if not 0.01 <= self.replan_check_interval <= 100.0:
+            # path_planner's replan_rate (its inverse) is in [0.01, 100] Hz
+            raise ValueError("MissionScenario.replan_check_interval must be in [0.01, 100] s, got "
+                             f"{self.replan_check_interval}")
         for name in ("midleg_hold_lead", "midleg_min_interval", "midleg_max_interval", "hold_short_wait"):
             if not (math.isfinite(float(getattr(self, name))) and getattr(self, name) >= 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and >= 0, got {getattr(self, name)}")
