@@ -143,7 +143,7 @@ def check_end(fg: FaultGraph, res, log: MissionLog) -> None:
     whose reason says the budget ran out, ended within one supervision tick of the manager
     (tick_period 0.05 s wall = 10 s of mission time at 200x). Under these faults, with obstacles
     on every leg, a leg can fly 2x its expected time and the last direct leg can run out (2 of 5
-    runs on 2026-12-13): a planning gap reported in the mission manager README, not hidden here."""
+    runs on 2026-12-13): a planning gap reported in docs/study_history.md, not hidden here."""
     budget = fg.sc.budget
     if res.elapsed_time > budget + 1e-6:
         assert not res.success and "budget exhausted" in res.reason \
