@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Iterable
 
@@ -143,6 +144,23 @@ class OffloadingExecutor(SingleThreadedExecutor):
         return done
 
 
+#: How long [s, wall] an exception out of the spin may precede the context's shutdown and
+#: still count as that shutdown (:func:`run_node`).
+SHUTDOWN_GRACE = 2.0
+
+
+def shut_down_within(context, timeout: float) -> bool:
+    """True when ``context`` is shut down now or within ``timeout`` s (wall; checked every 20 ms)."""
+    ready = threading.Event()           # never set: a bounded wait between the checks
+    end = time.monotonic() + timeout
+    while context.ok():
+        left = end - time.monotonic()
+        if left <= 0:
+            return False
+        ready.wait(min(0.02, left))
+    return True
+
+
 def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: int | None = None,
              executor: Callable[[Node], Executor] | None = None,
              fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "") -> int:
@@ -187,9 +205,11 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
                 spinner.spin()
             except Exception:
                 # SIGINT/SIGTERM shut the context down while a message was being taken: rclpy then
-                # raises from the subscription handle (seen once in obstacle_estimator: "Unable to
-                # convert call argument '0' to Python object"); that is the shutdown, not a failure
-                if node.context.ok():
+                # raises from the subscription handle ("Unable to convert call argument '0' to
+                # Python object"), sometimes before its signal thread has marked the context shut
+                # down (5 tracebacks in the node logs of ~60 bench missions' stops); that is the
+                # shutdown, not a failure
+                if not shut_down_within(node.context, SHUTDOWN_GRACE):
                     raise
             finally:
                 spinner.shutdown()

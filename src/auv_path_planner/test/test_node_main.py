@@ -30,3 +30,47 @@ def test_other_errors_keep_their_text_on_one_line():
     assert describe_startup_error(ValueError("keep: must be\n in [0, population)")) == \
         "keep: must be in [0, population)"
     assert describe_startup_error(ScenarioError("")) == "ScenarioError"
+
+
+class _SpinFails:
+    """An executor whose spin raises as rclpy's does when a take races the shutdown;
+    ``shutdown_after`` [s]: the default context is shut down that long after (None: never)."""
+
+    def __init__(self, shutdown_after):
+        self.shutdown_after = shutdown_after
+
+    def add_node(self, node):
+        pass
+
+    def spin(self):
+        import threading
+
+        import rclpy
+        if self.shutdown_after is not None:
+            threading.Timer(self.shutdown_after, rclpy.try_shutdown).start()
+        raise RuntimeError("Unable to convert call argument '0' to Python object")
+
+    def shutdown(self, timeout_sec=None):
+        return True
+
+
+def _run(shutdown_after):
+    import rclpy
+    from auv_path_planner.node_main import run_node
+    return run_node(lambda: rclpy.create_node("node_main_test"), [], name="node_main_test",
+                    executor=lambda node: _SpinFails(shutdown_after))
+
+
+def test_a_spin_error_that_the_shutdown_follows_is_the_shutdown():
+    """SIGINT/SIGTERM: the take can fail before rclpy's signal thread marks the context shut
+    down; run_node then ends cleanly (0) instead of printing a traceback."""
+    assert _run(0.1) == 0
+
+
+def test_a_spin_error_without_a_shutdown_is_raised(monkeypatch):
+    import pytest
+
+    import auv_path_planner.node_main as nm
+    monkeypatch.setattr(nm, "SHUTDOWN_GRACE", 0.2)
+    with pytest.raises(RuntimeError, match="Unable to convert"):
+        _run(None)
