@@ -182,7 +182,11 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
     """(a) route_planner SIGKILLed: the manager notices by timeout and keeps flying its route (or
     goes directly home); a restarted planner is asked again and answers. (e) a restarted planner
     that answers after the manager's timeout: the late answer is dropped, nothing double-counted."""
-    sc = replace(DEFAULT_SCENARIO, seed=3)
+    # static obstacles only: a moving one that drifts over the next waypoint blocks that leg, and
+    # when that comes while the planner restarts slow in (e), the timed-out call leaves the
+    # manager (rightly) going directly home, so the slow planner is never asked (CI, session 16:
+    # "edge 14-38 blocked: goal inside the keep-out of obstacle id 312" during the restart)
+    sc = replace(DEFAULT_SCENARIO, seed=3, obstacle_kinds=("static",))
     # a route call at every waypoint; routes planned 4000 s short of the remaining time, so an
     # early overrun leaves the current route fitting (the "keep flying" branch is reached whatever
     # route the planner's seed gives and whatever path-call delays the load adds; without the

@@ -206,9 +206,9 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             except Exception:
                 # SIGINT/SIGTERM shut the context down while a message was being taken: rclpy then
                 # raises from the subscription handle ("Unable to convert call argument '0' to
-                # Python object"), sometimes before its signal thread has marked the context shut
-                # down (5 tracebacks in the node logs of ~60 bench missions' stops); that is the
-                # shutdown, not a failure
+                # Python object"), seemingly at times before its signal thread has marked the
+                # context shut down (6 tracebacks at the end of the node logs of 173 ROS missions);
+                # that is the shutdown, not a failure
                 if not shut_down_within(node.context, SHUTDOWN_GRACE):
                     raise
             finally:
