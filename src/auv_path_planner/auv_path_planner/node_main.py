@@ -151,13 +151,12 @@ SHUTDOWN_GRACE = 2.0
 
 def shut_down_within(context, timeout: float) -> bool:
     """True when ``context`` is shut down now or within ``timeout`` s (wall; checked every 20 ms)."""
-    ready = threading.Event()           # never set: a bounded wait between the checks
     end = time.monotonic() + timeout
     while context.ok():
         left = end - time.monotonic()
         if left <= 0:
             return False
-        ready.wait(min(0.02, left))
+        time.sleep(min(0.02, left))
     return True
 
 

@@ -96,11 +96,11 @@ def replan_is_for_leg(end: Sequence[float], leg_from: Sequence[float] | None, go
     from ``leg_from`` to ``goal``: it ends within ``near`` of the goal, or closer to the goal than
     to the leg's start (a path held short of a goal inside a keep-out). A late replan of the
     previous leg ends at that leg's goal, the active leg's start."""
-    d_goal = math.dist(tuple(float(v) for v in end), tuple(float(v) for v in goal))
+    e = np.asarray(end, float)
+    d_goal = float(np.linalg.norm(e - np.asarray(goal, float)))
     if d_goal <= float(near):
         return True
-    return leg_from is not None and d_goal < math.dist(tuple(float(v) for v in end),
-                                                       tuple(float(v) for v in leg_from))
+    return leg_from is not None and d_goal < float(np.linalg.norm(e - np.asarray(leg_from, float)))
 
 
 def update_remaining(budget: float, t_start: float, now: float) -> float:
