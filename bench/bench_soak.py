@@ -283,7 +283,7 @@ def main(argv=None) -> int:
             print(f"{'invariant breaks':<34}{r['invariant_breaks']:>22d}{'0':>14}")
             print(f"{'tracebacks in node logs':<34}{sum(r['tracebacks'].values()):>22d}{'0':>14}")
             if not r["warmup_reached"]:
-                print(f"  (fewer missions than the warm-up: RSS growth below is from the start, not meaningful)")
+                print("  (fewer missions than the warm-up: RSS growth below is from the start, not meaningful)")
             for n in r["rss_end_mb"]:
                 print(f"  RSS {n:<20} {r['rss_start_mb'][n]:7.1f} / {r['rss_after_warmup_mb'][n]:7.1f} -> "
                       f"{r['rss_end_mb'][n]:7.1f} MB  growth {100 * r['rss_growth'][n]:5.1f} % (target < 10 %)")

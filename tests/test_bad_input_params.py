@@ -217,10 +217,10 @@ def test_executable_refuses_bad_parameter(row, pkg, exe, args, rc, text):
 
 
 #: N13: every executable refuses a bad parameter with ONE line naming it and exit code 2, no
-#: Python traceback (route_planner did before; the others printed a traceback, exit 1).
+#: Python traceback (all through auv_common.node_main.run_node).
 N13 = [
     ("N13a_route_planner_type", "auv_route_planner", "route_planner", "population:=abc",
-     "bad parameter: Trying to set parameter 'population' to 'abc'"),
+     "bad parameter: population: 'abc' is a STRING, expecting type 'INTEGER'"),
     ("N13b_path_planner_range", "auv_path_planner", "path_planner", "population:=-3",
      "bad parameter: population out of range"),
     ("N13c_path_planner_type", "auv_path_planner", "path_planner", "speed:=abc",

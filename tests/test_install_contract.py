@@ -23,7 +23,7 @@ def readme_executables() -> dict[str, set[str]]:
 
 
 def test_every_package_is_indexed():
-    assert len(PACKAGES) == 5
+    assert len(PACKAGES) == 6
     for pkg in PACKAGES:
         prefix = Path(get_package_prefix(pkg))
         assert prefix.is_dir(), pkg

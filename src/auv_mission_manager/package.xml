@@ -9,6 +9,7 @@
 
   <depend>rclpy</depend>
   <depend>auv_interfaces</depend>
+  <depend>auv_common</depend>
   <depend>auv_route_planner</depend>
   <depend>auv_path_planner</depend>
   <depend>auv_obstacle_sim</depend>

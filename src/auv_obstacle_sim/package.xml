@@ -9,6 +9,7 @@
 
   <depend>rclpy</depend>
   <depend>auv_interfaces</depend>
+  <depend>auv_common</depend>
   <depend>auv_path_planner</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>

@@ -30,7 +30,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag
 from auv_interfaces.srv import PlanPath, PlanRoute
-from auv_path_planner.node_main import OffloadingExecutor, run_node
+from auv_common.node_main import OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec
@@ -654,7 +654,7 @@ def _report_fields(r: PathReport) -> dict:
 
 
 def main(args=None) -> None:
-    """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
+    """Jazzy main (:func:`auv_common.node_main.run_node`): a bad parameter exits 2."""
     run_node(MissionManagerNode, args, name="mission_manager", executor=executor_for)
 
 

@@ -1,5 +1,4 @@
 """Shared fixtures: a small hand-checked waypoint graph (speed 1 m/s so times == lengths)."""
-import numpy as np
 import pytest
 
 from auv_route_planner.core.graph import WaypointGraph

@@ -66,7 +66,7 @@ def test_plot_panels_titled_and_zoomed_to_their_leg(tmp_path, monkeypatch):
     axes = [ax for ax in figs[0].axes if ax.get_title()]
     assert [ax.get_title().split(" ")[0] for ax in axes] == ["1-2", "2-3"]
     for ax in axes:
-        (xa, xb), (ya, yb) = ax.get_xlim(), ax.get_ylim()   # x axis = east (y), y axis = north (x)
+        (_, xb), (_, yb) = ax.get_xlim(), ax.get_ylim()   # x axis = east (y), y axis = north (x)
         assert max(xb, yb) < 5000, (ax.get_title(), ax.get_xlim(), ax.get_ylim())
     plt.close("all")
 

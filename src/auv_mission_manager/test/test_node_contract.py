@@ -4,7 +4,6 @@ Domain 41. The fake vehicle "arrives" as soon as it gets a local_path, except on
 arrives 3 s late (an overrun): the manager must raise the replan flag and call plan_route from
 waypoint 2 with the remaining time and the visited edge excluded.
 """
-import math
 import os
 import sys
 import time

@@ -1,6 +1,6 @@
 """The Jazzy ``main()`` shared by this package's three nodes.
 
-A thin wrapper of :func:`auv_path_planner.node_main.run_node` (the one start-up path of the
+A thin wrapper of :func:`auv_common.node_main.run_node` (the one start-up path of the
 stack's nodes): a bad parameter (out of range, wrong type, unknown value) or a ``fatal`` start-up
 error is logged as one line and the process exits with code 2.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from auv_path_planner.node_main import run_node
+from auv_common.node_main import run_node
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 

@@ -15,7 +15,7 @@ keep-out (``core.retreat``), and ``path_planner/busy``
 faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
 it would cost on the vehicle). Planning and the replan checks
 run in one mutually exclusive callback group, on the worker thread of an
-:class:`~auv_path_planner.node_main.OffloadingExecutor`; subscriptions and the diagnostics timer
+:class:`~auv_common.node_main.OffloadingExecutor`; subscriptions and the diagnostics timer
 run on the spin thread, so tracks, odometry and ``/clock`` keep arriving while a plan computes.
 (A SingleThreadedExecutor used half the CPU of rclpy's MultiThreadedExecutor at 200x, 25.4 s
 against 45.9 s in one main-job mission, but its missions fared worse - 7 of 8 against 8 of 8,
@@ -45,7 +45,7 @@ from .conversions import (markers_for, point_to_array, result_to_path, result_to
 from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval
 from .core.retreat import plan_retreat, retreat_path
-from .node_main import OffloadingExecutor, run_node
+from auv_common.node_main import OffloadingExecutor, run_node
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
 SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -558,7 +558,7 @@ def _densify(points: np.ndarray, times: np.ndarray, spacing: float
 
 
 def main(args=None) -> None:
-    """Jazzy main (:func:`auv_path_planner.node_main.run_node`): a bad parameter exits 2."""
+    """Jazzy main (:func:`auv_common.node_main.run_node`): a bad parameter exits 2."""
     run_node(PathPlannerNode, args, name="path_planner",
              executor=lambda node: OffloadingExecutor([node.plan_group], context=node.context))
 

@@ -21,16 +21,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.service_introspection import ServiceIntrospectionState
 from std_msgs.msg import Header
 
+from auv_common.node_main import run_node
 from auv_interfaces.msg import Route
 from auv_interfaces.srv import PlanRoute
 from visualization_msgs.msg import MarkerArray
@@ -237,39 +235,9 @@ def _safe_float(v) -> float:
 
 
 def main(args=None) -> None:
-    """Jazzy main: spin the node under a SingleThreadedExecutor."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = RoutePlannerNode()
-        except (ParameterException, ValueError) as exc:
-            # out of range / wrong type (rclpy) or a bad string value (solver, objective, ...):
-            # one line, exit 2 - the start-up path of auv_path_planner.node_main.run_node (this
-            # package does not depend on auv_path_planner, so it cannot import it).
-            text = " ".join(str(exc).split())
-            rclpy.logging.get_logger("route_planner").fatal(f"bad parameter: {text}")
-            raise SystemExit(2) from None
-        # rclpy ignores undeclared overrides silently (as auv_path_planner.node_main warns too)
-        unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
-        if unknown:
-            node.get_logger().warning(f"unknown parameter(s) ignored: {', '.join(unknown)} (not declared by "
-                                      f"route_planner; check the spelling)")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            executor.spin()
-        except Exception:
-            # SIGINT/SIGTERM shut the context down while a request was being taken: rclpy then
-            # raises from the handle; that is the shutdown (as in node_main.run_node)
-            if node.context.ok():
-                raise
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Jazzy main (:func:`auv_common.node_main.run_node`, a SingleThreadedExecutor): a bad
+    parameter exits 2."""
+    run_node(RoutePlannerNode, args, name="route_planner", num_threads=1)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""OffloadingExecutor (auv_path_planner.node_main): the callbacks of the offloaded groups and the
+"""OffloadingExecutor (auv_common.node_main): the callbacks of the offloaded groups and the
 entity-less tasks run on its pool, everything else on the spin thread, which keeps taking
 messages while an offloaded callback blocks (ROS_DOMAIN_ID 22, a private context)."""
 from __future__ import annotations
@@ -13,7 +13,7 @@ from rclpy.task import Future
 from std_msgs.msg import Int32
 from std_srvs.srv import Trigger
 
-from auv_path_planner.node_main import OffloadingExecutor
+from auv_common.node_main import OffloadingExecutor
 
 DOMAIN = 22
 

@@ -1,11 +1,14 @@
-"""describe_startup_error: the one-line refusal text of auv_path_planner.node_main.run_node."""
+"""describe_startup_error: the one-line refusal text of auv_common.node_main.run_node."""
 from __future__ import annotations
 
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
-from auv_path_planner.core.scenario import ScenarioError
-from auv_path_planner.node_main import describe_startup_error
+from auv_common.node_main import describe_startup_error
+
+
+class _BadFile(Exception):
+    """A node's own ``fatal`` start-up error type (a bad scenario file, ...)."""
 
 
 def test_value_exception_is_reduced_to_the_reason_naming_the_parameter():
@@ -29,7 +32,7 @@ def test_type_exception_names_parameter_value_and_types():
 def test_other_errors_keep_their_text_on_one_line():
     assert describe_startup_error(ValueError("keep: must be\n in [0, population)")) == \
         "keep: must be in [0, population)"
-    assert describe_startup_error(ScenarioError("")) == "ScenarioError"
+    assert describe_startup_error(_BadFile("")) == "_BadFile"
 
 
 class _SpinFails:
@@ -56,7 +59,7 @@ class _SpinFails:
 
 def _run(shutdown_after):
     import rclpy
-    from auv_path_planner.node_main import run_node
+    from auv_common.node_main import run_node
     return run_node(lambda: rclpy.create_node("node_main_test"), [], name="node_main_test",
                     executor=lambda node: _SpinFails(shutdown_after))
 
@@ -70,7 +73,7 @@ def test_a_spin_error_that_the_shutdown_follows_is_the_shutdown():
 def test_a_spin_error_without_a_shutdown_is_raised(monkeypatch):
     import pytest
 
-    import auv_path_planner.node_main as nm
+    import auv_common.node_main as nm
     monkeypatch.setattr(nm, "SHUTDOWN_GRACE", 0.2)
     with pytest.raises(RuntimeError, match="Unable to convert"):
         _run(None)

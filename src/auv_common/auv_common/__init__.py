@@ -1,0 +1,1 @@
+"""The node runtime shared by the stack's nodes (``node_main``): start-up, spin, shutdown."""

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>auv_common</name>
+  <version>0.1.0</version>
+  <description>The node runtime shared by the stack's nodes: one start-up path (a bad parameter is one log line and exit code 2), the shutdown of a spin, and the OffloadingExecutor.</description>
+  <maintainer email="maintainers@auv-bbo-planner.org">AUV BBO planner maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <depend>rclpy</depend>
+
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>std_msgs</test_depend>
+  <test_depend>std_srvs</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
