@@ -131,7 +131,8 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
                   f"{s['remaining_time']:.1f} s, priority {s['priority']:.1f} / hindsight {h['priority']:.1f} "
                   f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s "
-                  f"(1x: {_num(s.get('wall_planning'))} s plans, {_num(s.get('wall_busy'))} s busy), ground truth "
+                  f"(1x: {_num(s.get('wall_planning'))} s plans, {_num(s.get('wall_busy'))} s busy, "
+                  f"{_num(s.get('wall_task_end'))} s task ends), {s['between_legs']:.1f} s between legs, ground truth "
                   f"{s['collision_samples']}/{s['truth_samples']} odom samples inside an obstacle  {s['reason'][:60]}",
                   flush=True)
         except Exception as exc:  # noqa: BLE001
@@ -143,7 +144,8 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                    ros_wall=float(np.mean([r["wall_time"] for r in runs])),
                    ros_wall_max=float(np.max([r["wall_time"] for r in runs])),
                    ros_remaining=float(np.mean([r["remaining_time"] for r in runs])),
-                   ros_reason=runs[-1]["reason"], ros_replans=float(np.mean([r["replans"] for r in runs])))
+                   ros_reason=runs[-1]["reason"], ros_replans=float(np.mean([r["replans"] for r in runs])),
+                   ros_between_legs=float(np.mean([r["between_legs"] for r in runs])))
         split = [(r["wall_planning"], r["wall_busy"]) for r in runs if r.get("wall_planning") is not None]
         if split:
             out.update(ros_wall_planning=float(np.mean([a for a, _ in split])),

@@ -23,3 +23,4 @@ float64 priority_collected     # priority collected so far
 uint32[] route                 # current route node ids
 uint32[] visited               # waypoints visited so far, in order
 string message                 # last event, human-readable
+float64 task_end_time          # mission clock (ROS time) [s] at which the task or hold in progress ends; 0 (the default) or NaN: none. vehicle_sim runs its fast clock only up to it

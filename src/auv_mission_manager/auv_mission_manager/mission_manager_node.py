@@ -605,6 +605,10 @@ class MissionManagerNode(Node):
         else:
             st = self.sm.status()
         msg = conv.status_msg(st, self.get_clock().now().to_msg(), self.cfg.frame_id)
+        # when the task or hold in progress ends (0: none): vehicle_sim runs its fast clock only up
+        # to it, so that the supervision tick does not see it ended up to tick_period x time_scale late
+        if self.sm is not None and self.sm.state == smod.State.FOLLOWING and math.isfinite(self._task_until):
+            msg.task_end_time = self._task_until
         self.pub_status.publish(msg)
         self._last_status = self._steady.now().nanoseconds * 1e-9
         gh = self._goal_handle

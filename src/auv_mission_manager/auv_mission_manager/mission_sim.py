@@ -88,7 +88,11 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
           f"(as the planners report it); wall {summary['wall_time']:.1f} s")
     if summary.get("wall_planning") is not None:     # ROS mode: vehicle_sim's clock at 1x
         print(f"  wall at 1x       : {summary['wall_planning']:.1f} s waiting for a plan, "
-              f"{summary['wall_busy']:.1f} s while path_planner/busy (mid-leg replans)")
+              f"{summary['wall_busy']:.1f} s while path_planner/busy (mid-leg replans), "
+              f"{summary.get('wall_task_end') or 0.0:.1f} s from a task's end until the manager moved on")
+    if "between_legs" in summary:
+        print(f"  between legs     : {summary['between_legs']:.1f} s of mission time outside the legs' flights "
+              f"and tasks (waits for plans, reactions)")
     if math.isfinite(summary.get("end_reserve", math.nan)):
         print(f"  end game         : at route call {summary['end_call']}, {summary['end_reserve']:.1f} s withheld "
               f"(planning reserve) + {summary['end_unused']:.1f} s the route left unused (no further task "
@@ -350,8 +354,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                     if st.name == "vehicle_sim":
                         kv = {v.key: v.value for v in st.values}
                         try:
-                            slow.update(planning=float(kv["slow_wall_planning"]),
-                                        busy=float(kv["slow_wall_busy"]), ended=kv.get("mission_ended") == "True")
+                            slow.update(planning=float(kv["slow_wall_planning"]), busy=float(kv["slow_wall_busy"]),
+                                        task_end=float(kv.get("slow_wall_task_end", "nan")),
+                                        ended=kv.get("mission_ended") == "True")
                         except (KeyError, ValueError):
                             pass
             node.create_subscription(PathMsg, "local_path", on_path, latched)
@@ -418,7 +423,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",
         "truth_samples": clear["samples"], "collision_samples": clear["collisions"],
         "min_true_clearance": clear["min"] if math.isfinite(clear["min"]) else None,
-        "wall_planning": slow.get("planning"), "wall_busy": slow.get("busy"),
+        "wall_planning": slow.get("planning"), "wall_busy": slow.get("busy"), "wall_task_end": slow.get("task_end"),
+        "between_legs": log.between_legs(float(r.elapsed_time)),
         **log.end_game(float(r.elapsed_time) + float(r.remaining_time), float(r.remaining_time)),
     }
     return summary, log, legs

@@ -67,6 +67,12 @@ def test_end_game_splits_the_remaining_time_at_the_last_accepted_route():
     assert none["end_call"] == 0 and math.isnan(none["end_unused"])
 
 
+def test_between_legs_is_the_mission_time_outside_the_legs_actual_times():
+    log = sample_log()          # one finished leg (actual 1652.7 s) and a mid-leg row (no actual)
+    assert math.isclose(log.between_legs(1700.0), 1700.0 - 1652.7)
+    assert MissionLog().between_legs(12.5) == 12.5
+
+
 def test_study_table_has_the_end_game_columns_and_a_mean_row():
     from auv_mission_manager.report import study_table
     row = dict(success=True, seed=1, elapsed_time=10600.0, remaining_time=200.0, end_unused=150.0,

@@ -91,10 +91,12 @@ class VehicleSimNode(Node):
             description="simulated seconds per wall second [-]", floating_point_range=_fr(0.01, 10000.0)))
         d("idle_time_scale", 1.0, ParameterDescriptor(
             description="simulated seconds per wall second while a planner computes: the vehicle "
-                        "holds waiting for a plan, or path_planner/busy is true [-]",
+                        "holds waiting for a plan, path_planner/busy is true, or the manager's task "
+                        "has ended (mission/status task_end_time) and it has not moved on yet [-]",
             floating_point_range=_fr(0.01, 10000.0)))
         d("busy_timeout", 10.0, ParameterDescriptor(
-            description="a path_planner/busy true for longer than this is ignored (dead planner) [s wall]",
+            description="a path_planner/busy true, or a task end passed, longer ago than this is "
+                        "ignored (a dead planner or manager) [s wall]",
             floating_point_range=_fr(0.1, 3600.0)))
         d("clock_rate", 100.0, ParameterDescriptor(
             description="wall-clock rate of /clock and odom ticks [Hz]", floating_point_range=_fr(1.0, 1000.0)))
@@ -128,10 +130,12 @@ class VehicleSimNode(Node):
         self.moving = False    # following a path
         self.planning = False  # the mission manager waits for a planner (mission/status)
         self.planner_busy_since = math.nan   # wall time path_planner/busy turned true (nan: not busy)
+        self.task_end = math.nan  # sim time [s] the manager's task or hold ends (mission/status; nan: none)
+        self.task_end_since = math.nan       # wall time the sim clock reached task_end (nan: not yet)
         self.paths_received = 0
         self.paths_dropped = 0
         self.ticks = 0
-        self.slow_wall = {"planning": 0.0, "busy": 0.0}   # wall seconds at idle_time_scale, by cause
+        self.slow_wall = {"planning": 0.0, "busy": 0.0, "task_end": 0.0}   # wall s at idle_time_scale, by cause
         self.tick_wall = 0.0                              # wall seconds the ticks covered
         self._last_tick = math.nan                        # time.monotonic() of the last tick
         self._last_publish = math.nan                     # time.monotonic() of the last /clock + odom
@@ -168,12 +172,17 @@ class VehicleSimNode(Node):
             self.planning = msg.state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
                                           MissionStatus.STATE_REPLANNING)
             ended = msg.state in (MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED)
+            end = float(msg.task_end_time)
+            end = end if math.isfinite(end) and end > 0.0 and not ended else math.nan
+            if end != self.task_end:       # a new task end (nan != nan: also when there is none)
+                self.task_end, self.task_end_since = end, math.nan
             was_ended, self._ended = self._ended, ended
             if ended and not was_ended:
                 w = self.slow_wall
                 self.get_logger().info(
                     f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
-                    f"the manager waited for a plan and {w['busy']:.1f} s while path_planner/busy "
+                    f"the manager waited for a plan, {w['busy']:.1f} s while path_planner/busy and "
+                    f"{w['task_end']:.1f} s after a task's end "
                     f"({self.tick_wall:.1f} s of wall time so far, {self.ticks} ticks)")
                 self._publish_diagnostics(self.vehicle.state())   # the final split, at once
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
@@ -192,12 +201,36 @@ class VehicleSimNode(Node):
     def slow_cause(self) -> str | None:
         """Why the clock must run at ``idle_time_scale`` now: ``"planning"`` (the manager waits
         for a plan with the vehicle holding), ``"busy"`` (the path planner computes, for at most
-        ``busy_timeout`` s), or None (full ``time_scale``)."""
+        ``busy_timeout`` s), ``"task_end"`` (the manager's task or hold has ended on the sim
+        clock and the manager has not moved on yet, for at most ``busy_timeout`` s), or None
+        (full ``time_scale``)."""
         if self.planning and not self.moving:
             return "planning"
-        if time.monotonic() - self.planner_busy_since < self.params.busy_timeout:   # False for nan
+        now = time.monotonic()
+        if now - self.planner_busy_since < self.params.busy_timeout:   # False for nan
             return "busy"
+        if self.sim_time >= self.task_end:                              # False for nan
+            if math.isnan(self.task_end_since):
+                self.task_end_since = now
+            if now - self.task_end_since < self.params.busy_timeout:
+                return "task_end"
         return None
+
+    def advance(self, wall: float) -> str | None:
+        """Advance the sim clock by ``wall`` seconds of wall time; returns the slow cause. At full
+        ``time_scale`` the clock stops exactly at the manager's task end when this tick would
+        pass it (at 200x a 10 ms tick is 2 s of mission time, and the manager's supervision tick
+        saw a task end up to 10 s late: mission time spent on nothing, 4-5 s a leg)."""
+        cause = self.slow_cause()
+        if cause is not None:
+            self.slow_wall[cause] += wall
+            self.sim_time += self.params.idle_time_scale * wall
+        elif self.sim_time < self.task_end < self.sim_time + self.params.time_scale * wall:
+            self.sim_time = self.task_end
+        else:
+            self.sim_time += self.params.time_scale * wall
+        self.tick_wall += wall
+        return cause
 
     def _tick_wall(self) -> float:
         """Wall seconds [s] this tick stands for: the time since the last tick, at most
@@ -211,13 +244,7 @@ class VehicleSimNode(Node):
 
     def _tick(self) -> None:
         try:
-            wall = self._tick_wall()
-            cause = self.slow_cause()
-            if cause is not None:
-                self.slow_wall[cause] += wall
-            self.tick_wall += wall
-            scale = self.params.idle_time_scale if cause is not None else self.params.time_scale
-            self.sim_time += scale * wall
+            cause = self.advance(self._tick_wall())
             now = self._last_tick                         # this tick's time.monotonic()
             if cause is not None and now - self._last_publish < 1.0 / self.params.idle_clock_rate:
                 return    # at idle_time_scale /clock and odom go out at idle_clock_rate only
@@ -237,7 +264,7 @@ class VehicleSimNode(Node):
 
     def _publish_diagnostics(self, state) -> None:
         """``diagnostics``: sim time, paths, and the wall seconds at idle_time_scale by cause
-        (``slow_wall_planning``, ``slow_wall_busy``; ``mission_sim`` reports the ones published
+        (``slow_wall_planning``, ``slow_wall_busy``, ``slow_wall_task_end``; ``mission_sim`` reports the ones published
         when ``mission/status`` ended, ``mission_ended`` True)."""
         self.diag_pub.publish(stats_to_diagnostics(
             "vehicle_sim", "vehicle_sim",

@@ -173,7 +173,7 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         assert 0.5 * scale / rate <= sum(d) / len(d) <= 2.0 * scale / rate, d
     try:
         at(100.0, steps())
-        assert dict(veh.slow_wall) == {"planning": 0.0, "busy": 0.0}
+        assert dict(veh.slow_wall) == {"planning": 0.0, "busy": 0.0, "task_end": 0.0}
         busy.publish(Bool(data=True))
         _spin_until(ex, lambda: veh.slow_cause() is not None)
         at(1.0, steps(), rate=10.0)
@@ -186,6 +186,53 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         _spin_until(ex, lambda: veh.slow_cause() is not None)
         _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)  # ignored after 3 s
         at(100.0, steps())
+    finally:
+        ex.shutdown()
+        veh.destroy_node()
+        probe.destroy_node()
+
+
+def test_vehicle_sim_clock_stops_at_the_task_end_until_the_manager_moves_on(ctx):
+    """mission/status task_end_time T (a task or hold in progress): at time_scale the clock stops
+    exactly at T (a /clock of T, never one past it at full scale), then runs at idle_time_scale
+    until a status without a task end arrives (then time_scale again), or for busy_timeout at most
+    (a manager that died in a task)."""
+    from rosgraph_msgs.msg import Clock
+    from auv_interfaces.msg import MissionStatus
+    from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
+    veh = _make(VehicleSimNode, ctx, time_scale=100.0, idle_time_scale=1.0, clock_rate=50.0,
+                idle_clock_rate=10.0, busy_timeout=3.0)
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(veh)
+    ex.add_node(probe)
+    stamps: list[float] = []
+    probe.create_subscription(Clock, "/clock", lambda m: stamps.append(m.clock.sec + m.clock.nanosec * 1e-9),
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    status = probe.create_publisher(MissionStatus, "mission/status", LATCHED)
+
+    def following(task_end: float) -> MissionStatus:
+        return MissionStatus(state=MissionStatus.STATE_FOLLOWING, task_end_time=task_end)
+
+    try:
+        _spin_until(ex, lambda: len(stamps) > 3)
+        end = stamps[-1] + 20.0                       # 0.2 s of wall at 100x
+        status.publish(following(end))
+        _spin_until(ex, lambda: veh.slow_cause() == "task_end")
+        before = len(stamps)
+        _spin_until(ex, lambda: len(stamps) > before + 5)
+        assert any(abs(s - end) < 1e-6 for s in stamps), (end, stamps[-20:])
+        fast = [s for s in stamps if s < end - 1e-6]
+        after = [s for s in stamps if s > end + 1e-6]
+        assert fast and after and max(after) - end < 2.0, (end, after)   # ~1 s per wall s after T
+        status.publish(following(0.0))                # the manager moved on: no task end
+        _spin_until(ex, lambda: veh.slow_cause() is None)
+        t0 = veh.sim_time
+        _spin_until(ex, lambda: veh.sim_time > t0 + 30.0)                  # full scale again
+        status.publish(following(veh.sim_time + 1.0))                     # a manager that dies in it
+        _spin_until(ex, lambda: veh.slow_cause() == "task_end")
+        _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)   # ignored after 3 s
+        assert veh.slow_wall["task_end"] >= 3.0 and veh.slow_wall["planning"] == 0.0
     finally:
         ex.shutdown()
         veh.destroy_node()

@@ -191,6 +191,13 @@ class MissionLog:
         return {"end_call": int(last.call_no), "end_reserve": reserve, "end_unused": unused,
                 "end_overrun": reserve + unused - float(remaining)}
 
+    def between_legs(self, elapsed: float) -> float:
+        """Mission time [s] outside every leg's actual time (flight + task): the waits for a plan
+        between legs and the manager's reaction to an arrival or a task's end. 0 offline, where
+        planning is free; in the ROS graph it costs the budget as it would on the vehicle. The
+        flight of a leg never finished (a failed mission) counts here too."""
+        return float(elapsed) - sum(float(r.actual_time) for r in self.paths if math.isfinite(float(r.actual_time)))
+
     # ---------------------------------------------------------------- CSV
     def save_csv(self, stem: str | Path) -> tuple[Path, Path]:
         """Write ``<stem>_routes.csv`` and ``<stem>_paths.csv``; returns both paths.

@@ -328,6 +328,7 @@ class OfflineMissionResult:
             "seed": self.scenario.seed,
             "budget": self.scenario.budget,
             **self.log.end_game(r.elapsed_time + r.remaining_time, r.remaining_time),
+            "between_legs": self.log.between_legs(r.elapsed_time),
         }
 
 
