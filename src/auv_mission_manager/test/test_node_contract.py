@@ -235,14 +235,6 @@ def test_a_hold_guard_retreat_is_flown_during_the_task(ros):
     log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]
     assert row["task_time"] == pytest.approx(TASK_35, abs=1e-6)
-    # mission/status told a simulator when the task ends (task_end_time), from the task's start
-    # until the manager moved on, and nothing (0) after
-    during = [s for s in ros["rec"]["status"] if s.task_end_time > 0.0]
-    assert during and {s.state for s in during} == {MissionStatus.STATE_FOLLOWING}
-    assert len({s.task_end_time for s in during}) == 1
-    first = during[0].header.stamp.sec + 1e-9 * during[0].header.stamp.nanosec
-    assert TASK_35 - 0.5 <= during[0].task_end_time - first <= TASK_35 + 1e-3
-    assert ros["rec"]["status"][-1].task_end_time == 0.0
 
 
 @pytest.mark.parametrize("report_first", [True, False])

@@ -141,13 +141,10 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
         probe.destroy_node()
 
 
-def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx):
-    """path_planner/busy true -> /clock advances at idle_time_scale (a mid-leg replan costs the
-    mission real time, not time_scale x that), published at idle_clock_rate (the planners get the
-    CPU the other nodes spend on /clock and odom); false -> at time_scale and clock_rate; a busy
-    older than busy_timeout is ignored."""
+def _clock_probe(ctx):
+    """A vehicle_sim at 100x (1x idle, 50 / 10 Hz clock, busy_timeout 3 s), a probe node that
+    records the /clock stamps, and an executor spinning both."""
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Bool
     from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
     veh = _make(VehicleSimNode, ctx, time_scale=100.0, idle_time_scale=1.0, clock_rate=50.0,
                 idle_clock_rate=10.0, busy_timeout=3.0)
@@ -158,6 +155,16 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
     stamps: list[float] = []
     probe.create_subscription(Clock, "/clock", lambda m: stamps.append(m.clock.sec + m.clock.nanosec * 1e-9),
                               QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    return veh, probe, ex, stamps
+
+
+def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx):
+    """path_planner/busy true -> /clock advances at idle_time_scale (a mid-leg replan costs the
+    mission real time, not time_scale x that), published at idle_clock_rate (the planners get the
+    CPU the other nodes spend on /clock and odom); false -> at time_scale and clock_rate; a busy
+    older than busy_timeout is ignored."""
+    from std_msgs.msg import Bool
+    veh, probe, ex, stamps = _clock_probe(ctx)
     busy = probe.create_publisher(Bool, "path_planner/busy", LATCHED)
 
     def steps(n=8):          # the last n steps (messages already queued before the switch skipped)
@@ -197,18 +204,8 @@ def test_vehicle_sim_clock_stops_at_the_task_end_until_the_manager_moves_on(ctx)
     exactly at T (a /clock of T, never one past it at full scale), then runs at idle_time_scale
     until a status without a task end arrives (then time_scale again), or for busy_timeout at most
     (a manager that died in a task)."""
-    from rosgraph_msgs.msg import Clock
     from auv_interfaces.msg import MissionStatus
-    from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
-    veh = _make(VehicleSimNode, ctx, time_scale=100.0, idle_time_scale=1.0, clock_rate=50.0,
-                idle_clock_rate=10.0, busy_timeout=3.0)
-    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(veh)
-    ex.add_node(probe)
-    stamps: list[float] = []
-    probe.create_subscription(Clock, "/clock", lambda m: stamps.append(m.clock.sec + m.clock.nanosec * 1e-9),
-                              QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    veh, probe, ex, stamps = _clock_probe(ctx)
     status = probe.create_publisher(MissionStatus, "mission/status", LATCHED)
 
     def following(task_end: float) -> MissionStatus:
