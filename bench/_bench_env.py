@@ -3,7 +3,7 @@ ModuleNotFoundError deep inside; this says what to do instead (exit code 2)."""
 import importlib.util
 import sys
 
-_PACKAGES = ("numpy", "rclpy", "auv_route_planner", "auv_path_planner", "auv_obstacle_sim", "auv_mission_manager")
+_PACKAGES = ("numpy", "rclpy", "auv_common", "auv_route_planner", "auv_path_planner", "auv_obstacle_sim", "auv_mission_manager")
 _missing = [p for p in _PACKAGES if importlib.util.find_spec(p) is None]
 if _missing:
     sys.stderr.write(f"{sys.argv[0]}: {', '.join(_missing)} not importable: run the benchmarks with "

@@ -132,7 +132,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                   f"{s['remaining_time']:.1f} s, priority {s['priority']:.1f} / hindsight {h['priority']:.1f} "
                   f"({ratio:.1f} %), replans {s['replans']}, wall {s['wall_time']:.1f} s "
                   f"(1x: {_num(s.get('wall_planning'))} s plans, {_num(s.get('wall_busy'))} s busy, "
-                  f"{_num(s.get('wall_task_end'))} s task ends), {s['between_legs']:.1f} s between legs, ground truth "
+                  f"{_num(s.get('wall_task_end'))} s task ends), {_num(s.get('between_legs'))} s between legs, ground truth "
                   f"{s['collision_samples']}/{s['truth_samples']} odom samples inside an obstacle  {s['reason'][:60]}",
                   flush=True)
         except Exception as exc:  # noqa: BLE001
@@ -145,11 +145,14 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                    ros_wall_max=float(np.max([r["wall_time"] for r in runs])),
                    ros_remaining=float(np.mean([r["remaining_time"] for r in runs])),
                    ros_reason=runs[-1]["reason"], ros_replans=float(np.mean([r["replans"] for r in runs])),
-                   ros_between_legs=float(np.mean([r["between_legs"] for r in runs])))
-        split = [(r["wall_planning"], r["wall_busy"]) for r in runs if r.get("wall_planning") is not None]
+                   ros_between_legs=float(np.mean([r["between_legs"] for r in runs if r.get("between_legs") is not None]
+                                                  or [math.nan])))
+        split = [(r["wall_planning"], r["wall_busy"], r["wall_task_end"]) for r in runs
+                 if r.get("wall_planning") is not None]
         if split:
-            out.update(ros_wall_planning=float(np.mean([a for a, _ in split])),
-                       ros_wall_busy=float(np.mean([b for _, b in split])))
+            out.update(ros_wall_planning=float(np.mean([a for a, _, _ in split])),
+                       ros_wall_busy=float(np.mean([b for _, b, _ in split])),
+                       ros_wall_task_end=float(np.mean([c for _, _, c in split])))
     return out
 
 
@@ -231,6 +234,8 @@ def main(argv=None) -> int:
             if "ros_wall_planning" in res:
                 print(f"{'  of it at 1x [s]: waiting for plans / planner busy':<58} "
                       f"{format(res['ros_wall_planning'], '.1f') + ' / ' + format(res['ros_wall_busy'], '.1f'):>14}")
+                print(f"{'  of it at 1x [s]: after a task end, manager not yet on':<58} {res['ros_wall_task_end']:14.1f}")
+            print(f"{'  mission time between the legs, mean [s]':<58} {res['ros_between_legs']:14.1f} {'offline: 0':>26}")
             print(f"{'  ROS mean priority / hindsight best':<58} {100 * res['ros_priority_ratio']:13.1f}% {'>= 90 %':>26}")
         if "ros_error" in res:
             print(f"{'one mission through the ROS graph':<58} {'error':>14}   {res['ros_error'][:60]}")

@@ -182,17 +182,20 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
     """(a) route_planner SIGKILLed: the manager notices by timeout and keeps flying its route (or
     goes directly home); a restarted planner is asked again and answers. (e) a restarted planner
     that answers after the manager's timeout: the late answer is dropped, nothing double-counted."""
-    # static obstacles only: a moving one that drifts over the next waypoint blocks that leg, and
-    # when that comes while the planner restarts slow in (e), the timed-out call leaves the
-    # manager (rightly) going directly home, so the slow planner is never asked (CI, session 16:
-    # "edge 14-38 blocked: goal inside the keep-out of obstacle id 312" during the restart)
+    # static obstacles only: fewer blocked legs (a moving obstacle that drifts over the next
+    # waypoint blocks that leg; CI, session 16: "edge 14-38 blocked: goal inside the keep-out of
+    # obstacle id 312" while the planner restarted slow). A blocked leg at the waypoint of the
+    # slow planner's call ends in a direct route home instead of the kept route: both are checked
     sc = replace(DEFAULT_SCENARIO, seed=3, obstacle_kinds=("static",))
     # a route call at every waypoint; routes planned 4000 s short of the remaining time, so an
     # early overrun leaves the current route fitting (the "keep flying" branch is reached whatever
     # route the planner's seed gives and whatever path-call delays the load adds; without the
     # reserve a tight route makes it divert instead)
     mm = {"replan_rel_tol": 0.0, "replan_abs_tol": 0.0, "route_reserve": 4000.0,
-          "route_timeout": 6.0, "service_retries": 0, "reclaim_slack": 0.0}
+          "route_timeout": 6.0, "service_retries": 1, "reclaim_slack": 0.0}
+    # one retry: a call made while (e) restarts the planner reaches the slow one by its retry (CI,
+    # session 17: the call at a waypoint whose next leg was blocked went out during the restart,
+    # timed out, the vehicle went directly home, and no request reached the slow planner)
     # no chart (obstacles/known): an obstacle over the next waypoint blocks the next leg, and with
     # the planner dead the manager then (rightly) goes directly home, so no route call comes
     # after the restart. Seen once (2026-12-14, "goal inside the keep-out of obstacle id 3" at
@@ -248,7 +251,11 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
     timeouts = [r for r in log.routes if r.source == "planner" and r.error_code == -1]
     assert len(timeouts) >= 1, "the dead planner's call is not in the Table 2 log"
     assert restarted == 2
-    assert sum("kept the current route" in r.reason for r in timeouts) >= 2, [r.reason for r in timeouts]
+    assert "kept the current route" in timeouts[0].reason, timeouts[0].reason
+    # the slow planner's call: the route kept, or - its next leg blocked at that waypoint - a direct
+    # route home (the current route no longer flyable, nothing to keep)
+    assert "kept the current route" in timeouts[-1].reason or any(
+        r.source == "divert" and r.call_no > timeouts[-1].call_no for r in log.routes), [r.reason for r in timeouts]
     # after the first restart the planner answered and its route was used
     assert any(r.valid and r.source == "planner" and timeouts[0].call_no < r.call_no < timeouts[-1].call_no
                for r in log.routes), "no route of the restarted route planner was accepted"

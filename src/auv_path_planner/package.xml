@@ -19,7 +19,6 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
-  <test_depend>std_srvs</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

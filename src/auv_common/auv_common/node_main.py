@@ -1,5 +1,5 @@
-"""The Jazzy ``main()`` shared by the nodes of this package and of the packages that depend on it
-(``auv_obstacle_sim``, ``auv_mission_manager``).
+"""The Jazzy ``main()`` of every node of the stack (route_planner, path_planner, mission_manager;
+sonar_sim, vehicle_sim and obstacle_estimator through ``auv_obstacle_sim.node_main.spin_node``).
 
 A start-up error the user caused - a parameter out of its range, of the wrong type, an unknown
 string value (``ValueError`` raised by a node's config), or a ``fatal`` exception type the node

@@ -387,6 +387,7 @@ class MissionManagerNode(Node):
         if isinstance(cmd, Finish):
             self._leg_goal = None
             self._pending = None
+            self._task_until = math.nan      # a mission ended during a task or hold leaves none
             self.get_logger().info(f"mission finished: success={cmd.success}: {cmd.reason}")
             if self._done is not None:
                 self._done.set()
@@ -578,7 +579,9 @@ class MissionManagerNode(Node):
                         self._dispatch(ev(self._now(), p["id"], smod.ERR_TIMEOUT,
                                           f"plan_{p['kind']} timed out after {p['attempt'] + 1} calls"))
                 now = self._now()
-                if math.isfinite(self._task_until) and now >= self._task_until:
+                # (1 us of slack: vehicle_sim stops its clock at the task's end, and the /clock
+                # stamp, rounded to the nanosecond, can read a hair before it)
+                if math.isfinite(self._task_until) and now + 1e-6 >= self._task_until:
                     # the task ended at its `until` (mission time); this tick only sees it up to
                     # tick_period x the sim's time scale later (10 s at 200x), time the mission
                     # did not spend on the task: a main-job mission whose last task at the

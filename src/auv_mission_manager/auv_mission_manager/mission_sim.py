@@ -90,7 +90,7 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
         print(f"  wall at 1x       : {summary['wall_planning']:.1f} s waiting for a plan, "
               f"{summary['wall_busy']:.1f} s while path_planner/busy (mid-leg replans), "
               f"{summary.get('wall_task_end') or 0.0:.1f} s from a task's end until the manager moved on")
-    if "between_legs" in summary:
+    if summary.get("between_legs") is not None:
         print(f"  between legs     : {summary['between_legs']:.1f} s of mission time outside the legs' flights "
               f"and tasks (waits for plans, reactions)")
     if math.isfinite(summary.get("end_reserve", math.nan)):
@@ -355,7 +355,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                         kv = {v.key: v.value for v in st.values}
                         try:
                             slow.update(planning=float(kv["slow_wall_planning"]), busy=float(kv["slow_wall_busy"]),
-                                        task_end=float(kv.get("slow_wall_task_end", "nan")),
+                                        task_end=float(kv["slow_wall_task_end"]),
                                         ended=kv.get("mission_ended") == "True")
                         except (KeyError, ValueError):
                             pass
@@ -424,7 +424,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "truth_samples": clear["samples"], "collision_samples": clear["collisions"],
         "min_true_clearance": clear["min"] if math.isfinite(clear["min"]) else None,
         "wall_planning": slow.get("planning"), "wall_busy": slow.get("busy"), "wall_task_end": slow.get("task_end"),
-        "between_legs": log.between_legs(float(r.elapsed_time)),
+        # None without the manager's report (not written within 5 s): no legs to subtract
+        "between_legs": log.between_legs(float(r.elapsed_time)) if files else None,
         **log.end_game(float(r.elapsed_time) + float(r.remaining_time), float(r.remaining_time)),
     }
     return summary, log, legs

@@ -201,7 +201,7 @@ def test_a_task_ends_at_its_until_not_at_the_tick_that_notices_it(ros):
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]
     assert row["task_time"] == pytest.approx(TASK_35, abs=1e-6)
     # mission/status told a simulator when the task ends (task_end_time), from the task's start
-    # until the manager moved on, and nothing (0) after
+    # until the manager moved on (the task ends the mission here: the final status has 0)
     during = [s for s in ros["rec"]["status"] if s.task_end_time > 0.0]
     assert during and {s.state for s in during} == {MissionStatus.STATE_FOLLOWING}
     assert len({s.task_end_time for s in during}) == 1

@@ -39,10 +39,6 @@ def test_mission_ends_at_destination_or_with_stated_failure_never_overrun(graph)
         for row in r.log.routes:
             if row.valid:
                 assert row.route_time <= row.available_time + 1e-6 or row.source == "divert"
-        # every second of mission time is a leg's flight or task (planning is free offline),
-        # the legs of a finished mission included
-        if res.success:
-            assert r.summary()["between_legs"] == pytest.approx(0.0, abs=1e-6)
         # paper section 5: a waypoint appears at most once in the mission route
         assert len(set(res.final_route)) == len(res.final_route), res.final_route
         # every route request starts where the vehicle was; it excludes the flown edges and every

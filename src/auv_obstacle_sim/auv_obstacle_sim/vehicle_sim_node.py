@@ -11,8 +11,11 @@ simulated time. Every other node uses sim time. (A fixed step per tick ran the s
 While the vehicle holds position AND the mission manager says it is planning (``mission/status``
 state PLANNING_ROUTE, PLANNING_PATH or REPLANNING), the clock runs at ``idle_time_scale``
 (default 1: real time) instead, so that planning costs the mission time it would cost on the
-vehicle (a 2 s route plan costs 2 s of the budget, not 2 s x 200). Holding for a task, or
-without a mission manager, runs at ``time_scale``. At ``idle_time_scale`` the ticks still run at
+vehicle (a 2 s route plan costs 2 s of the budget, not 2 s x 200); the same while
+``path_planner/busy`` is true (a mid-leg replan). Holding for a task, or without a mission
+manager, runs at ``time_scale``, but only up to the task's end (``mission/status``
+``task_end_time``): the clock stops exactly there and runs at ``idle_time_scale`` until the
+manager has moved on. At ``idle_time_scale`` the ticks still run at
 ``clock_rate`` but ``/clock`` and ``odom`` go out at ``idle_clock_rate`` (default 10 Hz): every
 node on sim time spends CPU on each ``/clock`` and ``odom`` message: at 100 Hz the six idle nodes
 of the main job took 43-46 % of this 2-core machine, at 10 Hz 9 %, CPU the planners then wait on.
@@ -209,11 +212,9 @@ class VehicleSimNode(Node):
         now = time.monotonic()
         if now - self.planner_busy_since < self.params.busy_timeout:   # False for nan
             return "busy"
-        if self.sim_time >= self.task_end:                              # False for nan
-            if math.isnan(self.task_end_since):
-                self.task_end_since = now
-            if now - self.task_end_since < self.params.busy_timeout:
-                return "task_end"
+        # False for a nan task end; a task end not yet stamped as reached counts as just reached
+        if self.sim_time >= self.task_end and not now - self.task_end_since >= self.params.busy_timeout:
+            return "task_end"
         return None
 
     def advance(self, wall: float) -> str | None:
@@ -221,6 +222,8 @@ class VehicleSimNode(Node):
         ``time_scale`` the clock stops exactly at the manager's task end when this tick would
         pass it (at 200x a 10 ms tick is 2 s of mission time, and the manager's supervision tick
         saw a task end up to 10 s late: mission time spent on nothing, 4-5 s a leg)."""
+        if self.sim_time >= self.task_end and math.isnan(self.task_end_since):
+            self.task_end_since = time.monotonic()      # the clock reached the task's end
         cause = self.slow_cause()
         if cause is not None:
             self.slow_wall[cause] += wall

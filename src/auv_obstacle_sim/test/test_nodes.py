@@ -213,7 +213,7 @@ def test_vehicle_sim_clock_stops_at_the_task_end_until_the_manager_moves_on(ctx)
 
     try:
         _spin_until(ex, lambda: len(stamps) > 3)
-        end = stamps[-1] + 20.0                       # 0.2 s of wall at 100x
+        end = veh.sim_time + 100.0                    # 1 s of wall at 100x
         status.publish(following(end))
         _spin_until(ex, lambda: veh.slow_cause() == "task_end")
         before = len(stamps)
@@ -226,14 +226,32 @@ def test_vehicle_sim_clock_stops_at_the_task_end_until_the_manager_moves_on(ctx)
         _spin_until(ex, lambda: veh.slow_cause() is None)
         t0 = veh.sim_time
         _spin_until(ex, lambda: veh.sim_time > t0 + 30.0)                  # full scale again
+        before = veh.slow_wall["task_end"]
         status.publish(following(veh.sim_time + 1.0))                     # a manager that dies in it
         _spin_until(ex, lambda: veh.slow_cause() == "task_end")
         _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)   # ignored after 3 s
-        assert veh.slow_wall["task_end"] >= 3.0 and veh.slow_wall["planning"] == 0.0
+        assert 2.9 <= veh.slow_wall["task_end"] - before <= 4.0, veh.slow_wall
+        assert veh.slow_wall["planning"] == 0.0
     finally:
         ex.shutdown()
         veh.destroy_node()
         probe.destroy_node()
+
+
+def test_vehicle_sim_advance_stops_the_clock_at_the_task_end(ctx):
+    """advance(): a tick that would pass the task's end lands on it exactly; the next ticks run
+    at idle_time_scale; without a task end, time_scale."""
+    from auv_obstacle_sim.vehicle_sim_node import VehicleSimNode
+    veh = _make(VehicleSimNode, ctx, time_scale=200.0, idle_time_scale=1.0, busy_timeout=3.0)
+    try:
+        veh.sim_time, veh.task_end = 100.0, 101.5
+        assert veh.advance(0.01) is None and veh.sim_time == 101.5     # not 102.0
+        assert veh.advance(0.01) == "task_end" and veh.sim_time == pytest.approx(101.51)
+        veh.task_end = math.nan
+        assert veh.advance(0.01) is None and veh.sim_time == pytest.approx(103.51)
+        assert veh.slow_wall["task_end"] == pytest.approx(0.01)
+    finally:
+        veh.destroy_node()
 
 
 def test_vehicle_sim_reports_its_wall_split_when_the_mission_ends(ctx):
@@ -262,6 +280,7 @@ def test_vehicle_sim_reports_its_wall_split_when_the_mission_ends(ctx):
         _spin_until(ex, lambda: any(d.get("mission_ended") == "True" for d in diags))
         end = next(d for d in diags if d.get("mission_ended") == "True")
         assert float(end["slow_wall_busy"]) >= 0.2 and float(end["slow_wall_planning"]) == 0.0
+        assert float(end["slow_wall_task_end"]) == 0.0
         assert all(d.get("mission_ended") == "False" for d in diags[:diags.index(end)])
     finally:
         ex.shutdown()
