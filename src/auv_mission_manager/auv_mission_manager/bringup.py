@@ -308,6 +308,37 @@ class Bringup:
             rclpy.spin_once(node, timeout_sec=0.1)
 
 
+def wait_manager_sees(node: Any, timeout: float = 20.0, check: Any = None) -> None:
+    """Spin ``node`` until ``mission_manager`` has discovered its readers: call it after creating
+    the ``execute_mission`` ActionClient and ``wait_for_server``. A new subscription to the latched
+    ``mission/status`` gets the manager's last status only once the manager's participant has
+    processed this reader's announcement, which Fast DDS sends after those of the action client's
+    readers created before it, in order. Without it, a goal sent at once can be accepted while its
+    response is dropped (rmw_fastrtps waits 100 ms for the client's response reader to match: "failed
+    to send response (timeout): client will not receive response"; seen once in CI under load), and
+    the client waits for an answer that never comes. ``check``: called on every spin (a
+    ``Bringup.check_alive``). Raises :class:`NotReady` on timeout."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from auv_interfaces.msg import MissionStatus
+
+    got: list[Any] = []
+    sub = node.create_subscription(MissionStatus, "mission/status", got.append,
+                                   QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                              durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    try:
+        end = time.monotonic() + timeout
+        while not got:
+            if check is not None:
+                check()
+            if time.monotonic() > end:
+                raise NotReady(f"no mission/status from mission_manager within {timeout:.0f} s")
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.destroy_subscription(sub)
+
+
 class DomainClaim:
     """Claim a ``ROS_DOMAIN_ID`` no other process on this machine holds (advisory file locks).
 

@@ -303,7 +303,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     from auv_interfaces.action import ExecuteMission
     from auv_interfaces.msg import ObstacleTracks
 
-    from .bringup import Bringup
+    from .bringup import Bringup, wait_manager_sees
     from .conversions import time_to_sec
 
     out.mkdir(parents=True, exist_ok=True)
@@ -368,6 +368,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             client = ActionClient(node, ExecuteMission, "execute_mission")
             if not client.wait_for_server(timeout_sec=20.0):
                 raise RuntimeError("execute_mission action server not available")
+            wait_manager_sees(node, 20.0, b.check_alive)
             last = {"t": 0.0}
 
             def on_fb(fb):
