@@ -356,10 +356,13 @@ def test_route_topic_nonfinite_leg_is_skipped(graph_nodes):
 def test_route_topic_ragged_arrays_do_not_kill_sonar_sim(graph_nodes):
     """RT2: fewer edge ids / leg times than legs: defaults are used (eq. 4 time at 3 m/s)."""
     h = graph_nodes
-    r0, n_world = h.sonar.counts["routes"], len(h.sonar.world)
+    r0, before = h.sonar.counts["routes"], list(h.sonar.world.specs)   # the spec objects
     rag = _route([(0, 0, 10), (0, 900, 10), (900, 900, 10)], [], [math.nan])
     assert h.publish_and_wait(h.route, rag, lambda: h.sonar.counts["routes"] == r0 + 1)
-    assert len(h.sonar.world) == n_world + 4
+    # the new obstacles (by object: ids repeat between routes): sonar_sim's timer may retire older
+    # ones meanwhile (CI, session 17: "placed 4 obstacles (6 in the world)", then 4 left when the
+    # world's size was compared)
+    assert len([s for s in h.sonar.world.specs if not any(s is b for b in before)]) == 4
 
 
 # ---------------------------------------------------------------------------- action goal
