@@ -43,7 +43,7 @@ from visualization_msgs.msg import MarkerArray
 from .conversions import (markers_for, point_to_array, result_to_path, result_to_report,
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
-from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval
+from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path
 from .core.retreat import plan_retreat, retreat_path
 from auv_common.node_main import OffloadingExecutor, run_node
 
@@ -493,23 +493,24 @@ class PathPlannerNode(Node):
                                                              self._replan_failures):
                     return                  # checked again (same tracks) once the interval is over
                 self._checked_version = version
-            rem = leg.times >= now
-            if not rem.any():
+            if pos is None:             # no odometry yet: where the plan's stamps put the vehicle
+                rem = leg.times >= now
+                pos = leg.points[rem][0] if rem.any() else leg.points[-1]
+            # the rest of the leg from where the vehicle is, flown from now on
+            pts, ahead_s = rest_of_path(leg.points, pos, self.cfg.planner.check_spacing)
+            if ahead_s[-1] < 1.0:
                 with self._lock:
                     if self._active is leg:
                         self._active = None
                 return
             if not len(field):
                 return
-            pts, ts = _densify(leg.points, leg.times, self.cfg.planner.check_spacing)
-            keep = (ts >= now) & (ts <= now + self.cfg.replan_horizon)
-            if not keep.any():
-                return
+            ts = now + ahead_s / self.cfg.planner.speed
+            keep = ts <= now + self.cfg.replan_horizon
             cl = field.clearance(pts[keep], ts[keep])
             if np.min(cl) >= 0.0:
                 return
-            start = pos if pos is not None else leg.points[rem][0]
-            start = start.copy()
+            start = np.array(pos, dtype=float)
             start[2] = min(max(start[2], 0.0), self.cfg.planner.depth_floor)
             if np.linalg.norm(leg.goal - start) < 1.0:
                 return
@@ -519,7 +520,7 @@ class PathPlannerNode(Node):
                 [int(field.ids[i]) for i in bad[:10]])
             res, field = self._plan(start, leg.goal, now, -1)
             self._last_replan = now
-            adopt, current = adopt_replan(res, np.vstack([start, pts[ts > now]]), now, field, self.cfg.planner)
+            adopt, current = adopt_replan(res, np.vstack([start, pts]), now, field, self.cfg.planner)
             if not adopt:
                 with self._lock:
                     if self._active is leg:
@@ -544,17 +545,6 @@ class PathPlannerNode(Node):
                 return
             self.get_logger().error(f"active-leg check failed: {type(exc).__name__}: {exc}",
                                     throttle_duration_sec=5.0)
-
-
-def _densify(points: np.ndarray, times: np.ndarray, spacing: float
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """Resample a path (points, passing times) every ``spacing`` metres of arc length."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    n = max(int(math.ceil(cum[-1] / spacing)) + 1, 2)
-    s = np.linspace(0.0, cum[-1], n)
-    pts = np.stack([np.interp(s, cum, points[:, d]) for d in range(3)], axis=-1)
-    return pts, np.interp(s, cum, times)
 
 
 def main(args=None) -> None:

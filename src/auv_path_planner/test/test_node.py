@@ -293,6 +293,38 @@ def test_midleg_replan_only_for_a_cut_within_the_horizon_and_not_too_often():
         assert len(replanned) == 1 and node._checked_version < node._tracks_version
 
 
+def test_midleg_check_looks_ahead_of_the_vehicle_not_of_its_plan_stamps():
+    """The active leg is checked from the vehicle's odometry on, flown from now: a vehicle far
+    behind its plan (here the plan departed 800 s ago: its stamps put the vehicle at 2400 m, the
+    odometry at 300 m) with a keep-out 200 m ahead of it gets a replan from its position (the
+    stamps of that stretch lie 600 s in the past; the check by stamps missed it)."""
+    with _planner(replan_horizon=200.0, past_tolerance=1e6) as (node, client, ex):
+        replanned = []
+        client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
+                                   QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+        pub_odom = client.create_publisher(Odometry, "odom", 10)
+        cli = client.create_client(PlanPath, "plan_path")
+        now = node.get_clock().now().nanoseconds * 1e-9
+        assert _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), dep=now - 800.0)).valid
+        odom = Odometry()
+        odom.pose.pose.position = Point(x=300.0, y=0.0, z=30.0)
+        pub_odom.publish(odom)
+        assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+        msg = ObstacleTracks()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        tr = ObstacleTrack(track_id=2, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=100.0,
+                           radius_sigma=0.0, confirmed=True)
+        tr.position = Point(x=600.0, y=0.0, z=30.0)
+        tr.covariance = list(np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]).reshape(-1))
+        msg.tracks = [tr]
+        pub_tracks.publish(msg)
+        assert _spin_until(ex, lambda: len(replanned) == 1, 20.0), "no mid-leg replan"
+        pts, _ = path_to_arrays(replanned[0])
+        assert np.linalg.norm(pts[0] - [300.0, 0.0, 30.0]) < 1.0          # from the vehicle
+        assert float(np.min(np.linalg.norm(pts - [600.0, 0.0, 30.0], axis=1))) >= 100.0 - 1e-6
+
+
 def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track():
     """A vehicle holding still (odom speed 0) with a moving track coming over it gets a checked
     straight retreat on path_planner/evasion_path; a vehicle on the move, or not threatened, none."""

@@ -7,7 +7,7 @@ from auv_path_planner.core.bbo import BBOConfig, bbo_minimise
 from auv_path_planner.core.bspline import arc_lengths, basis_matrix, curves, make_corridor
 from auv_path_planner.core.cost import CostModel
 from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind, ObstacleSpec
-from auv_path_planner.core.planner import PathPlannerConfig, plan_path, replan_interval
+from auv_path_planner.core.planner import PathPlannerConfig, plan_path, replan_interval, rest_of_path
 from auv_path_planner.core.scenario import make_leg_scenario
 
 FAST = PathPlannerConfig(iterations=40)
@@ -244,6 +244,25 @@ def test_restarts_only_when_a_restart_could_help():
     assert evaluations((3000.0, 0.0, 50.0), 200.0, 2) == one_run          # goal blocked: one run
     wall = ((1500.0, 0.0, 50.0), 1400.0)                                  # wider than the corridor
     assert evaluations(*wall, 2) == 3 * evaluations(*wall, 0)
+
+
+def test_rest_of_path_starts_where_the_vehicle_is_not_where_the_plan_stamps_put_it():
+    pts = np.array([[0.0, 0.0, 10.0], [100.0, 0.0, 10.0], [100.0, 100.0, 10.0]])
+    # 3 m off the first segment at x = 42: the rest begins at its foot, 158 m to go
+    samples, ahead = rest_of_path(pts, [42.0, 3.0, 10.0], 25.0)
+    np.testing.assert_allclose(samples[0], [42.0, 0.0, 10.0])
+    np.testing.assert_allclose(samples[-1], pts[-1])
+    assert ahead[0] == 0.0 and ahead[-1] == pytest.approx(158.0)
+    assert np.all(np.diff(ahead) > 0) and np.all(np.diff(ahead)[:-1] == pytest.approx(25.0))
+    # samples lie on the path: the corner is passed at 58 m
+    k = int(np.argmin(np.abs(ahead - 75.0)))
+    np.testing.assert_allclose(samples[k], [100.0, 17.0, 10.0])
+    # at (or beyond) the end: one sample, nothing left to fly
+    samples, ahead = rest_of_path(pts, [130.0, 120.0, 10.0], 25.0)
+    np.testing.assert_allclose(samples, pts[-1:])
+    assert ahead.tolist() == [0.0]
+    samples, ahead = rest_of_path(pts[:1], [5.0, 0.0, 0.0], 25.0)
+    assert samples.shape == (1, 3) and ahead.tolist() == [0.0]
 
 
 def test_replan_interval_doubles_after_each_replan_not_adopted_up_to_the_cap():

@@ -649,21 +649,15 @@ class _OfflineDriver:
 
     def _check_midleg(self, pos: np.ndarray, goal: np.ndarray):
         """Replan the rest of the leg when the tracks' keep-outs cut the active path."""
-        from auv_path_planner.core.planner import adopt_replan, replan_interval
+        from auv_path_planner.core.planner import adopt_replan, replan_interval, rest_of_path
         field = self._field()
         if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
             return None
-        st = self.vehicle.state()
-        pts = np.asarray(self.vehicle._pts)        # the follower's active polyline
-        cum = np.asarray(self.vehicle._cum)
-        s0 = st.distance_along
-        total = float(cum[-1])
-        if total - s0 < 1.0:
+        # the follower's active polyline, from the vehicle on (the node's check does the same)
+        samples, ahead_s = rest_of_path(np.asarray(self.vehicle._pts), pos, 10.0)
+        if ahead_s[-1] < 1.0:
             return None
-        s = np.arange(s0, total, 10.0)
-        s = np.append(s, total)
-        samples = np.stack([np.interp(s, cum, pts[:, i]) for i in range(3)], axis=1)
-        times = self.t + (s - s0) / self.sc.speed
+        times = self.t + ahead_s / self.sc.speed
         clear = field.clearance(samples, times)
         ahead = times <= self.t + self.sc.midleg_horizon
         cut = np.nonzero(ahead & (np.min(clear, axis=1) < 0.0))[0]

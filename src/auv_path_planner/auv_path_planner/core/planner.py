@@ -26,7 +26,7 @@ from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_cor
 from .cost import CostModel
 from .obstacles import ObstacleField
 
-__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "validate_request",
+__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "rest_of_path", "validate_request",
            "exit_field", "replan_interval", "hold_short"]
 
 
@@ -295,6 +295,31 @@ def replan_interval(min_interval: float, max_interval: float, failures: int) -> 
     mostly still unresolvable 15 s later (a track over the goal, a wall across the corridor)."""
     lo = float(min_interval)
     return min(lo * 2.0 ** min(max(int(failures), 0), 30), max(float(max_interval), lo))
+
+
+def rest_of_path(points: np.ndarray, position: Sequence[float], spacing: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The part of a path still to fly: from the point of the polyline ``points`` (N, 3) nearest
+    to the vehicle ``position`` [m] to its end, sampled every ``spacing`` [m] of arc length (and
+    at the end). Returns ``(samples (K, 3), arc length of each sample from the vehicle's point
+    [m])``; the flight times follow at the vehicle's speed. Both the path planner node's and the
+    offline driver's mid-leg checks take the rest from here: where the vehicle is, not where its
+    plan's stamps say it should be (in the node graph the vehicle runs a few seconds behind its
+    plan: the path reaches it after the plan's departure)."""
+    pts = np.asarray(points, dtype=float)
+    p = np.asarray(position, dtype=float)
+    if len(pts) < 2:
+        return pts[-1:].copy(), np.zeros(min(len(pts), 1))
+    seg = np.diff(pts, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    frac = np.clip(np.einsum("ij,ij->i", p - pts[:-1], seg) / np.maximum(seg_len ** 2, 1e-12), 0.0, 1.0)
+    dist = np.linalg.norm(pts[:-1] + frac[:, None] * seg - p, axis=1)
+    k = int(np.argmin(dist))
+    s0 = float(cum[k] + frac[k] * seg_len[k])
+    s = np.append(np.arange(s0, float(cum[-1]), float(spacing)), float(cum[-1]))
+    samples = np.stack([np.interp(s, cum, pts[:, i]) for i in range(3)], axis=1)
+    return samples, s - s0
 
 
 def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: float,
