@@ -305,7 +305,9 @@ def rest_of_path(points: np.ndarray, position: Sequence[float], spacing: float
     [m])``; the flight times follow at the vehicle's speed. Both the path planner node's and the
     offline driver's mid-leg checks take the rest from here: where the vehicle is, not where its
     plan's stamps say it should be (in the node graph the vehicle runs a few seconds behind its
-    plan: the path reaches it after the plan's departure)."""
+    plan: the path reaches it after the plan's departure). The nearest point is searched over the
+    whole path: a path that came back within reach of the vehicle would be joined at its later
+    pass (the B-spline legs between waypoints kilometres apart do not)."""
     pts = np.asarray(points, dtype=float)
     p = np.asarray(position, dtype=float)
     if len(pts) < 2:
