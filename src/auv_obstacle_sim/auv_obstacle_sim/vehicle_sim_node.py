@@ -8,10 +8,12 @@ simulated time. Every other node uses sim time. (A fixed step per tick ran the s
 ``time_scale`` whenever the timer fell behind: a loaded 2-core machine ticked at about 70 % of
 ``clock_rate``, and a 10800 s mission at 200x took 75 s of ticks for 100 s of wall time.)
 
-While the vehicle holds position AND the mission manager says it is planning (``mission/status``
-state PLANNING_ROUTE, PLANNING_PATH or REPLANNING), the clock runs at ``idle_time_scale``
-(default 1: real time) instead, so that planning costs the mission time it would cost on the
-vehicle (a 2 s route plan costs 2 s of the budget, not 2 s x 200); the same while
+While the mission manager says it is planning (``mission/status`` state PLANNING_ROUTE,
+PLANNING_PATH or REPLANNING), the clock runs at ``idle_time_scale`` (default 1: real time)
+instead, so that planning costs the mission time it would cost on the vehicle (a 2 s route plan
+costs 2 s of the budget, not 2 s x 200), also when the vehicle still moves meanwhile (a hold-guard
+retreat that a task's end overtook: at 200x it flew on for the 60-100 s a 0.3-0.5 s route plan
+stands for, before session 18); the same while
 ``path_planner/busy`` is true (a mid-leg replan). Holding for a task, or without a mission
 manager, runs at ``time_scale``, but only up to the task's end (``mission/status``
 ``task_end_time``): the clock stops exactly there and runs at ``idle_time_scale`` until the
@@ -93,8 +95,8 @@ class VehicleSimNode(Node):
         d("time_scale", 200.0, ParameterDescriptor(
             description="simulated seconds per wall second [-]", floating_point_range=_fr(0.01, 10000.0)))
         d("idle_time_scale", 1.0, ParameterDescriptor(
-            description="simulated seconds per wall second while a planner computes: the vehicle "
-                        "holds waiting for a plan, path_planner/busy is true, or the manager's task "
+            description="simulated seconds per wall second while a planner computes: the manager "
+                        "waits for a plan, path_planner/busy is true, or the manager's task "
                         "has ended (mission/status task_end_time) and it has not moved on yet [-]",
             floating_point_range=_fr(0.01, 10000.0)))
         d("busy_timeout", 10.0, ParameterDescriptor(
@@ -130,7 +132,6 @@ class VehicleSimNode(Node):
                                        VehicleConfig(speed=p.speed, follow_times=p.follow_times),
                                        t0=p.start_time)
         self.sim_time = p.start_time
-        self.moving = False    # following a path
         self.planning = False  # the mission manager waits for a planner (mission/status)
         self.planner_busy_since = math.nan   # wall time path_planner/busy turned true (nan: not busy)
         self.task_end = math.nan  # sim time [s] the manager's task or hold ends (mission/status; nan: none)
@@ -163,7 +164,6 @@ class VehicleSimNode(Node):
             if len(pts) == 0:
                 raise ValueError("empty path")
             self.vehicle.set_path(pts, times)
-            self.moving = True
             self.paths_received += 1
             self.get_logger().info(f"following a new path of {len(pts)} points")
         except Exception as exc:  # noqa: BLE001 - a callback never raises
@@ -203,11 +203,11 @@ class VehicleSimNode(Node):
 
     def slow_cause(self) -> str | None:
         """Why the clock must run at ``idle_time_scale`` now: ``"planning"`` (the manager waits
-        for a plan with the vehicle holding), ``"busy"`` (the path planner computes, for at most
+        for a plan, the vehicle holding or still moving), ``"busy"`` (the path planner computes, for at most
         ``busy_timeout`` s), ``"task_end"`` (the manager's task or hold has ended on the sim
         clock and the manager has not moved on yet, for at most ``busy_timeout`` s), or None
         (full ``time_scale``)."""
-        if self.planning and not self.moving:
+        if self.planning:
             return "planning"
         now = time.monotonic()
         if now - self.planner_busy_since < self.params.busy_timeout:   # False for nan
@@ -256,7 +256,6 @@ class VehicleSimNode(Node):
             if self.params.publish_clock:
                 self.clock_pub.publish(Clock(clock=sec_to_stamp(self.sim_time)))
             state = self.vehicle.step(dt)
-            self.moving = not state.done
             self.odom_pub.publish(vehicle_state_to_odom(state, self.sim_time, self.params.frame_id,
                                                         self.params.child_frame_id))
             self.ticks += 1

@@ -199,6 +199,42 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         probe.destroy_node()
 
 
+def test_vehicle_sim_clock_runs_at_idle_scale_while_the_manager_plans_holding_or_moving(ctx):
+    """mission/status PLANNING_ROUTE / PLANNING_PATH / REPLANNING -> idle_time_scale, with the
+    vehicle holding and with it still on a path (a retreat the task's end overtook: at 200x it
+    flew on for the minute a route plan stood for); FOLLOWING -> time_scale."""
+    from auv_interfaces.msg import MissionStatus
+    veh, probe, ex, stamps = _clock_probe(ctx)
+    status = probe.create_publisher(MissionStatus, "mission/status", LATCHED)
+    local = probe.create_publisher(Path, "local_path", LATCHED)
+    path = Path()
+    path.header.frame_id = "map"
+    for x in (0.0, 5000.0):
+        p = PoseStamped()
+        p.pose.position.x = x
+        path.poses.append(p)
+    try:
+        _spin_until(ex, lambda: len(stamps) > 3)
+        for state in (MissionStatus.STATE_PLANNING_ROUTE, MissionStatus.STATE_PLANNING_PATH,
+                      MissionStatus.STATE_REPLANNING):
+            status.publish(MissionStatus(state=state))
+            _spin_until(ex, lambda: veh.slow_cause() == "planning")
+            status.publish(MissionStatus(state=MissionStatus.STATE_FOLLOWING))
+            _spin_until(ex, lambda: veh.slow_cause() is None)
+        local.publish(path)                                   # on the move now
+        _spin_until(ex, lambda: veh.paths_received == 1)
+        _spin_until(ex, lambda: veh.vehicle.state().distance_along > 0.0)
+        status.publish(MissionStatus(state=MissionStatus.STATE_REPLANNING))
+        _spin_until(ex, lambda: veh.slow_cause() == "planning")
+        before = veh.slow_wall["planning"]
+        _spin_until(ex, lambda: veh.slow_wall["planning"] > before + 0.2)
+        assert not veh.vehicle.done
+    finally:
+        ex.shutdown()
+        veh.destroy_node()
+        probe.destroy_node()
+
+
 def test_vehicle_sim_clock_stops_at_the_task_end_until_the_manager_moves_on(ctx):
     """mission/status task_end_time T (a task or hold in progress): at time_scale the clock stops
     exactly at T (a /clock of T, never one past it at full scale), then runs at idle_time_scale
