@@ -256,33 +256,41 @@ def test_busy_is_true_while_a_plan_is_computed_and_false_after(ros):
     assert seen == [False, True, False, True, False]
 
 
+def _active_leg(node, client, ex, odom_x: float, dep=None):
+    """An active leg (0, 0, 30) -> (3000, 0, 30) departing at ``dep`` (None: now), the vehicle's
+    odometry at x = ``odom_x``. Returns (replanned paths received, publish_track(x): a confirmed
+    static 100 m track at x, waited for until the node has it)."""
+    replanned = []
+    client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
+                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+    pub_odom = client.create_publisher(Odometry, "odom", 10)
+    cli = client.create_client(PlanPath, "plan_path")
+    assert _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), dep=dep)).valid
+    odom = Odometry()
+    odom.pose.pose.position = Point(x=float(odom_x), y=0.0, z=30.0)
+    pub_odom.publish(odom)
+    assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+
+    def publish_track(x):
+        msg = ObstacleTracks()
+        msg.header.stamp = node.get_clock().now().to_msg()
+        tr = ObstacleTrack(track_id=2, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=100.0,
+                           radius_sigma=0.0, confirmed=True)
+        tr.position = Point(x=float(x), y=0.0, z=30.0)
+        tr.covariance = list(np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]).reshape(-1))
+        msg.tracks = [tr]
+        v0 = node._tracks_version
+        pub_tracks.publish(msg)
+        assert _spin_until(ex, lambda: node._tracks_version > v0, 5.0)
+    return replanned, publish_track
+
+
 def test_midleg_replan_only_for_a_cut_within_the_horizon_and_not_too_often():
     """replan_horizon: a keep-out cut beyond it causes no replan (re-checked later), one within it
     does; replan_min_interval: no second replan of the leg before it has passed."""
     with _planner(replan_horizon=200.0, replan_min_interval=3600.0) as (node, client, ex):
-        replanned = []
-        client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
-                                   QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
-        pub_odom = client.create_publisher(Odometry, "odom", 10)
-        cli = client.create_client(PlanPath, "plan_path")
-        assert _call(ex, cli, _req((0, 0, 30), (3000, 0, 30))).valid
-        odom = Odometry()
-        odom.pose.pose.position = Point(x=0.0, y=0.0, z=30.0)
-        pub_odom.publish(odom)
-        assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
-
-        def publish_track(x):
-            msg = ObstacleTracks()
-            msg.header.stamp = node.get_clock().now().to_msg()
-            tr = ObstacleTrack(track_id=2, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=100.0,
-                               radius_sigma=0.0, confirmed=True)
-            tr.position = Point(x=float(x), y=0.0, z=30.0)
-            tr.covariance = list(np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]).reshape(-1))
-            msg.tracks = [tr]
-            v0 = node._tracks_version
-            pub_tracks.publish(msg)
-            assert _spin_until(ex, lambda: node._tracks_version > v0, 5.0)
+        replanned, publish_track = _active_leg(node, client, ex, odom_x=0.0)
         publish_track(2000.0)          # cut ~630 s ahead at 3 m/s: beyond the 200 s horizon
         assert _spin_until(ex, lambda: node._checked_version == node._tracks_version, 5.0)
         assert replanned == []
@@ -299,26 +307,9 @@ def test_midleg_check_looks_ahead_of_the_vehicle_not_of_its_plan_stamps():
     odometry at 300 m) with a keep-out 200 m ahead of it gets a replan from its position (the
     stamps of that stretch lie 600 s in the past; the check by stamps missed it)."""
     with _planner(replan_horizon=200.0, past_tolerance=1e6) as (node, client, ex):
-        replanned = []
-        client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
-                                   QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
-        pub_odom = client.create_publisher(Odometry, "odom", 10)
-        cli = client.create_client(PlanPath, "plan_path")
         now = node.get_clock().now().nanoseconds * 1e-9
-        assert _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), dep=now - 800.0)).valid
-        odom = Odometry()
-        odom.pose.pose.position = Point(x=300.0, y=0.0, z=30.0)
-        pub_odom.publish(odom)
-        assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
-        msg = ObstacleTracks()
-        msg.header.stamp = node.get_clock().now().to_msg()
-        tr = ObstacleTrack(track_id=2, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=100.0,
-                           radius_sigma=0.0, confirmed=True)
-        tr.position = Point(x=600.0, y=0.0, z=30.0)
-        tr.covariance = list(np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01]).reshape(-1))
-        msg.tracks = [tr]
-        pub_tracks.publish(msg)
+        replanned, publish_track = _active_leg(node, client, ex, odom_x=300.0, dep=now - 800.0)
+        publish_track(600.0)
         assert _spin_until(ex, lambda: len(replanned) == 1, 20.0), "no mid-leg replan"
         pts, _ = path_to_arrays(replanned[0])
         assert np.linalg.norm(pts[0] - [300.0, 0.0, 30.0]) < 1.0          # from the vehicle
