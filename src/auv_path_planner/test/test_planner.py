@@ -7,7 +7,8 @@ from auv_path_planner.core.bbo import BBOConfig, bbo_minimise
 from auv_path_planner.core.bspline import arc_lengths, basis_matrix, curves, make_corridor
 from auv_path_planner.core.cost import CostModel
 from auv_path_planner.core.obstacles import ObstacleField, ObstacleKind, ObstacleSpec
-from auv_path_planner.core.planner import PathPlannerConfig, plan_path, replan_interval, rest_of_path
+from auv_path_planner.core.planner import (PathPlannerConfig, nearest_on_polyline, plan_path, replan_interval,
+                                           rest_of_path)
 from auv_path_planner.core.scenario import make_leg_scenario
 
 FAST = PathPlannerConfig(iterations=40)
@@ -263,6 +264,21 @@ def test_rest_of_path_starts_where_the_vehicle_is_not_where_the_plan_stamps_put_
     assert ahead.tolist() == [0.0]
     samples, ahead = rest_of_path(pts[:1], [5.0, 0.0, 0.0], 25.0)
     assert samples.shape == (1, 3) and ahead.tolist() == [0.0]
+
+
+def test_nearest_on_polyline_searches_only_within_max_arc_of_the_start():
+    # a path that comes back: its later pass (1 m away, arc 397.5 m) is nearer than its start (2.5 m)
+    pts = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [100.0, 100.0, 0.0], [0.0, 100.0, 0.0], [0.0, 2.0, 0.0]])
+    k, frac, point, s, cum = nearest_on_polyline(pts, [1.0, 2.5, 0.0])
+    assert (k, s) == (3, pytest.approx(397.5))
+    np.testing.assert_allclose(point, [0.0, 2.5, 0.0])
+    np.testing.assert_allclose(cum, [0.0, 100.0, 200.0, 300.0, 398.0])
+    k, frac, point, s, _ = nearest_on_polyline(pts, [1.0, 2.5, 0.0], max_arc=50.0)
+    assert (k, frac, s) == (0, pytest.approx(0.01), pytest.approx(1.0))
+    np.testing.assert_allclose(point, [1.0, 0.0, 0.0])
+    k, frac, point, s, _ = nearest_on_polyline(pts, [1.0, 2.5, 0.0], max_arc=-1.0)
+    assert (k, s) == (-1, 0.0)
+    np.testing.assert_allclose(point, pts[0])
 
 
 def test_replan_interval_doubles_after_each_replan_not_adopted_up_to_the_cap():

@@ -654,7 +654,7 @@ class _OfflineDriver:
         if not len(field) or float(np.linalg.norm(goal - pos)) < 4 * self.sc.arrival_radius:
             return None
         # the follower's active polyline, from the vehicle on (the node's check does the same)
-        samples, ahead_s = rest_of_path(np.asarray(self.vehicle._pts), pos, 10.0)
+        samples, ahead_s = rest_of_path(self.vehicle.path_points, pos, 10.0)
         if ahead_s[-1] < 1.0:
             return None
         times = self.t + ahead_s / self.sc.speed

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_path_planner.core.planner import nearest_on_polyline
+
 from .sonar import Pose
 
 __all__ = ["VehicleConfig", "VehicleState", "VehicleFollower"]
@@ -135,22 +137,14 @@ class VehicleFollower:
         if len(pts) < 2:
             return pts, tms, idx_map
         reach = 2.0 * float(np.linalg.norm(pts[0] - self._pos)) + self.config.join_tolerance
-        seg = np.diff(pts, axis=0)
-        seg_len2 = np.einsum("ij,ij->i", seg, seg)
-        cum = np.concatenate([[0.0], np.cumsum(np.sqrt(seg_len2))])
-        frac = np.clip(np.einsum("ij,ij->i", self._pos - pts[:-1], seg) / np.maximum(seg_len2, 1e-12), 0.0, 1.0)
-        proj = pts[:-1] + frac[:, None] * seg
-        s_proj = cum[:-1] + frac * np.sqrt(seg_len2)
-        dist = np.linalg.norm(proj - self._pos, axis=1)
-        dist[s_proj > reach] = np.inf
-        k = int(np.argmin(dist))
-        if not np.isfinite(dist[k]) or (k == 0 and frac[0] == 0.0):
+        k, frac, proj, _, _ = nearest_on_polyline(pts, self._pos, max_arc=reach)
+        if k < 0 or (k == 0 and frac == 0.0):
             return pts, tms, idx_map
-        new_pts = np.vstack([proj[k], pts[k + 1:]])
+        new_pts = np.vstack([proj, pts[k + 1:]])
         new_idx = np.concatenate([[idx_map[k]], idx_map[k + 1:]])
         new_tms = None
         if tms is not None:
-            t_proj = tms[k] + frac[k] * (tms[k + 1] - tms[k])
+            t_proj = tms[k] + frac * (tms[k + 1] - tms[k])
             new_tms = np.concatenate([[t_proj], tms[k + 1:]])
         return new_pts, new_tms, new_idx
 
@@ -221,6 +215,12 @@ class VehicleFollower:
     def position(self) -> np.ndarray:
         """Current NED position [m]."""
         return self._pos.copy()
+
+    @property
+    def path_points(self) -> np.ndarray:
+        """The path being followed [N, 3] [m], from the point where the vehicle joined it
+        (empty before the first path)."""
+        return self._pts.copy()
 
     @property
     def done(self) -> bool:

@@ -26,7 +26,7 @@ from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_cor
 from .cost import CostModel
 from .obstacles import ObstacleField
 
-__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "rest_of_path", "validate_request",
+__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "nearest_on_polyline", "rest_of_path", "validate_request",
            "exit_field", "replan_interval", "hold_short"]
 
 
@@ -297,6 +297,28 @@ def replan_interval(min_interval: float, max_interval: float, failures: int) -> 
     return min(lo * 2.0 ** min(max(int(failures), 0), 30), max(float(max_interval), lo))
 
 
+def nearest_on_polyline(points: np.ndarray, position: Sequence[float], max_arc: float = math.inf
+                        ) -> tuple[int, float, np.ndarray, float, np.ndarray]:
+    """The point of the polyline ``points`` (N >= 2, 3) nearest to ``position`` [m], among the
+    projections at most ``max_arc`` [m] of arc length from the start. Returns ``(segment k,
+    fraction along it, the point (3,), its arc length [m], the vertices' cumulative arc lengths
+    (N,))``; ``k = -1`` (and the start) when no projection is within ``max_arc``."""
+    pts = np.asarray(points, dtype=float)
+    p = np.asarray(position, dtype=float)
+    seg = np.diff(pts, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+    frac = np.clip(np.einsum("ij,ij->i", p - pts[:-1], seg) / np.maximum(seg_len ** 2, 1e-12), 0.0, 1.0)
+    proj = pts[:-1] + frac[:, None] * seg
+    s_proj = cum[:-1] + frac * seg_len
+    dist = np.linalg.norm(proj - p, axis=1)
+    dist[s_proj > max_arc] = np.inf
+    k = int(np.argmin(dist))
+    if not np.isfinite(dist[k]):
+        return -1, 0.0, pts[0].copy(), 0.0, cum
+    return k, float(frac[k]), proj[k], float(s_proj[k]), cum
+
+
 def rest_of_path(points: np.ndarray, position: Sequence[float], spacing: float
                  ) -> tuple[np.ndarray, np.ndarray]:
     """The part of a path still to fly: from the point of the polyline ``points`` (N, 3) nearest
@@ -309,16 +331,9 @@ def rest_of_path(points: np.ndarray, position: Sequence[float], spacing: float
     whole path: a path that came back within reach of the vehicle would be joined at its later
     pass (the B-spline legs between waypoints kilometres apart do not)."""
     pts = np.asarray(points, dtype=float)
-    p = np.asarray(position, dtype=float)
     if len(pts) < 2:
         return pts[-1:].copy(), np.zeros(min(len(pts), 1))
-    seg = np.diff(pts, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg_len)])
-    frac = np.clip(np.einsum("ij,ij->i", p - pts[:-1], seg) / np.maximum(seg_len ** 2, 1e-12), 0.0, 1.0)
-    dist = np.linalg.norm(pts[:-1] + frac[:, None] * seg - p, axis=1)
-    k = int(np.argmin(dist))
-    s0 = float(cum[k] + frac[k] * seg_len[k])
+    _, _, _, s0, cum = nearest_on_polyline(pts, position)
     s = np.append(np.arange(s0, float(cum[-1]), float(spacing)), float(cum[-1]))
     samples = np.stack([np.interp(s, cum, pts[:, i]) for i in range(3)], axis=1)
     return samples, s - s0
