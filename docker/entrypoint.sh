@@ -31,6 +31,7 @@ declare -A PACKAGE_OF=(
   [obstacle_estimator]=auv_obstacle_sim
   [mission_manager]=auv_mission_manager
   [mission_sim]=auv_mission_manager
+  [mission_goal]=auv_mission_manager
   [plan_route]=auv_route_planner
   [make_graph]=auv_route_planner
   [plan_path]=auv_path_planner

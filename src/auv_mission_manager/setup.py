@@ -13,6 +13,7 @@ version = re.search(r"<version>([^<]+)</version>", (_here / "package.xml").read_
 ENTRY_POINTS = [
     "mission_manager = auv_mission_manager.mission_manager_node:main",
     "mission_sim = auv_mission_manager.mission_sim:main",
+    "mission_goal = auv_mission_manager.mission_goal:main",
 ]
 
 setup(

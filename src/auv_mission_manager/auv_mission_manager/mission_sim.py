@@ -24,6 +24,7 @@ from pathlib import Path
 from .core.log import MissionLog
 from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
 from . import report
+from .mission_goal import format_progress
 
 
 def default_graph_file() -> str:
@@ -40,8 +41,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="mission_sim", description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", help="mission scenario JSON (keys of MissionScenario); default: the paper's 6C")
     ap.add_argument("--seed", type=int, default=None, help="mission seed (default: the scenario's)")
-    ap.add_argument("--time-scale", type=float, default=200.0, help="simulated seconds per wall second (ROS mode)")
-    ap.add_argument("--missions", type=int, default=1, help="number of missions (seeds seed..seed+N-1)")
+    ap.add_argument("--time-scale", type=float, default=200.0, help="simulated seconds per wall second (ROS mode; default 200)")
+    ap.add_argument("--missions", type=int, default=1, help="number of missions (seeds seed..seed+N-1; default 1)")
     ap.add_argument("--offline", action="store_true", help="run without ROS through core/offline.py")
     ap.add_argument("--report-dir", default="reports/mission", help="report folder (default reports/mission)")
     ap.add_argument("--hindsight", action="store_true", help="offline: also compute the hindsight optimum")
@@ -374,13 +375,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             def on_fb(fb):
                 st = fb.feedback.status
                 now = time.monotonic()
-                if not quiet and now - last["t"] > 2.0:
+                if not quiet and now - last["t"] > 2.0 and st.state_name != "IDLE":    # IDLE: no goal yet
                     last["t"] = now
-                    leg = f"{st.current_node_id:>3}" + (f" -> {st.next_node_id:>3}" if st.next_node_id != st.current_node_id
-                                                       else "       ")      # next == current: not flying
-                    print(f"  [{now - wall0:6.1f} s] {st.state_name:<14} at {leg}  remaining {st.remaining_time:8.1f} s  route calls "
-                          f"{st.route_calls}  path calls {st.path_calls}  replans {st.replans}  "
-                          f"tasks {st.tasks_done}", flush=True)
+                    print(format_progress(st, now - wall0), flush=True)
             goal = ExecuteMission.Goal(start_id=sc.start_id, target_id=sc.target_id, budget=float(sc.budget))
             send = client.send_goal_async(goal, feedback_callback=on_fb)
             deadline = time.monotonic() + 60.0 + 3.0 * sc.budget / time_scale

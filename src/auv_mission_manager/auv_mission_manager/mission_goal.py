@@ -1,0 +1,110 @@
+"""``mission_goal``: send one ``execute_mission`` goal to a running ``mission_manager`` and follow it.
+
+The command-line client for a node graph started by hand (``ros2 run`` or the installed
+executables; this install has no ``ros2 action send_goal``): prints a progress line from the
+action feedback at most every ``--progress`` wall seconds and the result, and exits 0 when the
+mission reached the destination within the budget, 1 when it ended otherwise (the result's
+reason is printed), 2 when no server answered or the goal was rejected (unknown waypoint,
+start = target, a budget not finite and > 0: the reason is in the manager's log; the action
+protocol carries none), 130 on Ctrl-C (the goal is cancelled first). Same ``ROS_DOMAIN_ID`` as
+the graph.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+#: exit codes
+EXIT_SUCCESS, EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def format_progress(st, wall: float) -> str:
+    """One progress line of a MissionStatus (``wall``: seconds since the client started)."""
+    leg = f"{st.current_node_id:>3}" + (f" -> {st.next_node_id:>3}" if st.next_node_id != st.current_node_id
+                                       else "       ")      # next == current: not flying
+    return (f"  [{wall:6.1f} s] {st.state_name:<14} at {leg}  remaining {st.remaining_time:8.1f} s  route calls "
+            f"{st.route_calls}  path calls {st.path_calls}  replans {st.replans}  tasks {st.tasks_done}")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="mission_goal", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--start", type=int, required=True, help="start waypoint id")
+    ap.add_argument("--target", type=int, required=True, help="destination waypoint id")
+    ap.add_argument("--budget", type=float, required=True, help="mission time budget [s of mission (ROS) time]")
+    ap.add_argument("--server-timeout", type=float, default=10.0,
+                    help="wall seconds to wait for the execute_mission server (default 10)")
+    ap.add_argument("--timeout", type=float, default=0.0,
+                    help="wall seconds to wait for the result, then cancel the goal (default 0: no limit)")
+    ap.add_argument("--progress", type=float, default=2.0,
+                    help="wall seconds between progress lines (default 2; 0: none)")
+    a = ap.parse_args(argv)
+    for name in ("start", "target"):
+        if not 0 <= getattr(a, name) < 2 ** 32:
+            ap.error(f"--{name} must be a waypoint id in 0..{2 ** 32 - 1}")
+    return a
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.signals import SignalHandlerOptions
+
+    from auv_interfaces.action import ExecuteMission
+
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel, then stop
+    node = rclpy.create_node("mission_goal")
+    client = ActionClient(node, ExecuteMission, "execute_mission")
+    wall0 = time.monotonic()
+    gh = None
+    try:
+        if not client.wait_for_server(timeout_sec=a.server_timeout):
+            print(f"mission_goal: no execute_mission action server within {a.server_timeout:.0f} s "
+                  "(is mission_manager running on this ROS_DOMAIN_ID?)", file=sys.stderr)
+            return EXIT_REFUSED
+        last = [-1e9]
+
+        def on_feedback(fb) -> None:
+            now = time.monotonic()
+            if a.progress > 0 and now - last[0] >= a.progress and fb.feedback.status.state_name != "IDLE":
+                last[0] = now
+                print(format_progress(fb.feedback.status, now - wall0), flush=True)
+
+        goal = ExecuteMission.Goal(start_id=a.start, target_id=a.target, budget=a.budget)
+        send = client.send_goal_async(goal, feedback_callback=on_feedback)
+        rclpy.spin_until_future_complete(node, send, timeout_sec=a.server_timeout)
+        if not send.done():
+            print("mission_goal: the goal was not answered", file=sys.stderr)
+            return EXIT_REFUSED
+        gh = send.result()
+        if not gh.accepted:
+            print(f"mission_goal: goal {a.start} -> {a.target}, budget {a.budget} s rejected by mission_manager "
+                  "(its log says why)", file=sys.stderr)
+            gh = None
+            return EXIT_REFUSED
+        res_f = gh.get_result_async()
+        rclpy.spin_until_future_complete(node, res_f, timeout_sec=a.timeout if a.timeout > 0 else None)
+        if not res_f.done():
+            print(f"mission_goal: no result after {a.timeout:.0f} s: cancelling the goal", file=sys.stderr)
+            return EXIT_FAILED
+        r = res_f.result().result
+        gh = None
+        print(f"result: success {r.success}: {r.reason}")
+        print(f"  route {'-'.join(map(str, r.final_route))}, tasks {len(r.tasks_done)}, priority "
+              f"{r.priority_collected:.1f}, remaining {r.remaining_time:.1f} s, replans {r.replans}")
+        return EXIT_SUCCESS if r.success else EXIT_FAILED
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    finally:
+        if gh is not None:                        # interrupted or timed out with the goal running
+            cancel = gh.cancel_goal_async()
+            if rclpy.ok():
+                rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

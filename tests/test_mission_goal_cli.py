@@ -1,0 +1,75 @@
+"""The installed ``mission_goal`` client against the main job's node graph (six processes, own
+ROS_DOMAIN_ID): a rejected goal, a short mission followed to its result, and no server at all.
+The client runs as a process; what it reports is checked against what crosses the graph."""
+from __future__ import annotations
+
+import subprocess
+import time
+
+import pytest
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from auv_interfaces.msg import MissionStatus
+from auv_mission_manager.bringup import Bringup, executable_path, node_environment, wait_manager_sees
+from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
+from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs
+from auv_route_planner.core.planner import fastest_route
+
+pytestmark = pytest.mark.system
+
+LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLIENT = executable_path("auv_mission_manager", "mission_goal")
+
+
+def _client(env, *args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([str(CLIENT), *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_mission_goal_without_a_server_says_so_with_exit_2(ros_domain):
+    res = _client(node_environment(ros_domain), "--start", "1", "--target", "40", "--budget", "100",
+                  "--server-timeout", "2", timeout=30.0)
+    assert res.returncode == 2, res.stderr
+    assert "no execute_mission action server" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_mission_goal_refuses_bad_arguments_before_ros():
+    res = subprocess.run([str(CLIENT), "--start", "-1", "--target", "40", "--budget", "100"],
+                         capture_output=True, text=True, timeout=30.0)
+    assert res.returncode == 2 and "--start must be a waypoint id" in res.stderr
+
+
+def test_mission_goal_follows_a_mission_to_its_result_and_reports_a_rejection(probe, ros_domain, log_dir):
+    sc = DEFAULT_SCENARIO
+    gfile = default_graph_file()
+    graph = load_mission_graph(sc, gfile)
+    start = graph.positions[graph.node_index(sc.start_id)]
+    # a short mission: to the waypoint nearest to the start in time, with half again its time
+    best = min((fastest_route(graph, sc.start_id, int(t), speed=sc.speed).time, int(t))
+               for t in graph.node_ids if int(t) != sc.start_id)
+    budget = round(1.5 * best[0] + 60.0, 1)
+    specs = mission_node_specs(sc, gfile, log_dir / "report", 200.0, sc.seed, start)
+    statuses = []
+    probe.create_subscription(MissionStatus, "/mission/status", statuses.append, LATCHED)
+    with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as b:
+        b.wait_ready(probe, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
+                     actions=["/execute_mission"], timeout=60.0)
+        wait_manager_sees(probe, 20.0, b.check_alive)
+        # an unknown waypoint: the manager rejects the goal, the client says so (exit 2)
+        res = _client(b.env, "--start", str(sc.start_id), "--target", "99999", "--budget", "1000")
+        assert res.returncode == 2, res.stdout + res.stderr
+        assert "rejected by mission_manager" in res.stderr
+        # the short mission, followed to its result
+        res = _client(b.env, "--start", str(sc.start_id), "--target", str(best[1]), "--budget", str(budget),
+                      "--progress", "0.2")
+        b.check_alive()
+        assert res.returncode in (0, 1), res.stdout + res.stderr
+        result = [ln for ln in res.stdout.splitlines() if ln.startswith("result: success ")]
+        assert len(result) == 1, res.stdout
+        assert result[0].startswith("result: success True") == (res.returncode == 0)
+        assert any("remaining" in ln and "route calls" in ln for ln in res.stdout.splitlines())
+        # the same end on the graph: the manager's last status is a final state
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not (statuses and statuses[-1].state_name in ("DONE", "FAILED")):
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert statuses and statuses[-1].state_name == ("DONE" if res.returncode == 0 else "FAILED")
