@@ -134,9 +134,11 @@ def plot_leg_times(log: MissionLog, out: Path) -> None:
                 ax.annotate("replan", (i + 0.2, p.actual_time), ha="center", fontsize=7, color="crimson")
         ax.set_xticks(x)
         ax.set_xticklabels([f"{p.start}-{p.end}" for p in rows], rotation=60, fontsize=7)
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no leg flown", ha="center", va="center", transform=ax.transAxes)
     ax.set_ylabel("leg time [s]")
     ax.set_title("Actual vs expected leg times")
-    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)

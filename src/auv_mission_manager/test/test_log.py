@@ -51,6 +51,11 @@ def test_tables_print_every_row():
     assert "Table 2 A" in text and "Table 2 B" in text
     assert "1-24-7-25-40" in text and "7-25" in text
     assert len(text.splitlines()) == 3 + 2 + 1 + 3 + 2
+    # no NaN printed (a time not measured is "-"); the heading is not widened by the long reason
+    assert "nan" not in text
+    head, dashes = text.splitlines()[1:3]
+    assert head.endswith("Sequence / reason") and len(dashes) == len(head)
+    assert len(head) < len(text.splitlines()[4])          # the rejected call's reason is longer
 
 
 def test_end_game_splits_the_remaining_time_at_the_last_accepted_route():

@@ -97,6 +97,15 @@ def test_odometry_goes_to_the_leg_flown_then_and_inside_samples_are_marked(tmp_p
     assert len(reds) == 1 and list(reds[0].get_xdata()) == [45.0] and list(reds[0].get_ydata()) == [1500.0]
 
 
+def test_the_leg_times_plot_of_a_mission_without_a_leg_is_drawn_without_a_warning(tmp_path, recwarn):
+    """A mission that ends before its first leg (a budget too short) still gets its plot, and
+    no legend warning on the console (was `warning: plot leg_times.png failed: No artists ...`)."""
+    from auv_mission_manager.core.log import MissionLog
+    report.plot_leg_times(MissionLog(), tmp_path / "leg_times.png")
+    assert (tmp_path / "leg_times.png").is_file()
+    assert not [w for w in recwarn if "legend" in str(w.message).lower()]
+
+
 def test_the_node_graph_runs_the_mission_core_with_the_scenario_configuration():
     """The main job hands mission_manager every mission-core field of the scenario, so both modes
     run the state machine alike (the node's own defaults, 60 s + 4 % reserve, were used before)."""
@@ -139,6 +148,22 @@ def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
     ({"route_solver": "milp"}, "route_solver must be 'bbo', 'exact' or 'auto', got 'milp'"),
     ({"start_id": 40, "target_id": 40}, "start_id and target_id are the same waypoint (40)"),
     ({"replan_check_interval": 500.0}, "replan_check_interval must be in [0.01, 100] s, got 500.0"),
+    # wrong JSON types: refused by name (were a raw traceback, or run as 1.5 -> WP 1, true -> 1 s)
+    ({"seed": "x"}, "seed must be an integer, got 'x'"),
+    ({"seed": -5}, "seed must be >= 0, got -5"),
+    ({"seed": 2.7}, "seed must be an integer, got 2.7"),
+    ({"start_id": 1.5}, "start_id must be an integer, got 1.5"),
+    ({"budget": True}, "budget must be a number, got True"),
+    ({"budget": None}, "budget must be a number, got None"),
+    ({"route_population": "big"}, "route_population must be an integer, got 'big'"),
+    ({"route_iterations": 0}, "route_iterations must be >= 1, got 0"),
+    ({"obstacle_kinds": "static"}, "obstacle_kinds must be a list, got 'static'"),
+    ({"obstacles_per_leg": [2, 3.5]}, "obstacles_per_leg must be [min, max] integers, got [2, 3.5]"),
+    ({"safety_stops": 1}, "safety_stops must be true or false, got 1"),
+    ({"budget": -1.0}, "budget must be finite and > 0, got -1.0"),
+    ({"budjet": 100.0}, "unknown field 'budjet'"),
+    ([1, 2], "mission scenario must be a JSON object"),
+    ("{not json", "cannot read mission scenario"),
 ])
 def test_mission_sim_refuses_a_bad_scenario_with_exit_2(tmp_path, capsys, data, text):
     """Both modes: a scenario the mission core would refuse later (a traceback offline, a rejected
@@ -146,7 +171,7 @@ def test_mission_sim_refuses_a_bad_scenario_with_exit_2(tmp_path, capsys, data, 
     import json
     from auv_mission_manager.mission_sim import main
     f = tmp_path / "bad.json"
-    f.write_text(json.dumps(data))
+    f.write_text(data if isinstance(data, str) else json.dumps(data))
     for mode in (["--offline"], []):
         assert main(["--scenario", str(f), "--report-dir", str(tmp_path / "r"), *mode]) == 2
         err = capsys.readouterr().err

@@ -238,7 +238,7 @@ class MissionLog:
             if isinstance(v, bool):
                 return "Yes" if v else "No"
             if isinstance(v, float):
-                return "nan" if math.isnan(v) else f"{v:.{nd}f}"
+                return "-" if math.isnan(v) else f"{v:.{nd}f}"
             return str(v)
 
         a_head = ["Call", "Start", "Target", "Tasks", "Weight", "Cost", "T_CPU", "T_Avail",
@@ -258,8 +258,11 @@ class MissionLog:
                   for p in self.paths]
 
         def table(title, head, rows):
+            # the last column is left-aligned and not padded: a long route sequence or reason
+            # does not widen the heading and dash lines
             w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
-            lines = [title, "  ".join(h.rjust(w[i]) for i, h in enumerate(head)),
+            w[-1] = len(head[-1])
+            lines = [title, "  ".join(h.rjust(w[i]) if i < len(head) - 1 else h for i, h in enumerate(head)),
                      "  ".join("-" * x for x in w)]
             lines += ["  ".join(c.rjust(w[i]) if i < len(head) - 1 else c for i, c in enumerate(r))
                       for r in rows]

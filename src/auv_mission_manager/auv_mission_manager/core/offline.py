@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -176,8 +177,16 @@ class MissionScenario:
     safety_stops: bool = False
 
     def __post_init__(self) -> None:
+        self._check_types()
         object.__setattr__(self, "obstacle_kinds", tuple(self.obstacle_kinds))
         object.__setattr__(self, "obstacles_per_leg", tuple(int(v) for v in self.obstacles_per_leg))
+        for name in ("seed", "graph_seed", "route_stall_iterations"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"MissionScenario.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("graph_nodes", "graph_edges", "route_population", "route_iterations",
+                     "path_population", "path_iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"MissionScenario.{name} must be >= 1, got {getattr(self, name)}")
         for name in ("budget", "speed", "dt", "replan_check_interval", "arrival_radius",
                      "sonar_max_range", "route_time_limit"):
             v = float(getattr(self, name))
@@ -203,6 +212,29 @@ class MissionScenario:
         if int(self.start_id) == int(self.target_id):
             raise ValueError(f"MissionScenario.start_id and target_id are the same waypoint ({self.start_id})")
         self.mission_config()
+
+    def _check_types(self) -> None:
+        """Every field of the type of its default (a scenario file's ``"seed": "x"``, ``"budget":
+        true`` or ``"obstacle_kinds": "static"`` is refused by name, not run or crashed on)."""
+        for f in fields(self):
+            v, d = getattr(self, f.name), f.default
+            if isinstance(d, bool):
+                ok, want = isinstance(v, (bool, np.bool_)), "true or false"
+            elif isinstance(d, int):
+                ok, want = isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_)), "an integer"
+            elif isinstance(d, float):
+                ok, want = isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)), "a number"
+            elif isinstance(d, str):
+                ok, want = isinstance(v, str), "a string"
+            else:                                   # the two tuples
+                ok, want = isinstance(v, (list, tuple)), "a list"
+            if not ok:
+                raise ValueError(f"MissionScenario.{f.name} must be {want}, got {v!r}")
+        if not all(isinstance(k, str) for k in self.obstacle_kinds):
+            raise ValueError(f"MissionScenario.obstacle_kinds must be a list of kind names, got {self.obstacle_kinds!r}")
+        if len(self.obstacles_per_leg) != 2 or not all(
+                isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in self.obstacles_per_leg):
+            raise ValueError(f"MissionScenario.obstacles_per_leg must be [min, max] integers, got {self.obstacles_per_leg!r}")
 
     def mission_config(self) -> MissionConfig:
         """The ``MissionConfig`` of this scenario: its :data:`MISSION_PARAMETERS` fields."""
