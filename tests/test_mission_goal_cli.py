@@ -1,8 +1,11 @@
 """The installed ``mission_goal`` client against the main job's node graph (six processes, own
-ROS_DOMAIN_ID): a rejected goal, a short mission followed to its result, and no server at all.
+ROS_DOMAIN_ID): a rejected goal, a short mission followed to its result, a mission cancelled by
+Ctrl-C, and no server at all.
 The client runs as a process; what it reports is checked against what crosses the graph."""
 from __future__ import annotations
 
+import select
+import signal
 import subprocess
 import time
 
@@ -39,7 +42,7 @@ def test_mission_goal_refuses_bad_arguments_before_ros():
     assert res.returncode == 2 and "--start must be a waypoint id" in res.stderr
 
 
-def test_mission_goal_follows_a_mission_to_its_result_and_reports_a_rejection(probe, ros_domain, log_dir):
+def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_cancels_on_ctrl_c(probe, ros_domain, log_dir):
     sc = DEFAULT_SCENARIO
     gfile = default_graph_file()
     graph = load_mission_graph(sc, gfile)
@@ -73,3 +76,19 @@ def test_mission_goal_follows_a_mission_to_its_result_and_reports_a_rejection(pr
         while time.monotonic() < deadline and not (statuses and statuses[-1].state_name in ("DONE", "FAILED")):
             rclpy.spin_once(probe, timeout_sec=0.1)
         assert statuses and statuses[-1].state_name == ("DONE" if res.returncode == 0 else "FAILED")
+        # Ctrl-C on a running mission: the client cancels the goal first, then exits 130
+        proc = subprocess.Popen([str(CLIENT), "--start", str(best[1]), "--target", str(sc.target_id),
+                                 "--budget", str(sc.budget), "--progress", "0.1"], env=b.env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert select.select([proc.stdout], [], [], 30.0)[0], "no progress line within 30 s"
+            first = proc.stdout.readline()              # a progress line: the goal is running
+            assert "remaining" in first, first + proc.stderr.read()
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=30.0) == 130
+        finally:
+            proc.kill()
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and statuses[-1].state_name != "ABORTED":
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert statuses[-1].state_name == "ABORTED"
