@@ -61,7 +61,7 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         # an unknown waypoint: the manager rejects the goal, the client says so (exit 2)
         res = _client(b.env, "--start", str(sc.start_id), "--target", "99999", "--budget", "1000")
         assert res.returncode == 2, res.stdout + res.stderr
-        assert "rejected by mission_manager" in res.stderr
+        assert "rejected by mission_manager: unknown target waypoint 99999" in res.stderr
         # the short mission, followed to its result
         res = _client(b.env, "--start", str(sc.start_id), "--target", str(best[1]), "--budget", str(budget),
                       "--progress", "0.2")

@@ -5,8 +5,8 @@ executables; this install has no ``ros2 action send_goal``): prints a progress l
 action feedback at most every ``--progress`` wall seconds and the result, and exits 0 when the
 mission reached the destination within the budget, 1 when it ended otherwise (the result's
 reason is printed), 2 when no server answered or the goal was rejected (unknown waypoint,
-start = target, a budget not finite and > 0: the reason is in the manager's log; the action
-protocol carries none), 130 on Ctrl-C (the goal is cancelled first). Same ``ROS_DOMAIN_ID`` as
+start = target, a budget not finite and > 0, a mission already running: the reason, which the
+action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C (the goal is cancelled first). Same ``ROS_DOMAIN_ID`` as
 the graph.
 """
 
@@ -52,11 +52,18 @@ def main(argv=None) -> int:
     from rclpy.action import ActionClient
     from rclpy.signals import SignalHandlerOptions
 
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
     from auv_interfaces.action import ExecuteMission
+    from auv_interfaces.msg import MissionStatus
 
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel, then stop
     node = rclpy.create_node("mission_goal")
     client = ActionClient(node, ExecuteMission, "execute_mission")
+    rejections: list[str] = []      # the manager says why on mission/status (volatile: no old ones)
+    node.create_subscription(MissionStatus, "mission/status",
+                             lambda m: rejections.append(m.message) if m.message.startswith("goal rejected") else None,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     wall0 = time.monotonic()
     gh = None
     try:
@@ -80,8 +87,12 @@ def main(argv=None) -> int:
             return EXIT_REFUSED
         gh = send.result()
         if not gh.accepted:
-            print(f"mission_goal: goal {a.start} -> {a.target}, budget {a.budget} s rejected by mission_manager "
-                  "(its log says why)", file=sys.stderr)
+            until = time.monotonic() + 2.0
+            while not rejections and time.monotonic() < until:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            why = rejections[-1].removeprefix("goal rejected: ") if rejections else "its log says why"
+            print(f"mission_goal: goal {a.start} -> {a.target}, budget {a.budget} s rejected by mission_manager: "
+                  f"{why}", file=sys.stderr)
             gh = None
             return EXIT_REFUSED
         res_f = gh.get_result_async()

@@ -220,7 +220,7 @@ class MissionManagerNode(Node):
     def _on_goal_request(self, goal) -> GoalResponse:
         try:
             if self.sm is None:
-                self.get_logger().warn(f"goal rejected: {self.graph_error}")
+                self._reject(self.graph_error)
                 return GoalResponse.REJECT
             why = self.sm.validate_goal(goal.start_id, goal.target_id, goal.budget)
             with self._lock:
@@ -229,12 +229,18 @@ class MissionManagerNode(Node):
                 if not why:   # reserved now: a second goal before this one executes is refused
                     self._done = threading.Event()
             if why:
-                self.get_logger().warn(f"goal rejected: {why}")
+                self._reject(why)
                 return GoalResponse.REJECT
             return GoalResponse.ACCEPT
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"goal check failed: {exc}")
             return GoalResponse.REJECT
+
+    def _reject(self, why: str) -> None:
+        """Log a rejected goal and say why on ``mission/status`` (its ``message``): the action
+        protocol carries no reason to the client (``mission_goal`` prints it from there)."""
+        self.get_logger().warn(f"goal rejected: {why}")
+        self._publish_status(message=f"goal rejected: {why}")
 
     def _start_when_clock(self) -> None:
         """Start the accepted mission once the clock runs (caller holds the lock). Under
@@ -601,7 +607,9 @@ class MissionManagerNode(Node):
             self.get_logger().error(f"timer failed: {exc}")
 
     # ------------------------------------------------------------------ outputs
-    def _publish_status(self) -> None:
+    def _publish_status(self, message: str | None = None) -> None:
+        """Publish ``mission/status`` (and the running goal's feedback); ``message`` replaces the
+        status message, and such a status is not sent as feedback (it is not the goal's event)."""
         if self.sm is None:
             st = smod.MissionStatusInfo(smod.State.IDLE, "IDLE", 0, 0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0, (), (),
                                         self.graph_error)
@@ -612,10 +620,12 @@ class MissionManagerNode(Node):
         # to it, so that the supervision tick does not see it ended up to tick_period x time_scale late
         if self.sm is not None and self.sm.state == smod.State.FOLLOWING and math.isfinite(self._task_until):
             msg.task_end_time = self._task_until
+        if message is not None:
+            msg.message = message
         self.pub_status.publish(msg)
         self._last_status = self._steady.now().nanoseconds * 1e-9
         gh = self._goal_handle
-        if gh is not None:
+        if gh is not None and message is None:
             try:
                 fb = ExecuteMission.Feedback()
                 fb.status = msg
