@@ -50,9 +50,8 @@ def main(argv=None) -> int:
     a = parse_args(argv)
     import rclpy
     from rclpy.action import ActionClient
-    from rclpy.signals import SignalHandlerOptions
-
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
 
     from auv_interfaces.action import ExecuteMission
     from auv_interfaces.msg import MissionStatus
