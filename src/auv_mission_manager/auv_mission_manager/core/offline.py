@@ -216,14 +216,20 @@ class MissionScenario:
     def _check_types(self) -> None:
         """Every field of the type of its default (a scenario file's ``"seed": "x"``, ``"budget":
         true`` or ``"obstacle_kinds": "static"`` is refused by name, not run or crashed on)."""
+        def is_bool(v) -> bool:
+            return isinstance(v, (bool, np.bool_))
+
+        def is_int(v) -> bool:
+            return isinstance(v, numbers.Integral) and not is_bool(v)
+
         for f in fields(self):
             v, d = getattr(self, f.name), f.default
             if isinstance(d, bool):
-                ok, want = isinstance(v, (bool, np.bool_)), "true or false"
+                ok, want = is_bool(v), "true or false"
             elif isinstance(d, int):
-                ok, want = isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_)), "an integer"
+                ok, want = is_int(v), "an integer"
             elif isinstance(d, float):
-                ok, want = isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)), "a number"
+                ok, want = isinstance(v, numbers.Real) and not is_bool(v), "a number"
             elif isinstance(d, str):
                 ok, want = isinstance(v, str), "a string"
             else:                                   # the two tuples
@@ -232,8 +238,7 @@ class MissionScenario:
                 raise ValueError(f"MissionScenario.{f.name} must be {want}, got {v!r}")
         if not all(isinstance(k, str) for k in self.obstacle_kinds):
             raise ValueError(f"MissionScenario.obstacle_kinds must be a list of kind names, got {self.obstacle_kinds!r}")
-        if len(self.obstacles_per_leg) != 2 or not all(
-                isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in self.obstacles_per_leg):
+        if len(self.obstacles_per_leg) != 2 or not all(is_int(v) for v in self.obstacles_per_leg):
             raise ValueError(f"MissionScenario.obstacles_per_leg must be [min, max] integers, got {self.obstacles_per_leg!r}")
 
     def mission_config(self) -> MissionConfig:
