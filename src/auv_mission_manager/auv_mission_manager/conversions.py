@@ -49,7 +49,8 @@ def route_info_from_msg(route, planning_time: float = 0.0, solver: str = "", gap
 
 def path_info_from_msg(path: Path, violation: float = 0.0, valid: bool = True, cost: float = math.nan,
                        cpu_time: float = 0.0, min_clearance: float = math.inf,
-                       flight_time: float | None = None, length: float | None = None) -> PathInfo | None:
+                       flight_time: float | None = None, length: float | None = None,
+                       goal_blocked: bool = False) -> PathInfo | None:
     """PathInfo from a ``nav_msgs/Path`` whose poses are stamped with passing times.
     None when the path is empty or has non-finite points."""
     if not path.poses:
@@ -62,7 +63,7 @@ def path_info_from_msg(path: Path, violation: float = 0.0, valid: bool = True, c
     ft = float(times[-1] - times[0]) if flight_time is None else float(flight_time)
     return PathInfo(points=pts, times=times, flight_time=ft, length=seg if length is None else float(length),
                     violation=float(violation), valid=bool(valid), cost=float(cost), cpu_time=float(cpu_time),
-                    min_clearance=float(min_clearance))
+                    min_clearance=float(min_clearance), goal_blocked=bool(goal_blocked))
 
 
 def path_msg(info: PathInfo, depart: float, frame_id: str = "map", stamp: TimeMsg | None = None) -> Path:

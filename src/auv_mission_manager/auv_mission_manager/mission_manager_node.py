@@ -86,6 +86,8 @@ _PARAMS = [
     ("blocked_hold_time", 60.0, _FLOAT, "duration of each such hold [s] (mission time)", (0.0, 100000.0)),
     ("fill_slack", 0.0, _FLOAT, "ask plan_route again at a waypoint when the route leaves this much of the remaining time unused; the answer is used only if it collects more priority, 0 = never [s]", (0.0, 1e5)),
     ("optional_tasks", False, _BOOL, "ask plan_route for routes that may fly an edge without doing its task (PlanRoute.optional_tasks) [-]", None),
+    ("skip_blocked_goals", True, _BOOL, "a leg goal (not the destination) inside a predicted keep-out that does not clear within the path planner's hold_short_wait: stand off short of it (PlanPath.stand_off) and, still blocked there, end the leg with its task skipped; false = fly into the keep-out and do the task [-]", None),
+    ("blocked_goal_wait", 300.0, _FLOAT, "before skipping a blocked goal's task, hold blocked_hold_time at a time in front of it and ask again, up to this much per leg, 0 = skip at once [s]", (0.0, 100000.0)),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
     ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),
@@ -367,6 +369,7 @@ class MissionManagerNode(Node):
             req.expected_time = float(cmd.expected_time)
             req.edge_id = int(cmd.edge_id)
             req.seed = -1 if self.cfg.seed < 0 else self.cfg.seed + int(cmd.attempt)
+            req.stand_off = bool(cmd.stand_off)
             self._call("path", self.cli_path, req, cmd.request_id, self.cfg.path_timeout)
             return []
         if isinstance(cmd, FlyPath):
@@ -451,7 +454,7 @@ class MissionManagerNode(Node):
                         return
                     info = conv.path_info_from_msg(resp.path, resp.violation, resp.valid, resp.cost,
                                                    resp.planning_time, resp.min_clearance, resp.flight_time,
-                                                   resp.length)
+                                                   resp.length, resp.goal_blocked)
                     self._dispatch(PathAnswer(now, request_id, int(resp.error_code), resp.error_msg, path=info))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"{kind} response handling failed: {exc}")
@@ -637,7 +640,8 @@ class MissionManagerNode(Node):
         log = self.sm.log
         r = self.sm.result()
         log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
-                        priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans)
+                        priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans,
+                        goal_skips=self.sm.goal_skips)
         text = log.format_tables()
         self.get_logger().info("Table 2 log\n" + text)
         if not self.cfg.report_dir:

@@ -451,6 +451,90 @@ def test_unusable_recovery_path_keeps_the_vehicle_holding(graph):
     one(m.handle(VehicleStopped(70.0, position=(40.0, 0.0, 10.0))), RequestPath)
 
 
+def _blocked(cmd: RequestPath, short: float = 30.0) -> PathInfo:
+    """A stand-off answer: a collision-free path stopping ``short`` m before a blocked goal."""
+    a, b = np.array(cmd.start), np.array(cmd.goal)
+    end = b - short * (b - a) / np.linalg.norm(b - a)
+    ft = float(np.linalg.norm(end - a))
+    return PathInfo(points=np.stack([a, end]), times=np.array([cmd.departure_time, cmd.departure_time + ft]),
+                    flight_time=ft, length=ft, goal_blocked=True)
+
+
+def test_paths_stand_off_a_blocked_goal_except_the_destination(graph):
+    """``skip_blocked_goals``: every leg's path request asks to stand off a blocked goal, but not
+    the leg to the destination (the mission must end there), and none with the option off."""
+    m, p = start_mission(graph, budget=1000.0)
+    assert p.stand_off
+    t = 0.0
+    for _ in range(2):
+        cmds, t = fly_leg(m, p, t, m.graph.length[m.graph.edge_index(p.edge_id)])
+        p = one(cmds, RequestPath)
+    assert p.end_id == 5 and not p.stand_off
+    _, off = start_mission(graph, cfg=replace(CFG, skip_blocked_goals=False))
+    assert not off.stand_off
+
+
+def test_first_plan_into_a_blocked_goal_reroutes(graph):
+    """A leg's first path that stands off its blocked goal is not flown (the vehicle is still at
+    the waypoint): the edge is blocked and a new route asked, as for no collision-free path."""
+    m, p = start_mission(graph, cfg=replace(CFG, path_retries=0))
+    cmds = m.handle(PathAnswer(0.0, p.request_id, 0, "goal covered by obstacle id 3", path=_blocked(p)))
+    assert not [c for c in cmds if isinstance(c, FlyPath)]
+    assert 12 in one(cmds, RequestRoute).excluded_edge_ids and m.blocked_edges == [12]
+
+
+def test_goal_still_blocked_at_the_stand_off_skips_its_task(graph):
+    """Mid-leg the path stood off the goal; the vehicle stopped there and its recovery plan finds
+    the goal still blocked: the leg ends where the vehicle is, the edge flown, its task skipped
+    (no priority), and the next leg is planned from there. With the option off the vehicle holds
+    as for any unusable recovery path."""
+    m, p = start_mission(graph, cfg=replace(CFG, path_retries=0, accept_violation=0.0, blocked_goal_wait=0.0))
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    rp = one(m.handle(VehicleStopped(70.0, position=(70.0, 0.0, 10.0))), RequestPath)
+    assert rp.stand_off
+    cmds = m.handle(PathAnswer(71.0, rp.request_id, 0, "goal covered by obstacle id 3", path=_blocked(rp)))
+    nxt = one(cmds, RequestPath)
+    assert (nxt.edge_id, nxt.start_id) == (23, 2) and m.state == State.PLANNING_PATH
+    assert m.visited_edges == [12] and m.current == 2 and m.goal_skips == 1
+    assert m.tasks_done == [] and m.priority == 0.0
+    assert m.log.paths[0].flight_time == pytest.approx(71.0) and m.log.paths[0].task_time == 0.0
+    assert any("task skipped" in line and "obstacle id 3" in line for line in m.trace)
+    m, p = start_mission(graph, cfg=replace(CFG, path_retries=0, accept_violation=0.0, skip_blocked_goals=False))
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    rp = one(m.handle(VehicleStopped(70.0, position=(70.0, 0.0, 10.0))), RequestPath)
+    bad = replace(_blocked(rp), valid=False, violation=30.0)
+    assert m.handle(PathAnswer(71.0, rp.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad)) == []
+    assert m.goal_skips == 0 and m.state == State.FOLLOWING
+
+
+def test_hold_in_front_of_a_blocked_goal_then_ask_again(graph):
+    """``blocked_goal_wait``: a goal still blocked at the stop is waited for, ``blocked_hold_time``
+    at a time, asking again after each hold; a goal that clears meanwhile gets its task, one that
+    stays blocked past the wait is skipped."""
+    cfg = replace(CFG, path_retries=0, blocked_hold_time=20.0, blocked_goal_wait=40.0)
+    for clears in (True, False):
+        m, p = start_mission(graph, budget=1000.0, cfg=cfg)
+        one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+        rp = one(m.handle(VehicleStopped(70.0, position=(70.0, 0.0, 10.0))), RequestPath)
+        t = 71.0
+        for _ in range(2):
+            hold = one(m.handle(PathAnswer(t, rp.request_id, 0, path=_blocked(rp))), PerformTask)
+            assert hold.duration == 20.0 and m.state == State.FOLLOWING
+            rp = one(m.handle(TaskCompleted(hold.until)), RequestPath)
+            assert rp.edge_id == 12 and rp.start == (70.0, 0.0, 10.0)       # again from the stop
+            t = hold.until + 1.0
+        if clears:
+            one(m.handle(PathAnswer(t, rp.request_id, 0, path=straight(rp))), FlyPath)
+            task = one(m.handle(LegArrived(t + 30.0)), PerformTask)
+            m.handle(TaskCompleted(task.until))
+            assert m.tasks_done == [12] and m.goal_skips == 0
+        else:
+            # the leg took 113 s against 110 s expected: the replan flag, a new route from 2
+            nxt = one(m.handle(PathAnswer(t, rp.request_id, 0, path=_blocked(rp))), RequestRoute)
+            assert nxt.start_id == 2 and m.goal_skips == 1 and m.tasks_done == [] and m.current == 2
+            assert m.log.paths[0].flight_time == pytest.approx(t)        # the holds are in the leg
+
+
 def test_overrun_ratio_sets_the_detour_reserve(graph):
     cfg = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1.0, divert_margin=30.0,
                         route_reserve_fraction=0.04, reserve_prior_time=100.0)

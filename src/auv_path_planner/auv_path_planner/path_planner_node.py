@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -165,6 +165,7 @@ class ActiveLeg:
     times: np.ndarray
     edge_id: int
     expected_time: float
+    stand_off: bool = False         # the request's stand_off: its mid-leg replans stand off too
 
 
 class PathPlannerNode(Node):
@@ -325,18 +326,18 @@ class PathPlannerNode(Node):
                 self._still_since = self._now()
 
     # ------------------------------------------------------------------ planning
-    def _plan(self, start, goal, departure: float, seed: int) -> PathResult:
+    def _plan(self, start, goal, departure: float, seed: int, stand_off: bool) -> PathResult:
         with self._lock:
             field = self._field
         rng = np.random.default_rng(seed) if seed >= 0 else self._rng
         # plans never overlap (one mutually exclusive group), so a flag suffices
         self.pub_busy.publish(Bool(data=True))
         try:
-            res = plan_path(start, goal, departure, field, self.cfg.planner, rng)
+            res = plan_path(start, goal, departure, field, self.cfg.planner, rng, stand_off)
         finally:
             self.pub_busy.publish(Bool(data=False))
         if res.short_of_goal > 0:
-            self.get_logger().info(res.reason)          # held short of a goal inside a keep-out
+            self.get_logger().info(res.reason)          # held or standing off short of a goal inside a keep-out
         return res, field
 
     def _publish_diagnostics(self) -> None:
@@ -400,7 +401,7 @@ class PathPlannerNode(Node):
                 self.get_logger().warning(f"plan_path rejected: {err}")
                 return resp
             try:
-                res, field = self._plan(start, goal, dep, int(req.seed))
+                res, field = self._plan(start, goal, dep, int(req.seed), bool(req.stand_off))
             except ValueError as exc:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = str(exc)
@@ -420,16 +421,17 @@ class PathPlannerNode(Node):
             resp.min_clearance = float(res.min_clearance)
             resp.cost = float(res.cost)
             resp.planning_time = float(res.planning_time)
+            resp.goal_blocked = bool(res.goal_blocked)
             if res.valid:
                 resp.error_code = PlanPath.Response.SUCCESS
-                resp.error_msg = res.reason         # "" unless the path holds short of the goal
+                resp.error_msg = res.reason         # "" unless the path stops short of the goal
             else:
                 resp.error_code = PlanPath.Response.NO_COLLISION_FREE_PATH
                 resp.error_msg = res.reason
             with self._lock:
                 self._active = ActiveLeg(goal=goal, points=res.points, times=res.times,
                                          edge_id=int(req.edge_id),
-                                         expected_time=float(req.expected_time))
+                                         expected_time=float(req.expected_time), stand_off=bool(req.stand_off))
                 self._checked_version = self._tracks_version
                 self._last_replan = -math.inf
                 self._replan_failures = 0
@@ -518,7 +520,7 @@ class PathPlannerNode(Node):
             self.get_logger().info(
                 "active leg cut by track(s) %s: replanning from the vehicle position" %
                 [int(field.ids[i]) for i in bad[:10]])
-            res, field = self._plan(start, leg.goal, now, -1)
+            res, field = self._plan(start, leg.goal, now, -1, leg.stand_off)
             self._last_replan = now
             adopt, current = adopt_replan(res, np.vstack([start, pts]), now, field, self.cfg.planner)
             if not adopt:
@@ -535,8 +537,7 @@ class PathPlannerNode(Node):
             with self._lock:
                 if self._active is leg:
                     self._replan_failures = 0
-                    self._active = ActiveLeg(goal=leg.goal, points=res.points, times=res.times,
-                                             edge_id=leg.edge_id, expected_time=leg.expected_time)
+                    self._active = replace(leg, points=res.points, times=res.times)
             # the report first: mission_manager completes the replan's Table 2 B row with it
             self._publish(res, field, leg.edge_id, leg.expected_time, True)
             self.pub_replanned.publish(result_to_path(res.points, res.times, self.cfg.frame_id))

@@ -210,6 +210,54 @@ def test_the_chart_on_obstacles_known_is_planned_around_with_the_tracks(ros):
     assert r.length == pytest.approx(3000.0, rel=1e-3)
 
 
+def test_stand_off_a_blocked_goal_on_request_and_in_the_legs_midleg_replans(ros):
+    """A charted obstacle covers the goal (it never clears): the answer says ``goal_blocked``;
+    with ``stand_off`` the path stops short of the keep-out (valid, SUCCESS, the reason in
+    error_msg) instead of ending inside it, and the leg's mid-leg replans stand off too."""
+    from rclpy.qos import DurabilityPolicy
+    node, client, ex = ros
+    cli = client.create_client(PlanPath, "plan_path")
+    replanned = []
+    client.create_subscription(Path, "path_planner/replanned_path", replanned.append,
+                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    pub_known = client.create_publisher(ObstacleTracks, "obstacles/known", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+    pub_odom = client.create_publisher(Odometry, "odom", 10)
+
+    def obstacles(x, r):
+        msg = ObstacleTracks()
+        msg.header.frame_id = "map"
+        msg.header.stamp = node.get_clock().now().to_msg()
+        tr = ObstacleTrack(track_id=int(x), kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=float(r),
+                           radius_sigma=0.0, confirmed=True, covariance=[0.0] * 36)
+        tr.position = Point(x=float(x), y=0.0, z=30.0)
+        msg.tracks.append(tr)
+        return msg
+
+    pub_known.publish(obstacles(3000.0, 150.0))
+    assert _spin_until(ex, lambda: len(node._field) == 1, 10.0), "chart not received"
+    into = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), seed=1))
+    assert into.error_code == PlanPath.Response.NO_COLLISION_FREE_PATH and into.goal_blocked
+    req = _req((0, 0, 30), (3000, 0, 30), seed=1)
+    req.stand_off = True
+    off = _call(ex, cli, req)
+    assert off.error_code == PlanPath.Response.SUCCESS and off.valid and off.goal_blocked
+    assert "standing off" in off.error_msg and "obstacle id 3000" in off.error_msg
+    end = path_to_arrays(off.path)[0][-1]
+    assert np.linalg.norm(end - [3000, 0, 30]) >= 150.0 and off.min_clearance > 0.0
+    odom = Odometry()
+    odom.header.frame_id = "map"
+    odom.pose.pose.position = Point(x=100.0, y=0.0, z=30.0)
+    pub_odom.publish(odom)
+    assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+    pub_tracks.publish(obstacles(1500.0, 120.0))                 # a track across the stand-off path
+    assert _spin_until(ex, lambda: len(replanned) >= 1, 20.0), "no mid-leg replan"
+    pts, _ = path_to_arrays(replanned[-1])
+    assert np.linalg.norm(pts[-1] - [3000, 0, 30]) >= 150.0           # it stands off again
+    assert np.min(np.linalg.norm(pts - [1500, 0, 30], axis=1)) >= 120.0 - 1e-6
+
+
 def test_plans_with_seed_minus_one_draw_on_one_stream_seeded_at_start():
     """Request seed -1 (mid-leg replans, the manager's retries): every plan draws on the node's
     one random stream, seeded once from parameter ``seed``. Two such plans of one problem are two

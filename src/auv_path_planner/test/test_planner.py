@@ -215,6 +215,56 @@ def test_hold_short_of_a_goal_an_obstacle_is_passing_over():
     assert not slow.valid and slow.short_of_goal == 0.0
 
 
+def test_stand_off_from_a_goal_that_stays_blocked():
+    """The goal lies inside a keep-out that clears only long after the wait: the path reports
+    ``goal_blocked``; asked to stand off, it stops short of the keep-out (collision free, the
+    goal not reached) instead of entering it. A goal that clears within the wait is held short
+    of, not blocked; a clear goal is neither."""
+    a, b = (2400.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    cfg = PathPlannerConfig(iterations=40, hold_short_wait=120.0)
+    slow = _crossing_goal(0.05)                                    # passes in ~3200 s
+    into = plan_path(a, b, 0.0, slow, cfg, np.random.default_rng(1))
+    assert into.goal_blocked and not into.valid and into.short_of_goal == 0.0
+    r = plan_path(a, b, 0.0, slow, cfg, np.random.default_rng(1), stand_off=True)
+    assert r.goal_blocked and r.valid and r.violation == 0.0 and r.short_of_goal > 0.0
+    assert "standing off" in r.reason and "covered by obstacle id 9" in r.reason
+    assert np.linalg.norm(r.points[-1] - np.array(b)) == pytest.approx(r.short_of_goal)
+    assert r.min_clearance >= cfg.hold_short_margin - 1e-6
+    assert r.flight_time == pytest.approx(r.length / cfg.speed)
+    held = plan_path(a, b, 0.0, _crossing_goal(0.2), PathPlannerConfig(iterations=40, hold_short_wait=900.0),
+                     np.random.default_rng(1), stand_off=True)
+    assert held.valid and not held.goal_blocked and "holding" in held.reason
+    clear = plan_path(a, (2400.0, -600.0, 50.0), 0.0, slow, cfg, np.random.default_rng(1), stand_off=True)
+    assert clear.valid and not clear.goal_blocked and clear.short_of_goal == 0.0
+    # only the uncertainty margin of a keep-out covers the goal (the body is 200 m off): not
+    # blocked, the path goes in as before
+    vague = ObstacleField.from_specs([ObstacleSpec(ObstacleKind.MOVING, (3200.0, 0.0, 50.0), radius=150.0,
+                                                   velocity=(0.0, 0.001, 0.0), position_sigma_rate=5.0,
+                                                   obstacle_id=5)])
+    assert np.all(vague.clearance(np.array(b), 200.0) < 0) and np.all(vague.body_clearance(np.array(b), 200.0) > 0)
+    r = plan_path(a, b, 0.0, vague, cfg, np.random.default_rng(1), stand_off=True)
+    assert not r.goal_blocked and not r.valid and r.short_of_goal == 0.0
+    assert np.allclose(r.points[-1], b)
+
+
+def test_cut_before_the_goal_obstacle_not_at_a_keep_out_passed_close_by():
+    """The cut of a hold short / stand-off is where the path first comes within the margin of
+    the keep-out over the goal; passing another keep-out within the margin on the way does not
+    cut it there, entering one does (no cut)."""
+    from auv_path_planner.core.planner import cut_before_goal_obstacle
+    pts = np.stack([np.linspace(0.0, 1000.0, 201), np.zeros(201), np.full(201, 50.0)], axis=1)
+    times = np.linspace(0.0, 1000.0 / 3.0, 201)
+    goal_obs = ObstacleSpec(ObstacleKind.STATIC_KNOWN, (1000.0, 0.0, 50.0), radius=100.0, obstacle_id=1)
+    for passed_at, expect in ((105.0, True), (95.0, False)):          # 5 m clear / 5 m inside
+        side = ObstacleSpec(ObstacleKind.STATIC_KNOWN, (500.0, passed_at, 50.0), radius=100.0, obstacle_id=2)
+        got = cut_before_goal_obstacle(pts, times, ObstacleField.from_specs([goal_obs, side]), 10.0)
+        if expect:
+            i, oid = got
+            assert oid == 1 and pts[i, 0] == pytest.approx(890.0)     # the last point 10 m from it
+        else:
+            assert got is None
+
+
 def test_hold_short_where_the_vehicle_already_is():
     """The vehicle is already within the margin of a keep-out that covers the goal and moves off
     it slowly: the path holds where the vehicle is (two equal points, zero length)."""

@@ -59,7 +59,7 @@ __all__ = ["MissionScenario", "MISSION_PARAMETERS", "OfflineMissionResult", "run
 MISSION_PARAMETERS = ("speed", "replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                       "route_reserve_fraction", "reserve_prior_time", "reclaim_slack", "fill_slack",
                       "blocked_hold_time", "blocked_holds", "accept_violation", "escape_violation",
-                      "optional_tasks")
+                      "optional_tasks", "skip_blocked_goals", "blocked_goal_wait")
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,7 @@ class MissionScenario:
             least-violation path into the keep-out is flown, as before session 15).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
         reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
-        accept_violation, escape_violation, optional_tasks: MissionConfig
+        accept_violation, escape_violation, optional_tasks, skip_blocked_goals, blocked_goal_wait: MissionConfig
             fields (route_reserve_fraction is the prior of the measured overrun ratio, see
             ``MissionStateMachine.overrun_fraction``). ``accept_violation`` = 0 flies only paths
             the planner reports collision free (a path with a known keep-out violation was the
@@ -170,6 +170,8 @@ class MissionScenario:
     accept_violation: float = 15.0
     escape_violation: float = 60.0
     optional_tasks: bool = False
+    skip_blocked_goals: bool = True
+    blocked_goal_wait: float = 300.0
     midleg_hold_lead: float = 60.0
     evade_horizon: float = 60.0
     evade_margin: float = 10.0
@@ -249,7 +251,7 @@ class MissionScenario:
         """{name: value} of the :data:`MISSION_PARAMETERS` fields (the main job passes them to
         the ``mission_manager`` node, which has parameters of the same names, so the node
         graph and the offline mode run the state machine with one configuration)."""
-        kinds = {"blocked_holds": int, "optional_tasks": bool}
+        kinds = {"blocked_holds": int, "optional_tasks": bool, "skip_blocked_goals": bool}
         return {n: kinds.get(n, float)(getattr(self, n)) for n in MISSION_PARAMETERS}
 
     def to_dict(self) -> dict:
@@ -312,7 +314,7 @@ def path_info_from_result(res) -> PathInfo:
                     flight_time=float(res.flight_time), length=float(res.length),
                     violation=float(res.violation), valid=bool(res.valid), cost=float(res.cost),
                     cpu_time=float(res.planning_time), min_clearance=float(res.min_clearance),
-                    history=res.history)
+                    history=res.history, goal_blocked=bool(res.goal_blocked))
 
 
 # ---------------------------------------------------------------------------- result
@@ -348,6 +350,7 @@ class OfflineMissionResult:
     blocked_edges: list[int] = field(default_factory=list)
     holds: int = 0
     evasions: int = 0
+    goal_skips: int = 0
 
     def summary(self) -> dict:
         r = self.result
@@ -360,6 +363,7 @@ class OfflineMissionResult:
             "cpu_path": self.cpu_path, "wall_time": self.wall_time,
             "min_true_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
             "collision_steps": self.collision_steps, "holds": self.holds, "evasions": self.evasions,
+            "goal_skips": self.goal_skips,
             "collision_legs": [[k, int(lg["edge_id"])] for k, lg in enumerate(self.legs)
                                if int(lg.get("collision_steps", 0)) > 0],
             "seed": self.scenario.seed,
@@ -418,6 +422,9 @@ class _OfflineDriver:
         self.finished = False
         self._last_midleg = -math.inf
         self._midleg_failures = 0      # the leg's consecutive mid-leg replans not adopted
+        self._stand_off = False        # the active leg's plans stand off a blocked goal
+        self._flying = False           # inside the flight loop of a leg
+        self._leg_goal: np.ndarray | None = None     # the goal of the last leg flown
         self.holds = 0                 # mid-leg stops in front of a predicted keep-out
 
     # ---------------------------------------------------------------- world
@@ -476,7 +483,13 @@ class _OfflineDriver:
     # ---------------------------------------------------------------- commands
     def run(self, start_id: int, target_id: int, budget: float) -> None:
         pending = list(self.sm.handle(GoalReceived(self.t, start_id, target_id, budget)))
-        while pending and not self.finished:
+        while not self.finished:
+            if not pending and self.sm.state == smod.State.FOLLOWING and self._leg_goal is not None:
+                # nothing to do but fly on: a recovery after a hold in front of the goal left the
+                # vehicle holding (the flight loop asks again after each stop time, as the node does)
+                pending = self._follow(self._leg_goal)
+            if not pending:
+                break
             cmd = pending.pop(0)
             pending.extend(self._execute(cmd))
 
@@ -528,7 +541,7 @@ class _OfflineDriver:
 
     def _plan(self, start, goal):
         from auv_path_planner.core.planner import plan_path
-        res = plan_path(start, goal, self.t, self._field(), self.path_cfg, self.rng_path)
+        res = plan_path(start, goal, self.t, self._field(), self.path_cfg, self.rng_path, self._stand_off)
         self.cpu_path += float(res.planning_time)
         self.path_hist.append({k: np.asarray(v).tolist() for k, v in (res.history or {}).items()})
         return res
@@ -537,6 +550,7 @@ class _OfflineDriver:
         self._world_for(cmd.edge_id, cmd.start, cmd.goal)
         start = np.asarray(dec.path_start(cmd.start, self.vehicle.position, self.sc.arrival_radius))
         self._last_midleg, self._midleg_failures = -math.inf, 0      # a new active leg (as the node)
+        self._stand_off = cmd.stand_off                               # its mid-leg replans too
         try:
             res = self._plan(start, cmd.goal)
         except ValueError as exc:
@@ -545,21 +559,39 @@ class _OfflineDriver:
         return self.sm.handle(PathAnswer(self.t, cmd.request_id, code, res.reason,
                                          path=path_info_from_result(res)))
 
+    def _set_path(self, cmd: FlyPath) -> None:
+        """A new path for the active leg (a mid-leg replan, a recovery path, a retreat)."""
+        self.vehicle.set_path(cmd.path.points)
+        self._leg["plans"].append(np.asarray(cmd.path.points).tolist())
+
     def _fly(self, cmd: FlyPath) -> list:
         """Fly until the leg goal is reached (or the machine stops the flight)."""
-        self.vehicle.set_path(cmd.path.points)
         if cmd.midleg:
-            self._leg["plans"].append(np.asarray(cmd.path.points).tolist())
-            return []                      # the flight loop that got the replan keeps going
+            self._set_path(cmd)
+            if self._flying:
+                return []                  # the flight loop that got the replan keeps going
+            return self._follow(self._leg_goal)    # on again after a hold in front of the goal
+        self.vehicle.set_path(cmd.path.points)
+        self._leg_goal = np.asarray(cmd.goal, float)
         world = self.worlds[cmd.edge_id]
-        goal = np.asarray(cmd.goal, float)
-        t_dep = self.t
         self._leg = leg = {"edge_id": cmd.edge_id, "start": cmd.start_id, "end": cmd.end_id,
-                           "t_depart": t_dep, "plans": [np.asarray(cmd.path.points).tolist()],
+                           "t_depart": self.t, "plans": [np.asarray(cmd.path.points).tolist()],
                            "track": [self.vehicle.position.tolist()],
                            "obstacles": [s.to_dict() for s in world.specs], "min_clearance": math.inf,
                            "collision_steps": 0, "midleg_replans": 0}
         self.legs.append(leg)
+        return self._follow(self._leg_goal)
+
+    def _follow(self, goal: np.ndarray) -> list:
+        """The flight loop of the active leg (``self._leg``) to ``goal``."""
+        self._flying = True
+        try:
+            return self._follow_loop(goal)
+        finally:
+            self._flying = False
+
+    def _follow_loop(self, goal: np.ndarray) -> list:
+        leg, t_dep = self._leg, float(self._leg["t_depart"])
         dt = self.sc.dt
         speed = self.sc.speed
         next_check = self.t + self.sc.replan_check_interval
@@ -657,7 +689,7 @@ class _OfflineDriver:
         out = self.sm.handle(Evade(self.t, path=path, reason=why))
         for c in out:
             if isinstance(c, FlyPath):
-                self._fly(c)
+                self._set_path(c)
         return bool(out)
 
     def _task(self, cmd: PerformTask) -> list:
@@ -751,7 +783,7 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
         wall_time=time.perf_counter() - wall0,
         min_clearance=min([drv.min_clear] + [float(lg["min_clearance"]) for lg in drv.legs]),
         collision_steps=int(sum(int(lg["collision_steps"]) for lg in drv.legs)), visited_edges=list(sm.visited_edges),
-        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions)
+        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions, goal_skips=sm.goal_skips)
 
 
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],

@@ -130,6 +130,17 @@ class MissionConfig:
             flown carries its task. Either way the vehicle does the tasks the route does
             (``Route.tasks``), each only when it still fits on arrival. Measured offline on seeds
             1-40 as not better than the paper's model (README of the package), so off.
+        skip_blocked_goals: a leg goal (not the destination) that lies inside a predicted
+            keep-out at the arrival and is not predicted to clear within the path planner's
+            ``hold_short_wait``: the paths of the leg stand off short of it (``RequestPath.stand_off``),
+            and when the vehicle, stopped there, still finds it blocked, the leg ends where the
+            vehicle is with its task skipped (the edge counts as flown, its priority not collected;
+            the next leg starts from the vehicle). False: the least-violation path into the
+            keep-out is flown and the task done inside it, as before session 20.
+        blocked_goal_wait: before skipping a blocked goal's task, the vehicle holds at the stop
+            position for ``blocked_hold_time`` at a time and asks again, up to this much [s] per
+            leg and only while the fastest way home from the goal + the hold + ``divert_margin``
+            fits the remaining time; 0 = skip at once. >= 0.
     """
 
     speed: float = 3.0
@@ -151,6 +162,8 @@ class MissionConfig:
     blocked_hold_time: float = 60.0
     blocked_holds: int = 10
     optional_tasks: bool = False
+    skip_blocked_goals: bool = True
+    blocked_goal_wait: float = 300.0
 
     def __post_init__(self) -> None:
         for name in ("speed",):
@@ -159,7 +172,7 @@ class MissionConfig:
                 raise ValueError(f"MissionConfig.{name} must be finite and > 0, got {v}")
         for name in ("replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                      "leg_timeout_abs", "accept_violation", "escape_violation", "reserve_prior_time",
-                     "reclaim_slack", "fill_slack", "blocked_hold_time"):
+                     "reclaim_slack", "fill_slack", "blocked_hold_time", "blocked_goal_wait"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"MissionConfig.{name} must be finite and >= 0, got {v}")
@@ -219,6 +232,7 @@ class PathInfo:
     cpu_time: float = 0.0
     min_clearance: float = math.inf
     history: Any = None          # planner convergence history (offline plots), optional
+    goal_blocked: bool = False   # the goal lies inside a predicted keep-out that does not clear in time
 
 
 # ------------------------------------------------------------------------------------ events
@@ -341,6 +355,7 @@ class RequestPath(Command):
     departure_time: float
     expected_time: float
     attempt: int
+    stand_off: bool = False       # stop short of a goal that stays inside a keep-out (skip_blocked_goals)
 
 
 @dataclass(frozen=True, eq=False)
@@ -493,8 +508,11 @@ class MissionStateMachine:
         self._blocked_here: list[int] = []   # edges blocked at the current waypoint since arriving
         self._holds_here = 0             # blocked holds at the current waypoint
         self._holding = False            # the pending PerformTask is a blocked hold (no task)
+        self._goal_hold = False          # ... a hold in front of a blocked leg goal (then ask again)
+        self._goal_waited = 0.0          # time held in front of the active leg's blocked goal [s]
         self._hold_start = math.nan
         self.waypoint_holds = 0          # blocked holds in the mission
+        self.goal_skips = 0              # legs ended short of a blocked goal, task skipped
         self.reason = ""
         self.message = ""
         self.success = False
@@ -780,6 +798,7 @@ class MissionStateMachine:
         assert self.route is not None
         eid, a, b = self._leg_ids()
         self._attempt = 0
+        self._goal_waited = 0.0
         return self._request_path(eid, a, b)
 
     def _request_path(self, eid: int, a: int, b: int) -> list[Command]:
@@ -797,7 +816,7 @@ class MissionStateMachine:
         cmd = RequestPath(
             request_id=self._next_id(), route_no=self.route_no, call_no=self.path_call_no, edge_id=eid,
             start_id=a, end_id=b, start=start, goal=self._pos(b), departure_time=self.now,
-            expected_time=expected, attempt=self._attempt)
+            expected_time=expected, attempt=self._attempt, stand_off=self._stands_off(b))
         self._note(f"path call {self.route_no}.{self.path_call_no} edge {eid} ({a}-{b}) attempt {self._attempt}"
                    f"{' (recovery from the stop position)' if self._recovering else ''}")
         return [cmd]
@@ -883,13 +902,18 @@ class MissionStateMachine:
                    f"without a checked path; asking again ({self.path_outages} unanswered)")
         return cmds
 
+    def _stands_off(self, b: int) -> bool:
+        """Whether the paths to leg goal ``b`` stop short of it when it stays blocked."""
+        return self.config.skip_blocked_goals and b != self.target_id
+
     def _path_usable(self, ev: PathAnswer) -> bool:
         """A path answer can be flown: collision free, or on the last attempt for the leg a
-        violation within ``accept_violation``."""
+        violation within ``accept_violation``; not a stand-off short of a blocked goal (the goal
+        cannot be reached)."""
         p = ev.path
         last_try = self._attempt >= self.config.path_retries
         return bool(ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
-                    and math.isfinite(p.flight_time)
+                    and math.isfinite(p.flight_time) and not (p.goal_blocked and self._stands_off(self._leg_ids()[2]))
                     and (p.valid or (last_try and math.isfinite(p.violation)
                                      and p.violation <= self.config.accept_violation)))
 
@@ -901,6 +925,8 @@ class MissionStateMachine:
         if p is not None:
             self._log_path_row(eid, a, b, p, planned_flight_time=(self.now - self._departure) + float(p.flight_time),
                                midleg=True)
+        if p is not None and p.goal_blocked and self._stands_off(b):
+            return self._hold_for_goal(ev.message) or self._skip_blocked_goal(ev.message)
         if not usable and self._attempt < self.config.path_retries:
             self._attempt += 1
             self._note(f"recovery path for edge {eid} unusable; retry")
@@ -913,6 +939,45 @@ class MissionStateMachine:
             return []
         self._note(f"recovery path for edge {eid}: {p.flight_time:.1f} s to {b}")
         return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+
+    def _hold_for_goal(self, why: str) -> list[Command] | None:
+        """The leg goal is blocked where the vehicle stopped short of it: hold there for
+        ``blocked_hold_time`` and ask again (``blocked_goal_wait``), while the hold, the straight
+        way on to the goal, its task and the fastest way home from there (as the on-time checks
+        count it) + ``divert_margin`` fit the remaining time. None: no hold."""
+        eid, a, b = self._leg_ids()
+        hold = self.config.blocked_hold_time
+        fastest = self._fastest(b)[0]
+        at = self._stop_pos if self._stop_pos is not None else self._pos(a)
+        after = (math.dist(at, self._pos(b)) / self.config.speed + self._planned_task(eid)
+                 + self._home_estimate(fastest) + self.config.divert_margin)
+        if hold <= 0 or self._goal_waited + hold > self.config.blocked_goal_wait + 1e-9 \
+                or not math.isfinite(fastest) or hold + after > self.remaining:
+            return None
+        self._goal_waited += hold
+        self._recovering = False
+        self.state = State.FOLLOWING
+        self._holding = self._goal_hold = True
+        self._in_task = True
+        self._hold_start = self.now
+        self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): holding "
+                   f"{hold:.1f} s at the stop position ({self._goal_waited:.0f} of {self.config.blocked_goal_wait:.0f} s)")
+        return [PerformTask(eid, hold, self.now + hold)]
+
+    def _skip_blocked_goal(self, why: str) -> list[Command]:
+        """The vehicle stopped short of the leg goal, and the goal is still inside a predicted
+        keep-out that does not clear in time: end the leg where the vehicle is, its task skipped
+        (``skip_blocked_goals``)."""
+        eid, a, b = self._leg_ids()
+        self._recovering = False
+        self.state = State.FOLLOWING
+        self._flight = self.now - self._departure
+        self._arrival = self.now
+        self._task_performed = False
+        self.goal_skips += 1
+        self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): "
+                   f"leg ended at the stop position, task skipped")
+        return self._leg_done(0.0)
 
     def _on_route(self, ev: RouteAnswer) -> list[Command]:
         if self.state not in (State.PLANNING_ROUTE, State.REPLANNING) or ev.request_id != self._pending_id:
@@ -1141,6 +1206,13 @@ class MissionStateMachine:
             self.dropped += 1
             return []
         self._in_task = False
+        if self._goal_hold:
+            # held in front of a blocked goal: ask for a path from where the vehicle is again
+            self._holding = self._goal_hold = False
+            eid, a, b = self._leg_ids()
+            self._recovering = True
+            self._attempt = 0
+            return self._request_path(eid, a, b)
         if self._holding:
             return self._hold_done()
         return self._leg_done(max(self.now - self._arrival, 0.0))

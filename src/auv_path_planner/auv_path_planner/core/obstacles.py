@@ -466,3 +466,11 @@ class ObstacleField:
         c, ko = self.predict(times)
         d = np.linalg.norm(np.asarray(points, dtype=float)[..., None, :] - c, axis=-1)
         return d - ko
+
+    def body_clearance(self, points: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """Like :meth:`clearance`, to the obstacles' estimated bodies (radius + k_r radius_sigma
+        around the predicted centre) without the position uncertainty: negative where the best
+        estimate of an obstacle covers the point."""
+        c, _ = self.predict(times)
+        d = np.linalg.norm(np.asarray(points, dtype=float)[..., None, :] - c, axis=-1)
+        return d - self.base_radius

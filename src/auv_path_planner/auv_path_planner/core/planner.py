@@ -27,7 +27,7 @@ from .cost import CostModel
 from .obstacles import ObstacleField
 
 __all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "nearest_on_polyline", "rest_of_path", "validate_request",
-           "exit_field", "replan_interval", "hold_short"]
+           "exit_field", "replan_interval", "hold_short", "cut_before_goal_obstacle"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +109,11 @@ class PathResult:
     predicted keep-out contained the start at departure (exit mode, see ``exit_field``);
     start_clearance [m]: the start's clearance to the predicted keep-outs at departure (< 0 in
     exit mode; inf without obstacles). ``min_clearance`` is always against the full keep-outs.
+    short_of_goal [m]: how far short of the goal the path stops (a hold short or a stand-off; 0:
+    it reaches the goal). goal_blocked: an obstacle's estimated body covers the goal at the
+    arrival and its keep-out is not predicted to clear within ``hold_short_wait`` (the path then
+    stands off when asked to, else it is the least-violation path into the keep-out; a goal only
+    inside the uncertainty margin of a keep-out is not blocked).
     """
 
     points: np.ndarray
@@ -128,6 +133,7 @@ class PathResult:
     exit_obstacles: tuple = ()
     start_clearance: float = math.inf
     short_of_goal: float = 0.0
+    goal_blocked: bool = False
 
     def to_dict(self, with_history: bool = True) -> dict:
         """JSON-ready dict."""
@@ -141,7 +147,7 @@ class PathResult:
             "method": self.method, "evaluations": self.evaluations,
             "exit_obstacles": list(self.exit_obstacles),
             "start_clearance": self.start_clearance if math.isfinite(self.start_clearance) else None,
-            "short_of_goal": self.short_of_goal,
+            "short_of_goal": self.short_of_goal, "goal_blocked": self.goal_blocked,
             "control_points": None if self.control_points is None else self.control_points.tolist(),
         }
         if with_history:
@@ -341,10 +347,16 @@ def rest_of_path(points: np.ndarray, position: Sequence[float], spacing: float
 
 def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: float,
               field: ObstacleField, config: PathPlannerConfig | None = None,
-              rng: np.random.Generator | None = None) -> PathResult:
+              rng: np.random.Generator | None = None, stand_off: bool = False) -> PathResult:
     """Plan a B-spline path start -> goal departing at ``departure_time`` (absolute s).
 
-    Raises ValueError (naming the field) for an invalid request; see ``validate_request``.
+    A goal covered by an obstacle's estimated body (its predicted centre and radius, the position
+    uncertainty left out) at the arrival, whose keep-out does not clear within ``hold_short_wait``
+    (no hold short, see :func:`hold_short`), sets ``goal_blocked``; with
+    ``stand_off`` the path then stops short of it (:func:`cut_before_goal_obstacle`: valid,
+    collision free, the goal not reached) instead of entering the keep-out, when the first
+    obstacle the path meets is the one over the goal. Raises ValueError (naming the field) for an
+    invalid request; see ``validate_request``.
     """
     t_start = time.perf_counter()
     cfg = config or PathPlannerConfig()
@@ -444,11 +456,19 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
                                        float(ex.violation[k]), float(ex.cost[k]))
     short_by = 0.0
     hold = hold_short(p, times, field, cfg) if not valid and cfg.hold_short_wait > 0 else None
-    if hold is not None:
-        i, wait, oid = hold
+    blocked = hold is None and not valid and bool(np.any(field.body_clearance(p[-1], times[-1]) < 0.0)) \
+        if len(field) else False
+    cut = cut_before_goal_obstacle(p, times, field, cfg.hold_short_margin) if blocked and stand_off else None
+    if hold is not None or cut is not None:
+        if hold is not None:
+            i, wait, oid = hold
+        else:
+            i, oid = cut
         short_by = float(np.linalg.norm(b - p[i]))
         reason = (f"goal inside the keep-out of obstacle id {oid} at the arrival, predicted clear in "
-                  f"{wait:.0f} s: holding {short_by:.0f} m short of it")
+                  f"{wait:.0f} s: holding {short_by:.0f} m short of it" if hold is not None else
+                  f"goal covered by obstacle id {oid} at the arrival, not predicted clear "
+                  f"within {cfg.hold_short_wait:.0f} s: standing off {short_by:.0f} m short of it")
         p, times = p[:i + 1], times[:i + 1]
         length = float(cum[0, i])
         flight = cost = length / cfg.speed
@@ -467,7 +487,7 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
                       planning_time=planning_time, history=history, reason=reason,
                       control_points=ctrl[k].copy(), method=cfg.method,
                       evaluations=evaluations, exit_obstacles=exit_ids, start_clearance=start_clear,
-                      short_of_goal=short_by)
+                      short_of_goal=short_by, goal_blocked=blocked)
 
 
 def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: PathPlannerConfig,
@@ -476,26 +496,20 @@ def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: Pa
 
     ``pts`` (S, 3) is the best path found, flown at ``times`` (S,). A vehicle flying it would
     enter the keep-out of an obstacle over the goal (every path to the goal does). Holding short
-    instead: the path is cut at its last point before its clearance first falls below
-    ``hold_short_margin``, when (a) the obstacle it then meets is one over the goal, (b) the goal,
+    instead: the path is cut at its last point before it first comes within ``hold_short_margin``
+    of a keep-out over the goal (:func:`cut_before_goal_obstacle`), when (a) no other keep-out is
+    cut before, (b) the goal,
     flown to from the cut after a wait (the rest of this path's flight time), is clear by the
     margin after at most ``hold_short_wait`` s (5 s steps), and (c) holding at the cut keeps clear
     of every predicted keep-out until then. Returns (index of the cut, predicted wait [s], id of
     the obstacle over the goal) or None (fly the path as it is). The vehicle stops at the cut;
     its stop recovery then asks for a path again.
     """
-    if not len(field) or len(pts) < 2:
-        return None
     m = float(cfg.hold_short_margin)
-    cl = field.clearance(pts, times)                              # (S, N)
-    over_goal = cl[-1] < 0.0
-    if not over_goal.any():
+    found = cut_before_goal_obstacle(pts, times, field, m)
+    if found is None:
         return None
-    low = np.nonzero(np.min(cl, axis=1) < m)[0]
-    first = int(low[0])
-    if not over_goal[int(np.argmin(cl[first]))]:
-        return None                                               # cut first by another obstacle
-    i = max(first - 1, 0)
+    i, oid = found
     rest = times[-1] - times[i]                                   # flight from the cut to the goal
     waits = np.arange(0.0, float(cfg.hold_short_wait) + step, step)
     t_go = times[i] + waits
@@ -505,7 +519,29 @@ def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: Pa
     j = int(np.argmax(goal_ok))
     if np.min(field.clearance(np.broadcast_to(pts[i], (j + 1, 3)), t_go[:j + 1])) < 0.0:
         return None                                               # the hold itself gets run over
-    return i, float(waits[j]), int(field.ids[int(np.argmin(cl[-1]))])
+    return i, float(waits[j]), oid
+
+
+def cut_before_goal_obstacle(pts: np.ndarray, times: np.ndarray, field: ObstacleField,
+                             margin: float) -> tuple[int, int] | None:
+    """Where a path into a keep-out over its goal stops short of it.
+
+    ``pts`` (S, 3) flown at ``times`` (S,) ends inside a predicted keep-out. Returns (index of the
+    last point before the path first comes within ``margin`` [m] of a keep-out over the goal, id
+    of the obstacle over the goal) when the path up to there is clear of every keep-out; None
+    when the goal is clear or another obstacle's keep-out is cut first. (A path hugging another
+    keep-out on the way is cut at the goal's obstacle, not at the hug.)"""
+    if not len(field) or len(pts) < 2:
+        return None
+    cl = field.clearance(pts, times)                              # (S, N)
+    over_goal = cl[-1] < 0.0
+    if not over_goal.any():
+        return None
+    first = int(np.nonzero(np.min(cl[:, over_goal], axis=1) < float(margin))[0][0])
+    i = max(first - 1, 0)
+    if np.min(cl[:i + 1]) < 0.0:
+        return None                                               # cut first by another obstacle
+    return i, int(field.ids[int(np.argmin(cl[-1]))])
 
 
 def _goal_blocked(pts: np.ndarray, t_dep: float, field: ObstacleField, speed: float) -> bool:
