@@ -86,7 +86,7 @@ _PARAMS = [
     ("blocked_hold_time", 60.0, _FLOAT, "duration of each such hold [s] (mission time)", (0.0, 100000.0)),
     ("fill_slack", 0.0, _FLOAT, "ask plan_route again at a waypoint when the route leaves this much of the remaining time unused; the answer is used only if it collects more priority, 0 = never [s]", (0.0, 1e5)),
     ("optional_tasks", False, _BOOL, "ask plan_route for routes that may fly an edge without doing its task (PlanRoute.optional_tasks) [-]", None),
-    ("skip_blocked_goals", True, _BOOL, "a leg goal (not the destination) inside a predicted keep-out that does not clear within the path planner's hold_short_wait: stand off short of it (PlanPath.stand_off) and, still blocked there, end the leg with its task skipped; false = fly into the keep-out and do the task [-]", None),
+    ("skip_blocked_goals", True, _BOOL, "a leg goal (not the destination) covered by an obstacle that does not clear within the path planner's hold_short_wait (PlanPath.goal_blocked): stand off short of it (PlanPath.stand_off) and, still blocked there, end the leg with its task skipped; false = fly into the keep-out and do the task [-]", None),
     ("blocked_goal_wait", 300.0, _FLOAT, "before skipping a blocked goal's task, hold blocked_hold_time at a time in front of it and ask again, up to this much per leg, 0 = skip at once [s]", (0.0, 100000.0)),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),

@@ -130,17 +130,20 @@ class MissionConfig:
             flown carries its task. Either way the vehicle does the tasks the route does
             (``Route.tasks``), each only when it still fits on arrival. Measured offline on seeds
             1-40 as not better than the paper's model (README of the package), so off.
-        skip_blocked_goals: a leg goal (not the destination) that lies inside a predicted
-            keep-out at the arrival and is not predicted to clear within the path planner's
-            ``hold_short_wait``: the paths of the leg stand off short of it (``RequestPath.stand_off``),
-            and when the vehicle, stopped there, still finds it blocked, the leg ends where the
-            vehicle is with its task skipped (the edge counts as flown, its priority not collected;
-            the next leg starts from the vehicle). False: the least-violation path into the
-            keep-out is flown and the task done inside it, as before session 20.
+        skip_blocked_goals: a leg goal (not the destination) that an obstacle's estimated body
+            covers at the arrival, its keep-out not predicted to clear within the path planner's
+            ``hold_short_wait`` (``PathInfo.goal_blocked``): the paths of the leg stand off short
+            of it (``RequestPath.stand_off``); a first plan that does is unusable (the edge is
+            blocked); when the vehicle, stopped at the stand-off, still finds it blocked, it waits
+            (``blocked_goal_wait``) and else the leg ends where the vehicle is with its task
+            skipped (the edge counts as flown, its priority not collected; the next leg starts
+            from the vehicle). False: the least-violation path into the keep-out is flown and the
+            task done inside it, as before session 20.
         blocked_goal_wait: before skipping a blocked goal's task, the vehicle holds at the stop
             position for ``blocked_hold_time`` at a time and asks again, up to this much [s] per
-            leg and only while the fastest way home from the goal + the hold + ``divert_margin``
-            fits the remaining time; 0 = skip at once. >= 0.
+            leg and only while the hold, the straight way on to the goal, its task and the
+            fastest way home from there + ``divert_margin`` fit the remaining time; 0 = skip at
+            once. >= 0.
     """
 
     speed: float = 3.0
@@ -232,7 +235,7 @@ class PathInfo:
     cpu_time: float = 0.0
     min_clearance: float = math.inf
     history: Any = None          # planner convergence history (offline plots), optional
-    goal_blocked: bool = False   # the goal lies inside a predicted keep-out that does not clear in time
+    goal_blocked: bool = False   # an obstacle covers the goal at the arrival and does not clear in time
 
 
 # ------------------------------------------------------------------------------------ events
@@ -508,7 +511,7 @@ class MissionStateMachine:
         self._blocked_here: list[int] = []   # edges blocked at the current waypoint since arriving
         self._holds_here = 0             # blocked holds at the current waypoint
         self._holding = False            # the pending PerformTask is a blocked hold (no task)
-        self._goal_hold = False          # ... a hold in front of a blocked leg goal (then ask again)
+        self._goal_hold = False          # the pending PerformTask is a hold in front of a blocked leg goal
         self._goal_waited = 0.0          # time held in front of the active leg's blocked goal [s]
         self._hold_start = math.nan
         self.waypoint_holds = 0          # blocked holds in the mission
@@ -957,7 +960,7 @@ class MissionStateMachine:
         self._goal_waited += hold
         self._recovering = False
         self.state = State.FOLLOWING
-        self._holding = self._goal_hold = True
+        self._goal_hold = True
         self._in_task = True
         self._hold_start = self.now
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): holding "
@@ -965,9 +968,8 @@ class MissionStateMachine:
         return [PerformTask(eid, hold, self.now + hold)]
 
     def _skip_blocked_goal(self, why: str) -> list[Command]:
-        """The vehicle stopped short of the leg goal, and the goal is still inside a predicted
-        keep-out that does not clear in time: end the leg where the vehicle is, its task skipped
-        (``skip_blocked_goals``)."""
+        """The vehicle stopped short of the leg goal, and the goal is still covered and does not
+        clear in time: end the leg where the vehicle is, its task skipped (``skip_blocked_goals``)."""
         eid, a, b = self._leg_ids()
         self._recovering = False
         self.state = State.FOLLOWING
@@ -1208,7 +1210,7 @@ class MissionStateMachine:
         self._in_task = False
         if self._goal_hold:
             # held in front of a blocked goal: ask for a path from where the vehicle is again
-            self._holding = self._goal_hold = False
+            self._goal_hold = False
             eid, a, b = self._leg_ids()
             self._recovering = True
             self._attempt = 0

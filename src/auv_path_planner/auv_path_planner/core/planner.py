@@ -354,8 +354,8 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     uncertainty left out) at the arrival, whose keep-out does not clear within ``hold_short_wait``
     (no hold short, see :func:`hold_short`), sets ``goal_blocked``; with
     ``stand_off`` the path then stops short of it (:func:`cut_before_goal_obstacle`: valid,
-    collision free, the goal not reached) instead of entering the keep-out, when the first
-    obstacle the path meets is the one over the goal. Raises ValueError (naming the field) for an
+    collision free, the goal not reached) instead of entering the keep-out, when it cuts no
+    other keep-out before. Raises ValueError (naming the field) for an
     invalid request; see ``validate_request``.
     """
     t_start = time.perf_counter()
