@@ -131,8 +131,8 @@ class MissionConfig:
             (``Route.tasks``), each only when it still fits on arrival. Measured offline on seeds
             1-40 as not better than the paper's model (README of the package), so off.
         skip_blocked_goals: a leg goal (not the destination) that an obstacle's estimated body
-            covers at the arrival, its keep-out not predicted to clear within the path planner's
-            ``hold_short_wait`` (``PathInfo.goal_blocked``): the paths of the leg stand off short
+            covers at the arrival, with no hold short of it (the path planner's ``hold_short_wait``;
+            ``PathInfo.goal_blocked``): the paths of the leg stand off short
             of it (``RequestPath.stand_off``); a first plan that does is unusable (the edge is
             blocked); when the vehicle, stopped at the stand-off, still finds it blocked, it waits
             (``blocked_goal_wait``) and else the leg ends where the vehicle is with its task
@@ -235,7 +235,7 @@ class PathInfo:
     cpu_time: float = 0.0
     min_clearance: float = math.inf
     history: Any = None          # planner convergence history (offline plots), optional
-    goal_blocked: bool = False   # an obstacle covers the goal at the arrival and does not clear in time
+    goal_blocked: bool = False   # an obstacle covers the goal at the arrival, no hold short of it
 
 
 # ------------------------------------------------------------------------------------ events
@@ -962,7 +962,6 @@ class MissionStateMachine:
         self.state = State.FOLLOWING
         self._goal_hold = True
         self._in_task = True
-        self._hold_start = self.now
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): holding "
                    f"{hold:.1f} s at the stop position ({self._goal_waited:.0f} of {self.config.blocked_goal_wait:.0f} s)")
         return [PerformTask(eid, hold, self.now + hold)]

@@ -111,7 +111,7 @@ class PathResult:
     exit mode; inf without obstacles). ``min_clearance`` is always against the full keep-outs.
     short_of_goal [m]: how far short of the goal the path stops (a hold short or a stand-off; 0:
     it reaches the goal). goal_blocked: an obstacle's estimated body covers the goal at the
-    arrival and its keep-out is not predicted to clear within ``hold_short_wait`` (the path then
+    arrival and no hold short applies (the path then
     stands off when asked to, else it is the least-violation path into the keep-out; a goal only
     inside the uncertainty margin of a keep-out is not blocked).
     """
@@ -351,8 +351,9 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     """Plan a B-spline path start -> goal departing at ``departure_time`` (absolute s).
 
     A goal covered by an obstacle's estimated body (its predicted centre and radius, the position
-    uncertainty left out) at the arrival, whose keep-out does not clear within ``hold_short_wait``
-    (no hold short, see :func:`hold_short`), sets ``goal_blocked``; with
+    uncertainty left out) at the arrival with no hold short (:func:`hold_short`: the keep-out
+    does not clear within ``hold_short_wait``, or the hold point would be run over, or another
+    keep-out is cut first) sets ``goal_blocked``; with
     ``stand_off`` the path then stops short of it (:func:`cut_before_goal_obstacle`: valid,
     collision free, the goal not reached) instead of entering the keep-out, when it cuts no
     other keep-out before. Raises ValueError (naming the field) for an
@@ -467,8 +468,9 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
         short_by = float(np.linalg.norm(b - p[i]))
         reason = (f"goal inside the keep-out of obstacle id {oid} at the arrival, predicted clear in "
                   f"{wait:.0f} s: holding {short_by:.0f} m short of it" if hold is not None else
-                  f"goal covered by obstacle id {oid} at the arrival, not predicted clear "
-                  f"within {cfg.hold_short_wait:.0f} s: standing off {short_by:.0f} m short of it")
+                  f"goal covered by obstacle id {oid} at the arrival, no hold short of it (not clear "
+                  f"within {cfg.hold_short_wait:.0f} s, or the hold point run over): standing off "
+                  f"{short_by:.0f} m short of it")
         p, times = p[:i + 1], times[:i + 1]
         length = float(cum[0, i])
         flight = cost = length / cfg.speed
