@@ -42,6 +42,29 @@ def test_mission_goal_refuses_bad_arguments_before_ros():
     assert res.returncode == 2 and "--start must be a waypoint id" in res.stderr
 
 
+def test_progress_lines_are_throttled_and_none_while_idle(capsys, monkeypatch):
+    """``progress_printer`` (mission_goal's and the main job's feedback callback): a line at most
+    every period of wall time, none for IDLE feedback (no goal yet), none with period 0."""
+    from types import SimpleNamespace
+
+    from auv_mission_manager import mission_goal
+    clock = [100.0]
+    monkeypatch.setattr(mission_goal.time, "monotonic", lambda: clock[0])
+
+    def fb(state):
+        return SimpleNamespace(feedback=SimpleNamespace(status=MissionStatus(state_name=state, current_node_id=1,
+                                                                             next_node_id=2, remaining_time=50.0)))
+    cb = mission_goal.progress_printer(2.0, 90.0)
+    for t, state in ((100.0, "IDLE"), (100.5, "FOLLOWING"), (101.0, "FOLLOWING"), (102.6, "REPLANNING")):
+        clock[0] = t
+        cb(fb(state))
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and "FOLLOWING" in lines[0] and "[  10.5 s]" in lines[0] and "REPLANNING" in lines[1]
+    silent = mission_goal.progress_printer(0.0, 90.0)
+    silent(fb("FOLLOWING"))
+    assert capsys.readouterr().out == ""
+
+
 def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_cancels_on_ctrl_c(probe, ros_domain, log_dir):
     sc = DEFAULT_SCENARIO
     gfile = default_graph_file()

@@ -28,6 +28,19 @@ def format_progress(st, wall: float) -> str:
             f"{st.route_calls}  path calls {st.path_calls}  replans {st.replans}  tasks {st.tasks_done}")
 
 
+def progress_printer(period: float, wall0: float):
+    """An ``execute_mission`` feedback callback printing :func:`format_progress` at most every
+    ``period`` wall seconds (0: never), not while the manager is IDLE (no goal yet)."""
+    last = [-1e9]
+
+    def on_feedback(fb) -> None:
+        st, now = fb.feedback.status, time.monotonic()
+        if period > 0 and now - last[0] >= period and st.state_name != "IDLE":
+            last[0] = now
+            print(format_progress(st, now - wall0), flush=True)
+    return on_feedback
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="mission_goal", description=__doc__.split("\n\n")[0])
     ap.add_argument("--start", type=int, required=True, help="start waypoint id")
@@ -70,16 +83,8 @@ def main(argv=None) -> int:
             print(f"mission_goal: no execute_mission action server within {a.server_timeout:.0f} s "
                   "(is mission_manager running on this ROS_DOMAIN_ID?)", file=sys.stderr)
             return EXIT_REFUSED
-        last = [-1e9]
-
-        def on_feedback(fb) -> None:
-            now = time.monotonic()
-            if a.progress > 0 and now - last[0] >= a.progress and fb.feedback.status.state_name != "IDLE":
-                last[0] = now
-                print(format_progress(fb.feedback.status, now - wall0), flush=True)
-
         goal = ExecuteMission.Goal(start_id=a.start, target_id=a.target, budget=a.budget)
-        send = client.send_goal_async(goal, feedback_callback=on_feedback)
+        send = client.send_goal_async(goal, feedback_callback=progress_printer(a.progress, wall0))
         rclpy.spin_until_future_complete(node, send, timeout_sec=a.server_timeout)
         if not send.done():
             print("mission_goal: the goal was not answered", file=sys.stderr)

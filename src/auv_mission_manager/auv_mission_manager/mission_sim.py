@@ -24,7 +24,7 @@ from pathlib import Path
 from .core.log import MissionLog
 from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
 from . import report
-from .mission_goal import format_progress
+from .mission_goal import progress_printer
 
 
 def default_graph_file() -> str:
@@ -373,16 +373,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             if not client.wait_for_server(timeout_sec=20.0):
                 raise RuntimeError("execute_mission action server not available")
             wait_manager_sees(node, 20.0, b.check_alive)
-            last = {"t": 0.0}
-
-            def on_fb(fb):
-                st = fb.feedback.status
-                now = time.monotonic()
-                if not quiet and now - last["t"] > 2.0 and st.state_name != "IDLE":    # IDLE: no goal yet
-                    last["t"] = now
-                    print(format_progress(st, now - wall0), flush=True)
             goal = ExecuteMission.Goal(start_id=sc.start_id, target_id=sc.target_id, budget=float(sc.budget))
-            send = client.send_goal_async(goal, feedback_callback=on_fb)
+            send = client.send_goal_async(goal, feedback_callback=progress_printer(0.0 if quiet else 2.0, wall0))
             deadline = time.monotonic() + 60.0 + 3.0 * sc.budget / time_scale
             while not send.done():
                 rclpy.spin_once(node, timeout_sec=0.1)
