@@ -251,8 +251,8 @@ class MissionScenario:
         """{name: value} of the :data:`MISSION_PARAMETERS` fields (the main job passes them to
         the ``mission_manager`` node, which has parameters of the same names, so the node
         graph and the offline mode run the state machine with one configuration)."""
-        kinds = {"blocked_holds": int, "optional_tasks": bool, "skip_blocked_goals": bool}
-        return {n: kinds.get(n, float)(getattr(self, n)) for n in MISSION_PARAMETERS}
+        kinds = {f.name: type(f.default) for f in fields(MissionConfig)}
+        return {n: kinds[n](getattr(self, n)) for n in MISSION_PARAMETERS}
 
     def to_dict(self) -> dict:
         d = asdict(self)

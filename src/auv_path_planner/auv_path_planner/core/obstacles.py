@@ -463,14 +463,17 @@ class ObstacleField:
 
         Returns (..., N); negative inside a keep-out.
         """
-        c, ko = self.predict(times)
-        d = np.linalg.norm(np.asarray(points, dtype=float)[..., None, :] - c, axis=-1)
+        d, ko = self._centre_distances(points, times)
         return d - ko
 
     def body_clearance(self, points: np.ndarray, times: np.ndarray) -> np.ndarray:
         """Like :meth:`clearance`, to the obstacles' estimated bodies (radius + k_r radius_sigma
         around the predicted centre) without the position uncertainty: negative where the best
         estimate of an obstacle covers the point."""
-        c, _ = self.predict(times)
-        d = np.linalg.norm(np.asarray(points, dtype=float)[..., None, :] - c, axis=-1)
-        return d - self.base_radius
+        return self._centre_distances(points, times)[0] - self.base_radius
+
+    def _centre_distances(self, points: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(distance [m] from ``points`` (...,3) to each predicted centre at ``times``, the
+        keep-out radii), both (..., N)."""
+        c, ko = self.predict(times)
+        return np.linalg.norm(np.asarray(points, dtype=float)[..., None, :] - c, axis=-1), ko
