@@ -88,6 +88,9 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     if summary.get("goal_skips"):
         print(f"  blocked goals    : {summary['goal_skips']} task(s) skipped, the leg goal covered by an obstacle "
               f"(skip_blocked_goals)")
+    if summary.get("midleg_diverts"):
+        print(f"  mid-leg diverts  : {summary['midleg_diverts']} leg(s) ended on the way to go directly home "
+              f"(midleg_divert)")
     print(f"  planning time    : route {summary['cpu_route']:.2f} s, path {summary['cpu_path']:.2f} s "
           f"(as the planners report it); wall {summary['wall_time']:.1f} s")
     if summary.get("wall_planning") is not None:     # ROS mode: vehicle_sim's clock at 1x
@@ -412,6 +415,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "remaining_time": float(r.remaining_time), "route_calls": int(r.route_calls),
         "path_calls": int(r.path_calls), "replans": int(r.replans),
         "goal_skips": int(log.meta.get("goal_skips", 0)),
+        "midleg_diverts": int(log.meta.get("midleg_diverts", 0)),
         "cpu_route": float(sum(x.cpu_time for x in log.routes)),
         "cpu_path": float(sum(x.cpu_time for x in log.paths)), "wall_time": wall,
         "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",

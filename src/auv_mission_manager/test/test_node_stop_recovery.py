@@ -4,7 +4,9 @@ The fake vehicle holds at the start with zero speed for a while after each new l
 vehicle waits while the manager plans), then moves to the middle of the leg and stops there.
 The manager must not count the initial hold as "stopped", must never publish a path that the
 path planner did not plan (no unchecked straight line), and must ask plan_path from the stop
-position to the leg goal; the vehicle then flies that planned path to the goal.
+position to the leg goal; the vehicle then flies that planned path to the goal. In the "detour"
+mode the route is 1-2-5 and the path from the stop to WP 2 is a long detour that leaves no time
+to get home through WP 2: the manager must stop the vehicle and go directly home from the stop.
 """
 import os
 import sys
@@ -32,17 +34,26 @@ HOLD = 1.0          # [s] zero-speed hold after a new leg path, longer than stop
 STOP_TIME = 0.3     # [s] the node's stop detection time
 
 
-def graph():
+DETOUR = 100.0      # [s] flight of the recovery path to WP 2 in the "detour" mode
+
+
+def graph(detour: bool = False):
+    if detour:
+        pos = {1: (0, 0, 10), 2: (300, 0, 10), 5: (300, 300, 10)}
+        return WaypointGraph.build([1, 2, 5], [pos[1], pos[2], pos[5]], [12, 25, 15], [1, 2, 1], [2, 5, 5],
+                                   [0.0] * 3, [0.0] * 3, [False] * 3)
     pos = {1: (0, 0, 10), 5: (300, 0, 10)}
     return WaypointGraph.build([1, 5], [pos[1], pos[5]], [15], [1], [5], [0.0], [0.0], [False])
 
 
 @pytest.fixture
 def ros(tmp_path, request):
-    hold_first = bool(getattr(request, "param", False))   # answer the first recovery with a hold
+    mode = getattr(request, "param", "plain")
+    hold_first = mode == "hold_first"       # answer the first recovery with a hold
+    detour = mode == "detour"
     os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
     rclpy.init(domain_id=DOMAIN)
-    g = graph()
+    g = graph(detour)
     gfile = tmp_path / "g.geojson"
     write_geojson(g, gfile)
     from auv_mission_manager.mission_manager_node import MissionManagerNode
@@ -59,9 +70,11 @@ def ros(tmp_path, request):
 
     def plan_route(req, resp):
         r = resp.route
-        r.node_ids, r.edge_ids = [int(req.start_id), 5], [15]
-        r.leg_times = [300.0 / SPEED]
-        r.route_time, r.available_time, r.valid = 300.0 / SPEED, req.available_time, True
+        if detour:
+            r.node_ids, r.edge_ids, r.leg_times = [1, 2, 5], [12, 25], [300.0 / SPEED] * 2
+        else:
+            r.node_ids, r.edge_ids, r.leg_times = [int(req.start_id), 5], [15], [300.0 / SPEED]
+        r.route_time, r.available_time, r.valid = float(sum(r.leg_times)), req.available_time, True
         resp.planning_time = 0.001
         return resp
 
@@ -75,10 +88,11 @@ def ros(tmp_path, request):
         if hold_first and first_recovery:
             b = a + np.array([3.0, 0.0, 0.0])   # held short of the goal (path planner hold_short_wait)
         L = float(np.linalg.norm(b - a))
+        ft = DETOUR if detour and first_recovery and np.allclose(b, [300, 0, 10]) else L / SPEED
         from auv_mission_manager.conversions import path_msg
         from auv_mission_manager.core.state_machine import PathInfo
-        resp.path = path_msg(PathInfo(np.stack([a, b]), np.array([0.0, L / SPEED]), L / SPEED, L), 0.0)
-        resp.valid, resp.flight_time, resp.length = True, L / SPEED, L
+        resp.path = path_msg(PathInfo(np.stack([a, b]), np.array([0.0, ft]), ft, L), 0.0)
+        resp.valid, resp.flight_time, resp.length = True, ft, L
         return resp
 
     def on_path(msg):
@@ -129,10 +143,10 @@ def _recoveries(rec) -> list:
     return [r for r in rec["path_reqs"] if not np.allclose(r[0], [0, 0, 10])]
 
 
-def _fly_mission(ros, timeout: float):
+def _fly_mission(ros, timeout: float, budget: float = 1000.0):
     """Send the mission 1 -> 5 and return its result, asserting it succeeded."""
     assert ros["client"].wait_for_server(timeout_sec=10.0)
-    gh = wait(ros["client"].send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1000.0)), 10.0)
+    gh = wait(ros["client"].send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=budget)), 10.0)
     assert gh.accepted
     res = wait(gh.get_result_async(), timeout).result
     assert res.success, res.reason
@@ -159,7 +173,7 @@ def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(
     assert list(res.final_route) == [1, 5]
 
 
-@pytest.mark.parametrize("ros", [True], indirect=True)
+@pytest.mark.parametrize("ros", ["hold_first"], indirect=True)
 def test_a_path_that_holds_where_the_vehicle_is_is_asked_again(ros):
     """The first recovery answer holds the vehicle 3 m on (the goal is inside a keep-out that is
     passing); the vehicle is there by the next odometry, never seen moving. The manager still asks
@@ -171,3 +185,23 @@ def test_a_path_that_holds_where_the_vehicle_is_is_asked_again(ros):
     assert len(recov) == 2
     assert np.allclose(recov[0][0], [150, 0, 10]) and np.allclose(recov[1][0], [153, 0, 10])
     assert ros["mm"].stop_recoveries == 2
+
+
+@pytest.mark.parametrize("ros", ["detour"], indirect=True)
+def test_a_recovery_detour_that_leaves_no_time_home_through_its_goal_goes_directly_home(ros):
+    """``midleg_divert`` through the node: the vehicle stops at (150, 0) on leg 1-2 about 1.5 s
+    into a 30 s mission; the path from there to WP 2 takes 100 s, which with the way on from WP 2
+    no longer fits. The manager holds the vehicle where it is, asks plan_path from there straight
+    to the destination (not through WP 2), and the mission ends at WP 5 within the budget."""
+    res = _fly_mission(ros, 30.0, budget=30.0)
+    with ros["lock"]:
+        reqs = list(ros["rec"]["path_reqs"])
+        flown = list(ros["rec"]["local_paths"])
+    recov = _recoveries({"path_reqs": reqs})
+    assert len(recov) == 2
+    assert np.allclose(recov[0][0], [150, 0, 10]) and np.allclose(recov[0][1], [300, 0, 10])
+    assert np.allclose(recov[1][0], [150, 0, 10]) and np.allclose(recov[1][1], [300, 300, 10])
+    assert ros["mm"].sm.midleg_diverts == 1 and ros["mm"].sm.visited_edges == [12, 25]
+    # after the hold where the vehicle stopped (a one-pose path), the only path flown goes to WP 5
+    assert len(flown) == 2 and np.allclose(flown[-1], [150, 0, 10])
+    assert list(res.final_route) == [1, 2, 5] and res.remaining_time > 0

@@ -761,3 +761,56 @@ def test_the_only_edge_home_in_time_is_waited_for_then_flown_not_blocked():
     assert any("escape: flying edge 15 with violation 20.0 m" in line for line in m.trace)
     # (an edge with another way home in time is still blocked:
     # test_blocked_edge_after_path_retries_replans_without_it)
+
+
+def _detour(t: float, here, flight: float) -> PathInfo:
+    """A replanned path of leg 1-2 from ``here`` to WP 2 taking ``flight`` s (a detour)."""
+    pts = np.array([here, (100.0, 0.0, 10.0)], float)
+    return PathInfo(points=pts, times=np.array([t, t + flight]), flight_time=flight,
+                    length=float(np.linalg.norm(pts[1] - pts[0])))
+
+
+@pytest.mark.parametrize("how", ["midleg", "recovery"])
+def test_a_leg_whose_goal_no_longer_pays_ends_on_the_way_and_the_vehicle_goes_directly_home(graph, how):
+    """``midleg_divert``: at t = 60 s of a 400 s mission, leg 1-2's new path (a mid-leg replan, or
+    the path from where the vehicle stopped) needs 250 s more to WP 2; the 200 s home from there +
+    30 s margin no longer fit the 340 s left, and straight home from the vehicle is far shorter
+    than through WP 2: the leg ends there (task skipped, the edge visited but not measured), the
+    vehicle stops, and the direct route home starts from where it is."""
+    m, p = start_mission(graph, budget=400.0)
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    here = (60.0, 80.0, 10.0)
+    if how == "midleg":
+        cmds = m.handle(MidLegReplan(60.0, path=_detour(60.0, here, 250.0)))
+    else:
+        rp = one(m.handle(VehicleStopped(60.0, position=here)), RequestPath)
+        cmds = m.handle(PathAnswer(60.0, rp.request_id, 0, path=_detour(60.0, here, 250.0)))
+    assert isinstance(cmds[0], StopVehicle) and not [c for c in cmds if isinstance(c, FlyPath)]
+    nxt = one(cmds, RequestPath)
+    assert nxt.start == here and nxt.start_id == 2 and m.diverting and m.midleg_diverts == 1
+    assert nxt.expected_time == pytest.approx(math.dist(here, m._pos(nxt.end_id)))
+    assert m.visited_edges == [12] and 12 not in m.measured and m.tasks_done == []
+    assert m.log.paths[0].flight_time == pytest.approx(60.0) and m.log.routes[-1].source == "divert"
+    assert any("on-time termination during leg 1-2" in line for line in m.trace)
+    t = 60.0
+    while m.state != State.DONE:
+        leg = nxt.expected_time
+        one(m.handle(PathAnswer(t, nxt.request_id, 0, path=straight(nxt))), FlyPath)
+        cmds = m.handle(LegArrived(t + leg, flight_time=leg))
+        assert not [c for c in cmds if isinstance(c, PerformTask) and c.edge_id in (12, 23, 25)]
+        t += leg
+        if m.state != State.DONE:
+            nxt = one(cmds, RequestPath)
+    assert m.success and m.remaining > 0 and m.visited_nodes[-1] == 5
+
+
+@pytest.mark.parametrize("budget, here, flight, cfg", [
+    (400.0, (60.0, 80.0, 10.0), 250.0, replace(CFG, midleg_divert=False)),   # the option off
+    (560.0, (60.0, 80.0, 10.0), 250.0, CFG),      # the way home from WP 2 (+ margin) still fits
+    (335.0, (60.0, 0.0, 10.0), 50.0, CFG),        # it does not, but WP 2 is on the way: nothing to gain
+])
+def test_a_leg_goes_on_to_its_goal_when_the_way_home_from_it_fits_or_it_lies_on_the_way(graph, budget, here, flight, cfg):
+    m, p = start_mission(graph, budget=budget, cfg=cfg)
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    fly = one(m.handle(MidLegReplan(60.0, path=_detour(60.0, here, flight))), FlyPath)
+    assert fly.midleg and m.state == State.FOLLOWING and m.midleg_diverts == 0 and m.visited_edges == []

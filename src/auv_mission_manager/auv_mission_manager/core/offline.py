@@ -59,7 +59,7 @@ __all__ = ["MissionScenario", "MISSION_PARAMETERS", "OfflineMissionResult", "run
 MISSION_PARAMETERS = ("speed", "replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                       "route_reserve_fraction", "reserve_prior_time", "reclaim_slack", "fill_slack",
                       "blocked_hold_time", "blocked_holds", "accept_violation", "escape_violation",
-                      "optional_tasks", "skip_blocked_goals", "blocked_goal_wait")
+                      "optional_tasks", "skip_blocked_goals", "blocked_goal_wait", "midleg_divert")
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,8 @@ class MissionScenario:
             least-violation path into the keep-out is flown, as before session 15).
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
         reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
-        accept_violation, escape_violation, optional_tasks, skip_blocked_goals, blocked_goal_wait: MissionConfig
+        accept_violation, escape_violation, optional_tasks, skip_blocked_goals, blocked_goal_wait,
+        midleg_divert: MissionConfig
             fields (route_reserve_fraction is the prior of the measured overrun ratio, see
             ``MissionStateMachine.overrun_fraction``). ``accept_violation`` = 0 flies only paths
             the planner reports collision free (a path with a known keep-out violation was the
@@ -172,6 +173,7 @@ class MissionScenario:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
+    midleg_divert: bool = True
     midleg_hold_lead: float = 60.0
     evade_horizon: float = 60.0
     evade_margin: float = 10.0
@@ -351,6 +353,7 @@ class OfflineMissionResult:
     holds: int = 0
     evasions: int = 0
     goal_skips: int = 0
+    midleg_diverts: int = 0
 
     def summary(self) -> dict:
         r = self.result
@@ -363,7 +366,7 @@ class OfflineMissionResult:
             "cpu_path": self.cpu_path, "wall_time": self.wall_time,
             "min_true_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
             "collision_steps": self.collision_steps, "holds": self.holds, "evasions": self.evasions,
-            "goal_skips": self.goal_skips,
+            "goal_skips": self.goal_skips, "midleg_diverts": self.midleg_diverts,
             "collision_legs": [[k, int(lg["edge_id"])] for k, lg in enumerate(self.legs)
                                if int(lg.get("collision_steps", 0)) > 0],
             "seed": self.scenario.seed,
@@ -417,8 +420,6 @@ class _OfflineDriver:
         self.routes: list[RouteInfo] = []
         self.cpu_route = 0.0
         self.cpu_path = 0.0
-        self.min_clear = math.inf
-        self.collisions = 0
         self.finished = False
         self._last_midleg = -math.inf
         self._midleg_failures = 0      # the leg's consecutive mid-leg replans not adopted
@@ -628,10 +629,7 @@ class _OfflineDriver:
                 continue
             if dist_goal <= self.sc.arrival_radius:
                 leg["track"].append(pos.tolist())
-                cmds = self.sm.handle(LegArrived(self.t, flight_time=self.t - t_dep))
-                self.min_clear = min(self.min_clear, leg["min_clearance"])
-                self.collisions += leg["collision_steps"]
-                return cmds
+                return self.sm.handle(LegArrived(self.t, flight_time=self.t - t_dep))
             out = self.sm.handle(Tick(self.t))
             if out:
                 return out
@@ -712,8 +710,6 @@ class _OfflineDriver:
             if n_obs and leg is not None:
                 self._sense(st.pose, leg, reach)
         self.t = until
-        if leg is not None:
-            self.min_clear = min(self.min_clear, leg["min_clearance"])
         return self.sm.handle(TaskCompleted(self.t))
 
     def _check_midleg(self, pos: np.ndarray, goal: np.ndarray):
@@ -781,9 +777,10 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
         route_histories=drv.route_hist, path_histories=drv.path_hist, routes=drv.routes,
         measured=dict(sm.measured), cpu_route=drv.cpu_route, cpu_path=drv.cpu_path,
         wall_time=time.perf_counter() - wall0,
-        min_clearance=min([drv.min_clear] + [float(lg["min_clearance"]) for lg in drv.legs]),
+        min_clearance=min((float(lg["min_clearance"]) for lg in drv.legs), default=math.inf),
         collision_steps=int(sum(int(lg["collision_steps"]) for lg in drv.legs)), visited_edges=list(sm.visited_edges),
-        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions, goal_skips=sm.goal_skips)
+        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions, goal_skips=sm.goal_skips,
+        midleg_diverts=sm.midleg_diverts)
 
 
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],

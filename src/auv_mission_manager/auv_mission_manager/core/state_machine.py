@@ -144,6 +144,13 @@ class MissionConfig:
             leg and only while the hold, the straight way on to the goal, its task and the
             fastest way home from there + ``divert_margin`` fit the remaining time; 0 = skip at
             once. >= 0.
+        midleg_divert: on-time termination during a leg: when a replanned path of the active leg
+            (a mid-leg replan, a path from where the vehicle stopped) leaves no time for the way
+            home from the leg goal (as the waypoint checks count it: the fastest way scaled by the
+            measured transit overrun, + ``divert_margin``), and the direct route home from where
+            the vehicle is is shorter than the way through the goal by more than
+            ``divert_margin``, the leg ends there (its task skipped) and the vehicle goes directly
+            home from there. False: the leg goes on to its goal (before session 21).
     """
 
     speed: float = 3.0
@@ -167,6 +174,7 @@ class MissionConfig:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
+    midleg_divert: bool = True
 
     def __post_init__(self) -> None:
         for name in ("speed",):
@@ -516,6 +524,8 @@ class MissionStateMachine:
         self._hold_start = math.nan
         self.waypoint_holds = 0          # blocked holds in the mission
         self.goal_skips = 0              # legs ended short of a blocked goal, task skipped
+        self.midleg_diverts = 0          # legs ended on the way for a direct route home (midleg_divert)
+        self._leg_start: tuple[float, float, float] | None = None   # the leg starts off its waypoint (there)
         self.reason = ""
         self.message = ""
         self.success = False
@@ -758,20 +768,35 @@ class MissionStateMachine:
                    f"{len(cmd.excluded_edge_ids)} excluded ({reason})")
         return [cmd]
 
-    def _start_divert(self, reason: str) -> list[Command]:
-        rem = self.remaining
-        t, nodes, edges = self._fastest(self.current)
-        if not math.isfinite(t):
-            return self._fail(f"destination {self.target_id} unreachable from {self.current}")
-        if t > rem:
-            return self._fail(f"cannot reach destination {self.target_id} within the budget: "
-                              f"fastest {t:.1f} s > remaining {rem:.1f} s")
+    def _direct_route(self, frm: int, start: Sequence[float] | None = None
+                      ) -> tuple[float, list[int], list[int], list[float]]:
+        """The direct route home from waypoint ``frm``: ``(time [s], node ids, edge ids, leg
+        transit times [s])``, each leg at its measured transit or nominal ``d/v``; with ``start``
+        (a position off the waypoint) the first leg is flown from there instead, at its straight
+        ``d/v``. ``(inf, [], [], [])`` when the destination is unreachable."""
+        _, nodes, edges = self._fastest(frm)
+        if not nodes:
+            return math.inf, [], [], []
         legs = []
         for eid in edges:
             k = self._edge(eid)
             m = self.measured.get(eid)
             base = float(self.graph.length[k]) / self.config.speed
             legs.append(max(m - float(self.graph.duration[k]), base) if m is not None else base)
+        if start is not None and legs:
+            legs[0] = math.dist(start, self._pos(nodes[1])) / self.config.speed
+        return float(sum(legs)), nodes, edges, legs
+
+    def _start_divert(self, reason: str, start: Sequence[float] | None = None) -> list[Command]:
+        """Go directly home from the current waypoint (``start``: from that position, off the
+        waypoint, after a leg ended on the way)."""
+        rem = self.remaining
+        t, nodes, edges, legs = self._direct_route(self.current, start)
+        if not math.isfinite(t):
+            return self._fail(f"destination {self.target_id} unreachable from {self.current}")
+        if t > rem:
+            return self._fail(f"cannot reach destination {self.target_id} within the budget: "
+                              f"fastest {t:.1f} s > remaining {rem:.1f} s")
         info = RouteInfo(node_ids=tuple(nodes), edge_ids=tuple(edges), leg_times=tuple(legs),
                          route_time=float(sum(legs)), priority=0.0, n_tasks=0, valid=True,
                          available_time=rem, solver="divert", task_edge_ids=())
@@ -781,7 +806,9 @@ class MissionStateMachine:
             cpu_time=0.0, available_time=rem, route_time=info.route_time, valid=True,
             sequence=list(nodes), source="divert", reason=reason, mission_time=self.elapsed))
         self.diverting = True
-        self._note(f"direct route {'-'.join(map(str, nodes))} ({t:.1f} s): {reason}")
+        self._leg_start = None if start is None or not edges else tuple(float(v) for v in start)
+        frm = "" if self._leg_start is None else " from ({:.1f}, {:.1f}, {:.1f})".format(*self._leg_start)
+        self._note(f"direct route {'-'.join(map(str, nodes))}{frm} ({t:.1f} s): {reason}")
         return self._accept_route(info)
 
     def _accept_route(self, info: RouteInfo) -> list[Command]:
@@ -811,7 +838,7 @@ class MissionStateMachine:
         self.state = State.PLANNING_PATH
         self._t_request = self.now
         expected = float(self.route.leg_times[self.leg])
-        start = self._pos(a)
+        start = self._pos(a) if self._leg_start is None else self._leg_start
         if self._recovering and self._stop_pos is not None:
             # recovery: from where the vehicle stopped to the leg goal, the rest of the leg's time
             start = self._stop_pos
@@ -834,13 +861,17 @@ class MissionStateMachine:
             self.dropped += 1
             return []
         eid, a, b = self._leg_ids()
-        self._recovering = True
         self._stop_pos = pos
-        self._attempt = 0
         self.recoveries += 1
         self._note(f"vehicle stopped short of {b} at ({pos[0]:.1f}, {pos[1]:.1f}, {pos[2]:.1f}) on edge {eid}; "
                    f"requesting a path from there")
-        return self._request_path(eid, a, b)
+        return self._request_recovery()
+
+    def _request_recovery(self) -> list[Command]:
+        """Ask for a path of the active leg from where the vehicle stopped (``_stop_pos``)."""
+        self._recovering = True
+        self._attempt = 0
+        return self._request_path(*self._leg_ids())
 
     def _still_valid_rest(self) -> int | None:
         """Index of the next leg of the current route when its rest can still be flown from the
@@ -941,7 +972,7 @@ class MissionStateMachine:
             self._note(f"no usable recovery path for edge {eid}: the vehicle holds")
             return []
         self._note(f"recovery path for edge {eid}: {p.flight_time:.1f} s to {b}")
-        return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+        return self._divert_midleg(p) or [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
 
     def _hold_for_goal(self, why: str) -> list[Command] | None:
         """The leg goal is blocked where the vehicle stopped short of it: hold there for
@@ -1153,7 +1184,43 @@ class MissionStateMachine:
         predicted = (self.now - self._departure) + float(p.flight_time)
         self._log_path_row(eid, a, b, p, planned_flight_time=predicted, midleg=True)
         self._note(f"mid-leg replan of edge {eid}: predicted flight {predicted:.1f} s")
-        return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+        return self._divert_midleg(p) or [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+
+    def _divert_midleg(self, p: PathInfo) -> list[Command] | None:
+        """On-time termination during a leg (``midleg_divert``): ``p``, the new path of the active
+        leg from where the vehicle is to goal ``b``, leaves no time for the way home from b (as
+        the waypoint checks count it); when the direct route home from here is shorter than the
+        way through b by more than ``divert_margin``, the leg ends here (its task skipped; the
+        edge counts as visited, not as measured), the vehicle stops and goes directly home from
+        here. None: fly on to b. (Only the way home is counted, not b's task: through b the
+        vehicle may still do the task of the edge into the destination, which a direct route from
+        off the waypoint does not fly.)"""
+        eid, a, b = self._leg_ids()
+        pts = np.asarray(p.points, float)
+        if not self.config.midleg_divert or b == self.target_id or pts.ndim != 2 or len(pts) == 0 \
+                or pts.shape[1] != 3 or not (np.all(np.isfinite(pts[0])) and math.isfinite(p.flight_time)):
+            return None
+        rem, margin = self.remaining, self.config.divert_margin
+        home_b = self._home_estimate(self._fastest(b)[0])
+        if p.flight_time + home_b + margin <= rem:
+            return None
+        here = tuple(float(v) for v in pts[0])
+        direct = self._home_estimate(self._direct_route(b, here)[0])
+        via = p.flight_time + home_b
+        if not direct + margin < via:
+            return None
+        why = (f"on-time termination during leg {a}-{b}: {p.flight_time:.1f} s more to {b} and the way home "
+               f"from it {home_b:.1f} s + margin {margin:.1f} s > remaining {rem:.1f} s; directly home from "
+               f"here {direct:.1f} s")
+        self._recovering = False
+        self._flight = self.now - self._departure
+        self._arrival = self.now
+        self._task_performed = False
+        self.midleg_diverts += 1
+        self._close_leg(0.0, measured=False)
+        self._note(f"leg {a}-{b} ended at ({here[0]:.1f}, {here[1]:.1f}, {here[2]:.1f}) after {self._flight:.1f} s, "
+                   f"task skipped: {why}")
+        return [StopVehicle(why)] + self._start_divert(why, start=here)
 
     def _on_evade(self, ev: Evade) -> list[Command]:
         if self.state != State.FOLLOWING or ev.path is None or self.route is None:
@@ -1179,7 +1246,7 @@ class MissionStateMachine:
         eid = self.route.edge_ids[self.leg]
         k = self._edge(eid)
         self._task_performed = False
-        if (self.diverting and self.graph.has_task[k]) or self.route.does_task(self.graph, eid):
+        if self._task_on_arrival(eid):
             # on a direct route home too, a task on the edge flown is done when it still fits
             d = float(self.graph.duration[k])
             b = self.route.node_ids[self.leg + 1]
@@ -1202,6 +1269,14 @@ class MissionStateMachine:
             return [PerformTask(eid, d, self._arrival + d)]
         return self._leg_done(0.0)
 
+    def _task_on_arrival(self, eid: int) -> bool:
+        """Whether the active leg's task (edge ``eid``) is done on arrival when it still fits: the
+        route does it, or a direct route home passes a task edge; never on a leg flown from off
+        its waypoint (the edge itself was not flown)."""
+        assert self.route is not None
+        return self._leg_start is None and ((self.diverting and bool(self.graph.has_task[self._edge(eid)]))
+                                            or self.route.does_task(self.graph, eid))
+
     def _on_task_done(self, ev: TaskCompleted) -> list[Command]:
         if self.state != State.FOLLOWING or not self._in_task:
             self.dropped += 1
@@ -1210,10 +1285,7 @@ class MissionStateMachine:
         if self._goal_hold:
             # held in front of a blocked goal: ask for a path from where the vehicle is again
             self._goal_hold = False
-            eid, a, b = self._leg_ids()
-            self._recovering = True
-            self._attempt = 0
-            return self._request_path(eid, a, b)
+            return self._request_recovery()
         if self._holding:
             return self._hold_done()
         return self._leg_done(max(self.now - self._arrival, 0.0))
@@ -1279,7 +1351,11 @@ class MissionStateMachine:
             return 0.0
         return float(self.graph.duration[self._edge(eid)])
 
-    def _leg_done(self, task_time: float) -> list[Command]:
+    def _close_leg(self, task_time: float, measured: bool = True) -> tuple[float, float, float, PathCallRow | None]:
+        """The bookkeeping of the active leg ending: its edge and goal visited, its task counted
+        when performed, its Table 2 B row completed; with ``measured`` (the edge was flown from
+        its waypoint to its goal) its time becomes an override and enters the overrun ratios.
+        Returns ``(actual, expected, remaining, row)``."""
         assert self.route is not None
         eid, a, b = self._leg_ids()
         k = self._edge(eid)
@@ -1288,6 +1364,8 @@ class MissionStateMachine:
         expected = float(self.route.leg_times[self.leg])
         if self.diverting and performed:
             expected += task_time   # a direct leg's time is its transit; the task was chosen on arrival
+        measured = measured and self._leg_start is None
+        self._leg_start = None
         self.visited_edges.append(eid)
         self.visited_nodes.append(b)
         self._blocked_here = []
@@ -1296,19 +1374,26 @@ class MissionStateMachine:
         if performed:
             self.tasks_done.append(eid)
             self.priority += float(self.graph.priority[k])
-        # measured time of the edge (flight + task duration, WaypointGraph override semantics)
-        self.measured[eid] = self._flight + float(self.graph.duration[k])
+        if measured:
+            # measured time of the edge (flight + task duration, WaypointGraph override semantics)
+            self.measured[eid] = self._flight + float(self.graph.duration[k])
         rem = self.remaining
         row = self._leg_row
         if row is not None:
             row.flight_time, row.task_time, row.actual_time, row.available_time = self._flight, task_time, actual, rem
-        if not self.diverting and math.isfinite(actual) and math.isfinite(expected):
+        if measured and not self.diverting and math.isfinite(actual) and math.isfinite(expected):
             self._overrun_sum += max(actual - expected, 0.0)
             self._expected_sum += max(expected, 0.0)
             transit = max(expected - self._planned_task(eid), 0.0)
             if math.isfinite(self._flight):
                 self._flight_over_sum += max(self._flight - transit, 0.0)
                 self._transit_sum += transit
+        return actual, expected, rem, row
+
+    def _leg_done(self, task_time: float) -> list[Command]:
+        assert self.route is not None
+        eid, a, b = self._leg_ids()
+        actual, expected, rem, row = self._close_leg(task_time)
         tol = dec.replan_tolerance(expected, self.config.replan_rel_tol, self.config.replan_abs_tol)
         over = dec.should_replan(actual, expected, tol)
         self._note(f"leg {a}-{b} done: actual {actual:.1f} s (flight {self._flight:.1f} + task {task_time:.1f}) "
