@@ -792,6 +792,7 @@ def test_a_leg_whose_goal_no_longer_pays_ends_on_the_way_and_the_vehicle_goes_di
     assert m.visited_edges == [12] and 12 not in m.measured and m.tasks_done == []
     assert m.log.paths[0].flight_time == pytest.approx(60.0) and m.log.routes[-1].source == "divert"
     assert any("on-time termination during leg 1-2" in line for line in m.trace)
+    first = nxt.edge_id
     t = 60.0
     while m.state != State.DONE:
         leg = nxt.expected_time
@@ -802,6 +803,36 @@ def test_a_leg_whose_goal_no_longer_pays_ends_on_the_way_and_the_vehicle_goes_di
         if m.state != State.DONE:
             nxt = one(cmds, RequestPath)
     assert m.success and m.remaining > 0 and m.visited_nodes[-1] == 5
+    assert first not in m.measured           # flown from off its waypoint: not a measurement of it
+
+
+def test_the_direct_leg_from_off_its_waypoint_does_no_task_and_is_recomputed_from_there(graph):
+    """A divert during leg 2-3 (at (150, 80)): the direct route's first edge, 3-5, has a task, but
+    the vehicle does not fly that edge, so it does no task at WP 5 and the edge is not measured.
+    When that first leg has no usable path, the direct route is recomputed from where the
+    vehicle is (now 3-4-5, its first leg from (150, 80)), not from WP 3 and not by plan_route."""
+    for blocked in (False, True):
+        m, p = start_mission(graph, budget=400.0, cfg=replace(CFG, path_retries=0))
+        cmds, t = fly_leg(m, p, 0.0, 100.0)                       # 1-2 + its 10 s task: t = 110
+        one(m.handle(PathAnswer(t, one(cmds, RequestPath).request_id, 0,
+                                path=straight(one(cmds, RequestPath)))), FlyPath)
+        here = (150.0, 80.0, 10.0)
+        pts = np.array([here, (200.0, 0.0, 10.0)])
+        cmds = m.handle(MidLegReplan(150.0, path=PathInfo(pts, np.array([150.0, 450.0]), 300.0, 94.3)))
+        nxt = one(cmds, RequestPath)
+        assert (nxt.edge_id, nxt.start) == (35, here) and m.midleg_diverts == 1
+        if blocked:
+            bad = PathInfo(np.zeros((2, 3)), np.zeros(2), 60.0, 60.0, violation=30.0, valid=False)
+            cmds = m.handle(PathAnswer(150.0, nxt.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+            assert not [c for c in cmds if isinstance(c, RequestRoute)]
+            nxt = one(cmds, RequestPath)
+            assert (nxt.edge_id, nxt.start) == (34, here)
+            assert nxt.expected_time == pytest.approx(math.dist(here, (200.0, 100.0, 10.0)))
+            continue
+        one(m.handle(PathAnswer(150.0, nxt.request_id, 0, path=straight(nxt))), FlyPath)
+        cmds = m.handle(LegArrived(150.0 + nxt.expected_time, flight_time=nxt.expected_time))
+        assert not [c for c in cmds if isinstance(c, PerformTask)] and m.state == State.DONE
+        assert m.tasks_done == [12] and 35 not in m.measured and m.success
 
 
 @pytest.mark.parametrize("budget, here, flight, cfg", [
@@ -814,3 +845,18 @@ def test_a_leg_goes_on_to_its_goal_when_the_way_home_from_it_fits_or_it_lies_on_
     one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
     fly = one(m.handle(MidLegReplan(60.0, path=_detour(60.0, here, flight))), FlyPath)
     assert fly.midleg and m.state == State.FOLLOWING and m.midleg_diverts == 0 and m.visited_edges == []
+
+
+def test_the_leg_into_the_destination_is_never_cut_short(graph):
+    """On the last leg the goal is the destination: a long detour there is flown (the mission ends
+    there or with a stated failure), never turned into a divert."""
+    m, p = start_mission(graph, budget=400.0)
+    t = 0.0
+    for _ in range(2):
+        cmds, t = fly_leg(m, p, t, 100.0)
+        p = one(cmds, RequestPath)
+    assert p.end_id == 5
+    one(m.handle(PathAnswer(t, p.request_id, 0, path=straight(p))), FlyPath)
+    pts = np.array([(240.0, 60.0, 10.0), (300.0, 0.0, 10.0)])
+    fly = one(m.handle(MidLegReplan(t + 20.0, path=PathInfo(pts, np.array([0.0, 175.0]), 175.0, 84.9))), FlyPath)
+    assert fly.midleg and m.midleg_diverts == 0 and m.state == State.FOLLOWING

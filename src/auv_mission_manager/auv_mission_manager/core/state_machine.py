@@ -789,7 +789,9 @@ class MissionStateMachine:
 
     def _start_divert(self, reason: str, start: Sequence[float] | None = None) -> list[Command]:
         """Go directly home from the current waypoint (``start``: from that position, off the
-        waypoint, after a leg ended on the way)."""
+        waypoint, after a leg ended on the way; by default where the active leg starts, so that a
+        direct route recomputed before its first leg is flown still starts off the waypoint)."""
+        start = self._leg_start if start is None else start
         rem = self.remaining
         t, nodes, edges, legs = self._direct_route(self.current, start)
         if not math.isfinite(t):
@@ -1152,7 +1154,8 @@ class MissionStateMachine:
             reason = f"edge {eid} ({a}-{b}) blocked: {why}"
             cmds: list[Command] = [RaiseReplanFlag(a, eid, math.nan, float(self.route.leg_times[self.leg]),
                                                    self.remaining, reason)]
-            return cmds + self._need_route(reason)
+            # a direct route from off the waypoint (after a mid-leg divert) is recomputed from there
+            return cmds + (self._start_divert(reason) if self._leg_start is not None else self._need_route(reason))
         self._path_failures = 0
         task = self._planned_task(eid)
         if not self.diverting:
