@@ -456,10 +456,13 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     length, flight, violation, cost = (float(ex.length[k]), float(ex.flight_time[k]),
                                        float(ex.violation[k]), float(ex.cost[k]))
     short_by = 0.0
-    hold = hold_short(p, times, field, cfg) if not valid and cfg.hold_short_wait > 0 else None
+    # the cut before a keep-out over the goal, once: the hold short and the stand-off both use it
+    found = cut_before_goal_obstacle(p, times, field, cfg.hold_short_margin) \
+        if not valid and (cfg.hold_short_wait > 0 or stand_off) else None
+    hold = hold_short(p, times, field, cfg, found=found) if found is not None and cfg.hold_short_wait > 0 else None
     blocked = hold is None and not valid and bool(np.any(field.body_clearance(p[-1], times[-1]) < 0.0)) \
         if len(field) else False
-    cut = cut_before_goal_obstacle(p, times, field, cfg.hold_short_margin) if blocked and stand_off else None
+    cut = found if blocked and stand_off else None
     if hold is not None or cut is not None:
         if hold is not None:
             i, wait, oid = hold
@@ -493,7 +496,7 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
 
 
 def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: PathPlannerConfig,
-               step: float = 5.0) -> tuple[int, float, int] | None:
+               step: float = 5.0, found: tuple[int, int] | None = None) -> tuple[int, float, int] | None:
     """Where to hold short of a goal that lies inside a predicted keep-out at the arrival.
 
     ``pts`` (S, 3) is the best path found, flown at ``times`` (S,). A vehicle flying it would
@@ -505,10 +508,12 @@ def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: Pa
     margin after at most ``hold_short_wait`` s (5 s steps), and (c) holding at the cut keeps clear
     of every predicted keep-out until then. Returns (index of the cut, predicted wait [s], id of
     the obstacle over the goal) or None (fly the path as it is). The vehicle stops at the cut;
-    its stop recovery then asks for a path again.
+    its stop recovery then asks for a path again. ``found``: the caller's
+    :func:`cut_before_goal_obstacle` of this path (computed here when None).
     """
     m = float(cfg.hold_short_margin)
-    found = cut_before_goal_obstacle(pts, times, field, m)
+    if found is None:
+        found = cut_before_goal_obstacle(pts, times, field, m)
     if found is None:
         return None
     i, oid = found
