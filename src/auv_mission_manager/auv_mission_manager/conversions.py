@@ -145,6 +145,7 @@ def fill_result(result_msg, res: MissionResultInfo, graph):
     result_msg.success = bool(res.success)
     result_msg.reason = res.reason
     result_msg.final_route = [int(n) for n in res.final_route]
+    result_msg.cut_short = [int(n) for n in res.cut_short]
     result_msg.tasks_done = task_msgs(graph, res.tasks_done) if graph is not None else []
     result_msg.priority_collected = float(res.priority_collected)
     result_msg.elapsed_time = float(res.elapsed_time)

@@ -107,7 +107,8 @@ def main(argv=None) -> int:
         r = res_f.result().result
         gh = None
         print(f"result: success {r.success}: {r.reason}")
-        print(f"  route {'-'.join(map(str, r.final_route))}, tasks {len(r.tasks_done)}, priority "
+        cut = f" (not reached, the leg ended short: {', '.join(map(str, r.cut_short))})" if len(r.cut_short) else ""
+        print(f"  route {'-'.join(map(str, r.final_route))}{cut}, tasks {len(r.tasks_done)}, priority "
               f"{r.priority_collected:.1f}, remaining {r.remaining_time:.1f} s, replans {r.replans}")
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:

@@ -641,6 +641,7 @@ class MissionManagerNode(Node):
         log = self.sm.log
         r = self.sm.result()
         log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
+                        cut_short=list(r.cut_short),
                         priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans,
                         goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts)
         text = log.format_tables()

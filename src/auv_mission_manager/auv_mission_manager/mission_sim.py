@@ -79,7 +79,9 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     inside = summary.get("collision_samples", summary.get("collision_steps", 0)) or 0
     print(f"  success          : {summary['success']} ({summary['reason']})"
           + ("; NOT collision free: see ground truth below" if inside else ""))
-    print(f"  final route      : {'-'.join(str(n) for n in summary['final_route'])}")
+    cut = summary.get("cut_short") or []
+    print(f"  final route      : {'-'.join(str(n) for n in summary['final_route'])}"
+          + (f" (not reached, the leg ended short: {', '.join(map(str, cut))})" if cut else ""))
     print(f"  tasks / priority : {summary['n_tasks']} / {summary['priority']:.1f}")
     print(f"  mission time     : {summary['elapsed_time']:.1f} s of {summary['budget']:.1f} s "
           f"(remaining {summary['remaining_time']:.1f} s)")
@@ -410,7 +412,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     legs = legs_from_local_paths(paths, graph, list(truth.values()), track=flown)
     summary = {
         "success": bool(r.success), "reason": r.reason, "final_route": list(r.final_route),
-        "tasks_done": [int(t.edge_id) for t in r.tasks_done], "n_tasks": len(r.tasks_done),
+        "cut_short": list(r.cut_short), "tasks_done": [int(t.edge_id) for t in r.tasks_done], "n_tasks": len(r.tasks_done),
         "priority": float(r.priority_collected), "elapsed_time": float(r.elapsed_time),
         "remaining_time": float(r.remaining_time), "route_calls": int(r.route_calls),
         "path_calls": int(r.path_calls), "replans": int(r.replans),

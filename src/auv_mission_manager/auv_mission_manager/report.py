@@ -37,9 +37,11 @@ def write_json(path: Path, data: Any) -> None:
     Path(path).write_text(json.dumps(_jsonable(data), indent=2))
 
 
-def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path) -> None:
-    """The graph, every accepted route (dashed) and the route actually flown (bold); replanned
-    parts start where a later route starts."""
+def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path,
+               cut_short: Sequence[int] = ()) -> None:
+    """The graph, every accepted route (dashed) and the route actually flown (bold; its legs
+    ended short of their goal, ``cut_short``, marked at those goals); replanned parts start
+    where a later route starts."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9.5, 7))
     pos = {int(n): graph.positions[i] for i, n in enumerate(graph.node_ids)}
@@ -60,6 +62,10 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path) ->
     fr = np.array([pos[n] for n in final_route if n in pos])
     if len(fr) > 1:
         ax.plot(fr[:, 1], fr[:, 0], "-", color="crimson", lw=2.5, alpha=0.7, label="flown")
+    cut = np.array([pos[n] for n in cut_short if n in pos])
+    if len(cut):
+        ax.scatter(cut[:, 1], cut[:, 0], s=90, marker="x", c="crimson", zorder=4,
+                   label="goal not reached (leg ended short, task skipped)")
     first = next((r for r in log.routes if r.valid and r.sequence), None)
     ends = (first.sequence[0], first.sequence[-1]) if first is not None else tuple(final_route[:1]) + tuple(final_route[-1:])
     for n, marker, name in zip(ends, ("^", "*"), ("start", "destination")):
@@ -190,7 +196,7 @@ def write_mission_report(out_dir: Path, graph, log: MissionLog, summary: dict, l
     log.to_json(files[0])
     write_json(files[1], summary)
     files += list(log.save_csv(out_dir / stem))
-    plots = [(plot_route, (graph, log, summary.get("final_route", [])), "route.png"),
+    plots = [(plot_route, (graph, log, summary.get("final_route", []), summary.get("cut_short", [])), "route.png"),
              (plot_legs, (legs,), "legs.png"), (plot_leg_times, (log,), "leg_times.png"),
              (plot_convergence, (route_histories, path_histories, log), "convergence.png")]
     for fn, args, name in plots:

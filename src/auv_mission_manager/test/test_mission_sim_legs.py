@@ -97,6 +97,21 @@ def test_odometry_goes_to_the_leg_flown_then_and_inside_samples_are_marked(tmp_p
     assert len(reds) == 1 and list(reds[0].get_xdata()) == [45.0] and list(reds[0].get_ydata()) == [1500.0]
 
 
+def test_the_route_plot_marks_the_goals_whose_leg_ended_short(tmp_path, monkeypatch):
+    """The result's ``cut_short`` goals (a blocked goal skipped, a divert during the leg) are
+    marked on the flown route: the route line alone would say the vehicle reached them."""
+    from auv_mission_manager.core.log import MissionLog
+    plt = report._plt()
+    figs = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    report.plot_route(_graph(), MissionLog(), [1, 2, 3, 4], tmp_path / "route.png", cut_short=[3])
+    assert (tmp_path / "route.png").is_file()
+    ax = figs[0].axes[0]
+    marked = [c for c in ax.collections if "not reached" in str(c.get_label())]
+    assert len(marked) == 1 and np.allclose(marked[0].get_offsets(), [[3000.0, 3000.0]])
+    plt.close("all")
+
+
 def test_the_leg_times_plot_of_a_mission_without_a_leg_is_drawn_without_a_warning(tmp_path, recwarn):
     """A mission that ends before its first leg (a budget too short) still gets its plot, and
     no legend warning on the console (was `warning: plot leg_times.png failed: No artists ...`)."""

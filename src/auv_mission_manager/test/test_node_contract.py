@@ -151,7 +151,7 @@ def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
     res = wait(gh.get_result_async(), 60.0).result
     rec = ros["rec"]
     assert res.success, res.reason
-    assert list(res.final_route) == [1, 2, 5]
+    assert list(res.final_route) == [1, 2, 5] and list(res.cut_short) == []
     assert len(rec["route_reqs"]) == 2
     first, second = rec["route_reqs"]
     assert (first.start_id, first.target_id) == (1, 5) and list(first.excluded_edge_ids) == []

@@ -204,4 +204,4 @@ def test_a_recovery_detour_that_leaves_no_time_home_through_its_goal_goes_direct
     assert ros["mm"].sm.midleg_diverts == 1 and ros["mm"].sm.visited_edges == [12, 25]
     # after the hold where the vehicle stopped (a one-pose path), the only path flown goes to WP 5
     assert len(flown) == 2 and np.allclose(flown[-1], [150, 0, 10])
-    assert list(res.final_route) == [1, 2, 5] and res.remaining_time > 0
+    assert list(res.final_route) == [1, 2, 5] and list(res.cut_short) == [2] and res.remaining_time > 0

@@ -495,7 +495,7 @@ def test_goal_still_blocked_at_the_stand_off_skips_its_task(graph):
     cmds = m.handle(PathAnswer(71.0, rp.request_id, 0, "goal covered by obstacle id 3", path=_blocked(rp)))
     nxt = one(cmds, RequestPath)
     assert (nxt.edge_id, nxt.start_id) == (23, 2) and m.state == State.PLANNING_PATH
-    assert m.visited_edges == [12] and m.current == 2 and m.goal_skips == 1
+    assert m.visited_edges == [12] and m.current == 2 and m.goal_skips == 1 and m.result().cut_short == (2,)
     assert m.tasks_done == [] and m.priority == 0.0
     assert m.log.paths[0].flight_time == pytest.approx(71.0) and m.log.paths[0].task_time == 0.0
     assert any("task skipped" in line and "obstacle id 3" in line for line in m.trace)
@@ -527,7 +527,7 @@ def test_hold_in_front_of_a_blocked_goal_then_ask_again(graph):
             one(m.handle(PathAnswer(t, rp.request_id, 0, path=straight(rp))), FlyPath)
             task = one(m.handle(LegArrived(t + 30.0)), PerformTask)
             m.handle(TaskCompleted(task.until))
-            assert m.tasks_done == [12] and m.goal_skips == 0
+            assert m.tasks_done == [12] and m.goal_skips == 0 and m.result().cut_short == ()
         else:
             # the leg took 113 s against 110 s expected: the replan flag, a new route from 2
             nxt = one(m.handle(PathAnswer(t, rp.request_id, 0, path=_blocked(rp))), RequestRoute)
@@ -803,6 +803,7 @@ def test_a_leg_whose_goal_no_longer_pays_ends_on_the_way_and_the_vehicle_goes_di
         if m.state != State.DONE:
             nxt = one(cmds, RequestPath)
     assert m.success and m.remaining > 0 and m.visited_nodes[-1] == 5
+    assert m.result().final_route[:2] == (1, 2) and m.result().cut_short == (2,)   # listed, not reached
     assert first not in m.measured           # flown from off its waypoint: not a measurement of it
 
 

@@ -359,7 +359,7 @@ class OfflineMissionResult:
         r = self.result
         return {
             "success": r.success, "reason": r.reason, "final_route": list(r.final_route),
-            "tasks_done": list(r.tasks_done), "n_tasks": len(r.tasks_done),
+            "cut_short": list(r.cut_short), "tasks_done": list(r.tasks_done), "n_tasks": len(r.tasks_done),
             "priority": r.priority_collected, "elapsed_time": r.elapsed_time,
             "remaining_time": r.remaining_time, "route_calls": r.route_calls,
             "path_calls": r.path_calls, "replans": r.replans, "cpu_route": self.cpu_route,

@@ -442,6 +442,7 @@ class MissionResultInfo:
     route_calls: int
     path_calls: int
     replans: int
+    cut_short: tuple[int, ...] = ()      # final_route goals whose leg ended before reaching them
 
 
 # ------------------------------------------------------------------------------------ machine
@@ -471,6 +472,7 @@ class MissionStateMachine:
         self.now = 0.0
         self.current = 0
         self.visited_nodes: list[int] = []
+        self.cut_short: list[int] = []           # leg goals not reached (the leg ended short)
         self.visited_edges: list[int] = []
         self.blocked_edges: list[int] = []
         self.tasks_done: list[int] = []
@@ -673,7 +675,7 @@ class MissionStateMachine:
             success=self.success, reason=self.reason, final_route=tuple(self.visited_nodes),
             tasks_done=tuple(self.tasks_done), priority_collected=self.priority,
             elapsed_time=self.elapsed, remaining_time=self.remaining, route_calls=self.route_calls,
-            path_calls=self.path_calls, replans=self.replans)
+            path_calls=self.path_calls, replans=self.replans, cut_short=tuple(self.cut_short))
 
     # ------------------------------------------------------------------ handlers
     def _on_goal(self, ev: GoalReceived, now: float) -> list[Command]:
@@ -1009,6 +1011,7 @@ class MissionStateMachine:
         self._arrival = self.now
         self._task_performed = False
         self.goal_skips += 1
+        self.cut_short.append(b)
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): "
                    f"leg ended at the stop position, task skipped")
         return self._leg_done(0.0)
@@ -1220,6 +1223,7 @@ class MissionStateMachine:
         self._arrival = self.now
         self._task_performed = False
         self.midleg_diverts += 1
+        self.cut_short.append(b)
         self._close_leg(0.0, measured=False)
         self._note(f"leg {a}-{b} ended at ({here[0]:.1f}, {here[1]:.1f}, {here[2]:.1f}) after {self._flight:.1f} s, "
                    f"task skipped: {why}")
