@@ -836,6 +836,25 @@ def test_the_direct_leg_from_off_its_waypoint_does_no_task_and_is_recomputed_fro
         assert m.tasks_done == [12] and 35 not in m.measured and m.success
 
 
+def test_a_hold_before_the_direct_leg_from_off_its_waypoint_is_where_the_vehicle_is(graph):
+    """After a divert during leg 2-3 at (150, 80), no usable path to the destination either way:
+    the vehicle holds where it stopped, the log says so (it said "at waypoint 3", where the
+    vehicle never was), and the path is asked again from there after the hold."""
+    m, p = start_mission(graph, budget=400.0, cfg=replace(CFG, path_retries=0))
+    cmds, t = fly_leg(m, p, 0.0, 100.0)
+    one(m.handle(PathAnswer(t, one(cmds, RequestPath).request_id, 0, path=straight(one(cmds, RequestPath)))), FlyPath)
+    here = (150.0, 80.0, 10.0)
+    pts = np.array([here, (200.0, 0.0, 10.0)])
+    cmds = m.handle(MidLegReplan(150.0, path=PathInfo(pts, np.array([150.0, 450.0]), 300.0, 94.3)))
+    bad = PathInfo(np.zeros((2, 3)), np.zeros(2), 60.0, 60.0, violation=30.0, valid=False)
+    while not [c for c in cmds if isinstance(c, PerformTask)]:
+        cmds = m.handle(PathAnswer(150.0, one(cmds, RequestPath).request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+    hold = one(cmds, PerformTask)
+    assert any("hold 1/" in line and "at (150.0, 80.0, 10.0) off waypoint 3" in line for line in m.trace)
+    nxt = one(m.handle(TaskCompleted(hold.until)), RequestPath)
+    assert nxt.start == here and m.state == State.PLANNING_PATH
+
+
 @pytest.mark.parametrize("budget, here, flight, cfg", [
     (400.0, (60.0, 80.0, 10.0), 250.0, replace(CFG, midleg_divert=False)),   # the option off
     (560.0, (60.0, 80.0, 10.0), 250.0, CFG),      # the way home from WP 2 (+ margin) still fits

@@ -933,12 +933,19 @@ class MissionStateMachine:
         rem = self.remaining
         fastest = self._fastest(self.current)[0]
         if not math.isfinite(fastest) or fastest > rem:
-            return self._fail(f"path planner not answering ({why}) while holding at waypoint {a}: the "
+            return self._fail(f"path planner not answering ({why}) while holding at {self._held_at(a)}: the "
                               f"destination no longer fits (fastest {fastest:.1f} s > remaining {rem:.1f} s)")
         cmds = self._request_path(eid, a, b)
-        self._note(f"path planner not answering ({why}): holding at waypoint {a}, no leg flown "
+        self._note(f"path planner not answering ({why}): holding at {self._held_at(a)}, no leg flown "
                    f"without a checked path; asking again ({self.path_outages} unanswered)")
         return cmds
+
+    def _held_at(self, a: int) -> str:
+        """Where the vehicle holds before leg ``a``-...: the waypoint, or the position off it that
+        the first leg of a direct route from the middle of a leg starts from."""
+        if self._leg_start is None:
+            return f"waypoint {a}"
+        return "({:.1f}, {:.1f}, {:.1f}) off waypoint {}".format(*self._leg_start, a)
 
     def _stands_off(self, b: int) -> bool:
         """Whether the paths to leg goal ``b`` stop short of it when it stays blocked."""
@@ -1327,7 +1334,7 @@ class MissionStateMachine:
         self._hold_start = self.now
         self.state = State.FOLLOWING
         cause = cause or f"no usable path for {self.config.max_path_failures} legs"
-        self._note(f"hold {self._holds_here}/{self.config.blocked_holds} at waypoint {a} for {hold:.1f} s: "
+        self._note(f"hold {self._holds_here}/{self.config.blocked_holds} at {self._held_at(a)} for {hold:.1f} s: "
                    f"{cause} (last: edge {eid}: {why}); released blocked edges {released}")
         return [PerformTask(eid, hold, self.now + hold)]
 
@@ -1341,9 +1348,9 @@ class MissionStateMachine:
         self._log_path_row(eid, self.current, self.current, violation=0.0, planned_flight_time=0.0,
                            flight_time=0.0, task_time=held, actual_time=held, expected_time=0.0,
                            available_time=self.remaining, valid=True)
-        reason = f"held {held:.1f} s at waypoint {self.current} (no usable path out)"
+        reason = f"held {held:.1f} s at {self._held_at(self.current)} (no usable path out)"
         if self.remaining < 0:
-            return self._fail(f"budget exhausted while holding at waypoint {self.current}")
+            return self._fail(f"budget exhausted while holding at {self._held_at(self.current)}")
         if self.diverting:
             return self._start_divert(reason)
         self.replans += 1
