@@ -37,8 +37,7 @@ def write_json(path: Path, data: Any) -> None:
     Path(path).write_text(json.dumps(_jsonable(data), indent=2))
 
 
-def plot_route(graph, log: MissionLog, final_route: Sequence[int], out: Path,
-               cut_short: Sequence[int] = ()) -> None:
+def plot_route(graph, log: MissionLog, final_route: Sequence[int], cut_short: Sequence[int], out: Path) -> None:
     """The graph, every accepted route (dashed) and the route actually flown (bold; its legs
     ended short of their goal, ``cut_short``, marked at those goals); replanned parts start
     where a later route starts."""

@@ -104,12 +104,26 @@ def test_the_route_plot_marks_the_goals_whose_leg_ended_short(tmp_path, monkeypa
     plt = report._plt()
     figs = []
     monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
-    report.plot_route(_graph(), MissionLog(), [1, 2, 3, 4], tmp_path / "route.png", cut_short=[3])
+    report.plot_route(_graph(), MissionLog(), [1, 2, 3, 4], [3], tmp_path / "route.png")
     assert (tmp_path / "route.png").is_file()
     ax = figs[0].axes[0]
     marked = [c for c in ax.collections if "not reached" in str(c.get_label())]
     assert len(marked) == 1 and np.allclose(marked[0].get_offsets(), [[3000.0, 3000.0]])
     plt.close("all")
+
+
+def test_a_mission_report_has_its_json_csv_and_four_plots(tmp_path, capsys):
+    """``write_mission_report`` writes every file it promises; a plot that fails is only a console
+    warning there (the route plot once did, unseen: its arguments were passed in the wrong order)."""
+    from auv_mission_manager.core.log import MissionLog
+    legs = legs_from_local_paths(_paths(), _graph(), OBSTACLES)
+    files = report.write_mission_report(tmp_path, _graph(), MissionLog(), {"final_route": [1, 2, 3], "cut_short": [3]},
+                                        legs=legs)
+    names = sorted(f.name for f in files)
+    assert "warning" not in capsys.readouterr().out
+    assert names == sorted(["mission_log.json", "mission_summary.json", "mission_routes.csv", "mission_paths.csv",
+                            "mission_route.png", "mission_legs.png", "mission_leg_times.png",
+                            "mission_convergence.png"]), names
 
 
 def test_the_leg_times_plot_of_a_mission_without_a_leg_is_drawn_without_a_warning(tmp_path, recwarn):
