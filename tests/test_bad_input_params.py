@@ -253,6 +253,28 @@ def test_executable_bad_parameter_one_line_exit_2(row, pkg, exe, arg, text):
     assert len(lines) == 1 and f"[{exe}]" in lines[0], out[-2000:]
 
 
+@pytest.mark.parametrize("pkg,exe,args,text", [
+    ("auv_route_planner", "route_planner", ["--params-file", "/nonexistent/route_planner.yaml"],
+     "bad arguments: Couldn't parse params file: '--params-file /nonexistent/route_planner.yaml'. "
+     "Error: Error opening YAML file"),
+    ("auv_mission_manager", "mission_manager", ["--params-file", "{not_yaml}"], "Couldn't parse params file"),
+    ("auv_obstacle_sim", "vehicle_sim", ["-p"], "bad arguments: Couldn't parse trailing -p flag"),
+])
+def test_executable_refuses_ros_arguments_rcl_cannot_parse(tmp_path, pkg, exe, args, text):
+    """N13j: a mistyped --params-file path (a first mistake) or a file that is not YAML, a
+    dangling -p: one FATAL line and exit 2, as for a bad parameter (was a traceback, exit 1)."""
+    from auv_mission_manager.bringup import DomainClaim
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("route_planner: [ros__parameters\n")
+    with DomainClaim(60, 101) as claim:
+        p = _run(pkg, exe, claim.id, *[a.format(not_yaml=bad) for a in args])
+    out = p.stdout + p.stderr
+    assert p.returncode == 2, (p.returncode, out[-2000:])
+    assert "Traceback" not in out and text in out, out[-2000:]
+    lines = [ln for ln in out.splitlines() if "bad arguments" in ln]
+    assert len(lines) == 1 and f"[{exe}]" in lines[0] and "/project/src" not in lines[0], out[-2000:]
+
+
 @pytest.mark.parametrize("pkg,exe", [("auv_route_planner", "route_planner"),
                                      ("auv_path_planner", "path_planner"),
                                      ("auv_obstacle_sim", "obstacle_estimator")])

@@ -3,8 +3,9 @@ sonar_sim, vehicle_sim and obstacle_estimator through ``auv_obstacle_sim.node_ma
 
 A start-up error the user caused - a parameter out of its range, of the wrong type, an unknown
 string value (``ValueError`` raised by a node's config), or a ``fatal`` exception type the node
-names (e.g. a bad scenario file) - is logged as ONE line naming the parameter and the process
-exits with code 2, instead of a Python traceback. rows N11-N13 of docs/reliability.md.
+names (e.g. a bad scenario file), or ROS arguments rcl cannot parse (a ``--params-file`` that is
+missing or not YAML, an unknown ``--ros-args`` flag) - is logged as ONE line naming it and the
+process exits with code 2, instead of a Python traceback. rows N11-N13 of docs/reliability.md.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import (ConditionReachedException, Executor, ExternalShutdownException,
                              MultiThreadedExecutor, ShutdownException, SingleThreadedExecutor,
                              TimeoutException)
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 #: Exit code of a node refused at start-up (bad parameter / bad input file).
@@ -28,6 +30,7 @@ EXIT_BAD_PARAMETER = 2
 
 _VALUE_RE = re.compile(r"^Invalid parameter value \((?P<value>.*)\) for parameter\. "
                        r"Reason: (?:Parameter )?(?P<reason>.*): (?P<name>[^:]+)$", re.S)
+_RCL_AT_RE = re.compile(r",? at /\S+:\d+")     # rcl's source locations in its error text
 _TYPE_RE = re.compile(r"^Trying to set parameter '(?P<name>[^']*)' to '(?P<value>.*)' of type "
                       r"'(?P<got>\w+)', expecting type '(?:Type\.)?(?P<want>\w+)'", re.S)
 
@@ -55,6 +58,10 @@ def describe_startup_error(exc: BaseException) -> str:
                 hint = f" (write a double: {m.group('value')}.0)"
             return (f"{m.group('name')}: '{m.group('value')}' is a {m.group('got')}, "
                     f"expecting type '{m.group('want')}'{hint}")
+    if isinstance(exc, _rclpy.RCLError):
+        text = _RCL_AT_RE.sub("", text).removeprefix("failed to initialize rcl: ")
+    if isinstance(exc, _rclpy.UnknownROSArgsError):
+        text = f"unknown ROS arguments {text}"
     return text or type(exc).__name__
 
 
@@ -179,9 +186,14 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
 
     Returns:
         0 after a clean shutdown; exits the process with code 2 (``SystemExit``) when the node
-        was refused at start-up: ``[FATAL] [...] [<name>]: bad parameter: <one line>``.
+        was refused at start-up: ``[FATAL] [...] [<name>]: bad parameter: <one line>``, or
+        ``bad arguments: <one line>`` when rcl cannot parse the ROS arguments.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
+        rclpy.logging.get_logger(name).fatal(f"bad arguments: {describe_startup_error(exc)}")
+        raise SystemExit(EXIT_BAD_PARAMETER) from None
     node = None
     refusal = None
     try:

@@ -77,3 +77,12 @@ def test_a_spin_error_without_a_shutdown_is_raised(monkeypatch):
     monkeypatch.setattr(nm, "SHUTDOWN_GRACE", 0.2)
     with pytest.raises(RuntimeError, match="Unable to convert"):
         _run(None)
+
+
+def test_rcl_argument_errors_lose_the_rcl_source_locations():
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    exc = _rclpy.RCLError("failed to initialize rcl: Couldn't parse params file: '--params-file /x.yaml'. "
+                          "Error: Error opening YAML file, at /project/src/parser.c:271, at /project/src/rcl/arguments.c:415")
+    assert describe_startup_error(exc) == \
+        "Couldn't parse params file: '--params-file /x.yaml'. Error: Error opening YAML file"
+    assert describe_startup_error(_rclpy.UnknownROSArgsError("['--bogus']")) == "unknown ROS arguments ['--bogus']"
