@@ -130,6 +130,7 @@ def offline_soak(n: int, budget: float, warmup: int) -> dict:
 
 # ----------------------------------------------------------------------------------- ROS
 def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_root: Path) -> dict:
+    import numpy as np
     import rclpy
     from rclpy.action import ActionClient
 
@@ -155,6 +156,13 @@ def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_
         try:
             with Bringup(specs, domain_id=dom.id, log_dir=log_root / "logs") as b:
                 node = rclpy.create_node("soak_probe")
+                from nav_msgs.msg import Odometry
+                vehicle = {"p": None}
+
+                def on_odom(m):
+                    q = m.pose.pose.position
+                    vehicle["p"] = np.array([q.x, q.y, q.z])
+                node.create_subscription(Odometry, "odom", on_odom, 10)
                 b.wait_ready(node, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
                              actions=["/execute_mission"], timeout=60.0)
                 client = ActionClient(node, ExecuteMission, "execute_mission")
@@ -205,7 +213,12 @@ def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_
                         here, there = there, here       # at the destination (on time or not)
                         fails = 0 if r.success else fails + 1
                     else:               # the vehicle is somewhere on the way: fly on to the same target
-                        here = list(r.final_route)[-1] if len(r.final_route) else here
+                        # from the waypoint nearest to it (mission_manager refuses a start farther
+                        # than start_tolerance from the vehicle)
+                        if vehicle["p"] is not None:
+                            d = np.linalg.norm(graph.positions - vehicle["p"], axis=1)
+                            d[graph.node_index(there)] = np.inf
+                            here = int(graph.node_ids[int(np.argmin(d))])
                         fails += 1
                         if fails >= 3:
                             out["stopped"] = f"mission {k}: 3 failures in a row, soak stopped ({r.reason})"

@@ -52,6 +52,7 @@ def _latched(depth: int) -> QoSProfile:
 class NodeConfig:
     graph_file: str
     arrival_radius: float
+    start_tolerance: float
     stop_speed: float
     stop_time: float
     route_timeout: float
@@ -97,6 +98,7 @@ _PARAMS = [
     ("accept_violation", 15.0, _FLOAT, "on the last attempt a path with at most this violation is flown even if not collision free [m]", (0.0, 1000.0)),
     ("escape_violation", 60.0, _FLOAT, "after max_path_failures legs, a path with at most this violation is flown as an escape [m]", (0.0, 1000.0)),
     ("arrival_radius", 10.0, _FLOAT, "leg done within this distance of the leg goal [m]", (0.1, 1000.0)),
+    ("start_tolerance", 1000.0, _FLOAT, "a goal is refused when the vehicle's odometry is farther than this from its start waypoint [m]; 0 = no check", (0.0, 1e6)),
     ("stop_speed", 0.05, _FLOAT, "odom speed below which the vehicle counts as stopped [m/s]", (0.0, 10.0)),
     ("stop_time", 10.0, _FLOAT, "a vehicle that moved on its new path and then stayed stopped this long short of the leg goal gets a re-planned path [s] (mission/sim time)", (0.1, 10000.0)),
     ("route_timeout", 20.0, _FLOAT, "wall time to wait for a plan_route answer before a retry [s]", (0.1, 600.0)),
@@ -196,6 +198,7 @@ class MissionManagerNode(Node):
         mission = MissionConfig(**{f.name: kinds[f.name](vals[f.name]) for f in fields(MissionConfig)})
         return NodeConfig(
             graph_file=str(vals["graph_file"]), arrival_radius=float(vals["arrival_radius"]),
+            start_tolerance=float(vals["start_tolerance"]),
             stop_speed=float(vals["stop_speed"]), stop_time=float(vals["stop_time"]),
             route_timeout=float(vals["route_timeout"]), path_timeout=float(vals["path_timeout"]),
             clock_timeout=float(vals["clock_timeout"]),
@@ -227,6 +230,9 @@ class MissionManagerNode(Node):
                 return GoalResponse.REJECT
             why = self.sm.validate_goal(goal.start_id, goal.target_id, goal.budget)
             with self._lock:
+                if not why:
+                    start = self.graph.positions[self.graph.node_index(int(goal.start_id))]
+                    why = dec.start_refusal(self._position, start, int(goal.start_id), self.cfg.start_tolerance)
                 if not why and self._done is not None and not self._done.is_set():
                     why = "a mission is already running"
                 if not why:   # reserved now: a second goal before this one executes is refused

@@ -25,6 +25,7 @@
     accept_violation: 15.0         # last attempt: a path with at most this violation is flown anyway [m]
     escape_violation: 60.0         # after max_path_failures legs: least-violation path flown up to this [m]
     arrival_radius: 10.0           # leg done within this distance of the leg goal [m]
+    start_tolerance: 1000.0        # goal refused when the vehicle is farther than this from its start waypoint; 0 = no check [m]
     stop_speed: 0.05               # odom speed below which the vehicle counts as stopped [m/s]
     stop_time: 10.0                # moved on the new path, then stopped this long short of the goal -> plan_path from there [s, mission time]
     route_timeout: 20.0            # wall time per plan_route call before a retry [s]

@@ -120,3 +120,13 @@ def test_path_start_is_the_vehicle_once_it_moved_off_the_waypoint():
     assert d.path_start(wp, (103.0, 0.0, 10.0), 5.0) == wp                # at the waypoint
     assert d.path_start(wp, (100.0, 250.0, 10.0), 5.0) == (100.0, 250.0, 10.0)   # after a retreat
     assert d.path_start(wp, (float("nan"), 0.0, 10.0), 5.0) == wp         # garbage odometry
+
+
+def test_a_goal_is_refused_when_the_vehicle_is_far_from_its_start_waypoint():
+    wp1 = (0.0, 0.0, 10.0)
+    assert d.start_refusal((30.0, 40.0, 10.0), wp1, 1, 100.0) is None           # 50 m: at the waypoint
+    why = d.start_refusal((3000.0, 4000.0, 10.0), wp1, 1, 100.0)
+    assert "5000 m from start waypoint 1" in why and "start_tolerance 100 m" in why
+    assert d.start_refusal((3000.0, 4000.0, 10.0), wp1, 1, 0.0) is None          # 0: no check
+    assert d.start_refusal(None, wp1, 1, 100.0) is None                          # no odometry yet
+    assert d.start_refusal((math.nan, 0.0, 10.0), wp1, 1, 100.0) is None

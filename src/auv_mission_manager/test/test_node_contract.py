@@ -65,7 +65,8 @@ def ros(tmp_path):
         Parameter("graph_file", value=str(gfile)), Parameter("speed", value=SPEED),
         Parameter("arrival_radius", value=1.0), Parameter("replan_abs_tol", value=0.5),
         Parameter("replan_rel_tol", value=0.0), Parameter("divert_margin", value=0.0),
-        Parameter("route_reserve", value=0.0), Parameter("report_dir", value=str(tmp_path / "rep"))])
+        Parameter("route_reserve", value=0.0), Parameter("start_tolerance", value=100.0),
+        Parameter("report_dir", value=str(tmp_path / "rep"))])
     h = rclpy.create_node("contract_helper")
     rec = {"route_reqs": [], "path_reqs": [], "flags": [], "status": []}
     pos = {"p": np.array([0.0, 0.0, 10.0])}
@@ -130,7 +131,8 @@ def ros(tmp_path):
     pubs = {"replanned_pub": h.create_publisher(Path, "path_planner/replanned_path", 10),
             "report_pub": h.create_publisher(PathReport, "path_report", 10)}
     with spinning(mm, h):
-        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path, "evasion_pub": evasion_pub, **pubs}
+        yield {"client": client, "rec": rec, "mm": mm, "tmp": tmp_path, "evasion_pub": evasion_pub,
+               "arrive": arrive, **pubs}
 
 
 def send(client, start, target, budget):
@@ -143,6 +145,28 @@ def test_bad_goals_are_rejected(ros):
     assert not send(ros["client"], 1, 5, float("nan")).accepted
     assert not send(ros["client"], 1, 5, 0.0).accepted
     assert not send(ros["client"], 1, 1, 100.0).accepted
+
+
+def test_a_goal_from_a_waypoint_the_vehicle_is_not_at_is_rejected_with_the_reason(ros):
+    """The vehicle's odometry puts it 1000 m from WP 1 (start_tolerance 100 m here): a goal from
+    WP 1 is refused, and mission/status says why; from WP 1 again once the vehicle is there."""
+    ros["arrive"](np.array([1000.0, 0.0, 10.0]))
+    t_end = time.monotonic() + 10.0
+    while (ros["mm"]._position is None or ros["mm"]._position[0] != 1000.0) and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert not send(ros["client"], 1, 5, 100.0).accepted
+    t_end = time.monotonic() + 10.0
+    while not [m for m in ros["rec"]["status"] if "from start waypoint 1" in m.message] and time.monotonic() < t_end:
+        time.sleep(0.01)
+    msg = [m.message for m in ros["rec"]["status"] if "from start waypoint 1" in m.message]
+    assert msg and msg[-1].startswith("goal rejected: the vehicle is 1000 m from start waypoint 1"), msg
+    ros["arrive"](np.array([0.0, 0.0, 10.0]))
+    t_end = time.monotonic() + 10.0
+    while ros["mm"]._position[0] != 0.0 and time.monotonic() < t_end:
+        time.sleep(0.01)
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    assert wait(gh.get_result_async(), 60.0).result.success
 
 
 def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):

@@ -76,6 +76,25 @@ def arrival_time(stamp: float, departure: float, now: float) -> float:
     return now
 
 
+def start_refusal(vehicle: Sequence[float] | None, start: Sequence[float], start_id: int,
+                  tolerance: float) -> str | None:
+    """Why a goal from waypoint ``start_id`` (at ``start``) is refused, or None: the vehicle's last
+    known position lies more than ``tolerance`` [m] from it (a route planned from a waypoint the
+    vehicle is not at flies its first leg from elsewhere, against the wrong expected time).
+    No check with ``tolerance`` 0 or no position known."""
+    if vehicle is None or not tolerance > 0:
+        return None
+    p = tuple(float(v) for v in vehicle)
+    if len(p) != len(start) or not all(math.isfinite(v) for v in p):
+        return None
+    d = math.dist(p, tuple(float(v) for v in start))
+    if d <= float(tolerance):
+        return None
+    return (f"the vehicle is {d:.0f} m from start waypoint {start_id} (odometry at ({p[0]:.0f}, {p[1]:.0f}, "
+            f"{p[2]:.0f})), more than start_tolerance {float(tolerance):.0f} m: start the mission from the "
+            f"waypoint the vehicle is at")
+
+
 def path_start(planned: Sequence[float], vehicle: Sequence[float] | None, radius: float) -> tuple[float, ...]:
     """Where a leg's path starts [m]: the vehicle's position when it is known and farther than
     ``radius`` from the planned start (it moved off the waypoint: a hold-guard retreat), else the
