@@ -17,3 +17,4 @@ float64 available_time      # remaining budget after the leg [s]; 0 = unknown (p
 float64 min_clearance       # smallest distance to any keep-out boundary along the path [m]
 bool replan_flag            # the leg overran and a new route was requested
 bool replanned_midleg       # the path was replanned during the leg (new or moved obstacle)
+float64[] convergence       # best path cost [s] per BBO iteration (PlanPath.convergence)

@@ -452,6 +452,7 @@ class MissionManagerNode(Node):
                         return
                     info = conv.route_info_from_msg(resp.route, resp.planning_time, resp.solver_used,
                                                     resp.optimality_gap)
+                    self._keep_convergence("route", resp.convergence)
                     self._dispatch(RouteAnswer(now, request_id, int(resp.error_code), resp.error_msg,
                                                route=info if resp.error_code == 0 else None,
                                                cpu_time=float(resp.planning_time)))
@@ -462,6 +463,7 @@ class MissionManagerNode(Node):
                     info = conv.path_info_from_msg(resp.path, resp.violation, resp.valid, resp.cost,
                                                    resp.planning_time, resp.min_clearance, resp.flight_time,
                                                    resp.length, resp.goal_blocked)
+                    self._keep_convergence("path", resp.convergence)
                     self._dispatch(PathAnswer(now, request_id, int(resp.error_code), resp.error_msg, path=info))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"{kind} response handling failed: {exc}")
@@ -527,6 +529,13 @@ class MissionManagerNode(Node):
             self.dropped_paths += 1
             self.get_logger().warn(f"replanned path dropped: {exc}")
 
+    def _keep_convergence(self, planner: str, history) -> None:
+        """A plan's BBO convergence (best cost per iteration) into the mission log's meta
+        (``route_convergence`` / ``path_convergence``, one list per plan; the main job's
+        convergence plot). Caller holds the lock."""
+        if self.sm is not None and len(history):
+            self.sm.log.meta.setdefault(f"{planner}_convergence", []).append([float(v) for v in history])
+
     def _on_path_report(self, msg: PathReport) -> None:
         """The numbers of a mid-leg replan: fill its Table 2 B row (logged when the path came
         first), else keep them for the path."""
@@ -534,6 +543,7 @@ class MissionManagerNode(Node):
             if not msg.replanned_midleg:
                 return
             with self._lock:
+                self._keep_convergence("path", msg.convergence)
                 hit = next((x for x in self._midleg_rows if _same_flight(x[0], msg.flight_time)), None)
                 if hit is None:
                     self._midleg_reports.append(msg)

@@ -79,6 +79,7 @@ def ros(tmp_path):
         else:
             resp.route = route_msg(g, [int(req.start_id), 5], [25 if req.start_id == 2 else 35], req.available_time)
         resp.planning_time = 0.001
+        resp.convergence = [3.0, 2.0, 1.0]
         return resp
 
     def plan_path(req, resp):
@@ -91,6 +92,7 @@ def ros(tmp_path):
         from auv_mission_manager.core.state_machine import PathInfo
         resp.path = path_msg(PathInfo(np.stack([a, b]), np.array([t0, t0 + L / SPEED]), L / SPEED, L), t0)
         resp.valid, resp.flight_time, resp.length = True, L / SPEED, L
+        resp.convergence = [L, L / SPEED]
         return resp
 
     h.create_service(PlanRoute, "plan_route", plan_route)
@@ -191,7 +193,13 @@ def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
     while time.monotonic() < t_end and not (rec["status"] and rec["status"][-1].state == MissionStatus.STATE_DONE):
         time.sleep(0.01)
     assert rec["status"][-1].state == MissionStatus.STATE_DONE
-    assert list((ros["tmp"] / "rep").glob("mission_*.json"))
+    reports = list((ros["tmp"] / "rep").glob("mission_*.json"))
+    assert reports
+    # the planners' convergence, one list per plan, for the main job's convergence plot
+    from auv_mission_manager.core.log import MissionLog
+    meta = MissionLog.from_json(reports[-1]).meta
+    assert meta["route_convergence"] == [[3.0, 2.0, 1.0]] * 2
+    assert meta["path_convergence"] == [[100.0, 2.0], [200.0, 4.0]]      # legs 1-2 (100 m) and 2-5 (200 m)
 
 
 def test_cancel_aborts_the_mission_and_stops_the_vehicle(ros):

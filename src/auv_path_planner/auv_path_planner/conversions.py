@@ -180,7 +180,13 @@ def result_to_report(res: PathResult, stamp: Time, frame_id: str, edge_id: int =
     r.min_clearance = float(res.min_clearance)
     r.replanned_midleg = bool(replanned_midleg)
     r.replan_flag = bool(expected_time > 0.0 and res.flight_time > expected_time)
+    r.convergence = convergence(res)
     return r
+
+
+def convergence(res: PathResult) -> list[float]:
+    """Best cost [s] per BBO iteration of a plan (``PlanPath.convergence``, ``PathReport.convergence``)."""
+    return [float(c) for c in (res.history or {}).get("best_cost", ())]
 
 
 def _color(r: float, g: float, b: float, a: float) -> ColorRGBA:

@@ -40,7 +40,7 @@ from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
-from .conversions import (markers_for, point_to_array, result_to_path, result_to_report,
+from .conversions import (convergence, markers_for, point_to_array, result_to_path, result_to_report,
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
 from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path
@@ -422,6 +422,7 @@ class PathPlannerNode(Node):
             resp.cost = float(res.cost)
             resp.planning_time = float(res.planning_time)
             resp.goal_blocked = bool(res.goal_blocked)
+            resp.convergence = convergence(res)
             if res.valid:
                 resp.error_code = PlanPath.Response.SUCCESS
                 resp.error_msg = res.reason         # "" unless the path stops short of the goal

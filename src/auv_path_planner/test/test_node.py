@@ -102,6 +102,9 @@ def test_service_contract_and_bad_requests(ros):
     np.testing.assert_allclose(pts[-1], [3000, 0, 30], atol=1e-6)
     assert ts[0] == pytest.approx(now, abs=5.0)
     assert np.all(np.diff(ts) > 0)
+    # the BBO's convergence (best cost per iteration, elitist: never up), for the report plots
+    conv = list(ok.convergence)
+    assert len(conv) > 1 and all(b <= a + 1e-9 for a, b in zip(conv, conv[1:])), conv
     # stamps = departure + arc length / speed
     arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     np.testing.assert_allclose(ts - ts[0], arc / 3.0, atol=0.05)
@@ -128,6 +131,7 @@ def test_service_contract_and_bad_requests(ros):
     assert all((r.route_id, r.start_id, r.end_id, r.available_time) == (0, 0, 0, 0.0) for r in reports)
     assert [r.call_no for r in reports[:3]] == [1, 2, 3]
     assert not any(r.replanned_midleg for r in reports)
+    assert list(reports[0].convergence) == conv                        # the report carries it too
 
     # active leg: (0,0,30) -> (3000,0,30) again; then a track appears on its remaining part
     ok = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30)))

@@ -108,6 +108,7 @@ def fill_response(resp, res: RouteResult, graph: WaypointGraph | None, route_id:
     resp.planning_time = float(res.planning_time)
     resp.upper_bound = float(res.upper_bound)
     resp.optimality_gap = float(res.gap)
+    resp.convergence = [float(h) for h in res.history]
     return resp
 
 

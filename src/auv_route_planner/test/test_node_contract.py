@@ -91,6 +91,9 @@ def test_service_contract(ctx, tmp_path):
         assert ok.route.header.frame_id == "map"
         assert list(ok.fastest_route.node_ids) == [1, 4]
         assert ok.solver_used.startswith("bbo") and math.isnan(ok.optimality_gap)
+        # the BBO's convergence (best cost per iteration, elitist: never up), for the report plots
+        conv = list(ok.convergence)
+        assert len(conv) > 1 and all(b <= a + 1e-12 for a, b in zip(conv, conv[1:])), conv
 
         ex_ok = _call(ex, cli, _req(solver="exact"))
         assert ex_ok.error_code == 0 and ex_ok.optimality_gap == 0.0 and ex_ok.solver_used == "exact"
