@@ -81,6 +81,12 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         b.wait_ready(probe, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
                      actions=["/execute_mission"], timeout=60.0)
         wait_manager_sees(probe, 20.0, b.check_alive)
+        # the commands of this graph, to start it by hand (docs/integration.md 4.2)
+        script = (log_dir / "start_nodes.sh").read_text().splitlines()
+        started = [ln for ln in script if ln.endswith(" &")]
+        assert [ln.split()[0].rsplit("/", 1)[-1] for ln in started] == [s.executable for s in specs]
+        assert f"ROS_DOMAIN_ID:-{ros_domain}" in "\n".join(script)
+        assert subprocess.run(["bash", "-n", str(log_dir / "start_nodes.sh")]).returncode == 0
         # an unknown waypoint: the manager rejects the goal, the client says so (exit 2)
         res = _client(b.env, "--start", str(sc.start_id), "--target", "99999", "--budget", "1000")
         assert res.returncode == 2, res.stdout + res.stderr

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import shlex
 import signal
 import subprocess
 import tempfile
@@ -219,7 +220,26 @@ class Bringup:
         except BaseException:
             self.stop_all()
             raise
+        self.write_start_script()
         return self
+
+    def write_start_script(self) -> Path:
+        """``<log_dir>/start_nodes.sh``: the commands of the running nodes, with their parameter
+        files (the generated ones are in ``log_dir``), to start the same graph by hand without
+        ``launch`` (after ``source ros2_ws/env.sh``; Ctrl-C or a SIGTERM to the script stops them all)."""
+        lines = ["#!/usr/bin/env bash",
+                 "# The node graph a Bringup started (auv_mission_manager.bringup), to start it again by hand:",
+                 "# source ros2_ws/env.sh first; then send a goal with mission_goal. Ctrl-C, or a kill of this",
+                 "# script (kill %1 when started with &), stops every node.",
+                 f"export ROS_DOMAIN_ID=${{ROS_DOMAIN_ID:-{self.domain_id}}}",
+                 f"export ROS_AUTOMATIC_DISCOVERY_RANGE={shlex.quote(self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'])}",
+                 "trap 'kill 0' INT TERM EXIT"]
+        lines += [shlex.join(p.command) + " &" for p in self.processes.values()]
+        lines.append("wait")
+        path = self.log_dir / "start_nodes.sh"
+        path.write_text("\n".join(lines) + "\n")
+        path.chmod(0o755)
+        return path
 
     def __exit__(self, *exc: object) -> None:
         self.stop_all()

@@ -471,12 +471,16 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         rows.append(s)
         logs.append(log)
         ok &= s["success"]
-        report.write_mission_report(sub, graph, log, s, legs)
+        report.write_mission_report(sub, graph, log, s, legs, log.meta.get("route_convergence", []),
+                                    [{"best_cost": h} for h in log.meta.get("path_convergence", [])])
         print_summary(s, log, tables=not a.quiet)
     if a.missions > 1:
         report.write_study_report(out, rows, logs)
         print(report.study_table(rows))
     print(f"report: {out.resolve()}")
+    script = (out if a.missions == 1 else out / f"mission_{a.missions:02d}") / "logs" / "start_nodes.sh"
+    if script.is_file():
+        print(f"the node graph by hand: {script.resolve()} (then mission_goal; docs/integration.md 4.2)")
     return 0 if ok else 1
 
 

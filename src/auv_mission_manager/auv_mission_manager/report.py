@@ -52,11 +52,12 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], cut_short: Se
     ax.scatter(xy[:, 1], xy[:, 0], s=14, c="k", zorder=3)
     for n, p in pos.items():
         ax.annotate(str(n), (p[1], p[0]), fontsize=6, xytext=(2, 2), textcoords="offset points")
-    colors = plt.cm.tab10.colors
+    colors = [c for k, c in enumerate(plt.cm.tab10.colors) if k != 3]   # no red: red is the flown route
+    styles = ("--", "-.", ":")
     for i, r in enumerate([r for r in log.routes if r.valid]):
         pts = np.array([pos[n] for n in r.sequence if n in pos])
         if len(pts) > 1:
-            ax.plot(pts[:, 1], pts[:, 0], "--", color=colors[i % 10], lw=1.2,
+            ax.plot(pts[:, 1], pts[:, 0], styles[i // len(colors) % 3], color=colors[i % len(colors)], lw=1.2,
                     label=f"route {r.route_id} ({r.source}, from {r.start})")
     fr = np.array([pos[n] for n in final_route if n in pos])
     if len(fr) > 1:
@@ -64,7 +65,7 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], cut_short: Se
     cut = np.array([pos[n] for n in cut_short if n in pos])
     if len(cut):
         ax.scatter(cut[:, 1], cut[:, 0], s=90, marker="x", c="crimson", zorder=4,
-                   label="goal not reached (leg ended short, task skipped)")
+                   label="goal not reached (leg ended short)")
     first = next((r for r in log.routes if r.valid and r.sequence), None)
     ends = (first.sequence[0], first.sequence[-1]) if first is not None else tuple(final_route[:1]) + tuple(final_route[-1:])
     for n, marker, name in zip(ends, ("^", "*"), ("start", "destination")):
@@ -84,7 +85,9 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], cut_short: Se
 def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
     """Each leg's local path(s) among its obstacles (true radius circles at placement time)."""
     plt = _plt()
-    legs = list(legs)[:max_legs]
+    legs = list(legs)
+    shown = f" - the first {max_legs} of {len(legs)} legs" if len(legs) > max_legs else ""
+    legs = legs[:max_legs]
     if not legs:
         return
     n = len(legs)
@@ -119,7 +122,7 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown, red x: "
-                 "inside a true obstacle; grey: obstacles)", fontsize=8)
+                 f"inside a true obstacle; grey: obstacles){shown}", fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(out, dpi=110)
     plt.close(fig)

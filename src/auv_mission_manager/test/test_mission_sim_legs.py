@@ -69,6 +69,10 @@ def test_plot_panels_titled_and_zoomed_to_their_leg(tmp_path, monkeypatch):
         (_, xb), (_, yb) = ax.get_xlim(), ax.get_ylim()   # x axis = east (y), y axis = north (x)
         assert max(xb, yb) < 5000, (ax.get_title(), ax.get_xlim(), ax.get_ylim())
     plt.close("all")
+    assert "the first" not in figs[0]._suptitle.get_text()
+    report.plot_legs(legs_from_local_paths(_paths(), _graph(), OBSTACLES), out, max_legs=1)
+    assert figs[-1]._suptitle.get_text().endswith("the first 1 of 2 legs")     # says what it left out
+    plt.close("all")
 
 
 def test_ground_truth_clearance_moves_obstacles_to_the_odom_time():
