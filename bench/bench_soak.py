@@ -214,11 +214,18 @@ def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_
                         fails = 0 if r.success else fails + 1
                     else:               # the vehicle is somewhere on the way: fly on to the same target
                         # from the waypoint nearest to it (mission_manager refuses a start farther
-                        # than start_tolerance from the vehicle)
+                        # than its start_tolerance, 1000 m, from the vehicle); back when that is
+                        # the target
                         if vehicle["p"] is not None:
                             d = np.linalg.norm(graph.positions - vehicle["p"], axis=1)
-                            d[graph.node_index(there)] = np.inf
-                            here = int(graph.node_ids[int(np.argmin(d))])
+                            i = int(np.argmin(d))
+                            if d[i] > 1000.0:
+                                out["stopped"] = (f"mission {k}: the vehicle ended {d[i]:.0f} m from every "
+                                                  f"waypoint, no mission can start there; soak stopped")
+                                print(f"  {out['stopped']}")
+                                break
+                            near = int(graph.node_ids[i])
+                            here, there = (there, here) if near == there else (near, there)
                         fails += 1
                         if fails >= 3:
                             out["stopped"] = f"mission {k}: 3 failures in a row, soak stopped ({r.reason})"

@@ -255,14 +255,16 @@ def test_executable_bad_parameter_one_line_exit_2(row, pkg, exe, arg, text):
 
 @pytest.mark.parametrize("pkg,exe,args,text", [
     ("auv_route_planner", "route_planner", ["--params-file", "/nonexistent/route_planner.yaml"],
-     "bad arguments: Couldn't parse params file: '--params-file /nonexistent/route_planner.yaml'. "
+     "cannot start: Couldn't parse params file: '--params-file /nonexistent/route_planner.yaml'. "
      "Error: Error opening YAML file"),
     ("auv_mission_manager", "mission_manager", ["--params-file", "{not_yaml}"], "Couldn't parse params file"),
-    ("auv_obstacle_sim", "vehicle_sim", ["-p"], "bad arguments: Couldn't parse trailing -p flag"),
+    ("auv_obstacle_sim", "vehicle_sim", ["-p"], "cannot start: Couldn't parse trailing -p flag"),
+    ("auv_path_planner", "path_planner", ["--bogus"], "bad arguments: unknown ROS arguments ['--bogus']"),
 ])
 def test_executable_refuses_ros_arguments_rcl_cannot_parse(tmp_path, pkg, exe, args, text):
     """N13j: a mistyped --params-file path (a first mistake) or a file that is not YAML, a
-    dangling -p: one FATAL line and exit 2, as for a bad parameter (was a traceback, exit 1)."""
+    dangling -p, an unknown flag: one FATAL line and exit 2, as for a bad parameter (was a
+    traceback, exit 1)."""
     from auv_mission_manager.bringup import DomainClaim
     bad = tmp_path / "bad.yaml"
     bad.write_text("route_planner: [ros__parameters\n")
@@ -271,7 +273,7 @@ def test_executable_refuses_ros_arguments_rcl_cannot_parse(tmp_path, pkg, exe, a
     out = p.stdout + p.stderr
     assert p.returncode == 2, (p.returncode, out[-2000:])
     assert "Traceback" not in out and text in out, out[-2000:]
-    lines = [ln for ln in out.splitlines() if "bad arguments" in ln]
+    lines = [ln for ln in out.splitlines() if "[FATAL]" in ln]
     assert len(lines) == 1 and f"[{exe}]" in lines[0] and "/project/src" not in lines[0], out[-2000:]
 
 

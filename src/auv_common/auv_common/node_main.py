@@ -187,12 +187,15 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
     Returns:
         0 after a clean shutdown; exits the process with code 2 (``SystemExit``) when the node
         was refused at start-up: ``[FATAL] [...] [<name>]: bad parameter: <one line>``, or
-        ``bad arguments: <one line>`` when rcl cannot parse the ROS arguments.
+        ``cannot start: <one line>`` when rcl refuses to initialise (ROS arguments it cannot
+        parse: a missing ``--params-file``, ...; a bad ``ROS_DOMAIN_ID``), ``bad arguments:
+        unknown ROS arguments [...]`` for a ``--ros-args`` flag it does not know.
     """
     try:
         rclpy.init(args=args)
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
-        rclpy.logging.get_logger(name).fatal(f"bad arguments: {describe_startup_error(exc)}")
+        what = "bad arguments" if isinstance(exc, _rclpy.UnknownROSArgsError) else "cannot start"
+        rclpy.logging.get_logger(name).fatal(f"{what}: {describe_startup_error(exc)}")
         raise SystemExit(EXIT_BAD_PARAMETER) from None
     node = None
     refusal = None

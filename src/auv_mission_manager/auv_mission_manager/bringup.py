@@ -111,9 +111,9 @@ class NodeProcess:
             pf = Path(spec.params_file)
             if not pf.is_absolute() and not pf.exists():
                 pf = installed_config(spec.package, str(spec.params_file))
-            cmd += ["--params-file", str(pf)]
+            cmd += ["--params-file", str(pf.resolve())]
         if spec.params:
-            generated = log_dir / f"{spec.label}.params.yaml"
+            generated = (log_dir / f"{spec.label}.params.yaml").resolve()
             generated.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(spec.params)}}))
             cmd += ["--params-file", str(generated)]
         if spec.name:
@@ -232,8 +232,11 @@ class Bringup:
                  "# source ros2_ws/env.sh first; then send a goal with mission_goal. Ctrl-C, or a kill of this",
                  "# script (kill %1 when started with &), stops every node.",
                  f"export ROS_DOMAIN_ID=${{ROS_DOMAIN_ID:-{self.domain_id}}}",
-                 f"export ROS_AUTOMATIC_DISCOVERY_RANGE={shlex.quote(self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'])}",
-                 "trap 'kill 0' INT TERM EXIT"]
+                 "export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-"
+                 f"{shlex.quote(self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'])}}}",
+                 # once (a bare 'kill 0' signals the script too, which runs the trap again), and
+                 # only the nodes (not the caller's process group)
+                 "trap 'trap - INT TERM EXIT; kill $(jobs -p) 2>/dev/null; wait' INT TERM EXIT"]
         lines += [shlex.join(p.command) + " &" for p in self.processes.values()]
         lines.append("wait")
         path = self.log_dir / "start_nodes.sh"

@@ -69,6 +69,8 @@ def main(argv=None) -> int:
     from auv_interfaces.action import ExecuteMission
     from auv_interfaces.msg import MissionStatus
 
+    from .core.log import route_text
+
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel, then stop
     node = rclpy.create_node("mission_goal")
     client = ActionClient(node, ExecuteMission, "execute_mission")
@@ -107,8 +109,7 @@ def main(argv=None) -> int:
         r = res_f.result().result
         gh = None
         print(f"result: success {r.success}: {r.reason}")
-        cut = f" (not reached, the leg ended short: {', '.join(map(str, r.cut_short))})" if len(r.cut_short) else ""
-        print(f"  route {'-'.join(map(str, r.final_route))}{cut}, tasks {len(r.tasks_done)}, priority "
+        print(f"  route {route_text(r.final_route, r.cut_short)}, tasks {len(r.tasks_done)}, priority "
               f"{r.priority_collected:.1f}, remaining {r.remaining_time:.1f} s, replans {r.replans}")
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:

@@ -230,11 +230,10 @@ class MissionManagerNode(Node):
                 return GoalResponse.REJECT
             why = self.sm.validate_goal(goal.start_id, goal.target_id, goal.budget)
             with self._lock:
-                if not why:
-                    start = self.graph.positions[self.graph.node_index(int(goal.start_id))]
-                    why = dec.start_refusal(self._position, start, int(goal.start_id), self.cfg.start_tolerance)
                 if not why and self._done is not None and not self._done.is_set():
                     why = "a mission is already running"
+                if not why:
+                    why = dec.start_refusal(self._position, self.graph, int(goal.start_id), self.cfg.start_tolerance)
                 if not why:   # reserved now: a second goal before this one executes is refused
                     self._done = threading.Event()
             if why:
@@ -668,6 +667,9 @@ class MissionManagerNode(Node):
             d = FsPath(self.cfg.report_dir)
             d.mkdir(parents=True, exist_ok=True)
             stem = d / f"mission_{self._mission_no:03d}"
+            while stem.with_suffix(".json").exists():   # a restarted node: never over an earlier report
+                self._mission_no += 1
+                stem = d / f"mission_{self._mission_no:03d}"
             log.to_json(stem.with_suffix(".json"))
             log.save_csv(stem)
         except OSError as exc:

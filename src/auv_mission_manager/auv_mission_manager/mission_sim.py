@@ -21,7 +21,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .core.log import MissionLog
+from .core.log import MissionLog, route_text
 from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
 from . import report
 from .mission_goal import progress_printer
@@ -79,9 +79,7 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     inside = summary.get("collision_samples", summary.get("collision_steps", 0)) or 0
     print(f"  success          : {summary['success']} ({summary['reason']})"
           + ("; NOT collision free: see ground truth below" if inside else ""))
-    cut = summary.get("cut_short") or []
-    print(f"  final route      : {'-'.join(str(n) for n in summary['final_route'])}"
-          + (f" (not reached, the leg ended short: {', '.join(map(str, cut))})" if cut else ""))
+    print(f"  final route      : {route_text(summary['final_route'], summary.get('cut_short') or ())}")
     print(f"  tasks / priority : {summary['n_tasks']} / {summary['priority']:.1f}")
     print(f"  mission time     : {summary['elapsed_time']:.1f} s of {summary['budget']:.1f} s "
           f"(remaining {summary['remaining_time']:.1f} s)")
@@ -317,6 +315,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
 
     out.mkdir(parents=True, exist_ok=True)
     mm_dir = out / "mission_manager"
+    for old in mm_dir.glob("mission_*"):      # the report folder is this run's (the manager never overwrites)
+        old.unlink()
     start_pos = graph.positions[graph.node_index(sc.start_id)]
     specs = mission_node_specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos, overrides)
     wall0 = time.monotonic()

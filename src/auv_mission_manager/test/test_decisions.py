@@ -1,6 +1,7 @@
 """Pure decision functions (no rclpy)."""
 import math
 
+import numpy as np
 import pytest
 
 from auv_mission_manager.core import decisions as d
@@ -122,11 +123,14 @@ def test_path_start_is_the_vehicle_once_it_moved_off_the_waypoint():
     assert d.path_start(wp, (float("nan"), 0.0, 10.0), 5.0) == wp         # garbage odometry
 
 
-def test_a_goal_is_refused_when_the_vehicle_is_far_from_its_start_waypoint():
-    wp1 = (0.0, 0.0, 10.0)
-    assert d.start_refusal((30.0, 40.0, 10.0), wp1, 1, 100.0) is None           # 50 m: at the waypoint
-    why = d.start_refusal((3000.0, 4000.0, 10.0), wp1, 1, 100.0)
-    assert "5000 m from start waypoint 1" in why and "start_tolerance 100 m" in why
-    assert d.start_refusal((3000.0, 4000.0, 10.0), wp1, 1, 0.0) is None          # 0: no check
-    assert d.start_refusal(None, wp1, 1, 100.0) is None                          # no odometry yet
-    assert d.start_refusal((math.nan, 0.0, 10.0), wp1, 1, 100.0) is None
+def test_a_goal_is_refused_when_the_vehicle_is_far_from_its_start_waypoint(graph):
+    wp1 = graph.positions[graph.node_index(1)]
+    assert d.start_refusal(wp1 + [30.0, 40.0, 0.0], graph, 1, 100.0) is None          # 50 m: at the waypoint
+    at5 = graph.positions[graph.node_index(5)]
+    why = d.start_refusal(at5 + [3.0, 4.0, 0.0], graph, 1, 100.0)
+    far = float(np.linalg.norm(at5 + [3.0, 4.0, 0.0] - wp1))
+    assert f"{far:.0f} m from start waypoint 1" in why and "start_tolerance 100 m" in why
+    assert why.endswith("the waypoint nearest to it is 5 (5 m)"), why
+    assert d.start_refusal(at5, graph, 1, 0.0) is None                                  # 0: no check
+    assert d.start_refusal(None, graph, 1, 100.0) is None                               # no odometry yet
+    assert d.start_refusal((math.nan, 0.0, 10.0), graph, 1, 100.0) is None

@@ -88,3 +88,9 @@ def test_study_table_has_the_end_game_columns_and_a_mean_row():
     assert lines[0].split()[5:7] == ["unused", "reserve"]
     mean = lines[-1].split()
     assert mean[:2] == ["mean", "1/2"] and mean[3] == "99.0" and mean[4] == "150.0"
+
+
+def test_route_text_names_the_goals_not_reached():
+    from auv_mission_manager.core.log import route_text
+    assert route_text([1, 29, 40]) == "1-29-40"
+    assert route_text((1, 9, 21, 40), (9,)) == "1-9-21-40 (not reached, the leg ended short: 9)"

@@ -162,6 +162,7 @@ def test_a_goal_from_a_waypoint_the_vehicle_is_not_at_is_rejected_with_the_reaso
         time.sleep(0.01)
     msg = [m.message for m in ros["rec"]["status"] if "from start waypoint 1" in m.message]
     assert msg and msg[-1].startswith("goal rejected: the vehicle is 1000 m from start waypoint 1"), msg
+    assert msg[-1].endswith("the waypoint nearest to it is 5 (700 m)"), msg
     ros["arrive"](np.array([0.0, 0.0, 10.0]))
     t_end = time.monotonic() + 10.0
     while ros["mm"]._position[0] != 0.0 and time.monotonic() < t_end:
@@ -200,6 +201,18 @@ def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
     meta = MissionLog.from_json(reports[-1]).meta
     assert meta["route_convergence"] == [[3.0, 2.0, 1.0]] * 2
     assert meta["path_convergence"] == [[100.0, 2.0], [200.0, 4.0]]      # legs 1-2 (100 m) and 2-5 (200 m)
+
+
+def test_a_report_already_in_the_report_dir_is_never_overwritten(ros):
+    """A restarted manager counts its missions from 1 again: its first report goes after the
+    reports already there (it overwrote mission_001.json of the node before it)."""
+    rep = ros["tmp"] / "rep"
+    rep.mkdir(parents=True, exist_ok=True)
+    (rep / "mission_001.json").write_text("{}")
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted and wait(gh.get_result_async(), 60.0).result.success
+    assert (rep / "mission_001.json").read_text() == "{}"
+    assert (rep / "mission_002.json").is_file() and (rep / "mission_002_paths.csv").is_file()
 
 
 def test_cancel_aborts_the_mission_and_stops_the_vehicle(ros):

@@ -76,23 +76,25 @@ def arrival_time(stamp: float, departure: float, now: float) -> float:
     return now
 
 
-def start_refusal(vehicle: Sequence[float] | None, start: Sequence[float], start_id: int,
+def start_refusal(vehicle: Sequence[float] | None, graph, start_id: int,
                   tolerance: float) -> str | None:
-    """Why a goal from waypoint ``start_id`` (at ``start``) is refused, or None: the vehicle's last
-    known position lies more than ``tolerance`` [m] from it (a route planned from a waypoint the
-    vehicle is not at flies its first leg from elsewhere, against the wrong expected time).
-    No check with ``tolerance`` 0 or no position known."""
+    """Why a goal from waypoint ``start_id`` is refused, or None: the vehicle's last known
+    position lies more than ``tolerance`` [m] from it (a route planned from a waypoint the vehicle
+    is not at flies its first leg from elsewhere, against the wrong expected time); the reason
+    names the waypoint nearest to the vehicle. No check with ``tolerance`` 0 or no position known."""
     if vehicle is None or not tolerance > 0:
         return None
-    p = tuple(float(v) for v in vehicle)
-    if len(p) != len(start) or not all(math.isfinite(v) for v in p):
+    p = np.asarray(vehicle, float).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
         return None
-    d = math.dist(p, tuple(float(v) for v in start))
+    dist = np.linalg.norm(graph.positions - p, axis=1)
+    d = float(dist[graph.node_index(int(start_id))])
     if d <= float(tolerance):
         return None
+    k = int(np.argmin(dist))
     return (f"the vehicle is {d:.0f} m from start waypoint {start_id} (odometry at ({p[0]:.0f}, {p[1]:.0f}, "
-            f"{p[2]:.0f})), more than start_tolerance {float(tolerance):.0f} m: start the mission from the "
-            f"waypoint the vehicle is at")
+            f"{p[2]:.0f})), more than start_tolerance {float(tolerance):.0f} m; the waypoint nearest to it "
+            f"is {int(graph.node_ids[k])} ({float(dist[k]):.0f} m)")
 
 
 def path_start(planned: Sequence[float], vehicle: Sequence[float] | None, radius: float) -> tuple[float, ...]:

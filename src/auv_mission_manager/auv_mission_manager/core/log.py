@@ -14,7 +14,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RouteCallRow", "PathCallRow", "MissionLog"]
+__all__ = ["RouteCallRow", "PathCallRow", "MissionLog", "route_text"]
+
+
+def route_text(final_route, cut_short=()) -> str:
+    """A mission result's route for people: ``1-29-9-21-40 (not reached, the leg ended short: 9)``."""
+    text = "-".join(str(int(n)) for n in final_route)
+    if len(cut_short):
+        text += f" (not reached, the leg ended short: {', '.join(str(int(n)) for n in cut_short)})"
+    return text
 
 
 @dataclass
