@@ -67,6 +67,33 @@ def test_service_and_custom_messages_between_processes(probe, ros_domain, log_di
         assert all(math.isfinite(t.position.x) and t.radius > 0 for t in truth.tracks)
 
 
+def test_a_running_node_refuses_a_parameter_change_it_would_not_apply(probe, ros_domain, log_dir):
+    """The nodes read their parameters at start-up: a set_parameters call (``ros2 param set``) on
+    a running node is refused with the reason (it was accepted and had no effect); use_sim_time,
+    which rclpy's time source follows, is still taken."""
+    from rcl_interfaces.msg import Parameter as ParamMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    specs = [NodeSpec("auv_route_planner", "route_planner", params={"iterations": 60})]
+    with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as bringup:
+        bringup.wait_ready(probe, services=["/route_planner/set_parameters"], timeout=20.0)
+        setp = probe.create_client(SetParameters, "/route_planner/set_parameters")
+        getp = probe.create_client(GetParameters, "/route_planner/get_parameters")
+        assert setp.wait_for_service(timeout_sec=10.0) and getp.wait_for_service(timeout_sec=10.0)
+
+        def call(client, req):
+            f = client.call_async(req)
+            _spin_until(probe, f.done, 20.0, bringup)
+            return f.result()
+        pop = ParamMsg(name="population", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=40))
+        sim = ParamMsg(name="use_sim_time", value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False))
+        res = call(setp, SetParameters.Request(parameters=[pop, sim])).results
+        assert not res[0].successful and "population: read when the node starts" in res[0].reason, res[0]
+        assert res[1].successful, res[1]
+        got = call(getp, GetParameters.Request(names=["population"])).values
+        assert got[0].integer_value != 40                       # unchanged
+        bringup.check_alive()
+
+
 def test_sigint_during_a_plan_stops_path_planner_cleanly(probe, ros_domain, log_dir):
     """SIGINT while ``plan_path`` computes: the plan finishes on its pool thread before the node
     is destroyed, and the process exits 0 without an error line (it used to log "internal

@@ -65,6 +65,27 @@ def describe_startup_error(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+#: Parameters a running node takes at runtime (rclpy's time source follows ``use_sim_time``).
+RUNTIME_PARAMETERS = ("use_sim_time",)
+
+
+def refuse_parameter_changes(node: Node, allowed: Iterable[str] = RUNTIME_PARAMETERS) -> None:
+    """The stack's nodes read their parameters once, when they start: a later change (``ros2
+    param set``, the ``set_parameters`` service) of any other parameter is refused with the
+    reason, instead of being accepted and having no effect. Call after the constructor."""
+    from rcl_interfaces.msg import SetParametersResult
+    keep = set(allowed)
+
+    def check(params) -> SetParametersResult:
+        fixed = [p.name for p in params if p.name not in keep]
+        if not fixed:
+            return SetParametersResult(successful=True)
+        return SetParametersResult(successful=False, reason=(
+            f"{', '.join(fixed)}: read when the node starts; restart it with the new value "
+            f"(--ros-args -p name:=value or --params-file)"))
+    node.add_on_set_parameters_callback(check)
+
+
 def warn_unknown_overrides(node: Node) -> list[str]:
     """Log one warning naming the parameter overrides (``-p name:=value``, a parameter file) that
     the node does not declare: rclpy ignores them silently, so a mistyped name would otherwise
@@ -208,6 +229,7 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             refusal = f"bad parameter: {describe_startup_error(exc)}"
         if refusal is None:
             warn_unknown_overrides(node)
+            refuse_parameter_changes(node)
             if executor is not None:
                 spinner = executor(node)
             elif num_threads == 1:
