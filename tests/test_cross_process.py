@@ -67,6 +67,36 @@ def test_service_and_custom_messages_between_processes(probe, ros_domain, log_di
         assert all(math.isfinite(t.position.x) and t.radius > 0 for t in truth.tracks)
 
 
+def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe, ros_domain, log_dir):
+    """``route_request``, the plan_route client of a graph started by hand (no ros2 CLI here):
+    a route (exit 0), the node's refusal of an unknown node (exit 2, its message), a budget no
+    route fits (exit 1), and no server (exit 2, says so)."""
+    import json
+    import subprocess
+
+    from auv_mission_manager.bringup import executable_path
+    specs = [NodeSpec("auv_route_planner", "route_planner", params={"iterations": 60})]
+    exe = str(executable_path("auv_route_planner", "route_request"))
+    with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as bringup:
+        bringup.wait_ready(probe, services=["/plan_route"], timeout=20.0)
+
+        def run(*args):
+            return subprocess.run([exe, *args], capture_output=True, text=True, timeout=90, env=bringup.env)
+        ok = run("--start", "1", "--target", "40", "--budget", "10800", "--seed", "1", "--json")
+        assert ok.returncode == 0, ok.stdout + ok.stderr
+        r = json.loads(ok.stdout)
+        assert r["error"] == "SUCCESS" and r["node_ids"][0] == 1 and r["node_ids"][-1] == 40
+        assert r["route_time"] <= 10800.0 and r["priority"] > 0 and r["valid"]
+        bad = run("--start", "1", "--target", "999", "--budget", "10800")
+        assert bad.returncode == 2 and bad.stdout.startswith("UNKNOWN_NODE: "), bad.stdout + bad.stderr
+        short = run("--start", "1", "--target", "40", "--budget", "10")
+        assert short.returncode == 1 and short.stdout.startswith("NO_FEASIBLE_ROUTE: "), short.stdout + short.stderr
+        bringup.check_alive()
+    gone = subprocess.run([exe, "--start", "1", "--target", "40", "--budget", "100", "--server-timeout", "1"],
+                          capture_output=True, text=True, timeout=60, env=bringup.env)
+    assert gone.returncode == 2 and "no /plan_route service within 1 s" in gone.stderr, gone.stderr
+
+
 def test_a_running_node_refuses_a_parameter_change_it_would_not_apply(probe, ros_domain, log_dir):
     """The nodes read their parameters at start-up: a set_parameters call (``ros2 param set``) on
     a running node is refused with the reason (it was accepted and had no effect); use_sim_time,

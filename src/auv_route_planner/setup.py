@@ -14,6 +14,7 @@ ENTRY_POINTS = [
     "route_planner = auv_route_planner.route_planner_node:main",
     "plan_route = auv_route_planner.cli:plan_route_entry",
     "make_graph = auv_route_planner.cli:make_graph_entry",
+    "route_request = auv_route_planner.route_request:entry",
 ]
 
 setup(

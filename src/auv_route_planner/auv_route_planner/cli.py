@@ -109,6 +109,19 @@ def _overrides(text: str) -> dict[int, float]:
     return out
 
 
+def _edge_options(a: argparse.Namespace) -> tuple[list[int], dict[int, float]]:
+    """``--exclude-edges`` and ``--override-edges`` parsed; ``_ArgError`` naming the option."""
+    try:
+        excluded = _id_list(a.exclude_edges)
+    except ValueError as exc:
+        raise _ArgError(f"--exclude-edges: expected comma-separated ids ({exc})") from None
+    try:
+        overrides = _overrides(a.override_edges)
+    except ValueError as exc:
+        raise _ArgError(f"--override-edges: expected ID:SEC,... ({exc})") from None
+    return excluded, overrides
+
+
 def _pos_int(text: str) -> int:
     v = int(text)
     if v < 1:
@@ -159,16 +172,9 @@ def plan_route_main(argv: list[str] | None = None) -> int:
     prog = "plan_route"
     try:
         a = _plan_parser().parse_args(argv)
+        excluded, overrides = _edge_options(a)
     except _ArgError as exc:
         return _one_line_error(prog, exc)
-    try:
-        excluded = _id_list(a.exclude_edges)
-    except ValueError as exc:
-        return _one_line_error(prog, f"--exclude-edges: expected comma-separated ids ({exc})")
-    try:
-        overrides = _overrides(a.override_edges)
-    except ValueError as exc:
-        return _one_line_error(prog, f"--override-edges: expected ID:SEC,... ({exc})")
     try:
         cfg = PlannerConfig(solver=a.solver, objective=a.objective, method=a.method,
                             population=a.population, iterations=a.iterations, keep_rate=a.keep_rate,

@@ -1,0 +1,100 @@
+"""``route_request``: one PlanRoute request to a running ``route_planner``, its answer printed (the
+stand-in for ``ros2 service call /plan_route`` where there is no ``ros2`` CLI, as here).
+
+``route_request --start ID --target ID --budget SECONDS [--exclude-edges ID,ID]
+[--override-edges ID:SEC,ID:SEC] [--solver bbo|exact|auto] [--seed N] [--optional-tasks]
+[--time-limit S] [--service NAME] [--server-timeout S] [--timeout S] [--json]``
+
+Exit codes: 0 a valid route; 1 no route (UNREACHABLE, NO_FEASIBLE_ROUTE, NO_GRAPH,
+INTERNAL_ERROR: the planner's error code and message are printed); 2 bad input (bad arguments, or
+the node's INVALID_REQUEST / UNKNOWN_NODE / UNKNOWN_EDGE with its message), no service within
+``--server-timeout``, or no answer within ``--timeout``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from .cli import _ArgError, _edge_options, _float, _one_line_error, _Parser
+
+PROG = "route_request"
+
+
+def _parser() -> _Parser:
+    p = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    p.add_argument("--start", required=True, type=int, help="start node id")
+    p.add_argument("--target", required=True, type=int, help="target node id")
+    p.add_argument("--budget", required=True, type=float, help="available time [s], > 0")
+    p.add_argument("--exclude-edges", default="", help="comma-separated edge ids not to use")
+    p.add_argument("--override-edges", default="", help="measured edge times: ID:SEC,ID:SEC")
+    p.add_argument("--solver", choices=("", "bbo", "exact", "auto"), default="",
+                   help="route solver (default: the node's parameter)")
+    p.add_argument("--seed", type=int, default=-1, help="random seed (default -1: the node's stream)")
+    p.add_argument("--optional-tasks", action="store_true", help="the route may fly an edge without its task")
+    p.add_argument("--time-limit", type=_float, default=0.0, help="solver wall-time limit [s] (0: the node's)")
+    p.add_argument("--service", default="/plan_route", help="service name (default /plan_route)")
+    p.add_argument("--server-timeout", type=_float, default=10.0, help="wall seconds to wait for the service")
+    p.add_argument("--timeout", type=_float, default=60.0, help="wall seconds to wait for the answer")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        a = _parser().parse_args(argv)
+        excluded, overrides = _edge_options(a)
+    except _ArgError as exc:
+        return _one_line_error(PROG, exc)
+    for name in ("start", "target"):
+        if not 0 <= getattr(a, name) < 2 ** 32:
+            return _one_line_error(PROG, f"--{name} must be a node id in 0..{2 ** 32 - 1}")
+    import rclpy
+    from auv_interfaces.srv import PlanRoute
+
+    codes = {getattr(PlanRoute.Response, n): n for n in ("SUCCESS", "INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE",
+                                                          "UNREACHABLE", "NO_FEASIBLE_ROUTE", "NO_GRAPH", "INTERNAL_ERROR")}
+    rclpy.init()
+    node = rclpy.create_node("route_request")
+    try:
+        cli = node.create_client(PlanRoute, a.service)
+        if not cli.wait_for_service(timeout_sec=a.server_timeout):
+            return _one_line_error(PROG, f"no {a.service} service within {a.server_timeout:g} s (is route_planner "
+                                         f"running, on this ROS_DOMAIN_ID?)")
+        req = PlanRoute.Request(start_id=a.start, target_id=a.target, available_time=float(a.budget),
+                                excluded_edge_ids=excluded, override_edge_ids=list(overrides),
+                                override_edge_times=[float(v) for v in overrides.values()], solver=a.solver,
+                                time_limit=float(a.time_limit), seed=int(a.seed), optional_tasks=a.optional_tasks)
+        fut = cli.call_async(req)
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=a.timeout)
+        if not fut.done():
+            return _one_line_error(PROG, f"no answer from {a.service} within {a.timeout:g} s")
+        r = fut.result()
+        rt = r.route
+        name = codes.get(int(r.error_code), str(r.error_code))
+        if a.json:
+            print(json.dumps({"error_code": int(r.error_code), "error": name, "error_msg": r.error_msg,
+                              "node_ids": list(rt.node_ids), "edge_ids": list(rt.edge_ids),
+                              "priority": rt.priority, "tasks": [int(t.edge_id) for t in rt.tasks],
+                              "route_time": rt.route_time, "available_time": rt.available_time,
+                              "valid": rt.valid, "solver": r.solver_used, "planning_time": r.planning_time,
+                              "fastest_route": list(r.fastest_route.node_ids),
+                              "optimality_gap": None if math.isnan(r.optimality_gap) else r.optimality_gap}))
+        elif r.error_code == 0:
+            print(f"route {'-'.join(map(str, rt.node_ids))}: priority {rt.priority:g}, {len(rt.tasks)} tasks, "
+                  f"time {rt.route_time:.1f} / {rt.available_time:.1f} s, valid {rt.valid}, solver "
+                  f"{r.solver_used}, planning {r.planning_time:.3f} s")
+        else:
+            print(f"{name}: {r.error_msg}")
+        if name in ("INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE"):
+            return 2
+        return 0 if r.error_code == 0 and rt.valid else 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def entry() -> None:
+    sys.exit(main())
