@@ -177,6 +177,7 @@ def plot_result(path: str | Path, res: PathResult, field: ObstacleField, start, 
     fig = plt.figure(figsize=(14, 7))
     gs = fig.add_gridspec(3, 2, width_ratios=[1.5, 1.0])
     ax = fig.add_subplot(gs[:, 0])
+    en = [1, 0]          # NED (x north, y east) drawn as a map: east across, north up
     pts, times = res.points, res.times
     cmap = plt.get_cmap("viridis")
     t0, t1 = float(times[0]), float(times[-1])
@@ -188,30 +189,30 @@ def plot_result(path: str | Path, res: PathResult, field: ObstacleField, start, 
         for k, t in enumerate(snap):
             col = cmap((t - t0) / max(t1 - t0, 1e-9))
             for n in range(len(field)):
-                ax.add_patch(Circle(c_s[k, n, :2], ko_s[k, n], fill=False, lw=0.6, alpha=0.35,
+                ax.add_patch(Circle(c_s[k, n, en], ko_s[k, n], fill=False, lw=0.6, alpha=0.35,
                                     color=col))
         c_p, ko_p = field.predict(times)
         d = np.linalg.norm(pts[:, None, :] - c_p, axis=-1) - ko_p
         j = np.argmin(d, axis=0)
         for n in range(len(field)):
             kind = ObstacleKind(int(field.kinds[n])).name.lower()
-            ax.add_patch(Circle(c_p[j[n], n, :2], ko_p[j[n], n], fill=True, alpha=0.25,
+            ax.add_patch(Circle(c_p[j[n], n, en], ko_p[j[n], n], fill=True, alpha=0.25,
                                 color="tab:red" if d[j[n], n] < 0 else "tab:gray"))
-            ax.add_patch(Circle(c_p[j[n], n, :2], field.radii[n], fill=False, lw=1.0, color="k"))
-            ax.plot(*c_p[:, n, :2].T, ":", lw=0.6, color="k")
-            ax.annotate(f"{int(field.ids[n])} {kind[:6]}", c_p[j[n], n, :2], fontsize=6)
-    sc = ax.scatter(pts[:, 0], pts[:, 1], c=times, cmap=cmap, s=6, zorder=3)
-    ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:blue", lw=1.5, zorder=2)
+            ax.add_patch(Circle(c_p[j[n], n, en], field.radii[n], fill=False, lw=1.0, color="k"))
+            ax.plot(*c_p[:, n][:, en].T, ":", lw=0.6, color="k")
+            ax.annotate(f"{int(field.ids[n])} {kind[:6]}", c_p[j[n], n, en], fontsize=6)
+    sc = ax.scatter(pts[:, 1], pts[:, 0], c=times, cmap=cmap, s=6, zorder=3)
+    ax.plot(pts[:, 1], pts[:, 0], "-", color="tab:blue", lw=1.5, zorder=2)
     if res.control_points is not None:
-        ax.plot(res.control_points[:, 0], res.control_points[:, 1], "s--", ms=3, lw=0.5,
+        ax.plot(res.control_points[:, 1], res.control_points[:, 0], "s--", ms=3, lw=0.5,
                 color="tab:orange", label="control points")
-    ax.plot([start[0], goal[0]], [start[1], goal[1]], "k--", lw=0.5, label="straight line")
-    ax.plot(*np.asarray(start)[:2], "go", ms=8, label="start")
-    ax.plot(*np.asarray(goal)[:2], "r*", ms=12, label="goal")
+    ax.plot([start[1], goal[1]], [start[0], goal[0]], "k--", lw=0.5, label="straight line")
+    ax.plot(*np.asarray(start)[en], "go", ms=8, label="start")
+    ax.plot(*np.asarray(goal)[en], "r*", ms=12, label="goal")
     fig.colorbar(sc, ax=ax, label="passing time [s]", shrink=0.7)
     ax.set_aspect("equal")
-    ax.set_xlabel("x north [m]")
-    ax.set_ylabel("y east [m]")
+    ax.set_xlabel("y east [m]")
+    ax.set_ylabel("x north [m]")
     ax.legend(fontsize=6, loc="best", framealpha=0.6)
     ax.set_title(f"(a) {title}\nL={res.length:.0f} m, T={res.flight_time:.0f} s, "
                  f"valid={res.valid}, clearance={res.min_clearance:.1f} m", fontsize=9)
