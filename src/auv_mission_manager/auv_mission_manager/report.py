@@ -164,7 +164,7 @@ def plot_convergence(route_histories: Sequence[Sequence[float]], path_histories:
             a1.plot(h, lw=1, label=f"call {i + 1}")
         a1.set_xlabel("iteration")
         a1.set_ylabel("best route cost")
-        a1.legend(fontsize=7)
+        a1.legend(fontsize=6, ncol=1 + len(rh) // 8)        # about 15 calls a mission
     else:
         a1.bar(np.arange(len(log.routes)) + 1, [r.cpu_time for r in log.routes])
         a1.set_xlabel("route call")
