@@ -204,7 +204,7 @@ class Bringup:
         if len(set(labels)) != len(labels):
             raise ValueError(f"node labels must be unique, got {labels}")
         if not 0 <= int(domain_id) <= 101:
-            raise ValueError(f"domain_id must be in 0..101 (Fast DDS port limit), got {domain_id}")
+            raise ValueError(f"domain_id must be in 0..101 (ROS advice on Linux: higher ids reach the ephemeral ports), got {domain_id}")
         self.domain_id = int(domain_id)
         self.log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="auv_bringup_"))
         self.log_dir.mkdir(parents=True, exist_ok=True)

@@ -124,6 +124,8 @@ class ObstacleEstimatorNode(Node):
                 self._last_marker = wall
                 self.marker_pub.publish(tracks_to_markers(self.manager.tracks(), self.frame))
         except Exception as exc:  # noqa: BLE001 - a callback never raises
+            if not self.context.ok():      # SIGTERM: the context went away under a publish
+                return
             self.callback_errors += 1
             self.get_logger().error(f"contacts callback failed: {exc}", throttle_duration_sec=5.0)
 

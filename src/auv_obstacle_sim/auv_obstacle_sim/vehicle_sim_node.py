@@ -262,7 +262,8 @@ class VehicleSimNode(Node):
             if self.ticks % int(max(self.params.clock_rate, 1)) == 0:
                 self._publish_diagnostics(state)
         except Exception as exc:  # noqa: BLE001
-            self.get_logger().error(f"tick failed: {exc}")
+            if self.context.ok():          # else SIGTERM: the context went away under a publish
+                self.get_logger().error(f"tick failed: {exc}")
 
     def _publish_diagnostics(self, state) -> None:
         """``diagnostics``: sim time, paths, and the wall seconds at idle_time_scale by cause

@@ -104,7 +104,9 @@ def _overrides(text: str) -> dict[int, float]:
         tok = tok.strip()
         if not tok:
             continue
-        k, _, v = tok.partition(":")
+        k, colon, v = tok.partition(":")
+        if not colon:
+            raise ValueError(f"'{tok}' has no ':'")
         out[int(k)] = float(v)
     return out
 
