@@ -111,9 +111,16 @@ def test_a_running_node_refuses_a_parameter_change_it_would_not_apply(probe, ros
         assert setp.wait_for_service(timeout_sec=10.0) and getp.wait_for_service(timeout_sec=10.0)
 
         def call(client, req):
-            f = client.call_async(req)
-            _spin_until(probe, f.done, 20.0, bringup)
-            return f.result()
+            # the first calls after discovery can lose their answer under load: ask again
+            for attempt in range(3):
+                f = client.call_async(req)
+                try:
+                    _spin_until(probe, f.done, 15.0, bringup)
+                    return f.result()
+                except AssertionError:
+                    client.remove_pending_request(f)
+                    if attempt == 2:
+                        raise
         pop = ParamMsg(name="population", value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=40))
         sim = ParamMsg(name="use_sim_time", value=ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False))
         res = call(setp, SetParameters.Request(parameters=[pop, sim])).results

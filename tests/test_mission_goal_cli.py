@@ -114,7 +114,8 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
             first = proc.stdout.readline()              # a progress line: the goal is running
             assert "remaining" in first, first + proc.stderr.read()
             proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=30.0) == 130
+            rc = proc.wait(timeout=30.0)
+            assert rc == 130, (rc, proc.stdout.read(), proc.stderr.read())
         finally:
             proc.kill()
         deadline = time.monotonic() + 10.0

@@ -115,11 +115,14 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     finally:
-        if gh is not None:                        # interrupted or timed out with the goal running
-            cancel = gh.cancel_goal_async()
-            if rclpy.ok():
-                rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
-        node.destroy_node()
+        try:
+            if gh is not None:                    # interrupted or timed out with the goal running
+                cancel = gh.cancel_goal_async()
+                if rclpy.ok():
+                    rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
+            node.destroy_node()
+        except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
+            print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 
 from .cli import _ArgError, _edge_options, _float, _one_line_error, _Parser
 
@@ -65,10 +66,18 @@ def main(argv: list[str] | None = None) -> int:
                                 excluded_edge_ids=excluded, override_edge_ids=list(overrides),
                                 override_edge_times=[float(v) for v in overrides.values()], solver=a.solver,
                                 time_limit=float(a.time_limit), seed=int(a.seed), optional_tasks=a.optional_tasks)
-        fut = cli.call_async(req)
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=a.timeout)
-        if not fut.done():
-            return _one_line_error(PROG, f"no answer from {a.service} within {a.timeout:g} s")
+        # a request sent right after discovery can lose its answer (the response path not matched
+        # yet, seen under load): asked again after a while, as mission_manager does, up to --timeout
+        patience = max(float(a.time_limit), 10.0) + 5.0
+        end = time.monotonic() + a.timeout
+        while True:
+            fut = cli.call_async(req)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=max(min(patience, end - time.monotonic()), 0.0))
+            if fut.done():
+                break
+            cli.remove_pending_request(fut)
+            if time.monotonic() >= end:
+                return _one_line_error(PROG, f"no answer from {a.service} within {a.timeout:g} s")
         r = fut.result()
         rt = r.route
         name = codes.get(int(r.error_code), str(r.error_code))
