@@ -136,6 +136,7 @@ def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_
 
     from auv_interfaces.action import ExecuteMission
     from auv_mission_manager.bringup import Bringup, DomainClaim, rss_mb
+    from auv_mission_manager.core.decisions import START_TOLERANCE
     from auv_mission_manager.core.log import MissionLog
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
     from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs
@@ -214,12 +215,11 @@ def ros_soak(minutes: float, budget: float, time_scale: float, warmup: int, log_
                         fails = 0 if r.success else fails + 1
                     else:               # the vehicle is somewhere on the way: fly on to the same target
                         # from the waypoint nearest to it (mission_manager refuses a start farther
-                        # than its start_tolerance, 1000 m, from the vehicle); back when that is
-                        # the target
+                        # than its start_tolerance from the vehicle); back when that is the target
                         if vehicle["p"] is not None:
                             d = np.linalg.norm(graph.positions - vehicle["p"], axis=1)
                             i = int(np.argmin(d))
-                            if d[i] > 1000.0:
+                            if d[i] > START_TOLERANCE:
                                 out["stopped"] = (f"mission {k}: the vehicle ended {d[i]:.0f} m from every "
                                                   f"waypoint, no mission can start there; soak stopped")
                                 print(f"  {out['stopped']}")

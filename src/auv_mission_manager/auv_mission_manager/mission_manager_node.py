@@ -98,7 +98,7 @@ _PARAMS = [
     ("accept_violation", 15.0, _FLOAT, "on the last attempt a path with at most this violation is flown even if not collision free [m]", (0.0, 1000.0)),
     ("escape_violation", 60.0, _FLOAT, "after max_path_failures legs, a path with at most this violation is flown as an escape [m]", (0.0, 1000.0)),
     ("arrival_radius", 10.0, _FLOAT, "leg done within this distance of the leg goal [m]", (0.1, 1000.0)),
-    ("start_tolerance", 1000.0, _FLOAT, "a goal is refused when the vehicle's odometry is farther than this from its start waypoint [m]; 0 = no check", (0.0, 1e6)),
+    ("start_tolerance", dec.START_TOLERANCE, _FLOAT, "a goal is refused when the vehicle's odometry is farther than this from its start waypoint [m]; 0 = no check", (0.0, 1e6)),
     ("stop_speed", 0.05, _FLOAT, "odom speed below which the vehicle counts as stopped [m/s]", (0.0, 10.0)),
     ("stop_time", 10.0, _FLOAT, "a vehicle that moved on its new path and then stayed stopped this long short of the leg goal gets a re-planned path [s] (mission/sim time)", (0.1, 10000.0)),
     ("route_timeout", 20.0, _FLOAT, "wall time to wait for a plan_route answer before a retry [s]", (0.1, 600.0)),

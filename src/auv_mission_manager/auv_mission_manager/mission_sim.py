@@ -478,7 +478,7 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         report.write_study_report(out, rows, logs)
         print(report.study_table(rows))
     print(f"report: {out.resolve()}")
-    script = (out if a.missions == 1 else out / f"mission_{a.missions:02d}") / "logs" / "start_nodes.sh"
+    script = sub / "logs" / "start_nodes.sh"               # the last mission's graph
     if script.is_file():
         print(f"the node graph by hand: {script.resolve()} (then mission_goal; docs/integration.md 4.2)")
     return 0 if ok else 1

@@ -76,6 +76,10 @@ def arrival_time(stamp: float, departure: float, now: float) -> float:
     return now
 
 
+#: Default of mission_manager's ``start_tolerance`` [m] (see :func:`start_refusal`).
+START_TOLERANCE = 1000.0
+
+
 def start_refusal(vehicle: Sequence[float] | None, graph, start_id: int,
                   tolerance: float) -> str | None:
     """Why a goal from waypoint ``start_id`` is refused, or None: the vehicle's last known
