@@ -507,6 +507,25 @@ def test_goal_still_blocked_at_the_stand_off_skips_its_task(graph):
     assert m.goal_skips == 0 and m.state == State.FOLLOWING
 
 
+def test_a_hold_after_a_skipped_goal_is_worded_where_the_leg_ended(graph):
+    """The leg 1-2 ended at (70, 0) with goal 2 skipped; the next leg has no usable path: the
+    blocked hold is logged short of waypoint 2, where the vehicle is (it said "at waypoint 2")."""
+    m, p = start_mission(graph, cfg=replace(CFG, path_retries=0, accept_violation=0.0, blocked_goal_wait=0.0))
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    rp = one(m.handle(VehicleStopped(70.0, position=(70.0, 0.0, 10.0))), RequestPath)
+    cmds = m.handle(PathAnswer(71.0, rp.request_id, 0, "goal covered by obstacle id 3", path=_blocked(rp)))
+    bad = PathInfo(np.zeros((2, 3)), np.zeros(2), 60.0, 60.0, violation=30.0, valid=False)
+    while not [c for c in cmds if isinstance(c, PerformTask)]:
+        req = [c for c in cmds if isinstance(c, (RequestPath, RequestRoute))]
+        assert req, cmds
+        if isinstance(req[0], RequestRoute):        # every edge out of 2 blocked: no route
+            cmds = m.handle(RouteAnswer(71.0, req[0].request_id, sm.ERR_NO_FEASIBLE_ROUTE, message="none"))
+        else:
+            cmds = m.handle(PathAnswer(71.0, req[0].request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=bad))
+    holds = [line for line in m.trace if "hold 1/" in line]
+    assert holds and "at (70.0, 0.0, 10.0) short of waypoint 2" in holds[0], holds
+
+
 def test_hold_in_front_of_a_blocked_goal_then_ask_again(graph):
     """``blocked_goal_wait``: a goal still blocked at the stop is waited for, ``blocked_hold_time``
     at a time, asking again after each hold; a goal that clears meanwhile gets its task, one that

@@ -528,6 +528,7 @@ class MissionStateMachine:
         self.goal_skips = 0              # legs ended short of a blocked goal, task skipped
         self.midleg_diverts = 0          # legs ended on the way for a direct route home (midleg_divert)
         self._leg_start: tuple[float, float, float] | None = None   # the leg starts off its waypoint (there)
+        self._short_of: tuple[int, tuple[float, float, float]] | None = None   # (goal, where) of a leg ended short
         self.reason = ""
         self.message = ""
         self.success = False
@@ -941,11 +942,14 @@ class MissionStateMachine:
         return cmds
 
     def _held_at(self, a: int) -> str:
-        """Where the vehicle holds before leg ``a``-...: the waypoint, or the position off it that
-        the first leg of a direct route from the middle of a leg starts from."""
-        if self._leg_start is None:
-            return f"waypoint {a}"
-        return "({:.1f}, {:.1f}, {:.1f}) off waypoint {}".format(*self._leg_start, a)
+        """Where the vehicle holds before leg ``a``-...: the waypoint; the position off it that
+        the first leg of a direct route from the middle of a leg starts from; or where the leg into
+        ``a`` ended short of it (a blocked goal skipped)."""
+        if self._leg_start is not None:
+            return "({:.1f}, {:.1f}, {:.1f}) off waypoint {}".format(*self._leg_start, a)
+        if self._short_of is not None and self._short_of[0] == a:     # the leg into a ended short of it
+            return "({:.1f}, {:.1f}, {:.1f}) short of waypoint {}".format(*self._short_of[1], a)
+        return f"waypoint {a}"
 
     def _stands_off(self, b: int) -> bool:
         """Whether the paths to leg goal ``b`` stop short of it when it stays blocked."""
@@ -1012,16 +1016,23 @@ class MissionStateMachine:
         """The vehicle stopped short of the leg goal, and the goal is still covered and does not
         clear in time: end the leg where the vehicle is, its task skipped (``skip_blocked_goals``)."""
         eid, a, b = self._leg_ids()
-        self._recovering = False
         self.state = State.FOLLOWING
-        self._flight = self.now - self._departure
-        self._arrival = self.now
-        self._task_performed = False
+        self._end_short(self._stop_pos)
         self.goal_skips += 1
-        self.cut_short.append(b)
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): "
                    f"leg ended at the stop position, task skipped")
         return self._leg_done(0.0)
+
+    def _end_short(self, at: tuple[float, float, float] | None) -> None:
+        """The active leg ends where the vehicle is (``at``), short of its goal, the task not done:
+        the flight so far is the leg's flight, and the goal goes into ``cut_short``."""
+        b = self._leg_ids()[2]
+        self._recovering = False
+        self._flight = self.now - self._departure
+        self._arrival = self.now
+        self._task_performed = False
+        self.cut_short.append(b)
+        self._short_of = (b, at) if at is not None else None
 
     def _on_route(self, ev: RouteAnswer) -> list[Command]:
         if self.state not in (State.PLANNING_ROUTE, State.REPLANNING) or ev.request_id != self._pending_id:
@@ -1225,12 +1236,8 @@ class MissionStateMachine:
         why = (f"on-time termination during leg {a}-{b}: {p.flight_time:.1f} s more to {b} and the way home "
                f"from it {home_b:.1f} s + margin {margin:.1f} s > remaining {rem:.1f} s; directly home from "
                f"here {direct:.1f} s")
-        self._recovering = False
-        self._flight = self.now - self._departure
-        self._arrival = self.now
-        self._task_performed = False
+        self._end_short(here)
         self.midleg_diverts += 1
-        self.cut_short.append(b)
         self._close_leg(0.0, measured=False)
         self._note(f"leg {a}-{b} ended at ({here[0]:.1f}, {here[1]:.1f}, {here[2]:.1f}) after {self._flight:.1f} s, "
                    f"task skipped: {why}")
