@@ -75,6 +75,9 @@ PARAMS = [
     ("k_sigma", 3.0, _F, "keep-out multiplier of the largest position sigma [-]", (0.0, 10.0)),
     ("k_radius", 3.0, _F, "keep-out multiplier of the radius sigma [-]", (0.0, 10.0)),
     ("depth_floor", 100.0, _F, "deepest allowed depth [m]", (1.0, 11000.0)),
+    ("max_leg_length", 50000.0, _F, "a request whose goal is farther than this from its start is "
+     "refused (a path is checked every check_spacing: memory and time grow with the leg) [m]",
+     (100.0, 1e6)),
     ("penalty", 100.0, _F, "cost per metre of violation [s/m]", (0.0, 1e9)),
     ("past_tolerance", 5.0, _F, "accepted age of a request's departure time [s]", (0.0, 1e6)),
     ("exit_keepout", True, _B, "when the start lies inside a predicted keep-out, plan an exit against "
@@ -190,7 +193,8 @@ class PathPlannerNode(Node):
                 refine_iterations=g["refine_iterations"], check_spacing=g["check_spacing"],
                 output_spacing=g["output_spacing"], population=g["population"],
                 iterations=g["iterations"], keep=g["keep"], mutation=g["mutation"],
-                method=g["method"], depth_floor=g["depth_floor"], penalty=g["penalty"],
+                method=g["method"], depth_floor=g["depth_floor"], max_leg_length=g["max_leg_length"],
+                penalty=g["penalty"],
                 exit_keepout=bool(g["exit_keepout"]), exit_margin=g["exit_margin"],
                 hold_short_wait=g["hold_short_wait"], hold_short_margin=g["hold_short_margin"]),
             seed=int(g["seed"]), k_sigma=g["k_sigma"], k_radius=g["k_radius"],
@@ -395,6 +399,9 @@ class PathPlannerNode(Node):
                 err = "expected_time: must be finite and >= 0"
             elif float(np.max(np.abs(np.concatenate([start, goal])))) > _MAX_COORD:
                 err = f"start/goal: coordinate beyond {_MAX_COORD:g} m (no mission area is that large)"
+            elif np.linalg.norm(goal - start) > self.cfg.planner.max_leg_length:
+                err = (f"goal: {np.linalg.norm(goal - start):.1f} m from the start, more than "
+                       f"max_leg_length {self.cfg.planner.max_leg_length:g} m")
             if err is not None:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = err

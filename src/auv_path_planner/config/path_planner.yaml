@@ -18,6 +18,7 @@
     k_sigma: 3.0  # keep-out multiplier of the largest position sigma [-]; range [0.0, 10.0]
     k_radius: 3.0  # keep-out multiplier of the radius sigma [-]; range [0.0, 10.0]
     depth_floor: 100.0  # deepest allowed depth [m]; range [1.0, 11000.0]
+    max_leg_length: 50000.0  # a request whose goal is farther than this from its start is refused (paths are checked every check_spacing) [m]; range [100.0, 1000000.0]
     penalty: 100.0  # cost per metre of violation [s/m]; range [0.0, 1000000000.0]
     past_tolerance: 5.0  # accepted age of a request's departure time [s]; range [0.0, 1000000.0]
     exit_keepout: true  # start inside a predicted keep-out: plan an exit against it shrunk to just exclude the start (never deeper) [-]

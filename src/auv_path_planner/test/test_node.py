@@ -115,6 +115,7 @@ def test_service_contract_and_bad_requests(ros):
         (_req((5, 5, 5), (5, 5, 5)), "coincide"),
         (_req((0, 0, 30), (3000, 0, 30), dep=now - 100.0), "past"),
         (_req((0, 0, -10), (3000, 0, 30)), "depth"),
+        (_req((0, 0, 30), (60000, 0, 30)), "max_leg_length"),
     ]
     for req, word in bad:
         r = _call(ex, cli, req)

@@ -383,6 +383,7 @@ def test_bbo_minimises_a_quadratic():
     ({"speed": 0.0}, "speed"), ({"order": 1}, "order"), ({"keep": 50}, "keep"),
     ({"population": 1}, "population"), ({"method": "ga"}, "method"),
     ({"sample_spacing": float("nan")}, "sample_spacing"), ({"mutation": 2.0}, "mutation"),
+    ({"max_leg_length": 0.0}, "max_leg_length"),
 ])
 def test_config_validation_names_field(kw, field):
     with pytest.raises(ValueError, match=field):
@@ -396,6 +397,7 @@ def test_config_validation_names_field(kw, field):
     ((0, 0, 0), (100, 0, 0), np.nan, "departure_time"),
     ((0, 0, -5), (100, 0, 0), 0.0, "start"),
     ((0, 0, 0), (100, 0, 500), 0.0, "goal"),
+    ((0, 0, 0), (60000, 0, 0), 0.0, "more than max_leg_length=50000 m"),
 ])
 def test_bad_requests_raise(start, goal, dep, field):
     with pytest.raises(ValueError, match=field):

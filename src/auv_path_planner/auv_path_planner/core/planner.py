@@ -53,6 +53,7 @@ class PathPlannerConfig:
     refine_iterations: int = 20        # local refinement rounds (improved) [-]
     refine_population: int = 16        # candidates per refinement round [-]
     depth_floor: float = 100.0         # deepest allowed depth [m]
+    max_leg_length: float = 50000.0    # longest start-goal distance planned (validation samples every check_spacing) [m]
     penalty: float = 100.0             # cost per metre of violation [s/m]
     along_margin: float = 1.0          # corridor widening along track [segments]
     cross_frac: float = 0.35           # corridor half-width / leg length [-]
@@ -66,7 +67,8 @@ class PathPlannerConfig:
     hold_short_margin: float = 10.0    # clearance kept by the held-short path, its hold and the cleared goal [m]
 
     def __post_init__(self) -> None:
-        pos = ("speed", "sample_spacing", "refine_spacing", "check_spacing", "output_spacing", "depth_floor")
+        pos = ("speed", "sample_spacing", "refine_spacing", "check_spacing", "output_spacing", "depth_floor",
+               "max_leg_length")
         for name in pos:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
@@ -174,6 +176,9 @@ def validate_request(start: Sequence[float], goal: Sequence[float], departure_ti
         raise ValueError(f"departure_time: must be finite, got {departure_time!r}")
     if np.linalg.norm(b - a) < 1e-3:
         raise ValueError("goal: start and goal coincide (< 1 mm apart)")
+    if np.linalg.norm(b - a) > config.max_leg_length:
+        raise ValueError(f"goal: {np.linalg.norm(b - a):.1f} m from the start, more than max_leg_length="
+                         f"{config.max_leg_length:g} m")
     for name, p in (("start", a), ("goal", b)):
         if not 0.0 <= p[2] <= config.depth_floor:
             raise ValueError(f"{name}: depth {p[2]:.3f} m outside [0, depth_floor="
