@@ -122,3 +122,66 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         while time.monotonic() < deadline and statuses[-1].state_name != "ABORTED":
             rclpy.spin_once(probe, timeout_sec=0.1)
         assert statuses[-1].state_name == "ABORTED"
+
+
+def test_spin_until_sees_a_signal_and_a_server_gone_without_any_message(probe):
+    """``spin_until`` (mission_goal's waits) spins in short slices: a signal handler runs while
+    nothing arrives (Ctrl-C was not seen while a dead manager sent nothing: the whole wait was one
+    blocking spin), and a server missing for ``grace`` s ends the wait."""
+    import signal as sig
+
+    from rclpy.task import Future
+
+    from auv_mission_manager.mission_goal import spin_until
+
+    class Interrupted(Exception):
+        pass
+
+    def handler(*_):
+        raise Interrupted
+
+    old = sig.signal(sig.SIGALRM, handler)
+    try:
+        sig.setitimer(sig.ITIMER_REAL, 0.3)
+        t0 = time.monotonic()
+        with pytest.raises(Interrupted):
+            spin_until(probe, Future(), None)
+        assert time.monotonic() - t0 < 1.5
+    finally:
+        sig.setitimer(sig.ITIMER_REAL, 0.0)
+        sig.signal(sig.SIGALRM, old)
+    t0 = time.monotonic()
+    assert spin_until(probe, Future(), None, alive=lambda: False, grace=0.5) == "gone"
+    assert 0.5 <= time.monotonic() - t0 < 2.0
+    assert spin_until(probe, Future(), 0.3, alive=lambda: True, grace=0.1) == "timeout"
+    done = Future()
+    done.set_result(1)
+    assert spin_until(probe, done, 0.0) == "done"
+
+
+def test_mission_goal_says_so_when_the_manager_dies_mid_mission(probe, ros_domain, log_dir):
+    """mission_manager SIGKILLed with the goal running: the client used to wait for ever (and
+    ignored Ctrl-C, no message arriving); it now ends with exit 1 and says the server went away
+    (DDS notices the dead participant within its 20 s lease, then ``--server-timeout``)."""
+    sc = DEFAULT_SCENARIO
+    gfile = default_graph_file()
+    graph = load_mission_graph(sc, gfile)
+    specs = mission_node_specs(sc, gfile, log_dir / "report", 200.0, sc.seed,
+                               graph.positions[graph.node_index(sc.start_id)])
+    with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as b:
+        b.wait_ready(probe, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
+                     actions=["/execute_mission"], timeout=60.0)
+        wait_manager_sees(probe, 20.0, b.check_alive)
+        proc = subprocess.Popen([str(CLIENT), "--start", str(sc.start_id), "--target", str(sc.target_id),
+                                 "--budget", str(sc.budget), "--progress", "0.1", "--server-timeout", "5"],
+                                env=b.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert select.select([proc.stdout], [], [], 30.0)[0], "no progress line within 30 s"
+            assert "remaining" in proc.stdout.readline()
+            assert b.kill("mission_manager") == -signal.SIGKILL
+            rc = proc.wait(timeout=90.0)
+            err = proc.stderr.read()
+            assert rc == 1, (rc, err)
+            assert "execute_mission server went away with the goal running" in err and "Traceback" not in err
+        finally:
+            proc.kill()

@@ -4,7 +4,8 @@ The command-line client for a node graph started by hand (``ros2 run`` or the in
 executables; this install has no ``ros2 action send_goal``): prints a progress line from the
 action feedback at most every ``--progress`` wall seconds and the result, and exits 0 when the
 mission reached the destination within the budget, 1 when it ended otherwise (the result's
-reason is printed), 2 when no server answered or the goal was rejected (unknown waypoint,
+reason is printed) or the server went away with the goal running (none for ``--server-timeout``
+s: the manager stopped), 2 when no server answered or the goal was rejected (unknown waypoint,
 start = target, a budget not finite and > 0, a mission already running: the reason, which the
 action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C (the goal is cancelled first). Same ``ROS_DOMAIN_ID`` as
 the graph.
@@ -41,13 +42,37 @@ def progress_printer(period: float, wall0: float):
     return on_feedback
 
 
+def spin_until(node, future, timeout: float | None, alive=None, grace: float = 10.0) -> str:
+    """Spin ``node`` until ``future`` is done: ``"done"``, ``"timeout"`` after ``timeout`` wall
+    seconds (None: no limit), or ``"gone"`` when ``alive()`` has been false for ``grace`` s (the
+    server went away). Spins in short slices so that Ctrl-C (a KeyboardInterrupt, raised between
+    them) is seen even when no message arrives."""
+    import rclpy
+    t0 = time.monotonic()
+    lost = None
+    while not future.done():
+        now = time.monotonic()
+        if timeout is not None and now - t0 >= timeout:
+            return "timeout"
+        if alive is not None:
+            if alive():
+                lost = None
+            elif lost is None:
+                lost = now
+            elif now - lost >= grace:
+                return "gone"
+        rclpy.spin_once(node, timeout_sec=0.2)
+    return "done"
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="mission_goal", description=__doc__.split("\n\n")[0])
     ap.add_argument("--start", type=int, required=True, help="start waypoint id")
     ap.add_argument("--target", type=int, required=True, help="destination waypoint id")
     ap.add_argument("--budget", type=float, required=True, help="mission time budget [s of mission (ROS) time]")
     ap.add_argument("--server-timeout", type=float, default=10.0,
-                    help="wall seconds to wait for the execute_mission server (default 10)")
+                    help="wall seconds to wait for the execute_mission server, and that a running goal's "
+                         "server may be missing before the client gives up (default 10)")
     ap.add_argument("--timeout", type=float, default=0.0,
                     help="wall seconds to wait for the result, then cancel the goal (default 0: no limit)")
     ap.add_argument("--progress", type=float, default=2.0,
@@ -87,8 +112,7 @@ def main(argv=None) -> int:
             return EXIT_REFUSED
         goal = ExecuteMission.Goal(start_id=a.start, target_id=a.target, budget=a.budget)
         send = client.send_goal_async(goal, feedback_callback=progress_printer(a.progress, wall0))
-        rclpy.spin_until_future_complete(node, send, timeout_sec=a.server_timeout)
-        if not send.done():
+        if spin_until(node, send, a.server_timeout) != "done":
             print("mission_goal: the goal was not answered", file=sys.stderr)
             return EXIT_REFUSED
         gh = send.result()
@@ -102,8 +126,15 @@ def main(argv=None) -> int:
             gh = None
             return EXIT_REFUSED
         res_f = gh.get_result_async()
-        rclpy.spin_until_future_complete(node, res_f, timeout_sec=a.timeout if a.timeout > 0 else None)
-        if not res_f.done():
+        how = spin_until(node, res_f, a.timeout if a.timeout > 0 else None, client.server_is_ready,
+                         grace=a.server_timeout)
+        if how == "gone":
+            gh = None                             # nobody to cancel it with
+            print(f"mission_goal: the execute_mission server went away with the goal running (no server for "
+                  f"{a.server_timeout:.0f} s: mission_manager stopped?); the mission's end is not known",
+                  file=sys.stderr)
+            return EXIT_FAILED
+        if how == "timeout":
             print(f"mission_goal: no result after {a.timeout:.0f} s: cancelling the goal", file=sys.stderr)
             return EXIT_FAILED
         r = res_f.result().result
@@ -119,7 +150,7 @@ def main(argv=None) -> int:
             if gh is not None:                    # interrupted or timed out with the goal running
                 cancel = gh.cancel_goal_async()
                 if rclpy.ok():
-                    rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
+                    spin_until(node, cancel, 2.0)
             node.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
             print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)
