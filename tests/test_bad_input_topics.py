@@ -83,6 +83,7 @@ CONTACT_ROWS = {
     "S1b_bearing_sigma_inf": (dict(bearing_sigma=math.inf), "contacts_nonfinite"),
     "S2_range_not_positive": (dict(range=-3.0), "contacts_bad_range"),
     "S3_range_beyond_max": (dict(range=2e6), "contacts_bad_range"),
+    "S3b_range_beyond_the_pings_max_range": (dict(range=9999.0), "contacts_bad_range"),
     "S4_bearing_out_of_range": (dict(bearing=4.0), "contacts_bad_angle"),
     "S5_elevation_out_of_range": (dict(elevation=-2.0), "contacts_bad_angle"),
     "S6a_negative_radius": (dict(radius=-1.0), "contacts_bad_value"),
@@ -116,6 +117,11 @@ def _bad_pose(m):
     return m
 
 
+def _absurd_pose(m):
+    m.sensor_pose.position.x = m.sensor_pose.position.y = 1e300
+    return m
+
+
 def _zero_quat(m):
     m.sensor_pose.orientation.w = 0.0
     return m
@@ -131,6 +137,9 @@ PING_ROWS = {
     "S12b_zero_quaternion": (lambda e: _zero_quat(_ping(e)), "pings_malformed"),
     "S13a_max_range_zero": (lambda e: _ping(e, max_range=0.0), "pings_malformed"),
     "S13b_fov_nan": (lambda e: _ping(e, horizontal_fov=math.nan), "pings_malformed"),
+    "S12c_absurd_sensor_pose": (lambda e: _absurd_pose(_ping(e)), "pings_malformed"),
+    "S15a_other_world_frame": (lambda e: _ping(e, world_frame_id="utm"), "pings_wrong_frame"),
+    "S15b_no_world_frame": (lambda e: _ping(e, world_frame_id=""), "pings_wrong_frame"),
 }
 
 

@@ -126,7 +126,8 @@ def msg_to_ping(msg: SonarContacts) -> Ping:
                 range=arr("range"), bearing=arr("bearing"), elevation=arr("elevation"),
                 radius=arr("radius"), range_sigma=arr("range_sigma"),
                 bearing_sigma=arr("bearing_sigma"), elevation_sigma=arr("elevation_sigma"),
-                radius_sigma=arr("radius_sigma"), intensity=arr("intensity"))
+                radius_sigma=arr("radius_sigma"), intensity=arr("intensity"),
+                world_frame=str(msg.world_frame_id))
 
 
 def truth_to_msg(truth: Truth, frame_id: str = "map") -> ObstacleTracks:

@@ -76,14 +76,17 @@ class ObstacleEstimatorNode(Node):
             floating_point_range=_fr(0.0, 1000.0)))
         d("marker_rate", 2.0, ParameterDescriptor(
             description="maximum MarkerArray rate [Hz, wall time]", floating_point_range=_fr(0.0, 100.0)))
-        d("world_frame_id", "map", ParameterDescriptor(description="frame of the published tracks (NED)"))
+        d("world_frame_id", "map", ParameterDescriptor(
+            description="frame of the published tracks (NED); pings whose world_frame_id differs are dropped"))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         kind_name = str(g("default_kind")).lower()
         if kind_name not in _KIND_NAMES:
             raise ValueError(f"default_kind {kind_name!r} unknown (expected one of {', '.join(sorted(_KIND_NAMES))})")
         kw = {n: float(g(n)) for n in FLOAT_PARAMS}
         kw.update({n: int(g(n)) for n in INT_PARAMS})
-        cfg = TrackManagerConfig(default_kind=_KIND_NAMES[kind_name], **kw)    # ValueError: refused
+        # sensor poses must be in the frame the tracks are published in (no TF lookup here)
+        cfg = TrackManagerConfig(default_kind=_KIND_NAMES[kind_name], world_frame=str(g("world_frame_id")),
+                                 **kw)    # ValueError: refused
         self.manager = TrackManager(cfg)
         self.publish_tentative = bool(g("publish_tentative"))
         self.marker_period = 1.0 / float(g("marker_rate")) if float(g("marker_rate")) > 0 else None
@@ -111,7 +114,7 @@ class ObstacleEstimatorNode(Node):
             ping = msg_to_ping(msg)
             res = self.manager.process(ping, now=now if now > 0 else None)
             if not res.accepted:
-                self.get_logger().warning(f"ping {msg.ping_id} dropped: {res.reason}",
+                self.get_logger().warning(f"ping {msg.ping_id} dropped ({res.reason}): {res.detail}",
                                           throttle_duration_sec=5.0)
                 return
             wall = time.monotonic()

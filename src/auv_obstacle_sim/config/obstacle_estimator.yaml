@@ -21,4 +21,4 @@
     publish_tentative: false        # [bool] also publish unconfirmed tracks on obstacles/tracks
     max_tracks_rate: 0.0            # [Hz wall] maximum obstacles/tracks rate; 0 = one message per ping, [0, 1000]
     marker_rate: 2.0                # [Hz wall] maximum MarkerArray rate, [0, 100]
-    world_frame_id: map             # [frame] frame of the published tracks (NED)
+    world_frame_id: map             # [frame] frame of the published tracks (NED); pings whose world_frame_id differs are dropped

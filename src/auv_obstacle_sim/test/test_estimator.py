@@ -33,8 +33,8 @@ def _manual_ping(t, points, pose=POSE, sigma=(0.3, 0.005, 0.005), ping_id=0, **o
     return Ping(**kw)
 
 
-def _established(n_pings=20, target=(60.0, 10.0, 50.0)):
-    tm = TrackManager(TrackManagerConfig(default_kind=KIND_MOVING))
+def _established(n_pings=20, target=(60.0, 10.0, 50.0), **cfg):
+    tm = TrackManager(TrackManagerConfig(default_kind=KIND_MOVING, **cfg))
     for k in range(n_pings):
         tm.process(_manual_ping(float(k + 1), [target], ping_id=k))
     return tm
@@ -128,6 +128,7 @@ def _check_track_intact(tm, target=(60.0, 10.0, 50.0)):
     ("elevation", 2.0, "contacts_bad_angle"),
     ("radius", -1.0, "contacts_bad_value"),
     ("bearing_sigma", 0.0, "contacts_bad_value"),
+    ("range", 9999.0, "contacts_bad_range"),       # beyond the ping's own max_range (150 m)
 ])
 def test_bad_contacts_are_dropped_and_counted(field, value, counter):
     tm = _established()
@@ -155,9 +156,10 @@ def test_lagging_local_clock_keeps_a_steady_ping_stream():
     ("out_of_order", "pings_out_of_order"), ("future", "pings_future"),
     ("oversized", "pings_oversized"), ("nan_stamp", "pings_malformed"),
     ("nan_pose", "pings_malformed"), ("ragged", "pings_malformed"),
+    ("absurd_pose", "pings_malformed"), ("wrong_frame", "pings_wrong_frame"), ("no_frame", "pings_wrong_frame"),
 ])
 def test_bad_pings_are_dropped_and_counted(case, counter):
-    tm = _established()
+    tm = _established(world_frame="map")
     before = tm.tracks()
     target = [[60.0, 10.0, 50.0]]
     now = None
@@ -172,11 +174,16 @@ def test_bad_pings_are_dropped_and_counted(case, counter):
     elif case == "nan_pose":
         ping = _manual_ping(21.0, target)
         ping = dataclasses.replace(ping, sensor_pose=Pose([np.nan, 0, 0]))
+    elif case == "absurd_pose":                      # finite, but no mission area is that large
+        ping = _manual_ping(21.0, target)
+        ping = dataclasses.replace(ping, sensor_pose=Pose([1e300, 1e300, 1e300]))
+    elif case in ("wrong_frame", "no_frame"):        # a pose in another frame (no TF here), or none named
+        ping = dataclasses.replace(_manual_ping(21.0, target), world_frame="utm" if case == "wrong_frame" else "")
     else:
         ping = _manual_ping(21.0, target)
         ping = dataclasses.replace(ping, bearing=np.zeros(3))
     res = tm.process(ping, now=now)
-    assert not res.accepted
+    assert not res.accepted and res.reason == counter.removeprefix("pings_") and res.detail
     assert getattr(tm.stats, counter) == 1 and tm.stats.pings_dropped == 1
     after = tm.tracks()
     assert np.array_equal(after.position, before.position)

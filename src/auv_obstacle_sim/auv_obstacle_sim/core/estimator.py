@@ -93,6 +93,8 @@ class TrackManagerConfig:
     max_tracks: int = 5000                 # [-] no new tracks beyond this
     future_tolerance: float = 1.0          # [s] stamps later than max(now, last stamp) + this are dropped
     max_contact_range: float = 10000.0     # [m] ranges beyond this are dropped as malformed
+    max_coordinate: float = 1e7            # [m] a sensor pose coordinate beyond this drops the ping (malformed)
+    world_frame: str | None = None         # frame the sensor poses must be in (pings stating another are dropped); None: any
 
     def __post_init__(self) -> None:
         def pos(name: str, zero_ok: bool = False) -> None:
@@ -100,7 +102,7 @@ class TrackManagerConfig:
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (v == 0 and not zero_ok):
                 raise ValueError(f"TrackManagerConfig.{name} must be {'>=' if zero_ok else '>'} 0, got {v!r}")
         for n in ("process_noise", "max_coast_time", "max_position_sigma", "init_velocity_sigma",
-                  "max_contact_range"):
+                  "max_contact_range", "max_coordinate"):
             pos(n)
         for n in ("radius_process_noise", "future_tolerance", "position_diffusion", "radius_spread_gain"):
             pos(n, zero_ok=True)
@@ -140,12 +142,13 @@ class PingResult:
     """Outcome of :meth:`TrackManager.process`."""
 
     accepted: bool
-    reason: str = ""
+    reason: str = ""                 # the counter: pings_<reason> in EstimatorStats
     contacts_used: int = 0
     associated: int = 0
     created: int = 0
     deleted: int = 0
     assignment: dict = field(default_factory=dict)   # contact index (in the ping) -> track id
+    detail: str = ""                 # what was wrong with a dropped ping, for a log line
 
 
 class _Track:
@@ -195,36 +198,43 @@ class TrackManager:
         self._h = np.hstack([np.eye(3), np.zeros((3, 3))])
 
     # ------------------------------------------------------------------ validation
-    def _check_ping(self, ping: Ping, now: float | None) -> str:
+    def _check_ping(self, ping: Ping, now: float | None) -> tuple[str, str]:
+        """("", "") for a usable ping, else (reason: the counter's suffix, detail: what was wrong)."""
+        want = self.config.world_frame
+        if want is not None and ping.world_frame is not None and ping.world_frame != want:
+            return "wrong_frame", (f"sensor pose in frame {ping.world_frame!r}, not the estimator's world frame "
+                                   f"{want!r} (no transform here)")
         try:
             stamp = float(ping.stamp)
             if not math.isfinite(stamp) or not ping.sensor_pose.is_finite():
-                return "malformed"
+                return "malformed", "non-finite stamp or sensor pose"
+            if float(np.max(np.abs(ping.sensor_pose.position))) > self.config.max_coordinate:
+                return "malformed", f"sensor pose coordinate beyond {self.config.max_coordinate:g} m"
             arrays = [np.asarray(getattr(ping, n), dtype=float).reshape(-1) for n in
                       ("range", "bearing", "elevation", "radius", "range_sigma", "bearing_sigma",
                        "elevation_sigma", "radius_sigma")]
             if len({a.size for a in arrays}) != 1:
-                return "malformed"
+                return "malformed", "contact arrays of different lengths"
             if not all(math.isfinite(float(v)) and float(v) > 0 for v in
                        (ping.max_range, ping.horizontal_fov, ping.vertical_fov)):
-                return "malformed"
+                return "malformed", "max_range, horizontal_fov and vertical_fov must be finite and > 0"
         except (TypeError, ValueError, AttributeError):
-            return "malformed"
+            return "malformed", "fields of the wrong type or shape"
         if arrays[0].size > self.config.max_contacts_per_ping:
-            return "oversized"
+            return "oversized", f"{arrays[0].size} contacts > max_contacts_per_ping {self.config.max_contacts_per_ping}"
         if now is not None and math.isfinite(now):
             # measured from the later of the local clock and the last accepted stamp: a local
             # (sim) clock that lags the sonar's under load does not drop a steady ping stream,
             # while a stamp far ahead of both is still garbage
             ref = now if self._last_stamp is None else max(now, self._last_stamp)
             if stamp > ref + self.config.future_tolerance:
-                return "future"
+                return "future", f"stamp {stamp:.3f} s is more than {self.config.future_tolerance:g} s ahead"
         if self._last_stamp is not None:
             if stamp < self._last_stamp:
-                return "out_of_order"
+                return "out_of_order", f"stamp {stamp:.3f} s before the last ping's {self._last_stamp:.3f} s"
             if stamp == self._last_stamp:
-                return "duplicate"
-        return ""
+                return "duplicate", f"stamp {stamp:.3f} s repeated"
+        return "", ""
 
     def _valid_contacts(self, ping: Ping) -> np.ndarray:
         s = self.stats
@@ -240,7 +250,9 @@ class TrackManager:
         finite = np.all(np.isfinite(allv), axis=1)
         s.contacts_nonfinite += int(np.count_nonzero(~finite))
         with np.errstate(invalid="ignore"):
-            good_r = (r > 0) & (r <= self.config.max_contact_range)
+            # the echo comes from the surface: within the ping's own max_range, give or take 5 sigma
+            good_r = (r > 0) & (r <= self.config.max_contact_range) \
+                & (r - rad <= float(ping.max_range) + 5.0 * np.hypot(sr, srad))
             good_a = (np.abs(b) <= math.pi + 1e-9) & (np.abs(e) <= 0.5 * math.pi + 1e-9)
             good_v = (rad >= 0) & (sr > 0) & (sb > 0) & (se > 0) & (srad >= 0)
         bad_r = finite & ~good_r
@@ -264,11 +276,11 @@ class TrackManager:
 
         Never raises on bad data: the ping or contacts are dropped and counted in ``stats``.
         """
-        reason = self._check_ping(ping, now)
+        reason, detail = self._check_ping(ping, now)
         s = self.stats
         if reason:
             setattr(s, "pings_" + reason, getattr(s, "pings_" + reason) + 1)
-            return PingResult(False, reason)
+            return PingResult(False, reason, detail=detail)
         stamp = float(ping.stamp)
         idx = self._valid_contacts(ping)
         self._last_stamp = stamp

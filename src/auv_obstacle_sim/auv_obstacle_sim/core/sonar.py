@@ -238,6 +238,7 @@ class Ping:
     intensity: np.ndarray
     truth_id: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     min_range: float = 0.0
+    world_frame: str | None = None   # frame of sensor_pose (a SonarContacts' world_frame_id); None: not stated
 
     @property
     def n(self) -> int:

@@ -33,12 +33,13 @@ class EstimatorStats:
     pings_duplicate: int = 0         # same stamp as the last processed ping (duplicate burst)
     pings_future: int = 0            # stamp later than now + future_tolerance
     pings_oversized: int = 0         # more contacts than max_contacts_per_ping
-    pings_malformed: int = 0         # non-finite stamp/pose, arrays of different lengths
+    pings_malformed: int = 0         # non-finite stamp/pose, a pose beyond max_coordinate, arrays of different lengths
+    pings_wrong_frame: int = 0       # sensor pose in another frame than the estimator's world frame
     pings_missed: int = 0            # gaps in ping_id between processed pings (lost in transport;
                                      # not dropped here, so not in pings_dropped)
     contacts_processed: int = 0
     contacts_nonfinite: int = 0      # NaN/inf in any field
-    contacts_bad_range: int = 0      # range <= 0 or > max_contact_range
+    contacts_bad_range: int = 0      # range <= 0, > max_contact_range, or its surface (range - radius) beyond the ping's max_range by > 5 sigma
     contacts_bad_angle: int = 0      # bearing outside [-pi, pi] or elevation outside [-pi/2, pi/2]
     contacts_bad_value: int = 0      # negative radius, non-positive sigma
     contacts_duplicate: int = 0      # identical contact repeated within a ping
@@ -52,7 +53,7 @@ class EstimatorStats:
     def pings_dropped(self) -> int:
         """All dropped pings."""
         return (self.pings_out_of_order + self.pings_duplicate + self.pings_future
-                + self.pings_oversized + self.pings_malformed)
+                + self.pings_oversized + self.pings_malformed + self.pings_wrong_frame)
 
     @property
     def contacts_dropped(self) -> int:
