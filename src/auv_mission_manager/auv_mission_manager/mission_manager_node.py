@@ -595,14 +595,18 @@ class MissionManagerNode(Node):
                 if p is not None and steady > p["deadline"] and (p["future"] is None or not p["future"].done()):
                     if p["future"] is not None:
                         p["client"].remove_pending_request(p["future"])
+                    # say whether the server is there at all: a dead planner node is not a slow one
+                    gone = "" if p["client"].service_is_ready() else \
+                        f" (no plan_{p['kind']} server: is {p['kind']}_planner running?)"
                     if p["attempt"] < self.cfg.service_retries:
-                        self.get_logger().warn(f"plan_{p['kind']} timed out; retry {p['attempt'] + 1}")
+                        self.get_logger().warn(f"plan_{p['kind']} timed out{gone}; retry {p['attempt'] + 1}")
                         self._call(p["kind"], p["client"], p["req"], p["id"], p["timeout"], p["attempt"] + 1)
                     else:
                         self._pending = None
                         ev = RouteAnswer if p["kind"] == "route" else PathAnswer
-                        self._dispatch(ev(self._now(), p["id"], smod.ERR_TIMEOUT,
-                                          f"plan_{p['kind']} timed out after {p['attempt'] + 1} calls"))
+                        why = f"plan_{p['kind']} timed out after {p['attempt'] + 1} calls{gone}"
+                        self.get_logger().warn(why)
+                        self._dispatch(ev(self._now(), p["id"], smod.ERR_TIMEOUT, why))
                 now = self._now()
                 # (1 us of slack: vehicle_sim stops its clock at the task's end, and the /clock
                 # stamp, rounded to the nanosecond, can read a hair before it)
