@@ -120,7 +120,7 @@ PATH_ROWS = {
     "P6b_goal_below_floor": (dict(goal=_pt(300, 0, 5000)), "goal: depth 5000.000 m outside [0, depth_floor"),
     "P10_coordinate_beyond_1e7": (dict(goal=_pt(3e7, 0, 10)), "start/goal: coordinate beyond 1e+07 m"),
     "P10b_leg_beyond_max_leg_length": (dict(goal=_pt(9.9e6, 0, 10)),
-                                       "goal: 9900000.0 m from the start, more than max_leg_length 50000 m"),
+                                       "goal: 9900000.0 m from the start, more than max_leg_length=50000 m"),
     "P11_stamps_beyond_time_range": (dict(departure_time=Time(sec=2 ** 31 - 20, nanosec=0)),
                                      "beyond the builtin_interfaces/Time range"),
 }

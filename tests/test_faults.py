@@ -291,7 +291,7 @@ def test_path_planner_sonar_and_estimator_faults(probe, ros_domain, log_dir):
                               if s > k_seq and "path planner not answering" in st.message}) >= 3,
                  120.0, "three unanswered calls")
         # once DDS has noticed the dead participant (its 20 s lease), the reason says the server is gone
-        fg.until(lambda: fg.status_after(k_seq, lambda st: "no plan_path server: is path_planner running?"
+        fg.until(lambda: fg.status_after(k_seq, lambda st: "no plan_path server, is path_planner running?"
                                          in st.message), 120.0, "the reason to name the missing server")
         while_down = [st for s, _, st in fg.seen.statuses if s >= h_seq]
         assert all(st.state == MissionStatus.STATE_PLANNING_PATH and list(st.visited) == list(hold.visited)

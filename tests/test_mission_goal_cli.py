@@ -40,6 +40,9 @@ def test_mission_goal_refuses_bad_arguments_before_ros():
     res = subprocess.run([str(CLIENT), "--start", "-1", "--target", "40", "--budget", "100"],
                          capture_output=True, text=True, timeout=30.0)
     assert res.returncode == 2 and "--start must be a waypoint id" in res.stderr
+    res = subprocess.run([str(CLIENT), "--start", "1", "--target", "40", "--budget", "100", "--server-timeout", "0"],
+                         capture_output=True, text=True, timeout=30.0)
+    assert res.returncode == 2 and "--server-timeout must be > 0 s" in res.stderr
 
 
 def test_progress_lines_are_throttled_and_none_while_idle(capsys, monkeypatch):

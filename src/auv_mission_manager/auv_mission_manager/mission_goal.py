@@ -50,7 +50,7 @@ def spin_until(node, future, timeout: float | None, alive=None, grace: float = 1
     import rclpy
     t0 = time.monotonic()
     lost = None
-    while not future.done():
+    while not (future.done() or future.cancelled()):
         now = time.monotonic()
         if timeout is not None and now - t0 >= timeout:
             return "timeout"
@@ -81,6 +81,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     for name in ("start", "target"):
         if not 0 <= getattr(a, name) < 2 ** 32:
             ap.error(f"--{name} must be a waypoint id in 0..{2 ** 32 - 1}")
+    if not a.server_timeout > 0:
+        ap.error("--server-timeout must be > 0 s")
+    if not a.timeout >= 0:
+        ap.error("--timeout must be >= 0 s (0: no limit)")
     return a
 
 
@@ -104,7 +108,7 @@ def main(argv=None) -> int:
                              lambda m: rejections.append(m.message) if m.message.startswith("goal rejected") else None,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     wall0 = time.monotonic()
-    gh = None
+    gh = send = None
     try:
         if not client.wait_for_server(timeout_sec=a.server_timeout):
             print(f"mission_goal: no execute_mission action server within {a.server_timeout:.0f} s "
@@ -144,6 +148,10 @@ def main(argv=None) -> int:
               f"{r.priority_collected:.1f}, remaining {r.remaining_time:.1f} s, replans {r.replans}")
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:
+        if gh is None and send is not None:       # Ctrl-C while the goal was being sent: cancel it too
+            spin_until(node, send, 2.0)
+            if send.done() and send.result() is not None and send.result().accepted:
+                gh = send.result()
         return EXIT_INTERRUPTED
     finally:
         try:

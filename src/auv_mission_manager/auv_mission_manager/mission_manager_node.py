@@ -597,7 +597,7 @@ class MissionManagerNode(Node):
                         p["client"].remove_pending_request(p["future"])
                     # say whether the server is there at all: a dead planner node is not a slow one
                     gone = "" if p["client"].service_is_ready() else \
-                        f" (no plan_{p['kind']} server: is {p['kind']}_planner running?)"
+                        f" - no plan_{p['kind']} server, is {p['kind']}_planner running?"
                     if p["attempt"] < self.cfg.service_retries:
                         self.get_logger().warn(f"plan_{p['kind']} timed out{gone}; retry {p['attempt'] + 1}")
                         self._call(p["kind"], p["client"], p["req"], p["id"], p["timeout"], p["attempt"] + 1)

@@ -36,4 +36,4 @@
     publish_ground_truth: true            # [bool] publish sonar/ground_truth (tests/evaluation only)
     publish_known: true                   # [bool] publish the STATIC_KNOWN obstacles on obstacles/known (the chart the path planner plans around)
     frame_id: sonar                       # [frame] sonar frame of the contacts (FLU at base_link)
-    world_frame_id: map                   # [frame] world frame (NED)
+    world_frame_id: map                   # [frame] world frame (NED); must be obstacle_estimator's world_frame_id (it drops pings in another frame)

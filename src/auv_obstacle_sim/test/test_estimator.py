@@ -218,6 +218,9 @@ def test_garbage_objects_never_raise():
                 dataclasses.replace(ping, stamp=None)):
         assert not tm.process(bad).accepted
     assert tm.stats.pings_malformed == 3
+    framed = _established(world_frame="map")
+    assert not framed.process(dataclasses.replace(ping, world_frame=np.array(["map", "map"]))).accepted
+    assert framed.stats.pings_wrong_frame == 1
     _check_track_intact(tm)
 
 

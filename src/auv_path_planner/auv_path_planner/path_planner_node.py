@@ -399,9 +399,6 @@ class PathPlannerNode(Node):
                 err = "expected_time: must be finite and >= 0"
             elif float(np.max(np.abs(np.concatenate([start, goal])))) > _MAX_COORD:
                 err = f"start/goal: coordinate beyond {_MAX_COORD:g} m (no mission area is that large)"
-            elif np.linalg.norm(goal - start) > self.cfg.planner.max_leg_length:
-                err = (f"goal: {np.linalg.norm(goal - start):.1f} m from the start, more than "
-                       f"max_leg_length {self.cfg.planner.max_leg_length:g} m")
             if err is not None:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = err
@@ -409,9 +406,10 @@ class PathPlannerNode(Node):
                 return resp
             try:
                 res, field = self._plan(start, goal, dep, int(req.seed), bool(req.stand_off))
-            except ValueError as exc:
+            except ValueError as exc:           # validate_request: e.g. a leg beyond max_leg_length
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = str(exc)
+                self.get_logger().warning(f"plan_path rejected: {exc}")
                 return resp
             if not (len(res.times) and np.all(np.isfinite(res.times)) and float(np.max(res.times)) < _MAX_STAMP):
                 # pose stamps beyond builtin_interfaces/Time (int32 s) would fail serialising the

@@ -867,6 +867,7 @@ class MissionStateMachine:
             return []
         eid, a, b = self._leg_ids()
         self._stop_pos = pos
+        self._short_of = None              # the vehicle moved on from where the last leg ended
         self.recoveries += 1
         self._note(f"vehicle stopped short of {b} at ({pos[0]:.1f}, {pos[1]:.1f}, {pos[2]:.1f}) on edge {eid}; "
                    f"requesting a path from there")
@@ -1258,6 +1259,7 @@ class MissionStateMachine:
             self.dropped += 1
             return []
         assert self.route is not None
+        self._short_of = None              # at a waypoint again: a hold is worded there
         flight = float(ev.flight_time)
         if not math.isfinite(flight) or flight < 0:
             flight = self.now - self._departure

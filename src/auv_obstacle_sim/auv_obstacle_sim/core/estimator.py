@@ -114,6 +114,8 @@ class TrackManagerConfig:
                 raise ValueError(f"TrackManagerConfig.{n} must be an integer >= 1, got {v!r}")
         if self.confirm_m > self.confirm_n:
             raise ValueError("TrackManagerConfig.confirm_m must be <= confirm_n")
+        if self.world_frame is not None and not isinstance(self.world_frame, str):
+            raise ValueError(f"TrackManagerConfig.world_frame must be a frame name or None, got {self.world_frame!r}")
         if self.default_kind not in _KINDS:
             raise ValueError(f"TrackManagerConfig.default_kind must be one of {_KINDS}")
         try:
@@ -200,9 +202,9 @@ class TrackManager:
     # ------------------------------------------------------------------ validation
     def _check_ping(self, ping: Ping, now: float | None) -> tuple[str, str]:
         """("", "") for a usable ping, else (reason: the counter's suffix, detail: what was wrong)."""
-        want = self.config.world_frame
-        if want is not None and ping.world_frame is not None and ping.world_frame != want:
-            return "wrong_frame", (f"sensor pose in frame {ping.world_frame!r}, not the estimator's world frame "
+        want, frame = self.config.world_frame, getattr(ping, "world_frame", None)
+        if want is not None and frame is not None and not (isinstance(frame, str) and frame == want):
+            return "wrong_frame", (f"sensor pose in frame {frame!r}, not the estimator's world frame "
                                    f"{want!r} (no transform here)")
         try:
             stamp = float(ping.stamp)
@@ -252,7 +254,7 @@ class TrackManager:
         with np.errstate(invalid="ignore"):
             # the echo comes from the surface: within the ping's own max_range, give or take 5 sigma
             good_r = (r > 0) & (r <= self.config.max_contact_range) \
-                & (r - rad <= float(ping.max_range) + 5.0 * np.hypot(sr, srad))
+                & (r - np.maximum(rad, 0.0) <= float(ping.max_range) + 5.0 * np.hypot(sr, srad))
             good_a = (np.abs(b) <= math.pi + 1e-9) & (np.abs(e) <= 0.5 * math.pi + 1e-9)
             good_v = (rad >= 0) & (sr > 0) & (sb > 0) & (se > 0) & (srad >= 0)
         bad_r = finite & ~good_r
