@@ -70,7 +70,7 @@ def test_service_and_custom_messages_between_processes(probe, ros_domain, log_di
 def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe, ros_domain, log_dir):
     """``route_request``, the plan_route client of a graph started by hand (no ros2 CLI here):
     a route (exit 0), the node's refusal of an unknown node (exit 2, its message), a budget no
-    route fits (exit 1), and no server (exit 2, says so)."""
+    route fits (exit 1), no server (exit 2, says so), and a node without a graph (exit 2)."""
     import json
     import subprocess
 
@@ -95,6 +95,16 @@ def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe,
     gone = subprocess.run([exe, "--start", "1", "--target", "40", "--budget", "100", "--server-timeout", "1"],
                           capture_output=True, text=True, timeout=60, env=bringup.env)
     assert gone.returncode == 2 and "no /plan_route service within 1 s" in gone.stderr, gone.stderr
+    # a node whose graph file did not load answers NO_GRAPH: a setup error, exit 2 like bad input
+    bad_graph = log_dir / "broken.geojson"
+    bad_graph.write_text('{"type": "FeatureCollection", "features": [')
+    specs = [NodeSpec("auv_route_planner", "route_planner", params={"graph_file": str(bad_graph)})]
+    with Bringup(specs, domain_id=ros_domain, log_dir=log_dir / "broken") as bringup:
+        bringup.wait_ready(probe, services=["/plan_route"], timeout=20.0)
+        nog = subprocess.run([exe, "--start", "1", "--target", "40", "--budget", "100"],
+                             capture_output=True, text=True, timeout=90, env=bringup.env)
+        assert nog.returncode == 2 and nog.stdout.startswith("NO_GRAPH: "), nog.stdout + nog.stderr
+        assert "bad JSON" in nog.stdout, nog.stdout
 
 
 def test_a_running_node_refuses_a_parameter_change_it_would_not_apply(probe, ros_domain, log_dir):

@@ -5,9 +5,10 @@ stand-in for ``ros2 service call /plan_route`` where there is no ``ros2`` CLI, a
 [--override-edges ID:SEC,ID:SEC] [--solver bbo|exact|auto] [--seed N] [--optional-tasks]
 [--time-limit S] [--service NAME] [--server-timeout S] [--timeout S] [--json]``
 
-Exit codes: 0 a valid route; 1 no route (UNREACHABLE, NO_FEASIBLE_ROUTE, NO_GRAPH,
-INTERNAL_ERROR: the planner's error code and message are printed); 2 bad input (bad arguments, or
-the node's INVALID_REQUEST / UNKNOWN_NODE / UNKNOWN_EDGE with its message), no service within
+Exit codes: 0 a valid route; 1 no route (UNREACHABLE, NO_FEASIBLE_ROUTE, INTERNAL_ERROR: the
+planner's error code and message are printed); 2 bad input (bad arguments, or the node's
+INVALID_REQUEST / UNKNOWN_NODE / UNKNOWN_EDGE with its message), a node without a graph (NO_GRAPH:
+its graph file did not load, the loader's message printed: a setup error), no service within
 ``--server-timeout``, or no answer within ``--timeout``.
 """
 from __future__ import annotations
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r.solver_used}, planning {r.planning_time:.3f} s")
         else:
             print(f"{name}: {r.error_msg}")
-        if name in ("INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE"):
+        if name in ("INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE", "NO_GRAPH"):
             return 2
         return 0 if r.error_code == 0 and rt.valid else 1
     except KeyboardInterrupt:
