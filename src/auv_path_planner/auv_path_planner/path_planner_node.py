@@ -390,6 +390,8 @@ class PathPlannerNode(Node):
                 err = "start: NaN or infinite coordinate"
             elif not np.all(np.isfinite(goal)):
                 err = "goal: NaN or infinite coordinate"
+            elif float(np.max(np.abs(np.concatenate([start, goal])))) > _MAX_COORD:   # first: no overflow below
+                err = f"start/goal: coordinate beyond {_MAX_COORD:g} m (no mission area is that large)"
             elif np.linalg.norm(goal - start) < 1e-3:
                 err = "goal: start and goal coincide"
             elif dep < now - self.cfg.past_tolerance:
@@ -397,8 +399,6 @@ class PathPlannerNode(Node):
                        f"(tolerance {self.cfg.past_tolerance:g} s)")
             elif not (math.isfinite(req.expected_time) and req.expected_time >= 0.0):
                 err = "expected_time: must be finite and >= 0"
-            elif float(np.max(np.abs(np.concatenate([start, goal])))) > _MAX_COORD:
-                err = f"start/goal: coordinate beyond {_MAX_COORD:g} m (no mission area is that large)"
             if err is not None:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = err
