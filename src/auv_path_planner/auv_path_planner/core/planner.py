@@ -174,10 +174,11 @@ def validate_request(start: Sequence[float], goal: Sequence[float], departure_ti
         raise ValueError(f"goal: must be finite, got {b.tolist()}")
     if not math.isfinite(float(departure_time)):
         raise ValueError(f"departure_time: must be finite, got {departure_time!r}")
-    if np.linalg.norm(b - a) < 1e-3:
+    leg = float(np.linalg.norm(b - a))
+    if leg < 1e-3:
         raise ValueError("goal: start and goal coincide (< 1 mm apart)")
-    if np.linalg.norm(b - a) > config.max_leg_length:
-        raise ValueError(f"goal: {np.linalg.norm(b - a):.1f} m from the start, more than max_leg_length="
+    if leg > config.max_leg_length:
+        raise ValueError(f"goal: {leg:.1f} m from the start, more than max_leg_length="
                          f"{config.max_leg_length:g} m")
     for name, p in (("start", a), ("goal", b)):
         if not 0.0 <= p[2] <= config.depth_floor:
