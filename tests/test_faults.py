@@ -357,11 +357,11 @@ def _small_graph():
                                [e[2] for e in edges], [e[3] for e in edges], [e[4] for e in edges])
 
 
-def _machine(budget=2000.0, legs=(100.0, 100.0, 100.0)):
+def _machine(budget=2000.0, legs=(100.0, 100.0, 100.0), **config):
     from auv_mission_manager.core import state_machine as smod
     g = _small_graph()
     m = smod.MissionStateMachine(g, smod.MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=0.0,
-                                                       divert_margin=10.0))
+                                                       divert_margin=10.0, **config))
     req = m.handle(smod.GoalReceived(0.0, 1, 5, budget))[0]
     r = smod.RouteInfo((1, 2, 3, 5), (12, 23, 35), tuple(legs), float(sum(legs)), priority=12.0, n_tasks=3)
     return smod, m, m.handle(smod.RouteAnswer(0.0, req.request_id, 0, route=r))[0]
@@ -428,3 +428,33 @@ def test_core_path_timeout_holds_asks_again_and_fails_with_a_reason_when_time_ru
     cmds = m.handle(smod.PathAnswer(250.0, p.request_id, smod.ERR_TIMEOUT, "plan_path timed out"))
     assert m.state == smod.State.FAILED and "path planner not answering" in m.reason
     assert any(isinstance(c, smod.Finish) for c in cmds)
+
+
+def _unanswered(smod, m, p, t):
+    """plan_path request ``p`` timed out at mission time ``t``: the next request (None: failed)."""
+    cmds = m.handle(smod.PathAnswer(t, p.request_id, smod.ERR_TIMEOUT, "plan_path timed out"))
+    assert not any(isinstance(c, smod.FlyPath) for c in cmds)
+    return next((c for c in cmds if isinstance(c, smod.RequestPath)), None)
+
+
+def test_core_path_outage_fails_after_path_outage_limit_and_an_answer_restarts_the_count():
+    """A dead path planner holds the vehicle for ``path_outage_limit`` of mission time from the
+    first unanswered call, not for as long as the budget lasts; any answer restarts the count."""
+    smod, m, p = _machine(budget=10000.0, path_outage_limit=600.0)
+    for t in (200.0, 400.0, 599.0):
+        p = _unanswered(smod, m, p, t)
+        assert p is not None and m.state == smod.State.PLANNING_PATH
+    assert _unanswered(smod, m, p, 601.0) is None
+    assert m.state == smod.State.FAILED and "no answer for 601.0 s (path_outage_limit 600 s)" in m.reason
+    smod, m, p = _machine(budget=10000.0, path_outage_limit=600.0)
+    p = _unanswered(smod, m, _unanswered(smod, m, p, 200.0), 400.0)
+    cmds = m.handle(smod.PathAnswer(500.0, p.request_id, 2, "planner error"))      # it answered: alive
+    p = next(c for c in cmds if isinstance(c, smod.RequestPath))
+    for t in (700.0, 1000.0):
+        p = _unanswered(smod, m, p, t)
+        assert p is not None                                 # 500 s since the answer, not 1000 s
+    assert _unanswered(smod, m, p, 1100.0) is None and "no answer for 600.0 s" in m.reason
+    smod, m, p = _machine(budget=10000.0, path_outage_limit=0.0)          # 0: no limit
+    for t in (1000.0, 5000.0, 9000.0):
+        p = _unanswered(smod, m, p, t)
+        assert p is not None and m.state == smod.State.PLANNING_PATH

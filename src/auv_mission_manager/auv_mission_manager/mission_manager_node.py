@@ -90,6 +90,7 @@ _PARAMS = [
     ("skip_blocked_goals", True, _BOOL, "a leg goal (not the destination) covered by an obstacle that does not clear within the path planner's hold_short_wait (PlanPath.goal_blocked): stand off short of it (PlanPath.stand_off) and, still blocked there, end the leg with its task skipped; false = fly into the keep-out and do the task [-]", None),
     ("blocked_goal_wait", 300.0, _FLOAT, "before skipping a blocked goal's task, hold blocked_hold_time at a time in front of it and ask again, up to this much per leg, 0 = skip at once [s]", (0.0, 100000.0)),
     ("midleg_divert", True, _BOOL, "on-time termination during a leg: when a replanned path leaves no time for the way home from the leg goal, and the direct route home from the vehicle is shorter by more than divert_margin, end the leg there (task skipped) and go directly home [-]", None),
+    ("path_outage_limit", 600.0, _FLOAT, "while plan_path goes unanswered the vehicle holds at most this much mission time from the first unanswered call, then the mission fails with the reason; 0 = until the destination no longer fits [s]", (0.0, 1e6)),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
     ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),

@@ -151,6 +151,11 @@ class MissionConfig:
             the vehicle is is shorter than the way through the goal by more than
             ``divert_margin``, the leg ends there (its task skipped) and the vehicle goes directly
             home from there. False: the leg goes on to its goal (before session 21).
+        path_outage_limit: while ``plan_path`` goes unanswered (the path planner down), the
+            vehicle holds and asks again for at most this much mission time [s], counted from
+            the first unanswered request; then the mission fails with the reason (a vehicle
+            held for hours by a dead planner helps nobody). 0 = hold until the destination no
+            longer fits the remaining time. >= 0.
     """
 
     speed: float = 3.0
@@ -175,6 +180,7 @@ class MissionConfig:
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
     midleg_divert: bool = True
+    path_outage_limit: float = 600.0
 
     def __post_init__(self) -> None:
         for name in ("speed",):
@@ -183,7 +189,7 @@ class MissionConfig:
                 raise ValueError(f"MissionConfig.{name} must be finite and > 0, got {v}")
         for name in ("replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                      "leg_timeout_abs", "accept_violation", "escape_violation", "reserve_prior_time",
-                     "reclaim_slack", "fill_slack", "blocked_hold_time", "blocked_goal_wait"):
+                     "reclaim_slack", "fill_slack", "blocked_hold_time", "blocked_goal_wait", "path_outage_limit"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"MissionConfig.{name} must be finite and >= 0, got {v}")
@@ -513,6 +519,7 @@ class MissionStateMachine:
         self.reclaims = 0
         self.route_outages = 0           # route calls that timed out / failed while a route was kept
         self.path_outages = 0            # plan_path calls unanswered (path planner down): vehicle held
+        self._outage_since = math.nan    # mission time of the first of the unanswered plan_path calls
         self._reclaiming = False         # the pending route call is a reclaim (keep the route on failure)
         self._filling = False            # the pending reclaim is an end-of-budget fill (needs more priority)
         self._fill_tried: set[int] = set()   # waypoints a fill call was made from
@@ -928,15 +935,21 @@ class MissionStateMachine:
     def _path_planner_down(self, eid: int, a: int, b: int, why: str) -> list[Command]:
         """plan_path went unanswered (the path planner is down or late): no leg is flown without
         a checked path, so the vehicle holds at waypoint ``a`` and the path is asked again; the
-        mission fails with the reason once the destination no longer fits the remaining time."""
+        mission fails with the reason once the destination no longer fits the remaining time or
+        the planner has been silent for ``path_outage_limit``."""
         assert self.route is not None
         self.path_outages += 1
         self._log_path_row(eid, a, b)
-        rem = self.remaining
+        if not math.isfinite(self._outage_since):
+            self._outage_since = self._t_request
+        rem, silent, limit = self.remaining, self.now - self._outage_since, self.config.path_outage_limit
         fastest = self._fastest(self.current)[0]
         if not math.isfinite(fastest) or fastest > rem:
             return self._fail(f"path planner not answering ({why}) while holding at {self._held_at(a)}: the "
                               f"destination no longer fits (fastest {fastest:.1f} s > remaining {rem:.1f} s)")
+        if limit > 0 and silent >= limit:
+            return self._fail(f"path planner not answering ({why}) while holding at {self._held_at(a)}: no "
+                              f"answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
         cmds = self._request_path(eid, a, b)
         self._note(f"path planner not answering ({why}): holding at {self._held_at(a)}, no leg flown "
                    f"without a checked path; asking again ({self.path_outages} unanswered)")
@@ -1131,6 +1144,8 @@ class MissionStateMachine:
         self._pending_id = -1
         self._path_delays = (self._path_delays + [self.now - self._t_request])[-5:]
         assert self.route is not None
+        if not (ev.error_code == ERR_TIMEOUT and ev.path is None):
+            self._outage_since = math.nan            # the path planner answered
         if self._recovering:
             return self._on_recovery_path(ev)
         eid, a, b = self._leg_ids()
