@@ -127,6 +127,43 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         assert statuses[-1].state_name == "ABORTED"
 
 
+@pytest.mark.filterwarnings("ignore:failed to send response")     # the client is gone by then, as intended
+def test_a_goal_left_unanswered_is_cancelled_by_its_id_in_case_it_is_accepted_late(probe, ros_domain):
+    """An execute_mission server that is discovered but answers nothing (a stalled manager; here an
+    action server of the test's whose node is not spun until the client has given up): the client
+    exits 2 after --server-timeout and sends a cancel for its goal's id, so that the goal, accepted
+    once the server runs again, is cancelled rather than flown with nobody following it."""
+    from rclpy.action import ActionServer, CancelResponse, GoalResponse
+
+    from auv_interfaces.action import ExecuteMission
+
+    node = rclpy.create_node("stalled_execute_mission_server")
+    goals, cancels = [], []
+
+    def accepted(handle):                               # kept, not executed: the goal stays active
+        goals.append(bytes(handle.goal_id.uuid))
+
+    def cancel(handle):
+        cancels.append(bytes(handle.goal_id.uuid))
+        return CancelResponse.ACCEPT
+
+    server = ActionServer(node, ExecuteMission, "execute_mission", execute_callback=lambda h: None,
+                          goal_callback=lambda goal: GoalResponse.ACCEPT, handle_accepted_callback=accepted,
+                          cancel_callback=cancel)
+    try:
+        env = node_environment(ros_domain)
+        res = _client(env, "--start", "1", "--target", "40", "--budget", "1000", "--server-timeout", "3")
+        assert res.returncode == 2, res.stdout + res.stderr
+        assert "the goal was not answered within 3 s" in res.stderr and "it is cancelled" in res.stderr
+        deadline = time.monotonic() + 10.0                  # the server runs again
+        while time.monotonic() < deadline and not cancels:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert len(goals) == 1 and cancels == goals          # the late goal, accepted, then cancelled
+    finally:
+        server.destroy()
+        node.destroy_node()
+
+
 def test_spin_until_sees_a_signal_and_a_server_gone_without_any_message(probe):
     """``spin_until`` (mission_goal's waits) spins in short slices: a signal handler runs while
     nothing arrives (Ctrl-C was not seen while a dead manager sent nothing: the whole wait was one

@@ -7,8 +7,10 @@ mission reached the destination within the budget, 1 when it ended otherwise (th
 reason is printed) or the server went away with the goal running (none for ``--server-timeout``
 s: the manager stopped), 2 when no server answered or the goal was rejected (unknown waypoint,
 start = target, a budget not finite and > 0, a mission already running: the reason, which the
-action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C (the goal is cancelled first). Same ``ROS_DOMAIN_ID`` as
-the graph.
+action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C
+(the goal is cancelled first). A goal left unanswered for ``--server-timeout`` s (the manager
+alive but stalled) is cancelled by its id before the client exits 2, so that a manager that
+accepts it late does not fly a mission nobody follows. Same ``ROS_DOMAIN_ID`` as the graph.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import uuid
 
 #: exit codes
 EXIT_SUCCESS, EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -91,7 +94,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     a = parse_args(argv)
     import rclpy
+    from action_msgs.msg import GoalInfo
+    from action_msgs.srv import CancelGoal
     from rclpy.action import ActionClient
+    from unique_identifier_msgs.msg import UUID
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
 
@@ -103,21 +109,27 @@ def main(argv=None) -> int:
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel, then stop
     node = rclpy.create_node("mission_goal")
     client = ActionClient(node, ExecuteMission, "execute_mission")
+    # the action's cancel service, for a goal whose acceptance never came (no goal handle to cancel)
+    cancel_by_id = node.create_client(CancelGoal, "execute_mission/_action/cancel_goal")
+    goal_id = UUID(uuid=list(uuid.uuid4().bytes))
     rejections: list[str] = []      # the manager says why on mission/status (volatile: no old ones)
     node.create_subscription(MissionStatus, "mission/status",
                              lambda m: rejections.append(m.message) if m.message.startswith("goal rejected") else None,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     wall0 = time.monotonic()
     gh = send = None
+    unanswered = False          # the goal was sent and its acceptance did not come
     try:
         if not client.wait_for_server(timeout_sec=a.server_timeout):
             print(f"mission_goal: no execute_mission action server within {a.server_timeout:.0f} s "
                   "(is mission_manager running on this ROS_DOMAIN_ID?)", file=sys.stderr)
             return EXIT_REFUSED
         goal = ExecuteMission.Goal(start_id=a.start, target_id=a.target, budget=a.budget)
-        send = client.send_goal_async(goal, feedback_callback=progress_printer(a.progress, wall0))
+        send = client.send_goal_async(goal, feedback_callback=progress_printer(a.progress, wall0), goal_uuid=goal_id)
         if spin_until(node, send, a.server_timeout) != "done":
-            print("mission_goal: the goal was not answered", file=sys.stderr)
+            unanswered = True
+            print(f"mission_goal: the goal was not answered within {a.server_timeout:.0f} s (mission_manager "
+                  "stalled?); it is cancelled, in case it is accepted late", file=sys.stderr)
             return EXIT_REFUSED
         gh = send.result()
         if not gh.accepted:
@@ -148,17 +160,18 @@ def main(argv=None) -> int:
               f"{r.priority_collected:.1f}, remaining {r.remaining_time:.1f} s, replans {r.replans}")
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:
-        if gh is None and send is not None:       # Ctrl-C while the goal was being sent: cancel it too
-            spin_until(node, send, 2.0)
-            if send.done() and send.result() is not None and send.result().accepted:
-                gh = send.result()
+        # Ctrl-C while the goal was being sent: cancel it too
+        unanswered = unanswered or (send is not None and not send.done())
         return EXIT_INTERRUPTED
     finally:
         try:
+            cancel = None
             if gh is not None:                    # interrupted or timed out with the goal running
                 cancel = gh.cancel_goal_async()
-                if rclpy.ok():
-                    spin_until(node, cancel, 2.0)
+            elif unanswered:
+                cancel = cancel_by_id.call_async(CancelGoal.Request(goal_info=GoalInfo(goal_id=goal_id)))
+            if cancel is not None and rclpy.ok():
+                spin_until(node, cancel, 2.0)
             node.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
             print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)
