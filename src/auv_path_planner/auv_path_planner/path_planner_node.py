@@ -52,7 +52,6 @@ SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability
                          durability=DurabilityPolicy.VOLATILE)
 
 _F, _I, _B, _S = "float", "int", "bool", "str"
-_MAX_COORD = 1e7                 # [m] larger |start|/|goal| coordinates are rejected
 _MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 seconds)
 
 #: name, default, type, description (with unit), range
@@ -390,10 +389,6 @@ class PathPlannerNode(Node):
                 err = "start: NaN or infinite coordinate"
             elif not np.all(np.isfinite(goal)):
                 err = "goal: NaN or infinite coordinate"
-            elif float(np.max(np.abs(np.concatenate([start, goal])))) > _MAX_COORD:   # first: no overflow below
-                err = f"start/goal: coordinate beyond {_MAX_COORD:g} m (no mission area is that large)"
-            elif np.linalg.norm(goal - start) < 1e-3:
-                err = "goal: start and goal coincide"
             elif dep < now - self.cfg.past_tolerance:
                 err = (f"departure_time: {dep:.3f} s is {now - dep:.3f} s in the past "
                        f"(tolerance {self.cfg.past_tolerance:g} s)")
@@ -406,7 +401,7 @@ class PathPlannerNode(Node):
                 return resp
             try:
                 res, field = self._plan(start, goal, dep, int(req.seed), bool(req.stand_off))
-            except ValueError as exc:           # validate_request: e.g. a leg beyond max_leg_length
+            except ValueError as exc:   # validate_request: coordinate > 1e7 m, start = goal, leg, depth
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = str(exc)
                 self.get_logger().warning(f"plan_path rejected: {exc}")

@@ -38,6 +38,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from auv_path_planner.core.obstacles import predict_tracks
+from auv_path_planner.core.planner import MAX_COORDINATE
 
 from .tracks import (KIND_DRIFTING, KIND_MOVING, KIND_STATIC_KNOWN, KIND_STATIC_UNCERTAIN,  # noqa: F401
                      KIND_UNKNOWN, _KINDS, EstimatorStats, TrackArrays)
@@ -93,7 +94,7 @@ class TrackManagerConfig:
     max_tracks: int = 5000                 # [-] no new tracks beyond this
     future_tolerance: float = 1.0          # [s] stamps later than max(now, last stamp) + this are dropped
     max_contact_range: float = 10000.0     # [m] ranges beyond this are dropped as malformed
-    max_coordinate: float = 1e7            # [m] a sensor pose coordinate beyond this drops the ping (malformed)
+    max_coordinate: float = MAX_COORDINATE  # [m] a sensor pose coordinate beyond this drops the ping (malformed)
     world_frame: str | None = None         # frame the sensor poses must be in (pings stating another are dropped); None: any
 
     def __post_init__(self) -> None:

@@ -26,7 +26,7 @@ from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_cor
 from .cost import CostModel
 from .obstacles import ObstacleField
 
-__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "nearest_on_polyline", "rest_of_path", "validate_request",
+__all__ = ["PathPlannerConfig", "PathResult", "plan_path", "evaluate_path", "adopt_replan", "nearest_on_polyline", "rest_of_path", "validate_request", "MAX_COORDINATE",
            "exit_field", "replan_interval", "hold_short", "cut_before_goal_obstacle"]
 
 
@@ -157,6 +157,11 @@ class PathResult:
         return out
 
 
+#: [m] the largest start/goal (and sonar pose) coordinate accepted: no mission area is that large,
+#: and larger values overflow the distances computed from them
+MAX_COORDINATE = 1e7
+
+
 def validate_request(start: Sequence[float], goal: Sequence[float], departure_time: float,
                      config: PathPlannerConfig) -> tuple[np.ndarray, np.ndarray]:
     """Check a planning request; raises ValueError naming the field. Returns start, goal arrays."""
@@ -174,6 +179,8 @@ def validate_request(start: Sequence[float], goal: Sequence[float], departure_ti
         raise ValueError(f"goal: must be finite, got {b.tolist()}")
     if not math.isfinite(float(departure_time)):
         raise ValueError(f"departure_time: must be finite, got {departure_time!r}")
+    if float(np.max(np.abs(np.concatenate([a, b])))) > MAX_COORDINATE:     # first: no overflow below
+        raise ValueError(f"start/goal: coordinate beyond {MAX_COORDINATE:g} m (no mission area is that large)")
     leg = float(np.linalg.norm(b - a))
     if leg < 1e-3:
         raise ValueError("goal: start and goal coincide (< 1 mm apart)")
