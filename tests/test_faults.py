@@ -209,9 +209,13 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
         # (a) crash the route planner
         assert fg.b.kill("route_planner", signal.SIGKILL) == -signal.SIGKILL
         k_seq = fg.seen.seq
-        fg.until(lambda: fg.status_after(k_seq, lambda st: "timed out" in st.message), 240.0,
+        fg.until(lambda: fg.status_after(k_seq, lambda st: "timed out after" in st.message), 240.0,
                  "the manager to notice the dead route planner")
-        noticed = fg.status_after(k_seq, lambda st: "timed out" in st.message)
+        noticed = fg.status_after(k_seq, lambda st: "timed out after" in st.message)
+        # while it retried, the status said so (it used to show the last decision until the end)
+        retry = fg.status_after(k_seq, lambda st: "retry 1 of" in st.message)
+        assert retry is not None and "plan_route timed out" in retry.message, \
+            [st.message for _, _, st in fg.seen.statuses[-30:]]
         assert noticed.state not in (MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED), noticed.message
         assert "keep flying" in noticed.message or "direct route" in noticed.message, noticed.message
         kept = "keep flying" in noticed.message

@@ -600,8 +600,11 @@ class MissionManagerNode(Node):
                     gone = "" if p["client"].service_is_ready() else \
                         f" - no plan_{p['kind']} server, is {p['kind']}_planner running?"
                     if p["attempt"] < self.cfg.service_retries:
-                        self.get_logger().warn(f"plan_{p['kind']} timed out{gone}; retry {p['attempt'] + 1}")
+                        note = f"plan_{p['kind']} timed out{gone}; retry {p['attempt'] + 1} of {self.cfg.service_retries}"
+                        self.get_logger().warn(note)
                         self._call(p["kind"], p["client"], p["req"], p["id"], p["timeout"], p["attempt"] + 1)
+                        self._pending["note"] = note        # on every status until the call ends
+                        self._publish_status()
                     else:
                         self._pending = None
                         ev = RouteAnswer if p["kind"] == "route" else PathAnswer
@@ -646,6 +649,8 @@ class MissionManagerNode(Node):
             msg.task_end_time = self._task_until
         if message is not None:
             msg.message = message
+        elif self._pending is not None and "note" in self._pending:     # a planner call being retried
+            msg.message = f"{msg.message} [{self._pending['note']}]" if msg.message else self._pending["note"]
         self.pub_status.publish(msg)
         self._last_status = self._steady.now().nanoseconds * 1e-9
         gh = self._goal_handle
