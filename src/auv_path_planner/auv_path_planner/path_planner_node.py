@@ -43,7 +43,8 @@ from visualization_msgs.msg import MarkerArray
 from .conversions import (convergence, markers_for, point_to_array, result_to_path, result_to_report,
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
-from .core.planner import PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path
+from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path,
+                           validate_request)
 from .core.retreat import plan_retreat, retreat_path
 from auv_common.node_main import OffloadingExecutor, run_node
 
@@ -400,8 +401,10 @@ class PathPlannerNode(Node):
                 self.get_logger().warning(f"plan_path rejected: {err}")
                 return resp
             try:
+                # coordinate > 1e7 m, start = goal, leg > max_leg_length, depth: refused before 'busy'
+                validate_request(start, goal, dep, self.cfg.planner)
                 res, field = self._plan(start, goal, dep, int(req.seed), bool(req.stand_off))
-            except ValueError as exc:   # validate_request: coordinate > 1e7 m, start = goal, leg, depth
+            except ValueError as exc:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = str(exc)
                 self.get_logger().warning(f"plan_path rejected: {exc}")
