@@ -213,9 +213,8 @@ def test_route_planner_killed_restarted_and_late(probe, ros_domain, log_dir):
                  "the manager to notice the dead route planner")
         noticed = fg.status_after(k_seq, lambda st: "timed out after" in st.message)
         # while it retried, the status said so (it used to show the last decision until the end)
-        retry = fg.status_after(k_seq, lambda st: "retry 1 of" in st.message)
-        assert retry is not None and "plan_route timed out" in retry.message, \
-            [st.message for _, _, st in fg.seen.statuses[-30:]]
+        retry = fg.status_after(k_seq, lambda st: "plan_route timed out" in st.message and "retry 1 of" in st.message)
+        assert retry is not None, [st.message for _, _, st in fg.seen.statuses[-30:]]
         assert noticed.state not in (MissionStatus.STATE_FAILED, MissionStatus.STATE_ABORTED), noticed.message
         assert "keep flying" in noticed.message or "direct route" in noticed.message, noticed.message
         kept = "keep flying" in noticed.message

@@ -154,7 +154,7 @@ def test_a_goal_left_unanswered_is_cancelled_by_its_id_in_case_it_is_accepted_la
         env = node_environment(ros_domain)
         res = _client(env, "--start", "1", "--target", "40", "--budget", "1000", "--server-timeout", "3")
         assert res.returncode == 2, res.stdout + res.stderr
-        assert "the goal was not answered within 3 s" in res.stderr and "it is cancelled" in res.stderr
+        assert "the goal was not answered within 3 s" in res.stderr and "a cancel is sent for it" in res.stderr
         deadline = time.monotonic() + 10.0                  # the server runs again
         while time.monotonic() < deadline and not cancels:
             rclpy.spin_once(node, timeout_sec=0.1)

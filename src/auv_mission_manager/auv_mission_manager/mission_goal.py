@@ -8,8 +8,8 @@ reason is printed) or the server went away with the goal running (none for ``--s
 s: the manager stopped), 2 when no server answered or the goal was rejected (unknown waypoint,
 start = target, a budget not finite and > 0, a mission already running: the reason, which the
 action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C
-(the goal is cancelled first). A goal left unanswered for ``--server-timeout`` s (the manager
-alive but stalled) is cancelled by its id before the client exits 2, so that a manager that
+(the goal is cancelled first). For a goal left unanswered for ``--server-timeout`` s (the manager
+alive but stalled) a cancel of its id is sent before the client exits 2, so that a manager that
 accepts it late does not fly a mission nobody follows. Same ``ROS_DOMAIN_ID`` as the graph.
 """
 
@@ -94,9 +94,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     a = parse_args(argv)
     import rclpy
-    from action_msgs.msg import GoalInfo
-    from action_msgs.srv import CancelGoal
     from rclpy.action import ActionClient
+    from rclpy.action.client import ClientGoalHandle
     from unique_identifier_msgs.msg import UUID
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
@@ -109,16 +108,14 @@ def main(argv=None) -> int:
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel, then stop
     node = rclpy.create_node("mission_goal")
     client = ActionClient(node, ExecuteMission, "execute_mission")
-    # the action's cancel service, for a goal whose acceptance never came (no goal handle to cancel)
-    cancel_by_id = node.create_client(CancelGoal, "execute_mission/_action/cancel_goal")
-    goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+    goal_id = UUID(uuid=list(uuid.uuid4().bytes))   # known before the answer: a cancel needs only the id
     rejections: list[str] = []      # the manager says why on mission/status (volatile: no old ones)
     node.create_subscription(MissionStatus, "mission/status",
                              lambda m: rejections.append(m.message) if m.message.startswith("goal rejected") else None,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     wall0 = time.monotonic()
-    gh = send = None
-    unanswered = False          # the goal was sent and its acceptance did not come
+    gh = send = None            # gh: the goal to cancel when the client stops early
+    answered = False            # the answer to the goal request was taken (gh set or the goal settled)
     try:
         if not client.wait_for_server(timeout_sec=a.server_timeout):
             print(f"mission_goal: no execute_mission action server within {a.server_timeout:.0f} s "
@@ -127,11 +124,11 @@ def main(argv=None) -> int:
         goal = ExecuteMission.Goal(start_id=a.start, target_id=a.target, budget=a.budget)
         send = client.send_goal_async(goal, feedback_callback=progress_printer(a.progress, wall0), goal_uuid=goal_id)
         if spin_until(node, send, a.server_timeout) != "done":
-            unanswered = True
+            answered, gh = True, ClientGoalHandle(client, goal_id, None)
             print(f"mission_goal: the goal was not answered within {a.server_timeout:.0f} s (mission_manager "
-                  "stalled?); it is cancelled, in case it is accepted late", file=sys.stderr)
+                  "stalled?); a cancel is sent for it, in case it is accepted late", file=sys.stderr)
             return EXIT_REFUSED
-        gh = send.result()
+        answered, gh = True, send.result()
         if not gh.accepted:
             until = time.monotonic() + 2.0
             while not rejections and time.monotonic() < until:
@@ -160,18 +157,15 @@ def main(argv=None) -> int:
               f"{r.priority_collected:.1f}, remaining {r.remaining_time:.1f} s, replans {r.replans}")
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:
-        # Ctrl-C while the goal was being sent: cancel it too
-        unanswered = unanswered or (send is not None and not send.done())
+        if send is not None and not answered:     # Ctrl-C while the goal was being sent: cancel it too
+            spin_until(node, send, 2.0)
+            r = send.result() if send.done() else None
+            gh = ClientGoalHandle(client, goal_id, None) if r is None else (r if r.accepted else None)
         return EXIT_INTERRUPTED
     finally:
         try:
-            cancel = None
-            if gh is not None:                    # interrupted or timed out with the goal running
-                cancel = gh.cancel_goal_async()
-            elif unanswered:
-                cancel = cancel_by_id.call_async(CancelGoal.Request(goal_info=GoalInfo(goal_id=goal_id)))
-            if cancel is not None and rclpy.ok():
-                spin_until(node, cancel, 2.0)
+            if gh is not None and rclpy.ok():     # interrupted, timed out or unanswered with the goal running
+                spin_until(node, gh.cancel_goal_async(), 2.0)
             node.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
             print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -90,7 +90,7 @@ _PARAMS = [
     ("skip_blocked_goals", True, _BOOL, "a leg goal (not the destination) covered by an obstacle that does not clear within the path planner's hold_short_wait (PlanPath.goal_blocked): stand off short of it (PlanPath.stand_off) and, still blocked there, end the leg with its task skipped; false = fly into the keep-out and do the task [-]", None),
     ("blocked_goal_wait", 300.0, _FLOAT, "before skipping a blocked goal's task, hold blocked_hold_time at a time in front of it and ask again, up to this much per leg, 0 = skip at once [s]", (0.0, 100000.0)),
     ("midleg_divert", True, _BOOL, "on-time termination during a leg: when a replanned path leaves no time for the way home from the leg goal, and the direct route home from the vehicle is shorter by more than divert_margin, end the leg there (task skipped) and go directly home [-]", None),
-    ("path_outage_limit", 600.0, _FLOAT, "while plan_path goes unanswered the vehicle holds at most this much mission time from the first unanswered call, then the mission fails with the reason; 0 = until the destination no longer fits [s]", (0.0, 1e6)),
+    ("path_outage_limit", 600.0, _FLOAT, "while plan_path goes unanswered before a leg the vehicle holds at the waypoint at most this much mission time from the first unanswered call, then the mission fails with the reason; 0 = until the destination no longer fits [s]", (0.0, 1e6)),
     ("path_retries", 1, _INT, "extra plan_path attempts for a leg without a usable path [-]", (0, 10)),
     ("max_path_failures", 3, _INT, "consecutive legs without a usable path before failing [-]", (1, 100)),
     ("leg_timeout_factor", 3.0, _FLOAT, "a leg fails after factor * expected + leg_timeout_abs [-]", (1.01, 100.0)),
@@ -155,6 +155,7 @@ class MissionManagerNode(Node):
         self._position: np.ndarray | None = None
         self._goal_handle = None
         self._done: threading.Event | None = None
+        self._cancelled_early: set[bytes] = set()   # goal ids cancelled before their execute callback ran
         self._closing = False                  # destroy_node has begun
         self._execute_idle = threading.Event()  # no execute_mission callback is running
         self._execute_idle.set()
@@ -266,8 +267,12 @@ class MissionManagerNode(Node):
                 self.get_logger().info("mission accepted, waiting for /clock (use_sim_time is set and no "
                                        "clock message has arrived: is vehicle_sim running?)")
             return
-        abort = "" if now > 0.0 else (f"no /clock message within {self.cfg.clock_timeout:.1f} s of the goal "
-                                      f"(use_sim_time is set: is vehicle_sim running?)")
+        self._begin(now, "" if now > 0.0 else (f"no /clock message within {self.cfg.clock_timeout:.1f} s of the "
+                                               f"goal (use_sim_time is set: is vehicle_sim running?)"))
+
+    def _begin(self, now: float, abort: str = "") -> None:
+        """Hand the accepted goal to the state machine (caller holds the lock): the mission starts,
+        or with ``abort`` it ends at once with that reason."""
         self._dispatch(GoalReceived(now, *self._waiting_goal, abort=abort))
         self._waiting_goal = None
 
@@ -276,10 +281,12 @@ class MissionManagerNode(Node):
             with self._lock:
                 if self.sm is not None and self._goal_handle is goal_handle:
                     if self._waiting_goal is not None:      # cancelled before the clock ran
-                        self._dispatch(GoalReceived(self._now(), *self._waiting_goal, abort="cancelled by the client"))
-                        self._waiting_goal = None
+                        self._begin(self._now(), abort="cancelled by the client")
                     else:
                         self._dispatch(Cancel(self._now(), reason="cancelled by the client"))
+                else:   # accepted and its execute callback not run yet (rclpy takes a goal and a
+                    #     cancel in one pass): _run_goal ends it at once
+                    self._cancelled_early.add(bytes(goal_handle.goal_id.uuid))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"cancel failed: {exc}")
         return CancelResponse.ACCEPT
@@ -316,7 +323,12 @@ class MissionManagerNode(Node):
             self._waiting_goal = (int(g.start_id), int(g.target_id), float(g.budget))
             self._waiting_since = self._steady.now().nanoseconds * 1e-9
             self._clock_warned = False
-            self._start_when_clock()
+            early = bytes(goal_handle.goal_id.uuid) in self._cancelled_early or goal_handle.is_cancel_requested
+            self._cancelled_early.clear()
+            if early:       # cancelled between its acceptance and now: never started
+                self._begin(self._now(), abort="cancelled by the client")
+            else:
+                self._start_when_clock()
         while not done.wait(0.2) and self.context.ok():
             pass
         if self._closing or not self.context.ok():     # the node goes away mid-mission

@@ -233,6 +233,44 @@ def test_cancel_aborts_the_mission_and_stops_the_vehicle(ros):
     assert ros["rec"]["status"][-1].state == MissionStatus.STATE_ABORTED
 
 
+def test_a_goal_cancelled_before_its_execute_callback_runs_is_never_started(ros):
+    """rclpy's action server takes a goal request and a cancel of that goal in one pass: the goal
+    is accepted, the cancel callback runs, and the execute callback only after (mission_goal sends
+    such a cancel for a goal it gave up waiting for). The manager used to act on a cancel only for
+    the goal it was already running, so that goal was then flown in full."""
+    import uuid
+
+    from rclpy.action import CancelResponse, GoalResponse
+    from unique_identifier_msgs.msg import UUID
+
+    class Handle:            # what the node uses of rclpy's ServerGoalHandle, in the cancel window
+        def __init__(self):
+            self.goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+            self.request = ExecuteMission.Goal(start_id=1, target_id=5, budget=100.0)
+            self.is_cancel_requested = False      # rclpy sets it only after the cancel callback
+            self.ended = []
+
+        def canceled(self):
+            self.ended.append("canceled")
+
+        def abort(self):
+            self.ended.append("abort")
+
+        def succeed(self):
+            self.ended.append("succeed")
+
+        def publish_feedback(self, fb):
+            pass
+
+    mm, h = ros["mm"], Handle()
+    assert mm._on_goal_request(h.request) == GoalResponse.ACCEPT
+    assert mm._on_cancel_request(h) == CancelResponse.ACCEPT
+    result = mm._execute(h)
+    assert not result.success and "cancelled by the client" in result.reason, result.reason
+    assert h.ended and h.ended != ["succeed"] and ros["rec"]["route_reqs"] == []     # never started
+    assert send(ros["client"], 1, 5, 100.0).accepted          # and the node takes the next goal
+
+
 def test_a_task_ends_at_its_until_not_at_the_tick_that_notices_it(ros):
     """The Table 2 task time is the task's duration exactly: the supervision tick that sees the
     task's end (up to tick_period later) is not charged to the mission."""

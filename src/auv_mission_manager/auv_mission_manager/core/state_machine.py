@@ -151,11 +151,12 @@ class MissionConfig:
             the vehicle is is shorter than the way through the goal by more than
             ``divert_margin``, the leg ends there (its task skipped) and the vehicle goes directly
             home from there. False: the leg goes on to its goal (before session 21).
-        path_outage_limit: while ``plan_path`` goes unanswered (the path planner down), the
-            vehicle holds and asks again for at most this much mission time [s], counted from
-            the first unanswered request; then the mission fails with the reason (a vehicle
-            held for hours by a dead planner helps nobody). 0 = hold until the destination no
-            longer fits the remaining time. >= 0.
+        path_outage_limit: while ``plan_path`` goes unanswered before a leg (the path planner
+            down), the vehicle holds at the waypoint and asks again for at most this much mission
+            time [s], counted from the first unanswered request; then the mission fails with the
+            reason (a vehicle held for hours by a dead planner helps nobody). 0 = hold until the
+            destination no longer fits the remaining time. >= 0. (A stop-recovery path that goes
+            unanswered leaves the vehicle holding mid-leg, bounded by the leg timeout.)
     """
 
     speed: float = 3.0
@@ -944,12 +945,12 @@ class MissionStateMachine:
             self._outage_since = self._t_request
         rem, silent, limit = self.remaining, self.now - self._outage_since, self.config.path_outage_limit
         fastest = self._fastest(self.current)[0]
+        down = f"path planner not answering ({why}) while holding at {self._held_at(a)}"
         if not math.isfinite(fastest) or fastest > rem:
-            return self._fail(f"path planner not answering ({why}) while holding at {self._held_at(a)}: the "
-                              f"destination no longer fits (fastest {fastest:.1f} s > remaining {rem:.1f} s)")
+            return self._fail(f"{down}: the destination no longer fits (fastest {fastest:.1f} s > remaining "
+                              f"{rem:.1f} s)")
         if limit > 0 and silent >= limit:
-            return self._fail(f"path planner not answering ({why}) while holding at {self._held_at(a)}: no "
-                              f"answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
+            return self._fail(f"{down}: no answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
         cmds = self._request_path(eid, a, b)
         self._note(f"path planner not answering ({why}): holding at {self._held_at(a)}, no leg flown "
                    f"without a checked path; asking again ({self.path_outages} unanswered)")
