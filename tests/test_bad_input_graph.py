@@ -1,4 +1,4 @@
-"""Bad-input rows G1..G18 of docs/reliability.md: the waypoint graph file.
+"""Bad-input rows G1..G23 of docs/reliability.md: the waypoint graph file.
 
 Each failure kind goes through three real interfaces: the loader (``GraphError`` text naming the
 file and the field), the ``route_planner`` node started on the file (every ``plan_route`` answer is
@@ -62,6 +62,10 @@ CASES = {
     "G20_task_not_object": (_mut(lambda f: f[2]["properties"]["metadata"].update(task=3)),
                             "task must be an object"),
     "G21_no_nodes": ({"type": "FeatureCollection", "features": []}, "graph has no nodes"),
+    "G22_task_without_duration": (_mut(lambda f: f[2]["properties"]["metadata"]["task"].pop("duration")),
+                                  "field 'properties.metadata.task.duration': task without 'duration'"),
+    "G23_task_field_misspelt": (_mut(lambda f: f[2]["properties"]["metadata"].update(task={"prio": 5, "time": 300})),
+                                "field 'properties.metadata.task.prio': unknown task field 'prio'"),
 }
 
 

@@ -18,7 +18,8 @@ GeoJSON layout (the Nav2 Route Server's)::
      ]}
 
 Node ids and edge ids are non-negative integers (unique among nodes, unique among edges). An edge
-without ``metadata.task`` carries no task (priority 0, duration 0). The edge geometry is informative
+without ``metadata.task`` carries no task (priority 0, duration 0); a task has exactly the keys
+``priority`` and ``duration``. The edge geometry is informative
 only: the edge length is always the straight-line distance between its end nodes (eq. 4).
 Multigraphs (several edges between the same ordered node pair) are allowed.
 """
@@ -335,8 +336,15 @@ def graph_from_geojson(doc: Any, path: str = "<dict>") -> WaypointGraph:
                 if not isinstance(task, dict):
                     raise GraphError(path, "task must be an object", fid, "properties.metadata.task", i)
                 has = True
-                prio = _num(task.get("priority", 0.0), path, fid, "properties.metadata.task.priority", i)
-                dur = _num(task.get("duration", 0.0), path, fid, "properties.metadata.task.duration", i)
+                # both keys, nothing else: {"prio": 5} was a task of priority 0 and duration 0
+                for key in sorted(set(task) - {"priority", "duration"}):
+                    raise GraphError(path, f"unknown task field {key!r} (a task has 'priority' and 'duration')",
+                                     fid, f"properties.metadata.task.{key}", i)
+                for key in ("priority", "duration"):
+                    if key not in task:
+                        raise GraphError(path, f"task without {key!r}", fid, f"properties.metadata.task.{key}", i)
+                prio = _num(task["priority"], path, fid, "properties.metadata.task.priority", i)
+                dur = _num(task["duration"], path, fid, "properties.metadata.task.duration", i)
                 if prio < 0:
                     raise GraphError(path, f"negative priority {prio}", fid,
                                      "properties.metadata.task.priority", i)
