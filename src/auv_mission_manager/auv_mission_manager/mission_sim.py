@@ -21,6 +21,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from auv_path_planner.core.planner import PathPlannerConfig
+
 from .core.log import MissionLog, route_text
 from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
 from . import report
@@ -46,7 +48,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--offline", action="store_true", help="run without ROS through core/offline.py")
     ap.add_argument("--report-dir", default="reports/mission", help="report folder (default reports/mission)")
     ap.add_argument("--hindsight", action="store_true", help="offline: also compute the hindsight optimum")
-    ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID, 0..101 (default: a free one)")
     ap.add_argument("--quiet", action="store_true", help="less output: no progress lines, no Table 2 on the console (it is in the report folder)")
     a = ap.parse_args(argv)
     if a.missions < 1:
@@ -55,8 +57,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error("--time-scale must be > 0")
     if a.seed is not None and a.seed < 0:
         ap.error("--seed must be >= 0")
-    if a.domain_id is not None and not 0 <= a.domain_id <= 232:
-        ap.error("--domain-id must be in 0..232")
+    if a.domain_id is not None and not 0 <= a.domain_id <= 101:
+        # the node processes refuse higher ids (bringup: on Linux they reach the ephemeral ports)
+        ap.error("--domain-id must be in 0..101")
     return a
 
 
@@ -191,7 +194,7 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
           "stall_iterations": int(sc.route_stall_iterations), "solver": sc.route_solver,
           "time_limit": float(sc.route_time_limit), "use_sim_time": True}),
         ("auv_path_planner", "path_planner",
-         {"seed": int(seed), "max_track_sigma": float(sc.max_track_sigma),
+         {"seed": int(seed), "speed": float(sc.speed), "max_track_sigma": float(sc.max_track_sigma),
           "population": int(sc.path_population), "iterations": int(sc.path_iterations),
           "replan_rate": 1.0 / float(sc.replan_check_interval),     # the offline driver's check period
           "replan_horizon": float(sc.midleg_horizon), "replan_min_interval": float(sc.midleg_min_interval),
@@ -493,6 +496,11 @@ def main(argv=None) -> int:
             if int(getattr(sc, name)) not in graph.node_ids:
                 raise ValueError(f"scenario {name} {getattr(sc, name)} is not a waypoint of the graph "
                                  f"({len(graph.node_ids)} waypoints)")
+        floor = PathPlannerConfig().depth_floor     # path_planner's depth_floor in both modes
+        deep = [(int(i), float(z)) for i, z in zip(graph.node_ids, graph.positions[:, 2]) if not 0.0 <= z <= floor]
+        if deep:    # else every leg to it is refused and the mission ends on a misleading reason
+            raise ValueError(f"waypoint {deep[0][0]} at depth {deep[0][1]:g} m is outside the path planner's "
+                             f"[0, depth_floor={floor:g}] m, no leg could reach it ({len(deep)} such waypoint(s))")
         Path(a.report_dir).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:         # GraphError / ScenarioError are ValueErrors
         print(f"mission_sim: {exc}", file=sys.stderr)

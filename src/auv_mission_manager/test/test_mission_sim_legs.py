@@ -181,6 +181,7 @@ def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
     ({"route_solver": "milp"}, "route_solver must be 'bbo', 'exact' or 'auto', got 'milp'"),
     ({"start_id": 40, "target_id": 40}, "start_id and target_id are the same waypoint (40)"),
     ({"replan_check_interval": 500.0}, "replan_check_interval must be in [0.01, 100] s, got 500.0"),
+    ({"speed": 60.0}, "speed must be in [0.1, 20] m/s, got 60.0"),     # was: the nodes started, one died
     # wrong JSON types: refused by name (were a raw traceback, or run as 1.5 -> WP 1, true -> 1 s)
     ({"seed": "x"}, "seed must be an integer, got 'x'"),
     ({"seed": -5}, "seed must be >= 0, got -5"),
@@ -211,6 +212,25 @@ def test_mission_sim_refuses_a_bad_scenario_with_exit_2(tmp_path, capsys, data, 
         assert text in err and err.count("\n") == 1
 
 
+def test_mission_sim_refuses_a_graph_with_a_waypoint_below_the_depth_floor(tmp_path, capsys):
+    """A waypoint at 250 m in a 100 m field: every leg to it was refused by the path planner and the
+    mission ended 'cannot reach destination 6 within the budget' (found by a new user)."""
+    import json
+
+    from auv_mission_manager.mission_sim import main
+    from auv_route_planner.core.graph import WaypointGraph, write_geojson
+    g = WaypointGraph.build([1, 5, 6], [(0, 0, 10), (900, 0, 20), (900, 900, 250)], [15, 56, 16],
+                            [1, 5, 1], [5, 6, 6], [1.0, 2.0, 0.0], [10.0, 10.0, 0.0], [True, True, False])
+    write_geojson(g, tmp_path / "g.geojson")
+    f = tmp_path / "sc.json"
+    f.write_text(json.dumps({"graph_file": str(tmp_path / "g.geojson"), "start_id": 1, "target_id": 5,
+                             "budget": 3000.0}))
+    assert main(["--scenario", str(f), "--report-dir", str(tmp_path / "r"), "--offline"]) == 2
+    err = capsys.readouterr().err
+    assert "waypoint 6 at depth 250 m is outside the path planner's [0, depth_floor=100] m" in err
+    assert not (tmp_path / "r").exists()
+
+
 def test_the_node_graph_gets_the_scenario_route_solver_time_limit_and_arrival_radius():
     from dataclasses import replace
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO
@@ -219,6 +239,26 @@ def test_the_node_graph_gets_the_scenario_route_solver_time_limit_and_arrival_ra
     specs = {s.executable: s.params for s in mission_node_specs(sc, "g.geojson", "r", 200.0, 1, (0, 0, 0))}
     assert specs["route_planner"]["solver"] == "auto" and specs["route_planner"]["time_limit"] == 7.5
     assert specs["mission_manager"]["arrival_radius"] == 4.0
+
+
+def test_every_node_with_a_speed_parameter_gets_the_scenario_speed():
+    """A scenario at 2 m/s: path_planner planned at its default 3 m/s (passing-time stamps a third
+    early against moving obstacles) while the vehicle flew 2 m/s (found by a new user)."""
+    from dataclasses import replace
+
+    import yaml
+
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO
+    from auv_mission_manager.mission_sim import mission_node_specs
+    sc = replace(DEFAULT_SCENARIO, speed=2.0)
+    checked = []
+    for spec in mission_node_specs(sc, "g.geojson", "r", 200.0, 1, (0, 0, 0)):
+        declared = next(iter(yaml.safe_load(open(spec.params_file)).values()))["ros__parameters"]
+        for name in ("speed", "vehicle_speed"):
+            if name in declared:
+                assert spec.params.get(name) == 2.0, (spec.executable, name)
+                checked.append(spec.executable)
+    assert sorted(checked) == ["mission_manager", "path_planner", "route_planner", "sonar_sim", "vehicle_sim"]
 
 
 def test_offline_only_scenario_fields_are_named_for_ros_mode():
