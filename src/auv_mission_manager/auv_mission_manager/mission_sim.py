@@ -15,10 +15,11 @@ Exit codes: 0 every mission succeeded, 1 a mission failed, 2 bad arguments / sce
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from auv_path_planner.core.planner import PathPlannerConfig
@@ -41,7 +42,10 @@ def default_graph_file() -> str:
 
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="mission_sim", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenario", help="mission scenario JSON (keys of MissionScenario); default: the paper's 6C")
+    ap.add_argument("--scenario", help="mission scenario JSON (any of the fields --print-scenario shows; a relative "
+                                       "graph_file is relative to this file); default: the paper's 6C")
+    ap.add_argument("--print-scenario", action="store_true",
+                    help="print the scenario (default or --scenario, with --seed) as JSON, every field, and exit")
     ap.add_argument("--seed", type=int, default=None, help="mission seed (default: the scenario's)")
     ap.add_argument("--time-scale", type=float, default=200.0, help="simulated seconds per wall second (ROS mode; default 200)")
     ap.add_argument("--missions", type=int, default=1, help="number of missions (seeds seed..seed+N-1; default 1)")
@@ -491,6 +495,9 @@ def main(argv=None) -> int:
     a = parse_args(argv)
     try:
         sc = load_scenario(a)
+        if a.print_scenario:            # a start for a scenario file of one's own
+            print(json.dumps(asdict(sc), indent=2))
+            return 0
         graph = load_mission_graph(sc)          # a bad graph file is a bad scenario: exit 2
         for name in ("start_id", "target_id"):
             if int(getattr(sc, name)) not in graph.node_ids:

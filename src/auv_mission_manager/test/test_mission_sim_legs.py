@@ -231,6 +231,27 @@ def test_mission_sim_refuses_a_graph_with_a_waypoint_below_the_depth_floor(tmp_p
     assert not (tmp_path / "r").exists()
 
 
+def test_print_scenario_gives_a_file_that_loads_back_and_graph_file_is_relative_to_it(tmp_path, capsys):
+    """``--print-scenario``: every field as JSON, a scenario file to start one's own from; a
+    relative ``graph_file`` in a scenario file is found next to the file, not in the working
+    directory (a new user's 'harbour.geojson: cannot read file')."""
+    import json
+    import shutil
+
+    from auv_mission_manager.core.offline import MissionScenario
+    from auv_mission_manager.mission_sim import default_graph_file, load_scenario, main, parse_args
+    assert main(["--print-scenario", "--seed", "7"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["seed"] == 7 and data["budget"] == 10800.0 and data["graph_file"] == default_graph_file()
+    (tmp_path / "sub").mkdir()
+    shutil.copy(data["graph_file"], tmp_path / "sub" / "mine.geojson")
+    f = tmp_path / "sub" / "sc.json"
+    f.write_text(json.dumps({**data, "graph_file": "mine.geojson"}))
+    sc = load_scenario(parse_args(["--scenario", str(f)]))
+    assert sc.graph_file == str(tmp_path / "sub" / "mine.geojson")
+    assert sc == MissionScenario.from_dict({**data, "graph_file": sc.graph_file})
+
+
 def test_the_node_graph_gets_the_scenario_route_solver_time_limit_and_arrival_radius():
     from dataclasses import replace
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO

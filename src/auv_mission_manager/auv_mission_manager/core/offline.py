@@ -281,6 +281,9 @@ class MissionScenario:
             raise ValueError(f"{path}: cannot read mission scenario: {exc}") from None
         if not isinstance(data, dict):
             raise ValueError(f"{path}: mission scenario must be a JSON object")
+        gf = data.get("graph_file")
+        if isinstance(gf, str) and gf and not Path(gf).is_absolute():
+            data = {**data, "graph_file": str(Path(path).parent / gf)}     # relative to the scenario file
         try:
             return cls.from_dict(data)
         except (TypeError, ValueError) as exc:
