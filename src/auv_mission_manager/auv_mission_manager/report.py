@@ -113,6 +113,8 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         ax.set_title(f"{leg.get('start')}-{leg.get('end')} (edge {leg.get('edge_id')}), "
                      f"{len(leg.get('plans', [])) - 1} replans", fontsize=7)
         ax.tick_params(labelsize=6)
+        ax.set_xlabel("y east [m]", fontsize=6)
+        ax.set_ylabel("x north [m]", fontsize=6)
         if "bbox" in leg:      # (x_min, x_max, y_min, y_max) NED; the panel shows east across, north up
             ax.set_xlim(leg["bbox"][2], leg["bbox"][3])
             ax.set_ylim(leg["bbox"][0], leg["bbox"][1])
@@ -122,7 +124,7 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown, red x: "
-                 f"inside a true obstacle; grey: obstacles){shown}", fontsize=8)
+                 f"inside a true obstacle; grey: obstacles where placed, moving ones move on){shown}", fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -234,12 +236,14 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
     a1.plot(x, [r["elapsed_time"] for r in rows], "o-", label="mission time")
     a1.plot(x, [r["budget"] for r in rows], "r--", label="T_Available")
     a1.set_xlabel("experiment")
+    a1.set_xticks(x)
     a1.set_ylabel("time [s]")
     a1.set_title("Fig. 13(a) mission time vs budget")
     a1.legend(fontsize=8)
     a2.bar(x - 0.2, [r["cpu_route"] for r in rows], 0.4, label="route planner")
     a2.bar(x + 0.2, [r["cpu_path"] for r in rows], 0.4, label="path planner")
     a2.set_xlabel("experiment")
+    a2.set_xticks(x)
     a2.set_ylabel("CPU time [s]")
     a2.set_title("Fig. 13(b) planning CPU time")
     a2.legend(fontsize=8)

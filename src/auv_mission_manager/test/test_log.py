@@ -93,4 +93,5 @@ def test_study_table_has_the_end_game_columns_and_a_mean_row():
 def test_route_text_names_the_goals_not_reached():
     from auv_mission_manager.core.log import route_text
     assert route_text([1, 29, 40]) == "1-29-40"
-    assert route_text((1, 9, 21, 40), (9,)) == "1-9-21-40 (not reached, the leg ended short: 9)"
+    assert route_text((1, 9, 21, 40), (9,)) == "1-9-21-40 (waypoint 9 not reached: its leg ended short of it)"
+    assert route_text((1, 9, 21, 40), (9, 21)) == "1-9-21-40 (waypoints 9, 21 not reached: their legs ended short of them)"

@@ -207,7 +207,8 @@ class SonarSimNode(Node):
             if pings:
                 self._publish_truth(pings[-1].stamp)
         except Exception as exc:  # noqa: BLE001
-            self.get_logger().error(f"ping failed: {exc}", throttle_duration_sec=5.0)
+            if self.context.ok():   # else SIGINT / SIGTERM: the context went away under a publish
+                self.get_logger().error(f"ping failed: {exc}", throttle_duration_sec=5.0)
 
     def _publish_known(self, t: float) -> None:
         if self.publish_known:

@@ -18,10 +18,14 @@ __all__ = ["RouteCallRow", "PathCallRow", "MissionLog", "route_text"]
 
 
 def route_text(final_route, cut_short=()) -> str:
-    """A mission result's route for people: ``1-29-9-21-40 (not reached, the leg ended short: 9)``."""
+    """A mission result's route for people: ``1-29-9-21-40 (waypoint 9 not reached: its leg ended
+    short of it)``."""
     text = "-".join(str(int(n)) for n in final_route)
     if len(cut_short):
-        text += f" (not reached, the leg ended short: {', '.join(str(int(n)) for n in cut_short)})"
+        ids = ", ".join(str(int(n)) for n in cut_short)
+        many = len(cut_short) > 1
+        text += (f" (waypoints {ids} not reached: their legs ended short of them)" if many else
+                 f" (waypoint {ids} not reached: its leg ended short of it)")
     return text
 
 
