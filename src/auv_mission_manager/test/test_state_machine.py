@@ -899,3 +899,19 @@ def test_the_leg_into_the_destination_is_never_cut_short(graph):
     pts = np.array([(240.0, 60.0, 10.0), (300.0, 0.0, 10.0)])
     fly = one(m.handle(MidLegReplan(t + 20.0, path=PathInfo(pts, np.array([0.0, 175.0]), 175.0, 84.9))), FlyPath)
     assert fly.midleg and m.midleg_diverts == 0 and m.state == State.FOLLOWING
+
+
+def test_a_route_planner_on_another_graph_is_named_as_the_likely_cause(graph):
+    """route_planner and mission_manager on different graph files (a new user left graph_file
+    out of one parameter file): the planner's 'excluded edge ... is not in the graph' and a route
+    through edges this graph has not say what is probably wrong; the mission diverts as before."""
+    m = MissionStateMachine(graph, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    m.handle(RouteAnswer(0.0, req.request_id, 3, "excluded edge 21 is not in the graph"))
+    assert "(route_planner on another graph_file than mission_manager?)" in m.log.routes[0].reason
+    assert m.diverting and m.log.routes[-1].source == "divert"
+    m = MissionStateMachine(graph, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    alien = RouteInfo((1, 7, 5), (1001, 1002), (10.0, 10.0), 20.0, priority=5.0, n_tasks=1)
+    m.handle(RouteAnswer(0.0, req.request_id, 0, route=alien))
+    assert "route uses unknown edge 1001 (route_planner on another graph_file" in m.log.routes[0].reason

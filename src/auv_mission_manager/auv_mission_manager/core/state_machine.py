@@ -51,6 +51,7 @@ __all__ = [
 ]
 
 ERR_TIMEOUT = -1                   # driver-side: no answer within timeout after all retries
+ERR_UNKNOWN_IDS = (2, 3)           # PlanRoute.srv UNKNOWN_NODE, UNKNOWN_EDGE: ids of this graph it has not
 ERR_UNREACHABLE = 4                # PlanRoute.srv UNREACHABLE
 ERR_NO_FEASIBLE_ROUTE = 5          # PlanRoute.srv NO_FEASIBLE_ROUTE
 ERR_NO_COLLISION_FREE_PATH = 2     # PlanPath.srv NO_COLLISION_FREE_PATH
@@ -1075,6 +1076,8 @@ class MissionStateMachine:
         problem = None
         if ev.error_code != 0 or r is None:
             problem = f"route planner error {ev.error_code}: {ev.message or 'no route'}"
+            if ev.error_code in ERR_UNKNOWN_IDS:   # the ids come from this manager's graph
+                problem += " (route_planner on another graph_file than mission_manager?)"
         elif not r.valid:
             problem = "route marked invalid by the planner"
         else:
