@@ -64,6 +64,8 @@ CASES = {
     "G21_no_nodes": ({"type": "FeatureCollection", "features": []}, "graph has no nodes"),
     "G22_task_without_duration": (_mut(lambda f: f[2]["properties"]["metadata"]["task"].pop("duration")),
                                   "field 'properties.metadata.task.duration': task without 'duration'"),
+    "G22b_task_without_priority": (_mut(lambda f: f[2]["properties"]["metadata"]["task"].pop("priority")),
+                                   "field 'properties.metadata.task.priority': task without 'priority'"),
     "G23_task_field_misspelt": (_mut(lambda f: f[2]["properties"]["metadata"].update(task={"prio": 5, "time": 300})),
                                 "field 'properties.metadata.task.prio': unknown task field 'prio'"),
 }

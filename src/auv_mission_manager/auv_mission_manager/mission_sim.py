@@ -19,7 +19,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import replace
 from pathlib import Path
 
 from auv_path_planner.core.planner import PathPlannerConfig
@@ -28,6 +28,11 @@ from .core.log import MissionLog, route_text
 from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
 from . import report
 from .mission_goal import progress_printer
+
+
+#: [m] the path planner's depth floor in both modes (the offline planner's default, passed to the
+#: path_planner node); a graph with a waypoint below it is refused
+DEPTH_FLOOR = PathPlannerConfig().depth_floor
 
 
 def default_graph_file() -> str:
@@ -62,7 +67,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     if a.seed is not None and a.seed < 0:
         ap.error("--seed must be >= 0")
     if a.domain_id is not None and not 0 <= a.domain_id <= 101:
-        # the node processes refuse higher ids (bringup: on Linux they reach the ephemeral ports)
+        # Bringup refuses higher ids (on Linux they reach the ephemeral ports)
         ap.error("--domain-id must be in 0..101")
     return a
 
@@ -198,7 +203,7 @@ def mission_node_specs(scenario: MissionScenario, graph_file: str, report_dir: s
           "stall_iterations": int(sc.route_stall_iterations), "solver": sc.route_solver,
           "time_limit": float(sc.route_time_limit), "use_sim_time": True}),
         ("auv_path_planner", "path_planner",
-         {"seed": int(seed), "speed": float(sc.speed), "max_track_sigma": float(sc.max_track_sigma),
+         {"seed": int(seed), "speed": float(sc.speed), "depth_floor": DEPTH_FLOOR, "max_track_sigma": float(sc.max_track_sigma),
           "population": int(sc.path_population), "iterations": int(sc.path_iterations),
           "replan_rate": 1.0 / float(sc.replan_check_interval),     # the offline driver's check period
           "replan_horizon": float(sc.midleg_horizon), "replan_min_interval": float(sc.midleg_min_interval),
@@ -496,18 +501,20 @@ def main(argv=None) -> int:
     try:
         sc = load_scenario(a)
         if a.print_scenario:            # a start for a scenario file of one's own
-            print(json.dumps(asdict(sc), indent=2))
+            print(json.dumps(sc.to_dict(), indent=2))
             return 0
         graph = load_mission_graph(sc)          # a bad graph file is a bad scenario: exit 2
         for name in ("start_id", "target_id"):
             if int(getattr(sc, name)) not in graph.node_ids:
                 raise ValueError(f"scenario {name} {getattr(sc, name)} is not a waypoint of the graph "
                                  f"({len(graph.node_ids)} waypoints)")
-        floor = PathPlannerConfig().depth_floor     # path_planner's depth_floor in both modes
-        deep = [(int(i), float(z)) for i, z in zip(graph.node_ids, graph.positions[:, 2]) if not 0.0 <= z <= floor]
-        if deep:    # else every leg to it is refused and the mission ends on a misleading reason
+        deep = [(int(i), float(z)) for i, z in zip(graph.node_ids, graph.positions[:, 2])
+                if not 0.0 <= z <= DEPTH_FLOOR]
+        if deep:    # any waypoint (a route may pass it): every leg to it would be refused, and the
+            #         mission end on a misleading reason
             raise ValueError(f"waypoint {deep[0][0]} at depth {deep[0][1]:g} m is outside the path planner's "
-                             f"[0, depth_floor={floor:g}] m, no leg could reach it ({len(deep)} such waypoint(s))")
+                             f"[0, depth_floor={DEPTH_FLOOR:g}] m, no leg could reach it ({len(deep)} such "
+                             f"waypoint(s))")
         Path(a.report_dir).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:         # GraphError / ScenarioError are ValueErrors
         print(f"mission_sim: {exc}", file=sys.stderr)

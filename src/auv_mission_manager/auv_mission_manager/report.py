@@ -65,7 +65,7 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], cut_short: Se
     cut = np.array([pos[n] for n in cut_short if n in pos])
     if len(cut):
         ax.scatter(cut[:, 1], cut[:, 0], s=90, marker="x", c="crimson", zorder=4,
-                   label="goal not reached (leg ended short)")
+                   label="waypoint not reached (its leg ended short of it)")
     first = next((r for r in log.routes if r.valid and r.sequence), None)
     ends = (first.sequence[0], first.sequence[-1]) if first is not None else tuple(final_route[:1]) + tuple(final_route[-1:])
     for n, marker, name in zip(ends, ("^", "*"), ("start", "destination")):
@@ -218,6 +218,7 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
     """The 10-experiment study: Fig. 13 (mission time vs budget, CPU time per experiment),
     Fig. 14 (cost spread of both planners per experiment), summary JSON/CSV."""
     plt = _plt()
+    from matplotlib.ticker import MaxNLocator
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
@@ -236,14 +237,14 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
     a1.plot(x, [r["elapsed_time"] for r in rows], "o-", label="mission time")
     a1.plot(x, [r["budget"] for r in rows], "r--", label="T_Available")
     a1.set_xlabel("experiment")
-    a1.set_xticks(x)
+    a1.xaxis.set_major_locator(MaxNLocator(integer=True))      # experiment numbers, never 1.25
     a1.set_ylabel("time [s]")
     a1.set_title("Fig. 13(a) mission time vs budget")
     a1.legend(fontsize=8)
     a2.bar(x - 0.2, [r["cpu_route"] for r in rows], 0.4, label="route planner")
     a2.bar(x + 0.2, [r["cpu_path"] for r in rows], 0.4, label="path planner")
     a2.set_xlabel("experiment")
-    a2.set_xticks(x)
+    a2.xaxis.set_major_locator(MaxNLocator(integer=True))
     a2.set_ylabel("CPU time [s]")
     a2.set_title("Fig. 13(b) planning CPU time")
     a2.legend(fontsize=8)

@@ -231,7 +231,8 @@ def test_mission_sim_refuses_a_graph_with_a_waypoint_below_the_depth_floor(tmp_p
     assert not (tmp_path / "r").exists()
 
 
-def test_print_scenario_gives_a_file_that_loads_back_and_graph_file_is_relative_to_it(tmp_path, capsys):
+def test_print_scenario_gives_a_file_that_loads_back_and_graph_file_is_relative_to_it(tmp_path, capsys,
+                                                                                       monkeypatch):
     """``--print-scenario``: every field as JSON, a scenario file to start one's own from; a
     relative ``graph_file`` in a scenario file is found next to the file, not in the working
     directory (a new user's 'harbour.geojson: cannot read file')."""
@@ -250,6 +251,22 @@ def test_print_scenario_gives_a_file_that_loads_back_and_graph_file_is_relative_
     sc = load_scenario(parse_args(["--scenario", str(f)]))
     assert sc.graph_file == str(tmp_path / "sub" / "mine.geojson")
     assert sc == MissionScenario.from_dict({**data, "graph_file": sc.graph_file})
+    # a relative --scenario path: the printed graph_file is absolute, so the printed file loads
+    # back from anywhere (it was "sub/mine.geojson", then looked for in sub/sub/)
+    monkeypatch.chdir(tmp_path)
+    assert main(["--print-scenario", "--scenario", "sub/sc.json"]) == 0
+    (tmp_path / "sub" / "full.json").write_text(capsys.readouterr().out)
+    monkeypatch.chdir(tmp_path / "sub")
+    assert load_scenario(parse_args(["--scenario", "full.json"])) == sc
+
+
+def test_mission_sim_refuses_a_domain_id_its_bringup_would_refuse(capsys):
+    """--domain-id 171 passed the argument check (0..232) and Bringup then raised a traceback."""
+    from auv_mission_manager.mission_sim import parse_args
+    with pytest.raises(SystemExit) as e:
+        parse_args(["--domain-id", "102"])
+    assert e.value.code == 2 and "--domain-id must be in 0..101" in capsys.readouterr().err
+    assert parse_args(["--domain-id", "101"]).domain_id == 101
 
 
 def test_the_node_graph_gets_the_scenario_route_solver_time_limit_and_arrival_radius():
@@ -274,7 +291,9 @@ def test_every_node_with_a_speed_parameter_gets_the_scenario_speed():
     sc = replace(DEFAULT_SCENARIO, speed=2.0)
     checked = []
     for spec in mission_node_specs(sc, "g.geojson", "r", 200.0, 1, (0, 0, 0)):
-        declared = next(iter(yaml.safe_load(open(spec.params_file)).values()))["ros__parameters"]
+        assert spec.params_file is not None, f"{spec.executable}: no installed parameter file (make build)"
+        with open(spec.params_file) as fh:
+            declared = next(iter(yaml.safe_load(fh).values()))["ros__parameters"]
         for name in ("speed", "vehicle_speed"):
             if name in declared:
                 assert spec.params.get(name) == 2.0, (spec.executable, name)

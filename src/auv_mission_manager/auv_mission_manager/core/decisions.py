@@ -281,6 +281,10 @@ def route_cost(route_time: float, available_time: float, priorities: Sequence[fl
     return term + (float(np.mean(inv)) if inv else 0.0)
 
 
+#: appended where a route planner's ids do not fit this graph (the usual cause of unknown ids)
+GRAPH_MISMATCH_HINT = " (route_planner on another graph_file than mission_manager?)"
+
+
 def validate_route(
     graph,
     node_ids: Sequence[int],
@@ -300,7 +304,7 @@ def validate_route(
     if len(set(node_ids)) != len(node_ids) or len(set(edge_ids)) != len(edge_ids):
         return "route repeats a node or an edge"
     excl = {int(e) for e in excluded_edges}
-    other = " (route_planner on another graph_file than mission_manager?)"
+    other = GRAPH_MISMATCH_HINT
     for i, eid in enumerate(edge_ids):
         if not graph.has_edge(eid):
             return f"route uses unknown edge {eid}{other}"

@@ -283,7 +283,8 @@ class MissionScenario:
             raise ValueError(f"{path}: mission scenario must be a JSON object")
         gf = data.get("graph_file")
         if isinstance(gf, str) and gf and not Path(gf).is_absolute():
-            data = {**data, "graph_file": str(Path(path).parent / gf)}     # relative to the scenario file
+            # relative to the scenario file, made absolute: it goes to the nodes and start_nodes.sh
+            data = {**data, "graph_file": str(Path(path).absolute().parent / gf)}
         try:
             return cls.from_dict(data)
         except (TypeError, ValueError) as exc:

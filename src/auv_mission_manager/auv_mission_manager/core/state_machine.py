@@ -46,7 +46,7 @@ __all__ = [
     "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
     "MidLegReplan", "Evade", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
     "Command", "RequestRoute", "RequestPath", "FlyPath", "PerformTask", "RaiseReplanFlag",
-    "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_UNREACHABLE", "ERR_NO_FEASIBLE_ROUTE",
+    "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_UNKNOWN_IDS", "ERR_UNREACHABLE", "ERR_NO_FEASIBLE_ROUTE",
     "ERR_NO_COLLISION_FREE_PATH",
 ]
 
@@ -1077,7 +1077,7 @@ class MissionStateMachine:
         if ev.error_code != 0 or r is None:
             problem = f"route planner error {ev.error_code}: {ev.message or 'no route'}"
             if ev.error_code in ERR_UNKNOWN_IDS:   # the ids come from this manager's graph
-                problem += " (route_planner on another graph_file than mission_manager?)"
+                problem += dec.GRAPH_MISMATCH_HINT
         elif not r.valid:
             problem = "route marked invalid by the planner"
         else:

@@ -337,9 +337,10 @@ def graph_from_geojson(doc: Any, path: str = "<dict>") -> WaypointGraph:
                     raise GraphError(path, "task must be an object", fid, "properties.metadata.task", i)
                 has = True
                 # both keys, nothing else: {"prio": 5} was a task of priority 0 and duration 0
-                for key in sorted(set(task) - {"priority", "duration"}):
-                    raise GraphError(path, f"unknown task field {key!r} (a task has 'priority' and 'duration')",
-                                     fid, f"properties.metadata.task.{key}", i)
+                extra = sorted(set(task) - {"priority", "duration"})
+                if extra:
+                    raise GraphError(path, f"unknown task field {extra[0]!r} (a task has 'priority' and "
+                                     "'duration')", fid, f"properties.metadata.task.{extra[0]}", i)
                 for key in ("priority", "duration"):
                     if key not in task:
                         raise GraphError(path, f"task without {key!r}", fid, f"properties.metadata.task.{key}", i)
@@ -377,7 +378,8 @@ def load_geojson(path: str | Path) -> WaypointGraph:
 
     Raises :class:`GraphError` (a ``ValueError``) naming the file, the feature id and the field for
     a missing / unreadable file, bad JSON, missing id, duplicate id, edge to an unknown node,
-    negative duration or priority, NaN / non-numeric coordinate, unsupported geometry.
+    negative duration or priority, a task without ``priority`` or ``duration`` or with another key,
+    NaN / non-numeric coordinate, unsupported geometry.
     """
     p = str(path)
     try:

@@ -407,7 +407,7 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
         return _fail(RouteStatus.NO_FEASIBLE_ROUTE,
                      f"no route fits the budget: the fastest route takes {ft:.1f} s > {budget:.1f} s"
                      + (" (tasks optional)" if request.optional_tasks else
-                        " (every edge flown does its task; optional_tasks flies edges without them)"),
+                        " (every edge flown does its task; with optional tasks an edge may be flown without it)"),
                      t0, budget, fastest)
     nodes, edges, solver, ub, iters, hist = _solve(prob, config, rng, (fn, fe), t0)
     simple = _is_simple_path(pg, prob, nodes, edges)
