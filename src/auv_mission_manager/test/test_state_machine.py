@@ -782,6 +782,34 @@ def test_the_only_edge_home_in_time_is_waited_for_then_flown_not_blocked():
     # test_blocked_edge_after_path_retries_replans_without_it)
 
 
+def test_the_only_edge_home_is_waited_for_when_the_hold_fits_its_nominal_time():
+    """ROS seed 9 (session 24): at WP 37 with 675 s left, the only way home in time (523.6 s) had
+    its first leg's goal covered by an obstacle; the hold was refused because the way home scaled
+    by the mission's measured overrun did not fit, and the mission failed there at once (a sure
+    failure). A hold that fits the nominal way home is the only chance left, so it is taken.
+    Same graph as above; the measured transit overrun is 60 %: 160 + 60 + 30 > 240 >= 100 + 60 + 30."""
+    from auv_route_planner.core.graph import WaypointGraph
+    g = WaypointGraph.build([1, 2, 5], [(0, 0, 10), (100, 100, 10), (100, 0, 10)], [15, 12, 25],
+                            [1, 1, 2], [5, 2, 5], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    m = MissionStateMachine(g, CFG)
+    m.transit_overrun_fraction = lambda: 0.6            # as measured over the legs so far
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 240.0)), RequestRoute)
+    direct = RouteInfo((1, 5), (15,), (100.0,), 100.0)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=direct)), RequestPath)
+    p = one(m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 80.0))), RequestPath)
+    cmds = m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 80.0)))
+    hold = one(cmds, PerformTask)
+    assert m.state != State.FAILED and 15 not in m.blocked_edges and "only way home" in m.trace[-1]
+    # a hold that would not fit even the nominal way home is not taken: the sure failure is stated
+    m = MissionStateMachine(g, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 180.0)), RequestRoute)
+    p = one(m.handle(RouteAnswer(0.0, req.request_id, 0, route=direct)), RequestPath)
+    p = one(m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 80.0))), RequestPath)
+    m.handle(PathAnswer(0.0, p.request_id, sm.ERR_NO_COLLISION_FREE_PATH, path=_bad(p, 80.0)))
+    assert m.state == State.FAILED and "cannot reach destination 5" in m.reason, m.reason
+    assert hold.duration == pytest.approx(CFG.blocked_hold_time)
+
+
 def _detour(t: float, here, flight: float) -> PathInfo:
     """A replanned path of leg 1-2 from ``here`` to WP 2 taking ``flight`` s (a detour)."""
     pts = np.array([here, (100.0, 0.0, 10.0)], float)

@@ -1179,7 +1179,7 @@ class MissionStateMachine:
             # a path that cuts a keep-out, and blocking this edge would leave no way home within
             # the remaining time (a sure failure): wait here for the keep-out to move on, then fly
             # the least-violation path (an error or a malformed answer is blocked as before)
-            hold = self._try_hold(eid, a, why, cause=f"edge {eid} is the only way home in time")
+            hold = self._try_hold(eid, a, why, cause=f"edge {eid} is the only way home in time", last_chance=True)
             if hold is not None:
                 return hold
             escape = math.isfinite(p.flight_time) and p.violation <= self.config.escape_violation
@@ -1338,11 +1338,14 @@ class MissionStateMachine:
         left, or there is none."""
         return self.current == a and not self._fastest(a, extra_excl=[eid])[0] <= self.remaining
 
-    def _try_hold(self, eid: int, a: int, why: str, cause: str = "") -> list[Command] | None:
+    def _try_hold(self, eid: int, a: int, why: str, cause: str = "", last_chance: bool = False
+                  ) -> list[Command] | None:
         """No usable path out of waypoint ``a`` for ``max_path_failures`` legs: hold there for
         ``blocked_hold_time`` (the obstacle may move on, its track settle), release the edges
         blocked here and ask for a new route afterwards. None when no hold is allowed (the caller
-        fails the mission as before)."""
+        fails the mission as before). The hold must fit with the way home as the on-time checks
+        count it (scaled by the measured overrun); with ``last_chance`` (blocking the edge is a
+        sure failure) with its nominal time, since the hold is then the only way to still make it."""
         hold = self.config.blocked_hold_time
         if self.config.blocked_holds <= 0 or hold <= 0 or self._holds_here >= self.config.blocked_holds \
                 or self.route is None or self.current != a:
@@ -1350,7 +1353,8 @@ class MissionStateMachine:
         kept = [e for e in self.blocked_edges if e not in self._blocked_here]
         saved, self.blocked_edges = self.blocked_edges, kept
         fastest = self._fastest(self.current)[0]
-        if not math.isfinite(fastest) or self._home_estimate(fastest) + hold + self.config.divert_margin > self.remaining:
+        home = fastest if last_chance else self._home_estimate(fastest)
+        if not math.isfinite(fastest) or home + hold + self.config.divert_margin > self.remaining:
             self.blocked_edges = saved
             return None
         released, self._blocked_here = self._blocked_here, []
