@@ -92,9 +92,13 @@ def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe,
         short = run("--start", "1", "--target", "40", "--budget", "10")
         assert short.returncode == 1 and short.stdout.startswith("NO_FEASIBLE_ROUTE: "), short.stdout + short.stderr
         bringup.check_alive()
-    gone = subprocess.run([exe, "--start", "1", "--target", "40", "--budget", "100", "--server-timeout", "1"],
-                          capture_output=True, text=True, timeout=60, env=bringup.env)
-    assert gone.returncode == 2 and "no /plan_route service within 1 s" in gone.stderr, gone.stderr
+    # the node stopped: no server (or, while DDS still lists the stopped participant, no answer;
+    # a fresh-clone CI run met that once and outlived the old 60 s default --timeout)
+    gone = subprocess.run([exe, "--start", "1", "--target", "40", "--budget", "100", "--server-timeout", "1",
+                           "--timeout", "10"], capture_output=True, text=True, timeout=60, env=bringup.env)
+    assert gone.returncode == 2, gone.stdout + gone.stderr
+    assert ("no /plan_route service within 1 s" in gone.stderr
+            or "no answer from /plan_route within 10 s" in gone.stderr), gone.stderr
     # a node whose graph file did not load answers NO_GRAPH: a setup error, exit 2 like bad input
     bad_graph = log_dir / "broken.geojson"
     bad_graph.write_text('{"type": "FeatureCollection", "features": [')

@@ -16,7 +16,9 @@ accepts it late does not fly a mission nobody follows. Same ``ROS_DOMAIN_ID`` as
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 import uuid
 
@@ -45,15 +47,31 @@ def progress_printer(period: float, wall0: float):
     return on_feedback
 
 
-def spin_until(node, future, timeout: float | None, alive=None, grace: float = 10.0) -> str:
+#: Ctrl-C seen (set by main's SIGINT handler). The handler only sets it: a KeyboardInterrupt
+#: raised by the default handler inside an rclpy call came out of pybind11 as "Unable to convert
+#: call argument '0' to Python object", a traceback and exit 1 instead of the cancel and 130.
+INTERRUPTED = threading.Event()
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt, from Python code, when Ctrl-C was pressed."""
+    if INTERRUPTED.is_set():
+        raise KeyboardInterrupt
+
+
+def spin_until(node, future, timeout: float | None, alive=None, grace: float = 10.0,
+               interruptible: bool = True) -> str:
     """Spin ``node`` until ``future`` is done: ``"done"``, ``"timeout"`` after ``timeout`` wall
     seconds (None: no limit), or ``"gone"`` when ``alive()`` has been false for ``grace`` s (the
-    server went away). Spins in short slices so that Ctrl-C (a KeyboardInterrupt, raised between
-    them) is seen even when no message arrives."""
+    server went away). Spins in short slices so that Ctrl-C (:data:`INTERRUPTED`, or a signal
+    handler's exception) is seen between them even when no message arrives; ``interruptible``
+    False: not Ctrl-C (the cancel after it)."""
     import rclpy
     t0 = time.monotonic()
     lost = None
     while not (future.done() or future.cancelled()):
+        if interruptible:
+            check_interrupt()
         now = time.monotonic()
         if timeout is not None and now - t0 >= timeout:
             return "timeout"
@@ -106,6 +124,7 @@ def main(argv=None) -> int:
     from .core.log import route_text
 
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)   # Ctrl-C: cancel, then stop
+    signal.signal(signal.SIGINT, lambda *_: INTERRUPTED.set())
     node = rclpy.create_node("mission_goal")
     client = ActionClient(node, ExecuteMission, "execute_mission")
     goal_id = UUID(uuid=list(uuid.uuid4().bytes))   # known before the answer: a cancel needs only the id
@@ -117,7 +136,11 @@ def main(argv=None) -> int:
     gh = send = None            # gh: the goal to cancel when the client stops early
     answered = False            # the answer to the goal request was taken (gh set or the goal settled)
     try:
-        if not client.wait_for_server(timeout_sec=a.server_timeout):
+        until = time.monotonic() + a.server_timeout     # (wait_for_server, seeing Ctrl-C: no goal sent)
+        while not client.server_is_ready() and time.monotonic() < until:
+            check_interrupt()
+            time.sleep(0.1)
+        if not client.server_is_ready():
             print(f"mission_goal: no execute_mission action server within {a.server_timeout:.0f} s "
                   "(is mission_manager running on this ROS_DOMAIN_ID?)", file=sys.stderr)
             return EXIT_REFUSED
@@ -132,6 +155,7 @@ def main(argv=None) -> int:
         if not gh.accepted:
             until = time.monotonic() + 2.0
             while not rejections and time.monotonic() < until:
+                check_interrupt()
                 rclpy.spin_once(node, timeout_sec=0.1)
             why = rejections[-1].removeprefix("goal rejected: ") if rejections else "its log says why"
             print(f"mission_goal: goal {a.start} -> {a.target}, budget {a.budget} s rejected by mission_manager: "
@@ -158,14 +182,14 @@ def main(argv=None) -> int:
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:
         if send is not None and not answered:     # Ctrl-C while the goal was being sent: cancel it too
-            spin_until(node, send, 2.0)
+            spin_until(node, send, 2.0, interruptible=False)
             r = send.result() if send.done() else None
             gh = ClientGoalHandle(client, goal_id, None) if r is None else (r if r.accepted else None)
         return EXIT_INTERRUPTED
     finally:
         try:
             if gh is not None and rclpy.ok():     # interrupted, timed out or unanswered with the goal running
-                spin_until(node, gh.cancel_goal_async(), 2.0)
+                spin_until(node, gh.cancel_goal_async(), 2.0, interruptible=False)
             node.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
             print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)
