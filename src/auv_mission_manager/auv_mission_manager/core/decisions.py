@@ -304,13 +304,12 @@ def validate_route(
     if len(set(node_ids)) != len(node_ids) or len(set(edge_ids)) != len(edge_ids):
         return "route repeats a node or an edge"
     excl = {int(e) for e in excluded_edges}
-    other = GRAPH_MISMATCH_HINT
     for i, eid in enumerate(edge_ids):
         if not graph.has_edge(eid):
-            return f"route uses unknown edge {eid}{other}"
+            return f"route uses unknown edge {eid}{GRAPH_MISMATCH_HINT}"
         if eid in excl:
             return f"route uses excluded edge {eid}"
         k = graph.edge_index(eid)
         if int(graph.node_ids[graph.edge_src[k]]) != node_ids[i] or int(graph.node_ids[graph.edge_dst[k]]) != node_ids[i + 1]:
-            return f"edge {eid} does not join {node_ids[i]} -> {node_ids[i + 1]}{other}"
+            return f"edge {eid} does not join {node_ids[i]} -> {node_ids[i + 1]}{GRAPH_MISMATCH_HINT}"
     return None
