@@ -289,19 +289,24 @@ def test_executable_warns_about_an_unknown_parameter(pkg, exe):
     with DomainClaim(60, 101) as claim:
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(claim.id),
                    RCUTILS_COLORIZED_OUTPUT="0")
+        # unbuffered: a buffered readline after select left the warning, which came in one read
+        # with the line before it, in Python's buffer while select waited for more (a CI flake)
         p = subprocess.Popen([str(INSTALL / pkg / "lib" / pkg / exe), "--ros-args", "-p", "nosuch_param:=3"],
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-        out = []
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, bufsize=0, env=env)
+        text = ""
         try:
             sel = selectors.DefaultSelector()
             sel.register(p.stdout, selectors.EVENT_READ)
             deadline = time.monotonic() + 30.0
-            while time.monotonic() < deadline and not any("unknown parameter" in ln for ln in out):
+            def warned() -> bool:       # the whole warning line (a read may end inside it)
+                return any("unknown parameter" in ln and ln.endswith("\n") for ln in text.splitlines(keepends=True))
+            while time.monotonic() < deadline and not warned():
                 if sel.select(timeout=1.0):
-                    line = p.stdout.readline()
-                    if not line:
+                    chunk = os.read(p.stdout.fileno(), 65536)
+                    if not chunk:
                         break
-                    out.append(line)
+                    text += chunk.decode(errors="replace")
+            out = text.splitlines(keepends=True)
             assert p.poll() is None, "".join(out)          # still running
         finally:
             p.terminate()
