@@ -392,6 +392,25 @@ def test_node_config_applies_under_a_namespace(node):
                          f"{ns}/{node}; key the file '/**:' or '/**/{node}:' (keys: {sorted(data)})")
 
 
+#: the installed YAML's use_sim_time: the vehicle's nodes run on the system clock when started
+#: with their own file (`ros2 run ... --params-file`, docker/entrypoint.sh); the simulation sets
+#: true itself (mission_sim, the launch files, compose). sonar_sim only exists in simulation.
+YAML_SIM_TIME = {"route_planner": False, "path_planner": False, "obstacle_estimator": False,
+                 "mission_manager": False, "vehicle_sim": False, "sonar_sim": True}
+
+
+@pytest.mark.parametrize("node", sorted(NODES))
+def test_node_config_clock(node):
+    """A vehicle node started with its installed YAML and no /clock publisher must not wait on
+    /clock: under use_sim_time true the manager aborts every goal after clock_timeout."""
+    cfg = Path(get_package_share_directory(NODES[node])) / "config" / f"{node}.yaml"
+    params = {}
+    for body in (yaml.safe_load(cfg.read_text()) or {}).values():
+        params.update((body or {}).get("ros__parameters", {}))
+    assert params.get("use_sim_time") is YAML_SIM_TIME[node], \
+        f"{cfg}: use_sim_time {params.get('use_sim_time')!r}, expected {YAML_SIM_TIME[node]} set explicitly"
+
+
 # --------------------------------------------------------------------------- docker/
 def dockerfile_instructions(path: Path) -> list[tuple[str, str]]:
     """(INSTRUCTION, arguments) with line continuations joined and comments dropped."""

@@ -15,6 +15,6 @@ float64 flight_time         # planned flight time of the path [s]
 float64 expected_time       # expected leg time from the route [s] (PlanPath.expected_time; 0 = unknown)
 float64 available_time      # remaining budget after the leg [s]; 0 = unknown (path_planner)
 float64 min_clearance       # smallest distance to any keep-out boundary along the path [m]
-bool replan_flag            # the leg overran and a new route was requested
+bool replan_flag            # predicted overrun: expected_time > 0 and the planned flight_time exceeds it (the mission manager decides on a new route)
 bool replanned_midleg       # the path was replanned during the leg (new or moved obstacle)
 float64[] convergence       # best path cost [s] per BBO iteration (PlanPath.convergence)

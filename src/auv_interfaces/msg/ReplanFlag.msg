@@ -1,4 +1,5 @@
-# Raised by the mission manager when a leg overran its expected time (paper section 5, Fig. 5).
+# Raised by the mission manager when a leg overran its expected time (paper section 5, Fig. 5),
+# when the rest of the route no longer fits the remaining time, or when an edge is blocked.
 std_msgs/Header header
 bool replan                 # true: a new route is requested
 uint32 at_node_id           # waypoint where the decision was made (new route start)

@@ -39,4 +39,4 @@
     route_time_limit: 0.0          # solver time limit asked of plan_route; 0 = planner's parameter [s]
     seed: -1                       # seed sent to the planners (a leg's retry k sends seed + k); -1 = their own random streams [-]
     frame_id: "map"                # world frame of paths and status
-    use_sim_time: true             # ROS time from /clock (vehicle_sim) [-]
+    use_sim_time: false            # false on a vehicle; true in simulation (vehicle_sim publishes /clock; mission_sim, the launch files and docker/compose.yaml set it) [-]

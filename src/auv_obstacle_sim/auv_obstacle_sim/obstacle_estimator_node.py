@@ -28,7 +28,7 @@ _KIND_NAMES = {"unknown": 0, "static_known": 1, "static_uncertain": 2, "moving":
 
 # name -> (default, description, range) for float parameters of TrackManagerConfig
 FLOAT_PARAMS = {
-    "process_noise": (1e-4, "default white-acceleration density q_a [m^2/s^3]", (0.0, 100.0)),
+    "process_noise": (1e-4, "default white-acceleration density q_a [m^2/s^3] (> 0)", (1e-12, 100.0)),
     "position_diffusion": (0.09, "default random-walk position diffusion [m^2/s]", (0.0, 100.0)),
     "gate_probability": (0.99999, "chi-square (3 dof) gate probability [-]", (0.5, 0.999999)),
     "max_coast_time": (120.0, "delete a track without update for this long [s]", (0.1, 1e6)),

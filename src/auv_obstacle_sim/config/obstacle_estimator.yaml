@@ -1,8 +1,8 @@
-# obstacle_estimator: Kalman multi-target tracker (ROS time = sim time).
+# obstacle_estimator: Kalman multi-target tracker.
 /**/obstacle_estimator:
   ros__parameters:
-    use_sim_time: true              # [bool] follow /clock from vehicle_sim
-    process_noise: 0.0001           # [m^2/s^3] default white-acceleration density q_a, [0, 100]
+    use_sim_time: false             # [bool] false on a vehicle; true in simulation (follow /clock from vehicle_sim; mission_sim, the launch files and docker/compose.yaml set it)
+    process_noise: 0.0001           # [m^2/s^3] default white-acceleration density q_a, [1e-12, 100]
     position_diffusion: 0.09        # [m^2/s] default random-walk position diffusion (eq. 11 q^2), [0, 100]
     default_kind: unknown           # [unknown|static_known|static_uncertain|moving|drifting] kind of new tracks (selects the noise)
     gate_probability: 0.99999       # [-] chi-square (3 dof) gate probability (d2 < 25.9), [0.5, 0.999999]

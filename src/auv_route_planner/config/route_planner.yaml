@@ -1,6 +1,7 @@
 # Parameters of the route_planner node (auv_route_planner). Units in brackets.
 /**/route_planner:
   ros__parameters:
+    use_sim_time: false       # true in simulation (vehicle_sim publishes /clock) [-]
     graph_file: ""            # GeoJSON waypoint graph; "" = installed config/mission_graph.geojson [-]
     solver: "bbo"             # default solver: bbo | exact | auto [-]
     objective: "priority"     # priority (max priority, eq. 6 tie-break) | paper (eq. 17 hybrid cost) [-]
