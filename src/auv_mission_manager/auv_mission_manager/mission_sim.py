@@ -25,7 +25,8 @@ from pathlib import Path
 from auv_path_planner.core.planner import PathPlannerConfig
 
 from .core.log import MissionLog, route_text
-from .core.offline import DEFAULT_SCENARIO, MissionScenario, hindsight_optimum, load_mission_graph, run_offline_mission
+from .core.offline import (DEFAULT_SCENARIO, TRAIL_PERIOD, MissionScenario, hindsight_optimum, load_mission_graph,
+                           run_offline_mission)
 from . import report
 from .mission_goal import progress_printer
 
@@ -237,12 +238,15 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
     within ``node_tolerance`` [m] of another waypoint (or is at the leg's start), is a mid-leg
     replan of that leg (one more entry of its ``plans``); any other path opens a new leg titled by its start and end waypoint
     ids (nearest graph nodes of its first / last point) with the edge between them (0 if none).
-    Each leg gets only the ``obstacles`` (``{"position", "radius"}``) whose circle meets the leg's
-    bounding box grown by ``max(min_margin, margin_fraction * span)`` [m] and that box as
-    ``"bbox"`` = (x_min, x_max, y_min, y_max), so a panel shows its leg, not the whole field.
-    ``track``: (stamp [s], position [x, y, z], inside an obstacle) of the odometry received; each
-    sample goes to the leg whose first path came last at or before its stamp (``"track"``, the
-    flown line, and ``"inside"``, the positions that were inside a true obstacle).
+    Each leg gets only the ``obstacles`` (``{"position", "radius"}``, optionally ``"trail"``:
+    ``[[t, x, y, z], ...]`` the true centre over the mission) whose circle meets the leg's
+    bounding box grown by ``max(min_margin, margin_fraction * span)`` [m] (an obstacle with a
+    trail: at a sample of the leg's time, from its first path to the next leg's; the leg's copy
+    keeps those samples) and that box as ``"bbox"`` = (x_min, x_max, y_min, y_max), so a panel
+    shows its leg, not the whole field. ``track``: (stamp [s], position [x, y, z], inside an
+    obstacle) of the odometry received; each sample goes to the leg whose first path came last at
+    or before its stamp (``"track"``, the flown line, its stamps ``"track_t"``, and ``"inside"``,
+    the positions that were inside a true obstacle).
     """
     import bisect
 
@@ -268,24 +272,33 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
         between = graph.edges_between(start, end) if start != end else []
         edge_id = int(graph.edge_ids[between[0]]) if len(between) else 0
         legs.append({"start": start, "end": end, "edge_id": edge_id, "plans": [pts], "track": [],
-                     "inside": [], "obstacles": [], "t": float(t)})
+                     "track_t": [], "inside": [], "obstacles": [], "t": float(t)})
     starts = [lg["t"] for lg in legs]
     for t, p, inside in track or ():
         k = bisect.bisect_right(starts, float(t)) - 1
         if k >= 0:
             legs[k]["track"].append(list(p))
+            legs[k]["track_t"].append(float(t))
             if inside:
                 legs[k]["inside"].append(list(p))
-    for lg in legs:
+    for k, lg in enumerate(legs):
         xy = np.concatenate([np.asarray(p, dtype=float)[:, :2] for p in lg["plans"]])
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         m = max(min_margin, margin_fraction * float(np.max(hi - lo)))
         lo, hi = lo - m, hi + m
         lg["bbox"] = (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+        t_end = starts[k + 1] if k + 1 < len(legs) else math.inf
         keep = []
         for ob in obstacles:
+            r = float(ob.get("radius", 0.0))
+            if "trail" in ob:
+                trail = [s for s in ob["trail"] if lg["t"] <= s[0] < t_end]
+                c = np.asarray(trail, dtype=float).reshape(-1, 4)[:, 1:3]
+                if len(c) and np.min(np.linalg.norm(c - np.clip(c, lo, hi), axis=1)) <= r:
+                    keep.append({**ob, "position": list(trail[-1][1:]), "trail": trail})
+                continue
             c = np.asarray(ob.get("position", [0.0, 0.0, 0.0]), dtype=float)[:2]
-            if np.linalg.norm(c - np.clip(c, lo, hi)) <= float(ob.get("radius", 0.0)):
+            if np.linalg.norm(c - np.clip(c, lo, hi)) <= r:
                 keep.append(ob)
         lg["obstacles"] = keep
     return legs
@@ -333,7 +346,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     specs = mission_node_specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos, overrides)
     wall0 = time.monotonic()
     paths: list[tuple[float, list]] = []   # (stamp, points) of every local_path, for the leg plots
-    truth: dict[int, dict] = {}        # obstacle id -> first true position and radius (for the plots)
+    truth: dict[int, dict] = {}        # obstacle id -> radius and trail (for the leg plots)
     now_truth: list[tuple] = []        # the last ground-truth message: (stamp, centre, velocity, radius)
     clear = {"active": False, "samples": 0, "collisions": 0, "min": math.inf}
     flown: list[tuple[float, list, bool]] = []   # odometry for the leg plots (every 5th sample)
@@ -354,8 +367,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                 t = time_to_sec(msg.header.stamp)
                 now_truth.clear()
                 for tr in msg.tracks:
-                    truth.setdefault(int(tr.track_id), {"position": [tr.position.x, tr.position.y, tr.position.z],
-                                                        "radius": float(tr.radius)})
+                    ob = truth.setdefault(int(tr.track_id), {"radius": float(tr.radius), "trail": []})
+                    if not ob["trail"] or t - ob["trail"][-1][0] >= TRAIL_PERIOD:
+                        ob["trail"].append([t, tr.position.x, tr.position.y, tr.position.z])
                     now_truth.append((t, [tr.position.x, tr.position.y, tr.position.z],
                                       [tr.velocity.x, tr.velocity.y, tr.velocity.z], float(tr.radius)))
 

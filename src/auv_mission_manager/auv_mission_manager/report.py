@@ -82,8 +82,26 @@ def plot_route(graph, log: MissionLog, final_route: Sequence[int], cut_short: Se
     plt.close(fig)
 
 
+def obstacle_on_leg(ob: dict, track: np.ndarray, track_t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Where a leg panel draws obstacle ``ob``: (centre (x, y), its trail (K, 2) or None).
+
+    With a ``"trail"`` (``[[t, x, y, z], ...]``, the true centre during the leg), the centre is
+    the trail sample nearest the vehicle at the same time (the flown ``track`` (N, 3) at its
+    stamps ``track_t`` (N,), interpolated), or the last sample without stamped track; without a
+    trail (charted, static) it is ``"position"``."""
+    trail = np.asarray(ob.get("trail", ()), float).reshape(-1, 4)
+    if not len(trail):
+        return np.asarray(ob.get("position", (0.0, 0.0, 0.0)), float)[:2], None
+    k = len(trail) - 1
+    if len(track) and len(track) == len(track_t):
+        veh = np.column_stack([np.interp(trail[:, 0], track_t, track[:, i]) for i in range(2)])
+        k = int(np.argmin(np.linalg.norm(trail[:, 1:3] - veh, axis=1)))
+    return trail[k, 1:3], trail[:, 1:3]
+
+
 def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
-    """Each leg's local path(s) among its obstacles (true radius circles at placement time)."""
+    """Each leg's local path(s) among its obstacles: true radius circles where each obstacle came
+    nearest the vehicle during the leg, and the moving ones' trails (``obstacle_on_leg``)."""
     plt = _plt()
     legs = list(legs)
     shown = f" - the first {max_legs} of {len(legs)} legs" if len(legs) > max_legs else ""
@@ -95,16 +113,18 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
     rows = int(math.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.4 * rows), squeeze=False)
     for ax, leg in zip(axes.ravel(), legs):
+        tr = np.asarray(leg.get("track", []), float).reshape(-1, 3)
+        track_t = np.asarray(leg.get("track_t", []), float)
         for ob in leg.get("obstacles", []):
-            p = ob.get("position", [0, 0, 0])
-            r = float(ob.get("radius", 0.0))
-            ax.add_patch(plt.Circle((p[1], p[0]), r, color="tab:gray", alpha=0.35))
+            c, trail = obstacle_on_leg(ob, tr, track_t)
+            ax.add_patch(plt.Circle((c[1], c[0]), float(ob.get("radius", 0.0)), color="tab:gray", alpha=0.35))
+            if trail is not None and len(trail) > 1:
+                ax.plot(trail[:, 1], trail[:, 0], "-", color="tab:gray", lw=0.6)
         for k, pl in enumerate(leg.get("plans", [])):
             pl = np.asarray(pl, float)
             if len(pl):
                 ax.plot(pl[:, 1], pl[:, 0], "-", lw=0.8 if k else 1.2,
                         color="tab:blue" if k == 0 else "tab:orange", alpha=0.8)
-        tr = np.asarray(leg.get("track", []), float)
         if len(tr):
             ax.plot(tr[:, 1], tr[:, 0], ":", color="k", lw=1.0)
         hit = np.asarray(leg.get("inside", []), float)
@@ -124,7 +144,8 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown, red x: "
-                 f"inside a true obstacle; grey: obstacles where placed, moving ones move on){shown}", fontsize=8)
+                 f"inside a true obstacle; grey: obstacles where they came nearest the vehicle, grey lines: their "
+                 f"motion during the leg){shown}", fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(out, dpi=110)
     plt.close(fig)

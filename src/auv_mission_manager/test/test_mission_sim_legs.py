@@ -307,3 +307,24 @@ def test_offline_only_scenario_fields_are_named_for_ros_mode():
     from auv_mission_manager.mission_sim import offline_only_changes
     assert offline_only_changes(DEFAULT_SCENARIO) == []
     assert offline_only_changes(replace(DEFAULT_SCENARIO, safety_stops=True, dt=0.5)) == ["dt", "safety_stops"]
+
+
+def test_a_moving_obstacle_is_drawn_where_the_vehicle_met_it():
+    """A moving obstacle's circle is where it was when the vehicle came nearest, with its trail
+    during the leg (the panels drew every obstacle where it was placed: a moving one's circle
+    could be kilometres from where the vehicle met it)."""
+    # placed near node 4, far from both legs, then crossing leg 1-2 at (1500, 0) at t = 600 s
+    mover = {"radius": 20.0, "trail": [[0.0, 8000.0, 8000.0, 10.0], [300.0, 1500.0, 600.0, 10.0],
+                                       [600.0, 1500.0, 0.0, 10.0], [900.0, 1500.0, -600.0, 10.0],
+                                       [1200.0, 9000.0, 9000.0, 10.0]]}
+    track = [(20.0, [100, 0, 10], False), (600.0, [1500, 5, 10], False), (1000.0, [2990, 0, 10], False)]
+    legs = legs_from_local_paths(_paths(), _graph(), [mover], track=track)
+    assert len(legs[0]["obstacles"]) == 1 and legs[1]["obstacles"] == []   # in leg 1-2's time and box only
+    ob = legs[0]["obstacles"][0]
+    assert [s[0] for s in ob["trail"]] == [300.0, 600.0, 900.0]             # the samples of the leg (10-1100 s)
+    assert legs[0]["track_t"] == [20.0, 600.0, 1000.0]
+    c, trail = report.obstacle_on_leg(ob, np.asarray(legs[0]["track"], float), np.asarray(legs[0]["track_t"]))
+    assert np.allclose(c, (1500.0, 0.0)) and trail.shape == (3, 2)
+    # without stamped track: the last sample; without a trail: the position
+    assert np.allclose(report.obstacle_on_leg(ob, np.zeros((0, 3)), np.zeros(0))[0], (1500.0, -600.0))
+    assert np.allclose(report.obstacle_on_leg(OBSTACLES[0], np.zeros((0, 3)), np.zeros(0))[0], (1500.0, 50.0))

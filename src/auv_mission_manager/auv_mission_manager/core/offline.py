@@ -333,7 +333,8 @@ class OfflineMissionResult:
 
     ``result``: the machine's result; ``log``: Table 2; ``trace``: the machine's decisions;
     ``route_requests``: every RequestRoute issued; ``replan_flags``: every RaiseReplanFlag;
-    ``legs``: per flown leg a dict (edge, nodes, planned paths, flown track, obstacle specs,
+    ``legs``: per flown leg a dict (edge, nodes, planned paths, flown track and its stamps, the
+    positions inside a true obstacle, the obstacles within ``TRAIL_RANGE`` with their trails,
     min true clearance [m], collision steps); ``route_histories``/``path_histories``: planner
     convergence; ``measured``: edge id -> actual time [s]; ``cpu_route``/``cpu_path``: planning
     CPU [s]; ``wall_time`` [s]; ``min_clearance``: smallest true clearance over the mission [m].
@@ -384,8 +385,13 @@ class OfflineMissionResult:
 
 
 # ---------------------------------------------------------------------------- driver
+#: [s] of mission time between two samples of an obstacle's trail on the leg plots (both modes)
+TRAIL_PERIOD = 20.0
+
+
 class _OfflineDriver:
     STOP_TIME = 10.0      # [s] between stop reports of a vehicle held short of the leg goal
+    TRAIL_RANGE = 1000.0  # [m] obstacles this close to the vehicle are drawn on its leg's panel
     def __init__(self, graph, scenario: MissionScenario, rng: np.random.Generator) -> None:
         from auv_obstacle_sim.core.estimator import TrackManager
         from auv_obstacle_sim.core.sonar import SonarModel
@@ -581,12 +587,12 @@ class _OfflineDriver:
             return self._follow(self._leg_goal)    # on again after a hold in front of the goal
         self.vehicle.set_path(cmd.path.points)
         self._leg_goal = np.asarray(cmd.goal, float)
-        world = self.worlds[cmd.edge_id]
         self._leg = leg = {"edge_id": cmd.edge_id, "start": cmd.start_id, "end": cmd.end_id,
                            "t_depart": self.t, "plans": [np.asarray(cmd.path.points).tolist()],
-                           "track": [self.vehicle.position.tolist()],
-                           "obstacles": [s.to_dict() for s in world.specs], "min_clearance": math.inf,
-                           "collision_steps": 0, "midleg_replans": 0}
+                           "track": [self.vehicle.position.tolist()], "track_t": [self.t], "inside": [],
+                           "obstacles": [],
+                           "min_clearance": math.inf, "collision_steps": 0, "midleg_replans": 0}
+        self._trail_of, self._next_trail = {}, self.t
         self.legs.append(leg)
         return self._follow(self._leg_goal)
 
@@ -617,6 +623,7 @@ class _OfflineDriver:
                 self._sense(st.pose, leg, reach)
             if len(leg["track"]) < 2000 and (int(self.t) % 20 == 0):
                 leg["track"].append(pos.tolist())
+                leg["track_t"].append(self.t)
             dist_goal = float(np.linalg.norm(pos - goal))
             if st.done and dist_goal > self.sc.arrival_radius and self.t - stop_at >= self.STOP_TIME:
                 # stopped short of the leg goal: the machine asks for a path from here (as the node)
@@ -636,6 +643,7 @@ class _OfflineDriver:
                 continue
             if dist_goal <= self.sc.arrival_radius:
                 leg["track"].append(pos.tolist())
+                leg["track_t"].append(self.t)
                 return self.sm.handle(LegArrived(self.t, flight_time=self.t - t_dep))
             out = self.sm.handle(Tick(self.t))
             if out:
@@ -658,7 +666,8 @@ class _OfflineDriver:
 
     def _sense(self, pose, leg: dict, reach: float) -> None:
         """One step's ground truth near the vehicle: true clearance / collision count of ``leg``
-        and a sonar ping into the tracker."""
+        (and its ``inside`` positions), the trails of the obstacles within ``TRAIL_RANGE`` for
+        the leg plots (every ``TRAIL_PERIOD`` s) and a sonar ping into the tracker."""
         pos = np.asarray(pose.position, float)
         truth = self._truth()
         if truth is None or not truth.n:
@@ -668,6 +677,17 @@ class _OfflineDriver:
         leg["min_clearance"] = min(leg["min_clearance"], clear)
         if clear < 0:
             leg["collision_steps"] += 1
+            if len(leg["inside"]) < 2000:
+                leg["inside"].append(pos.tolist())
+        if self.t >= self._next_trail:
+            self._next_trail = self.t + TRAIL_PERIOD
+            for k in np.nonzero(d - truth.radii < self.TRAIL_RANGE)[0]:
+                ob = self._trail_of.get(int(truth.ids[k]))
+                if ob is None:
+                    ob = self._trail_of[int(truth.ids[k])] = {"position": truth.positions[k].tolist(),
+                                                              "radius": float(truth.radii[k]), "trail": []}
+                    leg["obstacles"].append(ob)
+                ob["trail"].append([self.t, *truth.positions[k].tolist()])
         if float(np.min(d)) < reach or len(self.tracker):
             self.ping_id += 1
             ping = self.sonar.ping(self.t, pose, truth, self.rng_sonar, self.ping_id)
