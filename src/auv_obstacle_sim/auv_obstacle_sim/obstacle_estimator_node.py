@@ -107,6 +107,8 @@ class ObstacleEstimatorNode(Node):
         self._last_ping_wall = time.monotonic()
         self.create_timer(1.0, self._on_silence, callback_group=group,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"obstacle_estimator ready: sonar/contacts -> obstacles/tracks (frame {self.frame}, "
+                               f"default kind {kind_name}, {'all' if self.publish_tentative else 'confirmed'} tracks)")
 
     def _on_contacts(self, msg: SonarContacts) -> None:
         try:
@@ -134,10 +136,12 @@ class ObstacleEstimatorNode(Node):
 
     def _on_silence(self) -> None:
         """Sonar silent for a wall second: age the tracks to now (growing keep-out, expiry past
-        max_coast_time / max_position_sigma) and publish them, so the planners see the coasting."""
+        max_coast_time / max_position_sigma) and publish them, so the planners see the coasting;
+        with no track the (empty) message is the estimator's heartbeat (path_planner calls tracks
+        stale after TRACKS_STALE wall seconds without one)."""
         try:
             now = self.get_clock().now().nanoseconds * 1e-9
-            if time.monotonic() - self._last_ping_wall < 1.0 or now <= 0 or not len(self.manager):
+            if time.monotonic() - self._last_ping_wall < 1.0 or now <= 0:
                 return
             deleted = self.manager.expire(now)
             if deleted:

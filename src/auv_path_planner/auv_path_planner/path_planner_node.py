@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -54,6 +56,9 @@ SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability
 
 _F, _I, _B, _S = "float", "int", "bool", "str"
 _MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 seconds)
+#: [s] (wall) without an obstacles/tracks message, after a first one, before the tracks are called
+#: stale (logged, diagnostics WARN): obstacle_estimator publishes at least every wall second
+TRACKS_STALE = 5.0
 
 #: name, default, type, description (with unit), range
 PARAMS = [
@@ -223,6 +228,8 @@ class PathPlannerNode(Node):
         self._call_no = 0
         self.tracks_dropped = 0
         self.odom_dropped = 0
+        self._tracks_wall = math.nan      # monotonic time [s] of the last obstacles/tracks message
+        self._tracks_stale = False        # said so (TRACKS_STALE)
 
         self.plan_group = MutuallyExclusiveCallbackGroup()   # the rest: the default group
         # one stream for the plans with request seed -1 (mid-leg replans, retries): a fresh draw
@@ -259,6 +266,7 @@ class PathPlannerNode(Node):
         self.create_service(PlanPath, "plan_path", self._on_plan, qos_profile=SERVICE_QOS,
                             callback_group=self.plan_group)
         self.create_timer(5.0, self._publish_diagnostics)
+        self.create_timer(1.0, self._check_tracks_age, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._timer = None
         if self.cfg.replan_checks or self.cfg.hold_guard:
             self._timer = self.create_timer(1.0 / self.cfg.replan_rate, self._on_check_timer,
@@ -271,6 +279,10 @@ class PathPlannerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_tracks(self, msg: ObstacleTracks) -> None:
+        self._tracks_wall = time.monotonic()
+        if self._tracks_stale:
+            self._tracks_stale = False
+            self.get_logger().info("obstacles/tracks received again")
         # per-track noise from the message; the track_* parameters are the fallback only
         self._store_obstacles("obstacles/tracks", msg, tracks=True, process_noise=self.cfg.track_process_noise,
                               process_noise_static=self.cfg.track_process_noise_static,
@@ -344,18 +356,38 @@ class PathPlannerNode(Node):
             self.get_logger().info(res.reason)          # held or standing off short of a goal inside a keep-out
         return res, field
 
+    def _tracks_age(self) -> float:
+        """Wall seconds since the last obstacles/tracks message (nan: none yet)."""
+        return time.monotonic() - self._tracks_wall
+
+    def _check_tracks_age(self) -> None:
+        """Say once when obstacles/tracks stops (TRACKS_STALE): a dead estimator was silent, and
+        every plan went on with its last tracks."""
+        age = self._tracks_age()
+        if age > TRACKS_STALE and not self._tracks_stale:
+            self._tracks_stale = True
+            with self._lock:
+                n = len(self._tracks_field)
+            self.get_logger().warning(f"no obstacles/tracks message for {age:.1f} s (is obstacle_estimator "
+                                      f"running?): planning on the last {n} track(s), predicted on")
+
     def _publish_diagnostics(self) -> None:
         """Counters on ``diagnostics`` every 5 s."""
         try:
             st = DiagnosticStatus(name="path_planner", hardware_id="path_planner")
-            st.level = DiagnosticStatus.OK if self.tracks_dropped == 0 else DiagnosticStatus.WARN
-            st.message = "ok" if self.tracks_dropped == 0 else "malformed tracks dropped"
+            age = self._tracks_age()
+            if age > TRACKS_STALE:
+                st.level, st.message = DiagnosticStatus.WARN, f"obstacle tracks stale ({age:.0f} s)"
+            elif self.tracks_dropped:
+                st.level, st.message = DiagnosticStatus.WARN, "malformed tracks dropped"
+            else:
+                st.level, st.message = DiagnosticStatus.OK, "ok"
             with self._lock:
                 n_obs = len(self._field)
                 active = self._active is not None
             vals = {"plans": self.plans, "midleg_replans": self.replans, "evasions": self.evasions,
                     "tracks_dropped": self.tracks_dropped, "odom_dropped": self.odom_dropped,
-                    "obstacles": n_obs, "active_leg": active,
+                    "obstacles": n_obs, "active_leg": active, "tracks_age_s": round(age, 1),
                     "last_planning_time_s": self.last_planning_time}
             st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
             msg = DiagnosticArray(status=[st])

@@ -419,3 +419,33 @@ def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track()
             field = node._field
         th = times[-1] + np.arange(0.0, 121.0, 5.0)
         assert float(np.min(field.clearance(np.broadcast_to(pts[-1], (th.size, 3)), th))) >= 10.0
+
+
+def test_stale_tracks_are_reported(ros, monkeypatch):
+    """obstacles/tracks stopping (a dead obstacle_estimator) is said once in the diagnostics and
+    the log, and cleared by the next message; before, a dead estimator was silent and every plan
+    went on with its last tracks."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from auv_path_planner import path_planner_node as mod
+    node, client, ex = ros
+    diags = []
+    client.create_subscription(DiagnosticArray, "diagnostics", diags.append, 10)
+    pub = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+    node._publish_diagnostics()
+    assert _spin_until(ex, lambda: diags)
+    assert diags[-1].status[0].level == DiagnosticStatus.OK     # no message yet: not stale
+    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    pub.publish(ObstacleTracks())
+    assert _spin_until(ex, lambda: math.isfinite(node._tracks_wall))
+    node._check_tracks_age()
+    assert not node._tracks_stale
+    clock = [time.monotonic() + mod.TRACKS_STALE + 1.0]
+    monkeypatch.setattr(mod.time, "monotonic", lambda: clock[0])
+    node._check_tracks_age()
+    assert node._tracks_stale
+    node._publish_diagnostics()
+    assert _spin_until(ex, lambda: diags[-1].status[0].level == DiagnosticStatus.WARN)
+    assert "obstacle tracks stale" in diags[-1].status[0].message
+    pub.publish(ObstacleTracks())
+    assert _spin_until(ex, lambda: not node._tracks_stale)
