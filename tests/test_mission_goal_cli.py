@@ -63,6 +63,17 @@ def test_progress_lines_are_throttled_and_none_while_idle(capsys, monkeypatch):
         cb(fb(state))
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 2 and "FOLLOWING" in lines[0] and "[  10.5 s]" in lines[0] and "REPLANNING" in lines[1]
+    # the status message (what the manager waits for) follows a progress line when it is new
+    said = []
+    for t, msg in ((110.0, "plan_route timed out; retry 1 of 2"), (112.5, "plan_route timed out; retry 1 of 2"),
+                   (115.0, "plan_route timed out; retry 2 of 2")):
+        clock[0] = t
+        f = fb("REPLANNING")
+        f.feedback.status.message = msg
+        cb(f)
+        said.append(capsys.readouterr().out.splitlines())
+    assert [len(s) for s in said] == [2, 1, 2] and said[0][1].strip() == "plan_route timed out; retry 1 of 2"
+    assert said[2][1].strip().endswith("retry 2 of 2")
     silent = mission_goal.progress_printer(0.0, 90.0)
     silent(fb("FOLLOWING"))
     assert capsys.readouterr().out == ""
@@ -118,7 +129,10 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
             assert "remaining" in first, first + proc.stderr.read()
             proc.send_signal(signal.SIGINT)
             rc = proc.wait(timeout=30.0)
-            assert rc == 130, (rc, proc.stdout.read(), proc.stderr.read())
+            err = proc.stderr.read()
+            assert rc == 130, (rc, proc.stdout.read(), err)
+            # it says so: the cancel and its answer (it printed nothing before)
+            assert "Ctrl-C: cancelling the goal" in err and "cancel accepted" in err, err
         finally:
             proc.kill()
         deadline = time.monotonic() + 10.0

@@ -36,14 +36,20 @@ def format_progress(st, wall: float) -> str:
 
 def progress_printer(period: float, wall0: float):
     """An ``execute_mission`` feedback callback printing :func:`format_progress` at most every
-    ``period`` wall seconds (0: never), not while the manager is IDLE (no goal yet)."""
-    last = [-1e9]
+    ``period`` wall seconds (0: never), not while the manager is IDLE (no goal yet), followed by
+    the status ``message`` (the manager's last decision or what it waits for: a planner retry, a
+    hold, a budget change) when it is not the one printed last."""
+    last, said = [-1e9], [""]
 
     def on_feedback(fb) -> None:
         st, now = fb.feedback.status, time.monotonic()
         if period > 0 and now - last[0] >= period and st.state_name != "IDLE":
             last[0] = now
-            print(format_progress(st, now - wall0), flush=True)
+            line = format_progress(st, now - wall0)
+            if st.message and st.message != said[0]:
+                said[0] = st.message
+                line += f"\n      {st.message}"
+            print(line, flush=True)
     return on_feedback
 
 
@@ -185,11 +191,18 @@ def main(argv=None) -> int:
             spin_until(node, send, 2.0, interruptible=False)
             r = send.result() if send.done() else None
             gh = ClientGoalHandle(client, goal_id, None) if r is None else (r if r.accepted else None)
+        print("mission_goal: Ctrl-C: " + ("cancelling the goal" if gh is not None else "no goal running"),
+              file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         try:
             if gh is not None and rclpy.ok():     # interrupted, timed out or unanswered with the goal running
-                spin_until(node, gh.cancel_goal_async(), 2.0, interruptible=False)
+                cancel = gh.cancel_goal_async()
+                spin_until(node, cancel, 2.0, interruptible=False)
+                ok = cancel.done() and cancel.result() is not None and len(cancel.result().goals_canceling) > 0
+                print("mission_goal: " + ("cancel accepted: mission_manager aborts the mission and stops the "
+                                          "vehicle (its mission/status and report say where)" if ok else
+                                          "the cancel was not confirmed within 2 s"), file=sys.stderr)
             node.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
             print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -41,6 +41,8 @@ from .core.state_machine import (
     RouteAnswer, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
 NODE_NAME = "mission_manager"
+#: [s] (wall) between two saves of a running mission's report, when it has new rows
+SAVE_PERIOD = 5.0
 
 
 def _latched(depth: int) -> QoSProfile:
@@ -164,6 +166,9 @@ class MissionManagerNode(Node):
         self._clock_warned = False
         self._last_status = -1.0
         self._mission_no = 0
+        self._report_stem: FsPath | None = None   # this mission's report files (chosen at the first save)
+        self._saved_rows = -1                     # Table 2 rows in the last save
+        self._last_save = -math.inf               # steady time [s] of the last save
         self.dropped_odom = 0
         self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
         self._started = False             # it moved since the last local_path was published
@@ -319,6 +324,7 @@ class MissionManagerNode(Node):
             done = self._done       # made when the goal was accepted
             self._goal_handle = goal_handle
             self._mission_no += 1
+            self._report_stem, self._saved_rows = None, -1
             g = goal_handle.request
             self._waiting_goal = (int(g.start_id), int(g.target_id), float(g.budget))
             self._waiting_since = self._steady.now().nanoseconds * 1e-9
@@ -332,6 +338,16 @@ class MissionManagerNode(Node):
         while not done.wait(0.2) and self.context.ok():
             pass
         if self._closing or not self.context.ok():     # the node goes away mid-mission
+            with self._lock:
+                if self.sm.state not in smod.TERMINAL:
+                    # (SIGINT/SIGTERM: the context is down, nothing can be published) the log is
+                    # written with what the mission had done and where it stood
+                    st = self.sm.status()
+                    self.sm.log.meta.update(stopped=f"mission_manager stopped mid-mission in state {st.state_name} "
+                                                    f"at waypoint {st.current_node_id} with {st.remaining_time:.1f} s "
+                                                    f"left; the vehicle was not told")
+                self._write_report()
+                self._goal_handle = None
             try:
                 goal_handle.abort()
             except Exception:  # noqa: BLE001 - the context is already down: nobody to tell
@@ -642,6 +658,10 @@ class MissionManagerNode(Node):
                         self._publish_status()
                 if steady - self._last_status >= 1.0:
                     self._publish_status()
+                rows = len(self.sm.log.routes) + len(self.sm.log.paths)
+                if self._goal_handle is not None and rows != self._saved_rows and \
+                        steady - self._last_save >= SAVE_PERIOD:
+                    self._save_report(final=False)       # a killed manager loses at most SAVE_PERIOD of its log
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"timer failed: {exc}")
 
@@ -675,27 +695,38 @@ class MissionManagerNode(Node):
                 pass
 
     def _write_report(self) -> None:
+        """The mission's end: the Table 2 log printed and saved (``_save_report``)."""
+        self.get_logger().info("Table 2 log\n" + self._save_report(final=True))
+
+    def _save_report(self, final: bool) -> str:
+        """Write the mission's log to ``report_dir`` (``mission_NNN.json`` + CSV; meta
+        ``in_progress`` until ``final``); returns the tables as text. During the mission the
+        timer saves it every ``SAVE_PERIOD`` s with new rows, over the same files."""
         log = self.sm.log
         r = self.sm.result()
         log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
                         cut_short=list(r.cut_short),
                         priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans,
-                        goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts)
-        text = log.format_tables()
-        self.get_logger().info("Table 2 log\n" + text)
+                        goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts,
+                        in_progress=not final)
+        self._saved_rows = len(log.routes) + len(log.paths)
+        self._last_save = self._steady.now().nanoseconds * 1e-9
         if not self.cfg.report_dir:
-            return
+            return log.format_tables() if final else ""
         try:
-            d = FsPath(self.cfg.report_dir)
-            d.mkdir(parents=True, exist_ok=True)
-            stem = d / f"mission_{self._mission_no:03d}"
-            while stem.with_suffix(".json").exists():   # a restarted node: never over an earlier report
-                self._mission_no += 1
+            if self._report_stem is None:
+                d = FsPath(self.cfg.report_dir)
+                d.mkdir(parents=True, exist_ok=True)
                 stem = d / f"mission_{self._mission_no:03d}"
-            log.to_json(stem.with_suffix(".json"))
-            log.save_csv(stem)
+                while stem.with_suffix(".json").exists():   # a restarted node: never over an earlier report
+                    self._mission_no += 1
+                    stem = d / f"mission_{self._mission_no:03d}"
+                self._report_stem = stem
+            log.to_json(self._report_stem.with_suffix(".json"))
+            log.save_csv(self._report_stem)
         except OSError as exc:
             self.get_logger().error(f"cannot write report to {self.cfg.report_dir}: {exc}")
+        return log.format_tables() if final else ""
 
 
 def executor_for(node: MissionManagerNode) -> OffloadingExecutor:

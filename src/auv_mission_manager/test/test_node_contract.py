@@ -215,6 +215,58 @@ def test_a_report_already_in_the_report_dir_is_never_overwritten(ros):
     assert (rep / "mission_002.json").is_file() and (rep / "mission_002_paths.csv").is_file()
 
 
+def _following(ros, timeout=10.0):
+    t_end = time.monotonic() + timeout      # until the vehicle flies the (late) first leg
+    while time.monotonic() < t_end and not (ros["rec"]["status"] and
+                                            ros["rec"]["status"][-1].state == MissionStatus.STATE_FOLLOWING):
+        time.sleep(0.01)
+    assert ros["rec"]["status"][-1].state == MissionStatus.STATE_FOLLOWING
+
+
+def _meta_when(path, cond, timeout=10.0):
+    from auv_mission_manager.core.log import MissionLog
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if path.is_file():
+            try:
+                meta = MissionLog.from_json(path).meta
+            except ValueError:          # caught between the write's open and its end
+                meta = {}
+            if cond(meta):
+                return meta
+        time.sleep(0.05)
+    raise AssertionError(f"{path}: not as expected within {timeout} s")
+
+
+def test_the_report_is_saved_while_the_mission_runs(ros):
+    """A manager killed mid-mission lost the whole Table 2 log (it was written at the end only):
+    it is saved during the mission (meta in_progress), and the end rewrites the same files."""
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    _following(ros)
+    report = ros["tmp"] / "rep" / "mission_001.json"
+    meta = _meta_when(report, lambda m: m.get("in_progress") is True, 5.0)    # the leg takes 3 s more
+    assert meta["success"] is False
+    assert wait(gh.get_result_async(), 60.0).result.success
+    assert _meta_when(report, lambda m: m.get("in_progress") is False, 5.0)["success"] is True
+    assert not (ros["tmp"] / "rep" / "mission_002.json").exists()
+
+
+def test_a_manager_stopped_mid_mission_writes_its_log_and_says_so(ros):
+    """What destroy_node does on SIGINT/SIGTERM (the context is going down): the running goal's
+    log is written with where the mission stood; before, it was lost."""
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    _following(ros)
+    mm = ros["mm"]
+    mm._closing = True
+    mm._done.set()
+    assert mm._execute_idle.wait(5.0)
+    meta = _meta_when(ros["tmp"] / "rep" / "mission_001.json", lambda m: "stopped" in m, 5.0)
+    assert meta["stopped"].startswith("mission_manager stopped mid-mission in state FOLLOWING at waypoint 1")
+    assert wait(gh.get_result_async(), 10.0).status == 6     # GoalStatus.STATUS_ABORTED
+
+
 def test_cancel_aborts_the_mission_and_stops_the_vehicle(ros):
     gh = send(ros["client"], 1, 5, 100.0)
     assert gh.accepted

@@ -165,7 +165,10 @@ def test_divert_when_no_room_left(graph):
 def test_budget_cut_midleg_fails_with_reason_not_overrun(graph):
     m, p = start_mission(graph)
     m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    budget0 = m.log.meta["budget"]
     assert m.handle(BudgetChanged(50.0, budget=250.0)) == []
+    # the saved log says so: the budget in force and the change (it kept the goal's budget only)
+    assert m.log.meta["budget"] == 250.0 and m.log.meta["budget_changes"] == [[50.0, budget0, 250.0]]
     cmds = m.handle(LegArrived(100.0, flight_time=100.0))
     # remaining 150 s, fastest way 2 -> 5 is 200 s: the task is skipped, stated failure, vehicle stopped
     assert not [c for c in cmds if isinstance(c, PerformTask)]

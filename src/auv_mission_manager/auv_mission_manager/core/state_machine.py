@@ -1501,7 +1501,9 @@ class MissionStateMachine:
         if not math.isfinite(b) or b < 0:
             self.dropped += 1
             return []
-        self.budget = b
+        # the log's budget is the one in force; each change is kept (elapsed mission time, from, to [s])
+        self.log.meta.setdefault("budget_changes", []).append([self.elapsed, self.budget, b])
+        self.log.meta["budget"] = self.budget = b
         self._note(f"budget changed to {b:.1f} s (remaining {self.remaining:.1f} s)")
         if self.remaining < 0:
             return self._fail(f"budget cut to {b:.1f} s is already used up")
