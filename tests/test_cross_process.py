@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -87,6 +88,21 @@ def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe,
         r = json.loads(ok.stdout)
         assert r["error"] == "SUCCESS" and r["node_ids"][0] == 1 and r["node_ids"][-1] == 40
         assert r["route_time"] <= 10800.0 and r["priority"] > 0 and r["valid"]
+        # a query is not published on "route" (sonar_sim placed obstacles on every answer's legs,
+        # and the vehicle's listeners took it for the route flown); --publish asks for that
+        routes = []
+        probe.create_subscription(Route, "/route", routes.append, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert routes == [], "a query was published on route"
+        pub = run("--start", "1", "--target", "40", "--budget", "10800", "--seed", "1", "--json", "--publish")
+        assert pub.returncode == 0, pub.stdout + pub.stderr
+        end = time.monotonic() + 10.0
+        while not routes and time.monotonic() < end:
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert routes and list(routes[-1].node_ids) == json.loads(pub.stdout)["node_ids"]
         bad = run("--start", "1", "--target", "999", "--budget", "10800")
         assert bad.returncode == 2 and bad.stdout.startswith("UNKNOWN_NODE: "), bad.stdout + bad.stderr
         short = run("--start", "1", "--target", "40", "--budget", "10")

@@ -214,7 +214,7 @@ class RoutePlannerNode(Node):
             rid = 0
             self.failures += 1
         fill_response(response, res, self.graph, rid, header)
-        if res.ok:
+        if res.ok and not request.query_only:
             self.pub_route.publish(response.route)
             self.pub_route_markers.publish(route_markers(response.route, header))
             self.get_logger().info(

@@ -3,7 +3,11 @@ stand-in for ``ros2 service call /plan_route`` where there is no ``ros2`` CLI, a
 
 ``route_request --start ID --target ID --budget SECONDS [--exclude-edges ID,ID]
 [--override-edges ID:SEC,ID:SEC] [--solver bbo|exact|auto] [--seed N] [--optional-tasks]
-[--time-limit S] [--service NAME] [--server-timeout S] [--timeout S] [--json]``
+[--time-limit S] [--service NAME] [--server-timeout S] [--timeout S] [--json] [--publish]``
+
+The request is a query (``query_only``): the answer is not published on ``route``, which
+sonar_sim (obstacle placement) and the vehicle's other listeners take for the route being flown;
+``--publish`` asks for that too.
 
 Exit codes: 0 a valid route; 1 no route (UNREACHABLE, NO_FEASIBLE_ROUTE, INTERNAL_ERROR: the
 planner's error code and message are printed); 2 bad input (bad arguments, or the node's
@@ -39,6 +43,8 @@ def _parser() -> _Parser:
     p.add_argument("--server-timeout", type=_float, default=10.0, help="wall seconds to wait for the service")
     p.add_argument("--timeout", type=_float, default=60.0, help="wall seconds to wait for the answer")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--publish", action="store_true",
+                   help="let route_planner publish the answer on 'route' as the route being flown (default: a query)")
     return p
 
 
@@ -66,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         req = PlanRoute.Request(start_id=a.start, target_id=a.target, available_time=float(a.budget),
                                 excluded_edge_ids=excluded, override_edge_ids=list(overrides),
                                 override_edge_times=[float(v) for v in overrides.values()], solver=a.solver,
-                                time_limit=float(a.time_limit), seed=int(a.seed), optional_tasks=a.optional_tasks)
+                                time_limit=float(a.time_limit), seed=int(a.seed), optional_tasks=a.optional_tasks,
+                                query_only=not a.publish)
         # a request sent right after discovery can lose its answer (the response path not matched
         # yet, seen under load): asked again after a while, as mission_manager does, up to --timeout
         patience = max(float(a.time_limit), 10.0) + 5.0
