@@ -227,6 +227,8 @@ class SonarSimNode(Node):
                 keep = now - self.history_window if self.history_window > 0 else -math.inf
                 retire = now - self.retire_after if self.retire_after > 0 and not self.scenario_file else None
                 self.counts["obstacles_retired"] += self.world.forget_before(keep, retire)
+                if retire is not None:
+                    self.sim.release_before(retire)     # their corridors are populated again
             if time.monotonic() - self._last_truth_wall > 0.9:
                 self._publish_truth(max(self._now(), 0.0))   # also when no clock/odom runs
             vals = dict(self.counts)

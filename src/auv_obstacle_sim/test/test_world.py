@@ -123,6 +123,10 @@ def test_sonar_simulation_places_each_leg_once_and_pings_on_a_grid():
     assert sim.place_route(legs) == 6
     assert sim.place_route(legs[1:] + [(9, START, GOAL, 10.0)]) == 3   # edge 8 already populated
     assert len(w) == 9
+    # the obstacles placed for a departure before 500 s retired: those corridors (7, 9) are
+    # populated again by the next route over them (they stayed empty for the rest of the run)
+    assert w.forget_before(-np.inf, 500.0) == 6 and sim.release_before(500.0) == 2
+    assert sim.place_route(legs + [(9, START, GOAL, 900.0)]) == 6 and len(w) == 9
     pose = Pose(START)
     first = sim.pings_until(10.2, pose, np.array([3.0, 0, 0]), 10.2)
     assert [p.stamp for p in first] == []                              # grid starts at 10.5

@@ -179,7 +179,8 @@ class SonarSimulation:
       id has not been populated yet with :meth:`World.add_random_leg` (eq. 13): with
       ``leg_probability`` the leg gets obstacles, of one kind drawn from ``kinds`` and a count
       drawn from ``obstacles_per_leg`` (an int or an inclusive ``(lo, hi)``), the draw the offline
-      mission uses too;
+      mission uses too; :meth:`release_before` lets the legs populated before a time be
+      populated again (their obstacles retired, ``World.forget_before``);
     * :meth:`pings_until` generates the pings due on the grid ``k / ping_rate`` up to ``t_now``
       with the vehicle pose extrapolated from the last known pose (``pose`` at ``pose_t`` moving
       with ``velocity``); at most ``max_pings`` per call (a larger backlog is skipped).
@@ -194,7 +195,7 @@ class SonarSimulation:
         self.count = (int(n), int(n)) if np.isscalar(n) else (int(n[0]), int(n[1]))
         self.leg_probability, self.speed = float(leg_probability), float(speed)
         self.max_pings, self.max_pose_age = int(max_pings), float(max_pose_age)
-        self.populated_edges: set = set()
+        self.populated_edges: dict[int, float] = {}    # edge id -> departure time [s] it was populated for
         self.next_ping_t: float | None = None
         self.ping_id = 0
         self.pings_skipped = 0
@@ -210,8 +211,17 @@ class SonarSimulation:
             added += len(self.world.add_random_leg(start, goal, self.rng, self.kinds, self.count,
                                                    self.leg_probability, depart_time=t_dep,
                                                    speed=self.speed))
-            self.populated_edges.add(eid)
+            self.populated_edges[eid] = float(t_dep)
         return added
+
+    def release_before(self, t: float) -> int:
+        """Forget that the legs populated for a departure before ``t`` [s] were populated (their
+        obstacles, placed then, are retired: a corridor left empty is populated again by the next
+        route over it, instead of staying empty for the rest of the run). Returns how many."""
+        old = [e for e, t_dep in self.populated_edges.items() if t_dep < t]
+        for e in old:
+            del self.populated_edges[e]
+        return len(old)
 
     def pings_until(self, t_now: float, pose, velocity: np.ndarray, pose_t: float) -> list:
         """The pings due up to ``t_now`` [s] (see the class docstring)."""
