@@ -10,7 +10,7 @@ uint8 STATE_ABORTED=7
 std_msgs/Header header
 uint8 state                    # STATE_*
 string state_name              # the state as text
-uint32 current_node_id         # last waypoint reached
+uint32 current_node_id         # last waypoint reached (not the goal of a leg that ended short of it: see the result's cut_short)
 uint32 next_node_id            # waypoint being flown to (== current when not flying)
 float64 budget                 # mission budget [s]
 float64 elapsed_time           # mission time used so far [s]

@@ -131,7 +131,7 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         if len(hit):
             ax.plot(hit[:, 1], hit[:, 0], "x", color="tab:red", ms=3)
         ax.set_title(f"{leg.get('start')}-{leg.get('end')} (edge {leg.get('edge_id')}), "
-                     f"{len(leg.get('plans', [])) - 1} replans", fontsize=7)
+                     f"{len(leg.get('plans', [])) - 1} later paths", fontsize=7)
         ax.tick_params(labelsize=6)
         ax.set_xlabel("y east [m]", fontsize=6)
         ax.set_ylabel("x north [m]", fontsize=6)
@@ -143,7 +143,8 @@ def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
         ax.set_aspect("equal", adjustable="box" if "bbox" in leg else "datalim")
     for ax in axes.ravel()[n:]:
         ax.axis("off")
-    fig.suptitle("Local paths per leg (blue: first plan, orange: mid-leg replans, dotted: flown, red x: "
+    fig.suptitle("Local paths per leg (blue: first plan, orange: later paths - mid-leg replans, stop recoveries, "
+                 "retreats -, dotted: flown, red x: "
                  f"inside a true obstacle; grey: obstacles where they came nearest the vehicle, grey lines: their "
                  f"motion during the leg){shown}", fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.97))

@@ -56,6 +56,10 @@ def test_tables_print_every_row():
     head, dashes = text.splitlines()[1:3]
     assert head.endswith("Sequence / reason") and len(dashes) == len(head)
     assert len(head) < len(text.splitlines()[4])          # the rejected call's reason is longer
+    # Table A names each call's route id (Table B and the route plot count routes, not calls)
+    a_rows = text.splitlines()[3:5]
+    assert a_rows[0].split()[:2] == ["1", "1"] and a_rows[1].split()[:2] == ["2", "-"]
+    assert "Route" in head.split() and "Used" in head.split()
 
 
 def test_end_game_splits_the_remaining_time_at_the_last_accepted_route():

@@ -328,3 +328,16 @@ def test_a_moving_obstacle_is_drawn_where_the_vehicle_met_it():
     # without stamped track: the last sample; without a trail: the position
     assert np.allclose(report.obstacle_on_leg(ob, np.zeros((0, 3)), np.zeros(0))[0], (1500.0, -600.0))
     assert np.allclose(report.obstacle_on_leg(OBSTACLES[0], np.zeros((0, 3)), np.zeros(0))[0], (1500.0, 50.0))
+
+
+def test_the_summary_names_the_hindsight_optimum(capsys):
+    """``--hindsight`` put the optimum in mission_summary.json only: the console summary says it."""
+    from auv_mission_manager.core.log import MissionLog
+    from auv_mission_manager.mission_sim import print_summary
+    s = {"success": True, "reason": "at the destination", "final_route": [1, 2], "n_tasks": 3, "priority": 60.0,
+         "elapsed_time": 90.0, "budget": 100.0, "remaining_time": 10.0, "route_calls": 1, "path_calls": 1,
+         "replans": 0, "cpu_route": 0.1, "cpu_path": 0.1, "wall_time": 1.0}
+    print_summary({**s, "hindsight_priority": 80.0}, MissionLog(), tables=False)
+    assert "60.0 (75.0 % of the hindsight optimum 80.0" in capsys.readouterr().out
+    print_summary(s, MissionLog(), tables=False)
+    assert "hindsight" not in capsys.readouterr().out

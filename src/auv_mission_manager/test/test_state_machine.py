@@ -499,6 +499,8 @@ def test_goal_still_blocked_at_the_stand_off_skips_its_task(graph):
     nxt = one(cmds, RequestPath)
     assert (nxt.edge_id, nxt.start_id) == (23, 2) and m.state == State.PLANNING_PATH
     assert m.visited_edges == [12] and m.current == 2 and m.goal_skips == 1 and m.result().cut_short == (2,)
+    # the status names the last waypoint reached, 1, flying to 3 (it named 2, never reached)
+    assert (m.status().current_node_id, m.status().next_node_id) == (1, 3)
     assert m.tasks_done == [] and m.priority == 0.0
     assert m.log.paths[0].flight_time == pytest.approx(71.0) and m.log.paths[0].task_time == 0.0
     assert any("task skipped" in line and "obstacle id 3" in line for line in m.trace)

@@ -253,9 +253,10 @@ class MissionLog:
                 return "-" if math.isnan(v) else f"{v:.{nd}f}"
             return str(v)
 
-        a_head = ["Call", "Start", "Target", "Tasks", "Weight", "Cost", "T_CPU", "T_Avail",
-                  "T_Route", "Valid", "Source", "Sequence / reason"]
-        a_rows = [[f(r.call_no), f(r.start), f(r.target), f(r.tasks), f(r.weight, 1), f(r.cost, 3),
+        a_head = ["Call", "Route", "Start", "Target", "Tasks", "Weight", "Cost", "T_CPU", "T_Avail",
+                  "T_Route", "Used", "Source", "Sequence / reason"]
+        a_rows = [[f(r.call_no), f(r.route_id) if r.route_id else "-", f(r.start), f(r.target), f(r.tasks),
+                   f(r.weight, 1), f(r.cost, 3),
                    f(r.cpu_time, 3), f(r.available_time), f(r.route_time), f(r.valid), r.source,
                    ("-".join(str(x) for x in r.sequence) or "-") + (f"  ({r.reason})" if r.reason else "")]
                   for r in self.routes]
@@ -280,6 +281,7 @@ class MissionLog:
                       for r in rows]
             return "\n".join(lines)
 
-        return (table("Table 2 A. Global route calls", a_head, a_rows) + "\n\n"
+        return (table("Table 2 A. Global route calls (Route: the id Table B and the route plot use; Used: "
+                      "adopted for execution)", a_head, a_rows) + "\n\n"
                 + table("Table 2 B. Local path calls (Cost [s] = flight time + penalty x violation; Mid 1 = a "
                         "mid-leg replan: the times flown are on its leg's row)", b_head, b_rows))

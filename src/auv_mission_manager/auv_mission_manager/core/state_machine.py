@@ -666,13 +666,16 @@ class MissionStateMachine:
             return self._fail(f"internal error: {type(exc).__name__}: {exc}")
 
     def status(self) -> MissionStatusInfo:
-        nxt = self.current
+        # the last waypoint reached: a leg that ended short of its goal (cut_short) did not reach
+        # it, although the route goes on from there (no waypoint is visited twice)
+        cur = next((n for n in reversed(self.visited_nodes) if n not in self.cut_short), self.current)
+        nxt = cur
         if self.route is not None and self.state in (State.PLANNING_PATH, State.FOLLOWING) \
                 and self.leg < len(self.route.node_ids) - 1:
             nxt = self.route.node_ids[self.leg + 1]
         rem = self.remaining
         return MissionStatusInfo(
-            state=self.state, state_name=self.state.name, current_node_id=self.current,
+            state=self.state, state_name=self.state.name, current_node_id=cur,
             next_node_id=nxt, budget=self.budget if math.isfinite(self.budget) else 0.0,
             elapsed_time=self.elapsed, remaining_time=rem if math.isfinite(rem) else 0.0,
             route_calls=self.route_calls, path_calls=self.path_calls, replans=self.replans,
