@@ -199,10 +199,13 @@ def main(argv=None) -> int:
             if gh is not None and rclpy.ok():     # interrupted, timed out or unanswered with the goal running
                 cancel = gh.cancel_goal_async()
                 spin_until(node, cancel, 2.0, interruptible=False)
-                ok = cancel.done() and cancel.result() is not None and len(cancel.result().goals_canceling) > 0
-                print("mission_goal: " + ("cancel accepted: mission_manager aborts the mission and stops the "
-                                          "vehicle (its mission/status and report say where)" if ok else
-                                          "the cancel was not confirmed within 2 s"), file=sys.stderr)
+                ans = cancel.result() if cancel.done() else None
+                refused = {1: "rejected", 2: "unknown goal id", 3: "the goal had already ended"}
+                print("mission_goal: " + (
+                    "the cancel was not answered within 2 s" if ans is None else
+                    "cancel accepted: mission_manager aborts the mission and stops the vehicle (its "
+                    "mission/status and report say where)" if len(ans.goals_canceling) else
+                    f"cancel refused: {refused.get(ans.return_code, f'code {ans.return_code}')}"), file=sys.stderr)
             node.destroy_node()
         except Exception as exc:  # noqa: BLE001 - the exit code says how the goal ended, not the cleanup
             print(f"mission_goal: while stopping: {type(exc).__name__}: {exc}", file=sys.stderr)

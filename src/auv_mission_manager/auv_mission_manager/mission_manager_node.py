@@ -167,7 +167,7 @@ class MissionManagerNode(Node):
         self._last_status = -1.0
         self._mission_no = 0
         self._report_stem: FsPath | None = None   # this mission's report files (chosen at the first save)
-        self._saved_rows = -1                     # Table 2 rows in the last save
+        self._saved_at = None                     # (rows, decisions) of the last save
         self._last_save = -math.inf               # steady time [s] of the last save
         self.dropped_odom = 0
         self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
@@ -324,7 +324,7 @@ class MissionManagerNode(Node):
             done = self._done       # made when the goal was accepted
             self._goal_handle = goal_handle
             self._mission_no += 1
-            self._report_stem, self._saved_rows = None, -1
+            self._report_stem, self._saved_at = None, None
             g = goal_handle.request
             self._waiting_goal = (int(g.start_id), int(g.target_id), float(g.budget))
             self._waiting_since = self._steady.now().nanoseconds * 1e-9
@@ -658,8 +658,7 @@ class MissionManagerNode(Node):
                         self._publish_status()
                 if steady - self._last_status >= 1.0:
                     self._publish_status()
-                rows = len(self.sm.log.routes) + len(self.sm.log.paths)
-                if self._goal_handle is not None and rows != self._saved_rows and \
+                if self._goal_handle is not None and self._save_marker() != self._saved_at and \
                         steady - self._last_save >= SAVE_PERIOD:
                     self._save_report(final=False)       # a killed manager loses at most SAVE_PERIOD of its log
         except Exception as exc:  # noqa: BLE001
@@ -698,10 +697,16 @@ class MissionManagerNode(Node):
         """The mission's end: the Table 2 log printed and saved (``_save_report``)."""
         self.get_logger().info("Table 2 log\n" + self._save_report(final=True))
 
+    def _save_marker(self) -> tuple[int, int]:
+        """What a save of the log would change: its rows and the machine's decisions (a leg's
+        times and a budget change update the log without a new row, and each is a decision)."""
+        return len(self.sm.log.routes) + len(self.sm.log.paths), len(self.sm.trace)
+
     def _save_report(self, final: bool) -> str:
-        """Write the mission's log to ``report_dir`` (``mission_NNN.json`` + CSV; meta
-        ``in_progress`` until ``final``); returns the tables as text. During the mission the
-        timer saves it every ``SAVE_PERIOD`` s with new rows, over the same files."""
+        """Write the mission's log to ``report_dir`` (``mission_NNN.json`` + CSV, each replaced
+        atomically; meta ``in_progress`` until ``final``); returns the tables as text. During the
+        mission the timer saves it every ``SAVE_PERIOD`` s when it changed, over the same files
+        (unindented JSON: 15 ms for a whole mission's log, under the node's lock)."""
         log = self.sm.log
         r = self.sm.result()
         log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
@@ -709,7 +714,7 @@ class MissionManagerNode(Node):
                         priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans,
                         goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts,
                         in_progress=not final)
-        self._saved_rows = len(log.routes) + len(log.paths)
+        self._saved_at = self._save_marker()
         self._last_save = self._steady.now().nanoseconds * 1e-9
         if not self.cfg.report_dir:
             return log.format_tables() if final else ""
@@ -722,7 +727,7 @@ class MissionManagerNode(Node):
                     self._mission_no += 1
                     stem = d / f"mission_{self._mission_no:03d}"
                 self._report_stem = stem
-            log.to_json(self._report_stem.with_suffix(".json"))
+            log.to_json(self._report_stem.with_suffix(".json"), indent=2 if final else None)
             log.save_csv(self._report_stem)
         except OSError as exc:
             self.get_logger().error(f"cannot write report to {self.cfg.report_dir}: {exc}")

@@ -228,10 +228,7 @@ def _meta_when(path, cond, timeout=10.0):
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
         if path.is_file():
-            try:
-                meta = MissionLog.from_json(path).meta
-            except ValueError:          # caught between the write's open and its end
-                meta = {}
+            meta = MissionLog.from_json(path).meta      # never half-written: replaced atomically
             if cond(meta):
                 return meta
         time.sleep(0.05)

@@ -1,8 +1,8 @@
 """obstacle_estimator: Kalman multi-target tracker over ``sonar/contacts``.
 
 Publishes ``obstacles/tracks`` (ObstacleTracks with the drop counters; one message per processed
-ping, or at most ``max_tracks_rate`` Hz of wall time; while the sonar is silent, once per wall
-second, the tracks predicted to now with their grown covariance, after deleting those past
+ping, or at most ``max_tracks_rate`` Hz of wall time; and after a wall second without one (the
+sonar silent, a rate below 1 Hz), the tracks predicted to now with their grown covariance, after deleting those past
 ``max_coast_time`` / ``max_position_sigma``), ``obstacles/markers`` (MarkerArray, at most ``marker_rate`` Hz of wall time) and
 ``diagnostics`` (1 Hz wall time, every EstimatorStats counter).
 """
@@ -72,7 +72,8 @@ class ObstacleEstimatorNode(Node):
         d("publish_tentative", False, ParameterDescriptor(
             description="also publish tentative (unconfirmed) tracks on obstacles/tracks (bool)"))
         d("max_tracks_rate", 0.0, ParameterDescriptor(
-            description="maximum obstacles/tracks rate [Hz, wall time]; 0 = one message per ping",
+            description="maximum obstacles/tracks rate [Hz, wall time] of the per-ping messages; 0 = one "
+                        "message per ping; at least one message every wall second whatever the rate",
             floating_point_range=_fr(0.0, 1000.0)))
         d("marker_rate", 2.0, ParameterDescriptor(
             description="maximum MarkerArray rate [Hz, wall time]", floating_point_range=_fr(0.0, 100.0)))
@@ -135,20 +136,24 @@ class ObstacleEstimatorNode(Node):
             self.get_logger().error(f"contacts callback failed: {exc}", throttle_duration_sec=5.0)
 
     def _on_silence(self) -> None:
-        """Sonar silent for a wall second: age the tracks to now (growing keep-out, expiry past
-        max_coast_time / max_position_sigma) and publish them, so the planners see the coasting;
-        with no track the (empty) message is the estimator's heartbeat (path_planner calls tracks
-        stale after TRACKS_STALE wall seconds without one)."""
+        """No tracks message for a wall second (the sonar silent, or a ``max_tracks_rate`` below
+        1 Hz): age the tracks to now (growing keep-out, expiry past max_coast_time /
+        max_position_sigma) and publish them, so the planners see the coasting; with no track the
+        (empty) message is the estimator's heartbeat (path_planner calls tracks stale after
+        TRACKS_STALE wall seconds without one)."""
         try:
             now = self.get_clock().now().nanoseconds * 1e-9
-            if time.monotonic() - self._last_ping_wall < 1.0 or now <= 0:
+            if time.monotonic() - self._last_tracks < 1.0 or now <= 0:
                 return
+            self._last_tracks = time.monotonic()
             deleted = self.manager.expire(now)
             if deleted:
                 self.get_logger().info(f"sonar silent: {deleted} track(s) expired")
             tracks = self.manager.tracks(confirmed_only=not self.publish_tentative, t=now)
             self.tracks_pub.publish(tracks_to_msg(tracks, self.manager.stats, self.frame))
         except Exception as exc:  # noqa: BLE001 - a callback never raises
+            if not self.context.ok():      # SIGTERM: the context went away under a publish
+                return
             self.callback_errors += 1
             self.get_logger().error(f"silence check failed: {exc}", throttle_duration_sec=5.0)
 

@@ -19,6 +19,6 @@
     max_contacts_per_ping: 2000     # [-] pings with more contacts are dropped (oversized), [1, 1e6]
     max_tracks: 5000                # [-] no new tracks beyond this, [1, 1e6]
     publish_tentative: false        # [bool] also publish unconfirmed tracks on obstacles/tracks
-    max_tracks_rate: 0.0            # [Hz wall] maximum obstacles/tracks rate; 0 = one message per ping, [0, 1000]
+    max_tracks_rate: 0.0            # [Hz wall] maximum obstacles/tracks rate; 0 = one message per ping, [0, 1000]; at least one a wall second
     marker_rate: 2.0                # [Hz wall] maximum MarkerArray rate, [0, 100]
     world_frame_id: map             # [frame] frame of the published tracks (NED); pings whose world_frame_id differs are dropped

@@ -440,12 +440,12 @@ def test_stale_tracks_are_reported(ros, monkeypatch):
     assert _spin_until(ex, lambda: math.isfinite(node._tracks_wall))
     node._check_tracks_age()
     assert not node._tracks_stale
-    clock = [time.monotonic() + mod.TRACKS_STALE + 1.0]
-    monkeypatch.setattr(mod.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(node, "_tracks_age", lambda: mod.TRACKS_STALE + 1.0)     # (time itself runs on)
     node._check_tracks_age()
     assert node._tracks_stale
     node._publish_diagnostics()
     assert _spin_until(ex, lambda: diags[-1].status[0].level == DiagnosticStatus.WARN)
     assert "obstacle tracks stale" in diags[-1].status[0].message
+    monkeypatch.undo()
     pub.publish(ObstacleTracks())
     assert _spin_until(ex, lambda: not node._tracks_stale)

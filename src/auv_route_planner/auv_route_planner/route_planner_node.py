@@ -214,13 +214,15 @@ class RoutePlannerNode(Node):
             rid = 0
             self.failures += 1
         fill_response(response, res, self.graph, rid, header)
-        if res.ok and not request.query_only:
-            self.pub_route.publish(response.route)
-            self.pub_route_markers.publish(route_markers(response.route, header))
+        if res.ok:
+            if not request.query_only:
+                self.pub_route.publish(response.route)
+                self.pub_route_markers.publish(route_markers(response.route, header))
             self.get_logger().info(
                 f"plan_route {req.start}->{req.target} budget {req.available_time:.1f} s: "
                 f"route #{rid} {'-'.join(map(str, res.node_ids))}, priority {res.priority:g}, "
-                f"{res.tasks} tasks, {res.route_time:.1f} s, {res.solver}, {res.planning_time:.3f} s")
+                f"{res.tasks} tasks, {res.route_time:.1f} s, {res.solver}, {res.planning_time:.3f} s"
+                + (" (query_only: not published)" if request.query_only else ""))
         else:
             self.get_logger().warn(f"plan_route {request.start_id}->{request.target_id}: "
                                    f"{res.status.name}: {res.message}")

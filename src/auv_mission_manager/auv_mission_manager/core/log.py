@@ -10,6 +10,7 @@ import csv
 import dataclasses
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -119,6 +120,16 @@ class PathCallRow:
         self.violation, self.valid, self.cost, self.cpu_time = float(violation), bool(valid), float(cost), float(cpu_time)
 
 
+def _write_atomic(path: Path, write) -> None:
+    """``write(file)`` into ``path`` through a temporary file renamed over it."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        write(fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
 def _jsonable(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
@@ -174,10 +185,12 @@ class MissionLog:
         return cls(rows(RouteCallRow, d.get("routes", [])), rows(PathCallRow, d.get("paths", [])),
                    dict(d.get("meta", {})))
 
-    def to_json(self, path: str | Path | None = None, indent: int = 2) -> str:
+    def to_json(self, path: str | Path | None = None, indent: int | None = 2) -> str:
+        """The log as JSON text, written to ``path`` when given (atomically: a reader, or a
+        process killed mid-write, never sees a half-written file)."""
         text = json.dumps(self.to_dict(), indent=indent)
         if path is not None:
-            Path(path).write_text(text)
+            _write_atomic(Path(path), lambda fh: fh.write(text))
         return text
 
     @classmethod
@@ -220,7 +233,8 @@ class MissionLog:
                                    ("_paths.csv", PathCallRow, self.paths)):
             p = stem.with_name(stem.name + suffix)
             names = [f.name for f in dataclasses.fields(kind)]
-            with open(p, "w", newline="") as fh:
+
+            def write(fh, names=names, rows=rows):
                 w = csv.writer(fh)
                 w.writerow(names)
                 for r in rows:
@@ -230,6 +244,7 @@ class MissionLog:
                         vals.append("-".join(str(x) for x in v) if isinstance(v, list) else
                                     (repr(v) if isinstance(v, float) else v))
                     w.writerow(vals)
+            _write_atomic(p, write)
             out.append(p)
         return out[0], out[1]
 
