@@ -41,7 +41,7 @@ from .core.state_machine import (
     RouteAnswer, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
 NODE_NAME = "mission_manager"
-#: [s] (wall) between two saves of a running mission's report, when it has new rows
+#: [s] (wall) between two saves of a running mission's report, when it changed
 SAVE_PERIOD = 5.0
 
 
@@ -716,8 +716,9 @@ class MissionManagerNode(Node):
                         in_progress=not final)
         self._saved_at = self._save_marker()
         self._last_save = self._steady.now().nanoseconds * 1e-9
+        text = log.format_tables() if final else ""
         if not self.cfg.report_dir:
-            return log.format_tables() if final else ""
+            return text
         try:
             if self._report_stem is None:
                 d = FsPath(self.cfg.report_dir)
@@ -731,7 +732,7 @@ class MissionManagerNode(Node):
             log.save_csv(self._report_stem)
         except OSError as exc:
             self.get_logger().error(f"cannot write report to {self.cfg.report_dir}: {exc}")
-        return log.format_tables() if final else ""
+        return text
 
 
 def executor_for(node: MissionManagerNode) -> OffloadingExecutor:

@@ -105,7 +105,6 @@ class ObstacleEstimatorNode(Node):
                                  callback_group=group)
         self.create_timer(1.0, self._on_diag, callback_group=group,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._last_ping_wall = time.monotonic()
         self.create_timer(1.0, self._on_silence, callback_group=group,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"obstacle_estimator ready: sonar/contacts -> obstacles/tracks (frame {self.frame}, "
@@ -121,7 +120,6 @@ class ObstacleEstimatorNode(Node):
                                           throttle_duration_sec=5.0)
                 return
             wall = time.monotonic()
-            self._last_ping_wall = wall
             if self.tracks_period == 0.0 or wall - self._last_tracks >= self.tracks_period:
                 self._last_tracks = wall
                 tracks = self.manager.tracks(confirmed_only=not self.publish_tentative)
@@ -143,12 +141,13 @@ class ObstacleEstimatorNode(Node):
         TRACKS_STALE wall seconds without one)."""
         try:
             now = self.get_clock().now().nanoseconds * 1e-9
-            if time.monotonic() - self._last_tracks < 1.0 or now <= 0:
+            # (0.5 s: this 1 s timer's tick after a message sent just over a second ago still sends)
+            if time.monotonic() - self._last_tracks < 0.5 or now <= 0:
                 return
             self._last_tracks = time.monotonic()
             deleted = self.manager.expire(now)
             if deleted:
-                self.get_logger().info(f"sonar silent: {deleted} track(s) expired")
+                self.get_logger().info(f"{deleted} track(s) expired (coasted past max_coast_time / max_position_sigma)")
             tracks = self.manager.tracks(confirmed_only=not self.publish_tentative, t=now)
             self.tracks_pub.publish(tracks_to_msg(tracks, self.manager.stats, self.frame))
         except Exception as exc:  # noqa: BLE001 - a callback never raises

@@ -99,6 +99,37 @@ def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx):
         probe.destroy_node()
 
 
+def test_estimator_sends_a_message_after_every_wall_second_without_one(ctx):
+    """The heartbeat path_planner's stale-tracks warning relies on: with no track, and with a
+    max_tracks_rate below 1 Hz while pings arrive, a (possibly empty) tracks message follows
+    every wall second without one; none within the second after one."""
+    from auv_obstacle_sim.obstacle_estimator_node import ObstacleEstimatorNode
+    est = _make(ObstacleEstimatorNode, ctx, max_tracks_rate=0.1)
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(est)
+    ex.add_node(probe)
+    out: list[ObstacleTracks] = []
+    probe.create_subscription(ObstacleTracks, "obstacles/tracks", out.append, 10)
+    try:
+        _spin_until(ex, lambda: est.tracks_pub.get_subscription_count() > 0)
+        est._last_tracks = 0.0                  # nothing sent for long: the heartbeat, empty
+        est._on_silence()
+        _spin_until(ex, lambda: len(out) >= 1)
+        assert list(out[-1].tracks) == []
+        n = len(out)
+        est._on_silence()                       # right after one: nothing
+        ex.spin_once(timeout_sec=0.1)
+        assert len(out) == n
+        est._last_tracks -= 1.0                 # a wall second later (the 0.1 Hz rate sent nothing)
+        est._on_silence()
+        _spin_until(ex, lambda: len(out) > n)
+    finally:
+        ex.shutdown()
+        est.destroy_node()
+        probe.destroy_node()
+
+
 def _make(cls, ctx, **params):
     """The node class bound to the test context, with parameter overrides."""
     return cls(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
