@@ -276,14 +276,18 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
     files.append(out_dir / "fig13_mission_time.png")
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
     rc = [[r.cost for r in lg.routes if r.valid and math.isfinite(r.cost)] or [math.nan] for lg in logs]
-    pc = [[p.cost / max(p.planned_flight_time, 1e-9) for p in lg.paths if not p.midleg and math.isfinite(p.cost)]
+    # each leg's first plan: its cost [s] (flight time + penalty x violation); a collision-free
+    # path costs its flight time (a ratio to the flight time was 1.0 for all of them)
+    pc = [[p.cost for p in lg.paths if not p.midleg and math.isfinite(p.cost) and p.cost > 0]
           or [math.nan] for lg in logs]
     a1.boxplot(rc)
     a1.set_title("Fig. 14 route cost spread (eq. 17, normalised)")
     a1.set_xlabel("experiment")
+    a1.set_ylabel("route cost of the adopted routes [-]")
     a2.boxplot(pc)
-    a2.set_title("Fig. 14 path cost / flight time")
+    a2.set_title("Fig. 14 path cost per leg [s] (first plans)")
     a2.set_xlabel("experiment")
+    a2.set_ylabel("flight time + penalty x violation [s]")
     a2.set_yscale("log")
     fig.tight_layout()
     fig.savefig(out_dir / "fig14_cost_spread.png", dpi=110)
@@ -293,37 +297,51 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
 
 
 def study_table(rows: Sequence[dict]) -> str:
-    """Summary table of a study: one line per mission and the mean. ``unused`` / ``reserve``:
-    the remaining time's sources at the last accepted route (``MissionLog.end_game``)."""
-    head = ["exp", "seed", "ok", "T_mission", "T_remain", "unused", "reserve", "tasks", "priority",
-            "optimum", "ratio", "routes", "paths", "replans", "cpu_route", "cpu_path", "wall"]
+    """Summary table of a study: one line per mission, the mean, and what the columns are.
+    ``unused`` + ``reserve`` - ``overrun`` = ``T_remain``: the remaining time's sources at the
+    last accepted route (``MissionLog.end_game``)."""
+    head = ["exp", "seed", "ok", "T_mission[s]", "T_remain[s]", "unused[s]", "reserve[s]", "overrun[s]",
+            "tasks", "priority", "hindsight", "%hind", "collisions", "routes", "paths", "replans",
+            "cpu_route[s]", "cpu_path[s]", "wall[s]"]
 
     def num(v, nd=1):
         return f"{v:.{nd}f}" if isinstance(v, (int, float)) and math.isfinite(v) else "-"
 
-    def ratio(r):
+    def percent(r):
         opt = r.get("hindsight_priority", math.nan)
-        return r["priority"] / opt if opt and math.isfinite(opt) and opt > 0 else math.nan
+        return 100.0 * r["priority"] / opt if opt and math.isfinite(opt) and opt > 0 else math.nan
 
-    cols = [("elapsed_time", 1), ("remaining_time", 1), ("end_unused", 1), ("end_reserve", 1), ("n_tasks", 1),
-            ("priority", 1), ("hindsight_priority", 1), (ratio, 3), ("route_calls", 1), ("path_calls", 1),
-            ("replans", 1), ("cpu_route", 2), ("cpu_path", 2), ("wall_time", 1)]
+    def collisions(r):      # offline: simulation steps; ROS: odom samples inside a true obstacle
+        return r.get("collision_steps", r.get("collision_samples", math.nan))
+
+    counts = ("n_tasks", "route_calls", "path_calls", "replans")
+    cols = [("elapsed_time", 1), ("remaining_time", 1), ("end_unused", 1), ("end_reserve", 1), ("end_overrun", 1),
+            ("n_tasks", 1), ("priority", 1), ("hindsight_priority", 1), (percent, 1), (collisions, 0),
+            ("route_calls", 1), ("path_calls", 1), ("replans", 1), ("cpu_route", 2), ("cpu_path", 2),
+            ("wall_time", 1)]
 
     def value(r, key):
         v = key(r) if callable(key) else r.get(key, math.nan)
         return float(v) if isinstance(v, (int, float)) else math.nan
 
-    lines = ["  ".join(f"{h:>9}" for h in head)]
+    table = [head]
     for i, r in enumerate(rows, 1):
         vals = [i, r.get("seed", ""), "yes" if r["success"] else "NO"]
-        vals += [r[k] if k in ("n_tasks", "route_calls", "path_calls", "replans") else num(value(r, k), nd)
-                 for k, nd in cols]
-        lines.append("  ".join(f"{str(v):>9}" for v in vals))
+        vals += [r[k] if k in counts else num(value(r, k), nd) for k, nd in cols]
+        table.append([str(v) for v in vals])
     if len(rows) > 1:
         ok = sum(1 for r in rows if r["success"])
         vals = ["mean", "", f"{ok}/{len(rows)}"]
         for k, nd in cols:
             xs = [x for x in (value(r, k) for r in rows) if math.isfinite(x)]
-            vals.append(num(sum(xs) / len(xs), nd) if xs else "-")
-        lines.append("  ".join(f"{str(v):>9}" for v in vals))
-    return "\n".join(lines)
+            vals.append(num(sum(xs) / len(xs), nd if k not in counts else 1) if xs else "-")
+        table.append(vals)
+    w = [max(len(t[i]) for t in table) for i in range(len(head))]
+    lines = ["  ".join(v.rjust(w[i]) for i, v in enumerate(t)) for t in table]
+    return "\n".join(lines + [
+        "ok: at the destination within the budget; unused + reserve - overrun = T_remain (at the last adopted "
+        "route: time it left unused, withheld as the planning reserve, and overrun by the legs after it); "
+        "hindsight: the best route on the edge times flown (exact MILP or BBO), %hind the priority's share "
+        "of it; collisions: simulation steps (offline) or odom samples (ROS) inside a true obstacle; routes: "
+        "plan_route calls (Table 2 A also lists the direct routes computed without one); wall: the "
+        "mission's own wall time"])

@@ -89,9 +89,12 @@ def test_study_table_has_the_end_game_columns_and_a_mean_row():
                path_calls=70, replans=10, cpu_route=3.0, cpu_path=8.0, wall_time=30.0)
     rows = [row, dict(row, seed=2, success=False, remaining_time=-2.0, end_unused=math.nan)]
     lines = study_table(rows).splitlines()
-    assert lines[0].split()[5:7] == ["unused", "reserve"]
-    mean = lines[-1].split()
+    assert lines[0].split()[5:8] == ["unused[s]", "reserve[s]", "overrun[s]"]
+    mean = lines[3].split()
     assert mean[:2] == ["mean", "1/2"] and mean[3] == "99.0" and mean[4] == "150.0"
+    # what the columns are: a legend under the table; the share of the hindsight optimum in %
+    assert lines[4].startswith("ok: at the destination") and "collisions:" in lines[4]
+    assert lines[1].split()[11] == "91.4"                          # 160 / 175
 
 
 def test_route_text_names_the_goals_not_reached():
