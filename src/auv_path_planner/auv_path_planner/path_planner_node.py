@@ -57,7 +57,7 @@ SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability
 _F, _I, _B, _S = "float", "int", "bool", "str"
 _MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 seconds)
 #: [s] (wall) without an obstacles/tracks message, after a first one, before the tracks are called
-#: stale (logged, diagnostics WARN): obstacle_estimator publishes at least every wall second
+#: stale (logged, diagnostics WARN): obstacle_estimator publishes at least every 1.5 wall seconds
 TRACKS_STALE = 5.0
 
 #: name, default, type, description (with unit), range
