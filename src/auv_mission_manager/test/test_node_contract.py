@@ -138,7 +138,9 @@ def ros(tmp_path):
 
 
 def send(client, start, target, budget):
-    assert client.wait_for_server(timeout_sec=10.0)
+    # discovery of the fresh node's action server: seconds as a rule, once over 10 s in a
+    # fresh-clone CI run (the participants of the file's earlier tests on the same domain)
+    assert client.wait_for_server(timeout_sec=30.0), "execute_mission server not discovered within 30 s"
     return wait(client.send_goal_async(ExecuteMission.Goal(start_id=start, target_id=target, budget=budget)), 10.0)
 
 
