@@ -139,7 +139,7 @@ def ros(tmp_path):
 
 def send(client, start, target, budget):
     # discovery of the fresh node's action server: seconds as a rule, once over 10 s in a
-    # fresh-clone CI run (the participants of the file's earlier tests on the same domain)
+    # fresh-clone CI run (cause not found; 5 runs of the file after it passed)
     assert client.wait_for_server(timeout_sec=30.0), "execute_mission server not discovered within 30 s"
     return wait(client.send_goal_async(ExecuteMission.Goal(start_id=start, target_id=target, budget=budget)), 10.0)
 
