@@ -285,6 +285,7 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
             legs[k]["track_t"].append(float(t))
             if inside:
                 legs[k]["inside"].append(list(p))
+    trail_t = {id(ob): [s[0] for s in ob["trail"]] for ob in obstacles if "trail" in ob}
     for k, lg in enumerate(legs):
         xy = np.concatenate([np.asarray(p, dtype=float)[:, :2] for p in lg["plans"]])
         lo, hi = xy.min(axis=0), xy.max(axis=0)
@@ -295,8 +296,9 @@ def legs_from_local_paths(paths: list[tuple[float, list]], graph, obstacles: lis
         keep = []
         for ob in obstacles:
             r = float(ob.get("radius", 0.0))
-            if "trail" in ob:
-                trail = [s for s in ob["trail"] if lg["t"] <= s[0] < t_end]
+            if "trail" in ob:      # (samples in time order: the leg's are one slice)
+                times = trail_t[id(ob)]
+                trail = ob["trail"][bisect.bisect_left(times, lg["t"]):bisect.bisect_left(times, t_end)]
                 c = np.asarray(trail, dtype=float).reshape(-1, 4)[:, 1:3]
                 if len(c) and np.min(np.linalg.norm(c - np.clip(c, lo, hi), axis=1)) <= r:
                     keep.append({**ob, "position": list(trail[-1][1:]), "trail": trail})

@@ -1,5 +1,6 @@
 """In-process rclpy contract tests of the three nodes (ROS_DOMAIN_ID 33): bad input over topics
 is dropped and counted, never crashes a callback; outputs have the documented frames."""
+import contextlib
 import math
 import time
 import uuid
@@ -102,16 +103,12 @@ def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx):
 def test_estimator_sends_a_message_after_every_wall_second_without_one(ctx):
     """The heartbeat path_planner's stale-tracks warning relies on: with no track, and with a
     max_tracks_rate below 1 Hz while pings arrive, a (possibly empty) tracks message follows
-    every wall second without one; none within the second after one."""
+    a wall second without one; none right after one."""
     from auv_obstacle_sim.obstacle_estimator_node import ObstacleEstimatorNode
     est = _make(ObstacleEstimatorNode, ctx, max_tracks_rate=0.1)
-    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(est)
-    ex.add_node(probe)
-    out: list[ObstacleTracks] = []
-    probe.create_subscription(ObstacleTracks, "obstacles/tracks", out.append, 10)
-    try:
+    with _spun(est, ctx) as (probe, ex):
+        out: list[ObstacleTracks] = []
+        probe.create_subscription(ObstacleTracks, "obstacles/tracks", out.append, 10)
         _spin_until(ex, lambda: est.tracks_pub.get_subscription_count() > 0)
         est._last_tracks = 0.0                  # nothing sent for long: the heartbeat, empty
         est._on_silence()
@@ -124,15 +121,26 @@ def test_estimator_sends_a_message_after_every_wall_second_without_one(ctx):
         est._last_tracks -= 1.0                 # a wall second later (the 0.1 Hz rate sent nothing)
         est._on_silence()
         _spin_until(ex, lambda: len(out) > n)
-    finally:
-        ex.shutdown()
-        est.destroy_node()
-        probe.destroy_node()
 
 
 def _make(cls, ctx, **params):
     """The node class bound to the test context, with parameter overrides."""
     return cls(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+@contextlib.contextmanager
+def _spun(node, ctx):
+    """(probe node, executor spinning both) for ``node``; all destroyed on exit."""
+    probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(probe)
+    try:
+        yield probe, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
 
 
 def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
