@@ -102,3 +102,24 @@ def test_route_text_names_the_goals_not_reached():
     assert route_text([1, 29, 40]) == "1-29-40"
     assert route_text((1, 9, 21, 40), (9,)) == "1-9-21-40 (waypoint 9 not reached: its leg ended short of it)"
     assert route_text((1, 9, 21, 40), (9, 21)) == "1-9-21-40 (waypoints 9, 21 not reached: their legs ended short of them)"
+
+
+def test_pp_flag_is_derived_as_in_the_papers_table_2b(tmp_path):
+    # the paper's Table 2 B: route 1 flies 1-24, 24-7 (PP flag 1) and 7-25 overruns (replan 1,
+    # PP 0); route 2 ... 27-33 overruns; route 3's 33-40 ends the mission (PP 0)
+    log = MissionLog()
+    legs = [(1, 1, 24, False), (1, 24, 7, False), (1, 7, 25, True), (2, 25, 36, False),
+            (2, 27, 33, True), (3, 33, 40, False)]
+    for k, (rid, a, b, replan) in enumerate(legs):
+        log.paths.append(PathCallRow(rid, k + 1, k, a, b, 0.0, 1.0, 0.1, 1.0, replan_flag=replan))
+        if k == 1:      # a mid-leg replan during 24-7 carries no flag of its own
+            log.paths.append(PathCallRow(rid, k + 1, k, a, b, 0.0, 1.0, 0.1, 1.0, midleg=True))
+    assert log.pp_flags() == [True, True, None, False, True, False, False]
+    assert [r["pp_flag"] for r in log.to_dict()["paths"]] == [True, True, None, False, True, False, False]
+    table_b = log.format_tables().split("Table 2 B")[1].splitlines()
+    col, rows = table_b[1].split().index("PP_flag"), table_b[3:]
+    assert [r.split()[col] for r in rows] == ["1", "1", "-", "0", "1", "0", "0"]
+    _, paths_csv = log.save_csv(tmp_path / "m")
+    assert paths_csv.read_text().splitlines()[0].endswith(",pp_flag")
+    _eq(log, MissionLog.load_csv(tmp_path / "m"))          # the derived column is not loaded back
+    _eq(log, MissionLog.from_json(log.to_json()))

@@ -173,7 +173,8 @@ class MissionLog:
         return {
             "meta": {k: _jsonable(v) for k, v in self.meta.items()},
             "routes": [{k: _jsonable(v) for k, v in dataclasses.asdict(r).items()} for r in self.routes],
-            "paths": [{k: _jsonable(v) for k, v in dataclasses.asdict(p).items()} for p in self.paths],
+            "paths": [{**{k: _jsonable(v) for k, v in dataclasses.asdict(p).items()}, "pp_flag": pp}
+                      for p, pp in zip(self.paths, self.pp_flags())],
         }
 
     @classmethod
@@ -200,6 +201,18 @@ class MissionLog:
         return cls.from_dict(json.loads(text))
 
     # ---------------------------------------------------------------- analysis
+    def pp_flags(self) -> list[bool | None]:
+        """Table 2 B's "PP Flag" of each path row, derived from the log: True when the leg was
+        followed by the path planner's next leg of the same route (no new route in between),
+        False when the route planner (or a direct route) came next or the mission ended there;
+        None for a mid-leg replan row (its leg's row carries the flag)."""
+        legs = [i for i, p in enumerate(self.paths) if not p.midleg]
+        flags: list[bool | None] = [None] * len(self.paths)
+        for i, j in zip(legs, legs[1:] + [None]):
+            p = self.paths[i]
+            flags[i] = j is not None and not p.replan_flag and self.paths[j].route_id == p.route_id
+        return flags
+
     def end_game(self, budget: float, remaining: float) -> dict[str, float]:
         """Where the remaining time of a finished mission comes from, at its last accepted route
         (a planner route or a direct one): ``end_reserve`` [s] = remaining then minus the
@@ -226,24 +239,26 @@ class MissionLog:
     # ---------------------------------------------------------------- CSV
     def save_csv(self, stem: str | Path) -> tuple[Path, Path]:
         """Write ``<stem>_routes.csv`` and ``<stem>_paths.csv``; returns both paths.
-        Route sequences are written as ``1-24-7``."""
+        Route sequences are written as ``1-24-7``; the paths file also has the derived
+        ``pp_flag`` column (``pp_flags``; empty on mid-leg rows)."""
         stem = Path(stem)
         out = []
-        for suffix, kind, rows in (("_routes.csv", RouteCallRow, self.routes),
-                                   ("_paths.csv", PathCallRow, self.paths)):
+        pp = ["" if f is None else f for f in self.pp_flags()]
+        for suffix, kind, rows, extra in (("_routes.csv", RouteCallRow, self.routes, {}),
+                                          ("_paths.csv", PathCallRow, self.paths, {"pp_flag": pp})):
             p = stem.with_name(stem.name + suffix)
             names = [f.name for f in dataclasses.fields(kind)]
 
-            def write(fh, names=names, rows=rows):
+            def write(fh, names=names, rows=rows, extra=extra):
                 w = csv.writer(fh)
-                w.writerow(names)
-                for r in rows:
+                w.writerow(names + list(extra))
+                for i, r in enumerate(rows):
                     vals = []
                     for n in names:
                         v = getattr(r, n)
                         vals.append("-".join(str(x) for x in v) if isinstance(v, list) else
                                     (repr(v) if isinstance(v, float) else v))
-                    w.writerow(vals)
+                    w.writerow(vals + [col[i] for col in extra.values()])
             _write_atomic(p, write)
             out.append(p)
         return out[0], out[1]
@@ -253,8 +268,9 @@ class MissionLog:
         stem = Path(stem)
         parts = []
         for suffix, kind in (("_routes.csv", RouteCallRow), ("_paths.csv", PathCallRow)):
+            names = {f.name for f in dataclasses.fields(kind)}
             with open(stem.with_name(stem.name + suffix), newline="") as fh:
-                parts.append([kind(**{k: _coerce(kind, k, v) for k, v in row.items()})
+                parts.append([kind(**{k: _coerce(kind, k, v) for k, v in row.items() if k in names})
                               for row in csv.DictReader(fh)])
         return cls(parts[0], parts[1])
 
@@ -275,15 +291,16 @@ class MissionLog:
                    f(r.cpu_time, 3), f(r.available_time), f(r.route_time), f(r.valid), r.source,
                    ("-".join(str(x) for x in r.sequence) or "-") + (f"  ({r.reason})" if r.reason else "")]
                   for r in self.routes]
-        b_head = ["Route", "PP", "Edge", "Leg", "Violation", "Cost", "T_CPU", "T_plan", "T_flight",
-                  "T_task", "T_actual", "T_Expected", "T_Avail", "Replan", "Mid", "Divert"]
+        b_head = ["Route", "PP_call", "Edge", "Leg", "Violation", "Cost", "T_CPU", "T_plan", "T_flight",
+                  "T_task", "T_actual", "T_Expected", "T_Avail", "Replan", "PP_flag", "Mid", "Divert"]
         b_rows = [[f(p.route_id), f(p.call_no), f(p.edge_id), f"{p.start}-{p.end}",
                    f"{p.violation:.6f}" if math.isfinite(p.violation) else f(p.violation),
                    f(p.cost), f(p.cpu_time, 3), f(p.planned_flight_time),
                    *(["-"] * 3 if p.midleg else [f(p.flight_time), f(p.task_time), f(p.actual_time)]),
                    f(p.expected_time), "-" if p.midleg else f(p.available_time),
-                   "1" if p.replan_flag else "0", "1" if p.midleg else "0", "1" if p.divert else "0"]
-                  for p in self.paths]
+                   "1" if p.replan_flag else "0", "-" if pp is None else ("1" if pp else "0"),
+                   "1" if p.midleg else "0", "1" if p.divert else "0"]
+                  for p, pp in zip(self.paths, self.pp_flags())]
 
         def table(title, head, rows):
             # the last column is left-aligned and not padded: a long route sequence or reason
@@ -299,4 +316,5 @@ class MissionLog:
         return (table("Table 2 A. Global route calls (Route: the id Table B and the route plot use; Used: "
                       "adopted for execution)", a_head, a_rows) + "\n\n"
                 + table("Table 2 B. Local path calls (Cost [s] = flight time + penalty x violation; Mid 1 = a "
-                        "mid-leg replan: the times flown are on its leg's row)", b_head, b_rows))
+                        "mid-leg replan: the times flown are on its leg's row; PP_flag 1 = the path planner's next leg "
+                        "of the same route came next, 0 = a new route or the end)", b_head, b_rows))
