@@ -41,6 +41,7 @@ class Observed:
     flags: list = field(default_factory=list)          # (seq, ReplanFlag)
     routes: list = field(default_factory=list)         # (seq, Route)
     route_requests: list = field(default_factory=list)  # (seq, PlanRoute.Request), as the server got them
+    route_answers: list = field(default_factory=list)   # (seq, PlanRoute.Response), as the server sent them
 
     def add(self, bucket: list, msg) -> None:
         self.seq += 1
@@ -79,6 +80,8 @@ class MissionGraph:
     def _on_event(self, event) -> None:
         if event.info.event_type == ServiceEventInfo.REQUEST_RECEIVED and event.request:
             self.seen.add(self.seen.route_requests, event.request[0])
+        elif event.info.event_type == ServiceEventInfo.RESPONSE_SENT and event.response:
+            self.seen.add(self.seen.route_answers, event.response[0])
 
     def __enter__(self) -> "MissionGraph":
         self.bringup.__enter__()
@@ -125,10 +128,10 @@ class MissionGraph:
 
 def _route_time_of(mg: "MissionGraph", node_ids: tuple) -> float:
     """The time of an adopted route: the planner's route_time when the route came from
-    plan_route (published on /route), else (the manager's own direct way to the destination, its
-    on-time-termination divert, timed as transit: a task on it is added on arrival only when it
-    fits) the transit time of its edges."""
-    times = [r.route_time for _, r in mg.seen.routes if tuple(r.node_ids) == node_ids]
+    plan_route (its answer, seen in the service events), else (the manager's own direct way to
+    the destination, its on-time-termination divert, timed as transit: a task on it is added on
+    arrival only when it fits) the transit time of its edges."""
+    times = [a.route.route_time for _, a in mg.seen.route_answers if tuple(a.route.node_ids) == node_ids]
     if times:
         return times[-1]
     g = mg.graph
@@ -163,6 +166,12 @@ def test_default_mission_completes_and_never_flies_an_over_budget_route(probe, r
     for route, remaining in adopted.items():
         needed = _route_time_of(mg, route)
         assert needed <= remaining + 1e-6, f"route {route} adopted with {remaining:.1f} s left but needs {needed:.1f} s"
+    # only the routes flown are published on /route (sonar_sim places obstacles on their legs):
+    # the manager's plan_route calls are queries, and it publishes each route it adopts
+    assert mg.seen.route_answers and mg.seen.routes
+    published = {tuple(r.node_ids) for _, r in mg.seen.routes}
+    reported = {tuple(st.route) for _, st in mg.seen.statuses}
+    assert published <= reported, f"published but never the manager's route: {published - reported}"
 
 
 def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_waypoint(probe, ros_domain, log_dir):

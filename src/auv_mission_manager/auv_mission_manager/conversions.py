@@ -9,11 +9,11 @@ from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 
-from auv_interfaces.msg import MissionStatus, ReplanFlag, Task
+from auv_interfaces.msg import MissionStatus, ReplanFlag, Route, Task
 
 from .core.state_machine import MissionResultInfo, MissionStatusInfo, PathInfo, RaiseReplanFlag, RouteInfo
 
-__all__ = ["time_to_sec", "sec_to_time", "route_info_from_msg", "path_info_from_msg", "path_msg",
+__all__ = ["time_to_sec", "sec_to_time", "route_info_from_msg", "route_msg", "path_info_from_msg", "path_msg",
            "status_msg", "replan_flag_msg", "task_msgs", "point"]
 
 
@@ -45,6 +45,22 @@ def route_info_from_msg(route, planning_time: float = 0.0, solver: str = "", gap
                      available_time=float(route.available_time), cpu_time=float(planning_time),
                      planner_route_id=int(route.route_id), solver=str(solver), gap=float(gap),
                      task_edge_ids=tuple(int(t.edge_id) for t in route.tasks))
+
+
+def route_msg(info: RouteInfo, route_id: int, graph, stamp: TimeMsg, frame_id: str = "map") -> Route:
+    """The ``auv_interfaces/msg/Route`` of a route the mission flies (``route_id``: the mission's
+    route number, as Table 2 B counts routes): node positions from ``graph``, the tasks it does."""
+    m = Route()
+    m.header.stamp, m.header.frame_id = stamp, frame_id
+    m.route_id = int(route_id)
+    m.node_ids = [int(n) for n in info.node_ids]
+    m.edge_ids = [int(e) for e in info.edge_ids]
+    m.points = [point(graph.positions[graph.node_index(int(n))]) for n in info.node_ids]
+    m.leg_times = [float(t) for t in info.leg_times]
+    m.tasks = task_msgs(graph, [e for e in info.edge_ids if info.does_task(graph, int(e))])
+    m.route_time, m.priority = float(info.route_time), float(info.priority)
+    m.available_time, m.valid = float(info.available_time), bool(info.valid)
+    return m
 
 
 def path_info_from_msg(path: Path, violation: float = 0.0, valid: bool = True, cost: float = math.nan,

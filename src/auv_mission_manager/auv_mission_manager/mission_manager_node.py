@@ -1,7 +1,8 @@
 """Node ``mission_manager``: the ROS driver of :class:`MissionStateMachine` (asynchronous).
 
 Action server ``execute_mission``; clients ``plan_route`` / ``plan_path`` (call_async, timeouts,
-retries); publishes ``local_path`` (the one commander of the vehicle), ``mission/status``,
+retries; its route calls are queries); publishes ``local_path`` (the one commander of the
+vehicle), ``route`` (each route it adopts, and its direct routes home), ``mission/status``,
 ``mission/replan_flag``; subscribes ``odom``, ``path_planner/replanned_path`` (with its
 ``path_report``: violation, cost and CPU time of the Table 2 B row of a mid-leg replan) and
 ``mission/set_budget`` (std_msgs/Float64: a new total budget, e.g. a budget cut). Every state
@@ -28,7 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64
 
 from auv_interfaces.action import ExecuteMission
-from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag
+from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
 from auv_common.node_main import OffloadingExecutor, run_node
 
@@ -36,7 +37,7 @@ from . import conversions as conv
 from .core import decisions as dec
 from .core import state_machine as smod
 from .core.state_machine import (
-    BudgetChanged, Cancel, Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    AnnounceRoute, BudgetChanged, Cancel, Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
     RouteAnswer, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -134,6 +135,9 @@ class MissionManagerNode(Node):
         self.pub_status = self.create_publisher(MissionStatus, "mission/status", _latched(1))
         self.pub_flag = self.create_publisher(ReplanFlag, "mission/replan_flag", _latched(10))
         self.pub_path = self.create_publisher(Path, "local_path", _latched(1))
+        # the route the mission flies (its own plan_route calls are queries: an answer it does
+        # not adopt is not published, so sonar_sim places no obstacles on legs nobody flies)
+        self.pub_route = self.create_publisher(Route, "route", _latched(1))
         self.create_subscription(Odometry, "odom", self._on_odom, QoSProfile(depth=10), callback_group=self._cb_topics)
         self.create_subscription(Path, "path_planner/replanned_path", self._on_replanned, QoSProfile(depth=10),
                                  callback_group=self._cb_topics)
@@ -389,6 +393,7 @@ class MissionManagerNode(Node):
             req.override_edge_ids = [int(e) for e in cmd.override_edge_ids]
             req.override_edge_times = [float(t) for t in cmd.override_edge_times]
             req.optional_tasks = bool(cmd.optional_tasks)
+            req.query_only = True
             req.solver = self.cfg.route_solver
             req.time_limit = self.cfg.route_time_limit
             req.seed = self.cfg.seed
@@ -406,6 +411,10 @@ class MissionManagerNode(Node):
             req.seed = -1 if self.cfg.seed < 0 else self.cfg.seed + int(cmd.attempt)
             req.stand_off = bool(cmd.stand_off)
             self._call("path", self.cli_path, req, cmd.request_id, self.cfg.path_timeout)
+            return []
+        if isinstance(cmd, AnnounceRoute):
+            self.pub_route.publish(conv.route_msg(cmd.route, cmd.route_id, self.graph,
+                                                  self.get_clock().now().to_msg(), self.cfg.frame_id))
             return []
         if isinstance(cmd, FlyPath):
             self._leg_goal = np.asarray(cmd.goal, float)

@@ -128,6 +128,9 @@ def ros(tmp_path):
                           QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
     h.create_subscription(MissionStatus, "mission/status", lambda m: rec["status"].append(m), latched)
+    h.create_subscription(Route, "route", lambda m: rec.setdefault("routes", []).append(m),
+                          QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                     durability=DurabilityPolicy.TRANSIENT_LOCAL))
     client = ActionClient(h, ExecuteMission, "execute_mission")
     from auv_interfaces.msg import PathReport
     pubs = {"replanned_pub": h.create_publisher(Path, "path_planner/replanned_path", 10),
@@ -192,6 +195,14 @@ def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
     assert rec["flags"][0].flight_time > rec["flags"][0].expected_time
     assert [t.edge_id for t in res.tasks_done] == [12]
     assert res.replans == 1 and res.route_calls == 2
+    # its route calls are queries; it publishes the routes it flies, numbered as in Table 2 B
+    assert all(r.query_only for r in rec["route_reqs"])
+    t_end = time.monotonic() + 5.0
+    while time.monotonic() < t_end and len(rec.get("routes", [])) < 2:
+        time.sleep(0.01)
+    assert [(list(r.node_ids), r.route_id) for r in rec["routes"]] == [([1, 2, 3, 5], 1), ([2, 5], 2)]
+    assert [round(p.x) for p in rec["routes"][1].points] == [100, 300]
+    assert [t.edge_id for t in rec["routes"][0].tasks] == [12, 23, 35]
     t_end = time.monotonic() + 5.0
     while time.monotonic() < t_end and not (rec["status"] and rec["status"][-1].state == MissionStatus.STATE_DONE):
         time.sleep(0.01)

@@ -64,12 +64,14 @@ def _driver_after_first_route(graph, seed=5):
     import numpy as np
 
     from auv_mission_manager.core.offline import _OfflineDriver
-    from auv_mission_manager.core.state_machine import GoalReceived, RequestRoute
+    from auv_mission_manager.core.state_machine import AnnounceRoute, GoalReceived, RequestRoute
     sc = dataclasses.replace(SMALL, obstacle_leg_probability=1.0, seed=seed)
     drv = _OfflineDriver(graph, sc, np.random.default_rng(seed))
     cmds = drv.sm.handle(GoalReceived(0.0, sc.start_id, sc.target_id, sc.budget))
     req = next(c for c in cmds if isinstance(c, RequestRoute))
-    drv._execute(req)
+    for c in drv._execute(req):
+        if isinstance(c, AnnounceRoute):
+            drv._execute(c)
     return drv
 
 
@@ -85,6 +87,20 @@ def test_every_leg_of_a_route_is_populated_with_its_planned_departure(graph):
         w = drv.worlds[e]
         assert len(w) > 0                                    # probability 1 -> every leg has obstacles
         assert all(s.t0 == pytest.approx(t_dep) for s in w.specs)
+
+
+def test_a_route_answer_not_adopted_places_no_obstacles(graph):
+    import numpy as np
+
+    from auv_mission_manager.core.offline import _OfflineDriver
+    from auv_mission_manager.core.state_machine import Cancel, GoalReceived, RequestRoute
+    sc = dataclasses.replace(SMALL, obstacle_leg_probability=1.0, seed=5)
+    drv = _OfflineDriver(graph, sc, np.random.default_rng(5))
+    req = next(c for c in drv.sm.handle(GoalReceived(0.0, sc.start_id, sc.target_id, sc.budget))
+               if isinstance(c, RequestRoute))
+    drv.sm.handle(Cancel(0.0))              # the answer comes to a machine that no longer wants it
+    drv._execute(req)
+    assert drv.routes and not drv.worlds
 
 
 def test_truth_holds_every_leg_world_keyed_by_edge_and_id(graph):

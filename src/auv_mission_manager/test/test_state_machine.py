@@ -7,7 +7,7 @@ import pytest
 
 from auv_mission_manager.core import state_machine as sm
 from auv_mission_manager.core.state_machine import (
-    Cancel, BudgetChanged, Evade, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    AnnounceRoute, Cancel, BudgetChanged, Evade, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
     RouteAnswer, RouteInfo, State, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -156,6 +156,7 @@ def test_divert_when_no_room_left(graph):
     p2 = one(cmds, RequestPath)
     assert p2.edge_id == 25
     assert m.diverting and m.log.routes[-1].source == "divert"
+    assert one(cmds, AnnounceRoute).route.node_ids == (2, 5)     # the direct route is announced too
     cmds, t = fly_leg(m, p2, t, 200.0)
     # the 10 s task of leg 1-2 was skipped (10 + 200 onward + 30 margin > 220 s remaining)
     assert m.state == State.DONE and m.result().remaining_time == pytest.approx(20.0)
@@ -590,6 +591,13 @@ def test_reclaim_asks_the_route_planner_again_and_keeps_a_better_route(graph):
         nxt = one(cmds, RequestPath)
         assert nxt.edge_id == 23
         assert m.route.node_ids == ((1, 2, 3, 5) if keep else (2, 3, 4, 5))
+        # only an adopted route is announced (published on `route`, its legs populated)
+        announced = [c for c in cmds if isinstance(c, AnnounceRoute)]
+        if keep:
+            assert not announced
+        else:
+            assert len(announced) == 1 and announced[0].route is m.route and announced[0].route_id == 2
+            assert cmds.index(announced[0]) < cmds.index(nxt)
     # without reclaim_slack the route is simply continued
     m, p = start_mission(graph, budget=1000.0, cfg=replace(cfg, reclaim_slack=0.0))
     cmds, _ = fly_leg(m, p, 0.0, 60.0)

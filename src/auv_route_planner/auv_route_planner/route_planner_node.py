@@ -8,9 +8,10 @@ Serves ``plan_route`` (auv_interfaces/srv/PlanRoute) in its own mutually exclusi
 under a SingleThreadedExecutor: a plan (0.1-1 s) holds back ``/clock`` and the parameter services,
 which nothing here needs meanwhile, and the node spends far less CPU per ``/clock`` message than
 under rclpy's MultiThreadedExecutor (the clock ticks 100 times per wall second). Publishes, after every
-successful plan, ``route`` (auv_interfaces/Route; reliable, transient local, depth 1) and
-``route_planner/route_markers``; ``route_planner/graph_markers`` once at start (both MarkerArray,
-reliable, transient local, depth 1). Every bad request gets its error code and message; the
+successful plan that is not a ``query_only`` one, ``route`` (auv_interfaces/Route; reliable,
+transient local, depth 1); ``route_planner/route_markers`` of every route on ``route``, whoever
+published it (the mission manager publishes each route it adopts: its own calls are queries);
+``route_planner/graph_markers`` once at start (both MarkerArray, reliable, transient local, depth 1). Every bad request gets its error code and message; the
 callback never raises.
 """
 from __future__ import annotations
@@ -136,6 +137,7 @@ class RoutePlannerNode(Node):
         self.pub_route_markers = self.create_publisher(MarkerArray, "route_planner/route_markers", _LATCHED)
         self.srv = self.create_service(PlanRoute, "plan_route", self._on_plan, qos_profile=SERVICE_QOS,
                                        callback_group=self._cb_plan)
+        self.create_subscription(Route, "route", self._on_route, _LATCHED)
         introspection = str(g["service_introspection"])
         if introspection not in _INTROSPECTION:
             raise ValueError(f"parameter service_introspection must be one of {sorted(_INTROSPECTION)}, "
@@ -169,6 +171,13 @@ class RoutePlannerNode(Node):
         return Header(stamp=self.get_clock().now().to_msg(), frame_id=self.cfg.frame_id)
 
     # ------------------------------------------------------------------ service
+    def _on_route(self, msg: Route) -> None:
+        """The markers of the route now on ``route`` (this node's answer or the mission's)."""
+        try:
+            self.pub_route_markers.publish(route_markers(msg, msg.header))
+        except Exception as exc:  # noqa: BLE001 - a malformed route is logged, the node goes on
+            self.get_logger().warn(f"route {msg.route_id}: no markers: {exc}")
+
     def _on_plan(self, request, response):
         """plan_route callback: never raises; every failure is an error code + message."""
         self.requests += 1
@@ -217,7 +226,6 @@ class RoutePlannerNode(Node):
         if res.ok:
             if not request.query_only:
                 self.pub_route.publish(response.route)
-                self.pub_route_markers.publish(route_markers(response.route, header))
             self.get_logger().info(
                 f"plan_route {req.start}->{req.target} budget {req.available_time:.1f} s: "
                 f"route #{rid} {'-'.join(map(str, res.node_ids))}, priority {res.priority:g}, "

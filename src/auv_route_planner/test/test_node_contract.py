@@ -146,6 +146,16 @@ def test_service_contract(ctx, tmp_path):
         assert got_graph and any(m.ns == "graph_nodes" for m in got_graph[-1].markers)
         assert got_routes and got_routes[-1].route_id == 5
         assert got_rm and any(m.ns == "route" for m in got_rm[-1].markers)
+        # the markers show the route on `route` whoever published it (the mission manager
+        # publishes the routes it adopts; its own calls are queries)
+        mission_route = Route(route_id=77, node_ids=[1, 4], valid=True)
+        mission_route.points = [ok.route.points[0], ok.route.points[-1]]
+        cn.create_publisher(Route, "route", qos).publish(mission_route)
+        end = time.monotonic() + 5
+        while time.monotonic() < end and len(next((m.points for m in got_rm[-1].markers if m.ns == "route"), [])) != 2:
+            ex.spin_once(timeout_sec=0.1)
+        line = next(m for m in got_rm[-1].markers if m.ns == "route")
+        assert [(p.x, p.y) for p in line.points] == [(q.x, q.y) for q in mission_route.points]
     finally:
         ex.shutdown()
         node.destroy_node()

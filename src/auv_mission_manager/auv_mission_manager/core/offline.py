@@ -3,6 +3,8 @@
 The driver executes the machine's commands against the real cores, stepping simulated time:
 
 * ``RequestRoute``  -> ``auv_route_planner.core.planner.plan_route`` (BBO / exact / auto).
+* ``AnnounceRoute`` -> obstacles placed on the legs of the route adopted (eq. 13), as sonar_sim
+  places them on the manager's ``route`` in the node graph.
 * ``RequestPath``   -> ``auv_path_planner.core.planner.plan_path`` with an ``ObstacleField`` made
   of the estimator's confirmed tracks (``TrackManager.tracks(...).to_field()``) plus the
   STATIC_KNOWN obstacles (the chart: the "offline map" of the paper's first obstacle kind) of
@@ -46,7 +48,7 @@ from . import decisions as dec
 from . import state_machine as smod
 from .log import MissionLog
 from .state_machine import (
-    Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig, MissionResultInfo,
+    AnnounceRoute, Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig, MissionResultInfo,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath,
     RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -512,6 +514,8 @@ class _OfflineDriver:
             return self._route(cmd)
         if isinstance(cmd, RequestPath):
             return self._path(cmd)
+        if isinstance(cmd, AnnounceRoute):
+            return self._announce(cmd)
         if isinstance(cmd, FlyPath):
             return self._fly(cmd)
         if isinstance(cmd, PerformTask):
@@ -540,18 +544,22 @@ class _OfflineDriver:
         info = route_info_from_result(res)
         if info is not None and int(res.status) == 0:
             self.routes.append(info)
-            # every leg of the route gets its obstacles now (as sonar_sim does in the ROS graph),
-            # each with t0 = its planned departure, so the next leg's obstacles are there to be seen
-            t_dep = self.t
-            for k, e in enumerate(info.edge_ids):
-                if e not in self.worlds:
-                    a = self.graph.positions[self.graph.node_index(info.node_ids[k])]
-                    b = self.graph.positions[self.graph.node_index(info.node_ids[k + 1])]
-                    self._world_for(e, a, b, depart_time=t_dep)
-                t_dep += float(info.leg_times[k]) if k < len(info.leg_times) else 0.0
         return self.sm.handle(RouteAnswer(self.t, cmd.request_id, int(res.status), res.message,
                                           route=info if int(res.status) == 0 else None,
                                           cpu_time=float(res.planning_time)))
+
+    def _announce(self, cmd: AnnounceRoute) -> list:
+        """Every leg of the route the mission now flies gets its obstacles (as sonar_sim does
+        with the manager's ``route`` in the ROS graph), each with t0 = its planned departure, so
+        the next leg's obstacles are there to be seen."""
+        info, t_dep = cmd.route, self.t
+        for k, e in enumerate(info.edge_ids):
+            if e not in self.worlds:
+                a = self.graph.positions[self.graph.node_index(info.node_ids[k])]
+                b = self.graph.positions[self.graph.node_index(info.node_ids[k + 1])]
+                self._world_for(e, a, b, depart_time=t_dep)
+            t_dep += float(info.leg_times[k]) if k < len(info.leg_times) else 0.0
+        return []
 
     def _plan(self, start, goal):
         from auv_path_planner.core.planner import plan_path

@@ -45,7 +45,7 @@ __all__ = [
     "State", "MissionConfig", "RouteInfo", "PathInfo", "MissionStatusInfo", "MissionResultInfo",
     "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
     "MidLegReplan", "Evade", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
-    "Command", "RequestRoute", "RequestPath", "FlyPath", "PerformTask", "RaiseReplanFlag",
+    "Command", "RequestRoute", "RequestPath", "AnnounceRoute", "FlyPath", "PerformTask", "RaiseReplanFlag",
     "StopVehicle", "Finish", "MissionStateMachine", "ERR_TIMEOUT", "ERR_UNKNOWN_IDS", "ERR_UNREACHABLE", "ERR_NO_FEASIBLE_ROUTE",
     "ERR_NO_COLLISION_FREE_PATH",
 ]
@@ -375,6 +375,16 @@ class RequestPath(Command):
     expected_time: float
     attempt: int
     stand_off: bool = False       # stop short of a goal that stays inside a keep-out (skip_blocked_goals)
+
+
+@dataclass(frozen=True, eq=False)
+class AnnounceRoute(Command):
+    """The route the mission now flies (a planner route it adopted, or a direct route home):
+    the ROS driver publishes it on ``route`` (sonar_sim places its obstacles on those legs), the
+    offline driver places the legs' obstacles the same way. A route answer the machine does not
+    adopt (a reclaim that did not help, a rejected answer) is never announced."""
+    route: RouteInfo
+    route_id: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -833,7 +843,7 @@ class MissionStateMachine:
         self.route_no += 1
         self.leg = 0
         self.path_call_no = 0
-        return self._next_leg()
+        return [AnnounceRoute(info, self.route_no)] + self._next_leg()
 
     def _leg_ids(self) -> tuple[int, int, int]:
         """(edge id, from waypoint, to waypoint) of the current leg of the route."""
