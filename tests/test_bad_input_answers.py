@@ -157,6 +157,27 @@ def test_goal_without_a_clock_is_aborted_with_the_reason(sim_time_mm):
     assert h.wait_future(h.action.send_goal_async(ExecuteMission.Goal(start_id=1, target_id=5, budget=1e4))).accepted
 
 
+def test_a_manager_stopped_while_waiting_for_the_clock_writes_no_report(tmp_path):
+    """A goal accepted under use_sim_time and never started (no /clock yet) when the manager is
+    stopped: no report of a mission that did not run (before, "stopped mid-mission in state
+    IDLE" was written, and the in-progress save wrote the machine's previous log under the new
+    mission's name)."""
+    from auv_mission_manager.mission_manager_node import MissionManagerNode
+    gfile = write_small_graph(tmp_path)
+    with Harness() as h:
+        h.mm = h.add(MissionManagerNode(context=h.ctx, parameter_overrides=[
+            Parameter("graph_file", value=str(gfile)), Parameter("use_sim_time", value=True),
+            Parameter("clock_timeout", value=60.0), Parameter("report_dir", value=str(tmp_path / "rep"))]))
+        h.action = ActionClient(h.client, ExecuteMission, "execute_mission")
+        gh = _accepted_goal(h)
+        assert h.spin_until(lambda: h.mm._waiting_goal is not None, 5.0)
+        h.mm._closing = True                 # what destroy_node does on SIGINT / SIGTERM
+        h.mm._done.set()
+        assert h.mm._execute_idle.wait(5.0)
+        assert h.wait_future(gh.get_result_async(), 10.0).status == 6     # GoalStatus.STATUS_ABORTED
+        assert not list((tmp_path / "rep").glob("mission_*"))
+
+
 def test_mission_clock_starts_at_the_first_clock_message(sim_time_mm):
     """D5: a goal accepted before the first /clock message starts when the clock runs: the mission
     start time is the first clock reading, not 0."""

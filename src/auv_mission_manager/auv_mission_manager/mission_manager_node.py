@@ -343,14 +343,21 @@ class MissionManagerNode(Node):
             pass
         if self._closing or not self.context.ok():     # the node goes away mid-mission
             with self._lock:
-                if self.sm.state not in smod.TERMINAL:
-                    # (SIGINT/SIGTERM: the context is down, nothing can be published) the log is
-                    # written with what the mission had done and where it stood
-                    st = self.sm.status()
-                    self.sm.log.meta.update(stopped=f"mission_manager stopped mid-mission in state {st.state_name} "
-                                                    f"at waypoint {st.current_node_id} with {st.remaining_time:.1f} s "
-                                                    f"left; the vehicle was not told")
-                self._write_report()
+                if self._waiting_goal is not None:
+                    # never started (no /clock yet): no log of it to keep; the machine still holds
+                    # the previous mission's, which is already saved under its own name
+                    start, target, budget = self._waiting_goal
+                    self.get_logger().warn(f"stopped before the mission {start}->{target} ({budget:.1f} s) "
+                                           f"started: no /clock message had arrived; no report written")
+                else:
+                    if self.sm.state not in smod.TERMINAL:
+                        # (SIGINT/SIGTERM: the context is down, nothing can be published) the log is
+                        # written with what the mission had done and where it stood
+                        st = self.sm.status()
+                        self.sm.log.meta.update(stopped=f"mission_manager stopped mid-mission in state {st.state_name} "
+                                                        f"at waypoint {st.current_node_id} with {st.remaining_time:.1f} s "
+                                                        f"left; the vehicle was not told")
+                    self._write_report()
                 self._goal_handle = None
             try:
                 goal_handle.abort()
@@ -667,8 +674,8 @@ class MissionManagerNode(Node):
                         self._publish_status()
                 if steady - self._last_status >= 1.0:
                     self._publish_status()
-                if self._goal_handle is not None and self._save_marker() != self._saved_at and \
-                        steady - self._last_save >= SAVE_PERIOD:
+                if self._goal_handle is not None and self._waiting_goal is None and \
+                        self._save_marker() != self._saved_at and steady - self._last_save >= SAVE_PERIOD:
                     self._save_report(final=False)       # a killed manager loses at most SAVE_PERIOD of its log
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"timer failed: {exc}")
