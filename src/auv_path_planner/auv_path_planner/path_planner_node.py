@@ -10,7 +10,8 @@ serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
 ``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
 make its remaining part violate a keep-out at its passing times, ``path_planner/evasion_path``
 (nav_msgs/Path) when the hold guard moves a vehicle that holds still out of the way of a predicted
-keep-out (``core.retreat``), and ``path_planner/busy``
+keep-out (``core.retreat``; not while ``mission/status`` says no mission runs), and
+``path_planner/busy``
 (std_msgs/Bool, transient local: true while a plan is being computed, for a simulator that runs
 faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
 it would cost on the vehicle). Planning and the replan checks
@@ -35,7 +36,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from auv_interfaces.msg import ObstacleTracks, PathReport
+from auv_interfaces.msg import MissionStatus, ObstacleTracks, PathReport
 from auv_interfaces.srv import PlanPath
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry, Path
@@ -59,6 +60,9 @@ _MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 sec
 #: [s] (wall) without an obstacles/tracks message, after a first one, before the tracks are called
 #: stale (logged, diagnostics WARN): obstacle_estimator publishes at least every 1.5 wall seconds
 TRACKS_STALE = 5.0
+#: mission/status states in which no mission runs (the hold guard rests)
+_NO_MISSION = (MissionStatus.STATE_IDLE, MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED,
+               MissionStatus.STATE_ABORTED)
 
 #: name, default, type, description (with unit), range
 PARAMS = [
@@ -123,7 +127,8 @@ PARAMS = [
      "a new leg [s]", (0.0, 3600.0)),
     ("hold_guard", True, _B, "hold guard: a vehicle holding still (speed below hold_speed for "
      "hold_time) whose position is predicted within evade_margin of a keep-out in the next "
-     "evade_horizon s is sent a checked straight retreat on path_planner/evasion_path [-]", None),
+     "evade_horizon s is sent a checked straight retreat on path_planner/evasion_path; not while "
+     "mission/status says no mission runs (idle, done, failed, aborted) [-]", None),
     ("hold_speed", 0.2, _F, "hold guard: below this speed the vehicle holds still [m/s]", (0.0, 20.0)),
     ("hold_time", 10.0, _F, "hold guard: the vehicle holds after this long below hold_speed [s]",
      (0.0, 3600.0)),
@@ -221,6 +226,7 @@ class PathPlannerNode(Node):
         self._checked_version = 0
         self._odom_pos: np.ndarray | None = None
         self._still_since = math.nan      # ROS time [s] since the vehicle holds still (nan: moving)
+        self._mission_runs: bool | None = None   # from mission/status; None: no manager heard (guard on)
         self._last_guard = -math.inf      # ROS time [s] of the last hold-guard check
         self._active: ActiveLeg | None = None
         self._last_replan = -math.inf     # ROS time [s] of the last mid-leg replan
@@ -239,6 +245,10 @@ class PathPlannerNode(Node):
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
         self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10)
         self.create_subscription(Odometry, "odom", self._on_odom, reliable10)
+        self.create_subscription(
+            MissionStatus, "mission/status", self._on_mission_status,
+            QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                       depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_subscription(
             ObstacleTracks, "obstacles/known", self._on_known,
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
@@ -486,16 +496,23 @@ class PathPlannerNode(Node):
         if self.cfg.replan_checks:
             self._check_active(now)
 
+    def _on_mission_status(self, msg: MissionStatus) -> None:
+        runs = int(msg.state) not in _NO_MISSION
+        with self._lock:
+            self._mission_runs = runs
+
     def _guard_hold(self, now: float) -> None:
         """The hold guard (``core.retreat``): a vehicle that holds still is not flying its path,
         so the active-leg check does not see a moving keep-out coming over it; every
         ``evade_interval`` s of holding the held position is predicted over ``evade_horizon`` s
         and, when it comes within ``evade_margin`` of a keep-out, a checked straight retreat is
-        published on ``path_planner/evasion_path`` (the mission manager flies it)."""
+        published on ``path_planner/evasion_path`` (the mission manager flies it). Not while
+        ``mission/status`` says that no mission runs: the manager would drop the retreat (after
+        a mission's end it used to be computed and logged at the destination)."""
         try:
             with self._lock:
                 pos, still = self._odom_pos, self._still_since
-                if pos is None or not now - still >= self.cfg.hold_time \
+                if pos is None or self._mission_runs is False or not now - still >= self.cfg.hold_time \
                         or now - self._last_guard < self.cfg.evade_interval:
                     return
                 self._last_guard = now

@@ -9,13 +9,13 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, PathReport  # noqa: E402
+from auv_interfaces.msg import MissionStatus, ObstacleTrack, ObstacleTracks, PathReport  # noqa: E402
 from auv_interfaces.srv import PlanPath  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from auv_path_planner.conversions import path_to_arrays, sec_to_time  # noqa: E402
 from auv_path_planner.path_planner_node import PathPlannerNode  # noqa: E402
@@ -419,6 +419,17 @@ def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track()
             field = node._field
         th = times[-1] + np.arange(0.0, 121.0, 5.0)
         assert float(np.min(field.clearance(np.broadcast_to(pts[-1], (th.size, 3)), th))) >= 10.0
+        # no mission runs (the manager says DONE): the guard rests; a running one wakes it
+        pub_status = client.create_publisher(MissionStatus, "mission/status", QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        pub_status.publish(MissionStatus(state=MissionStatus.STATE_DONE))
+        assert _spin_until(ex, lambda: node._mission_runs is False, 5.0)
+        odom(1.0)
+        odom(0.0)                            # holding again, the track still coming
+        _spin_until(ex, lambda: False, 1.5)
+        assert len(evasions) == 1 and node.evasions == 1
+        pub_status.publish(MissionStatus(state=MissionStatus.STATE_FOLLOWING))
+        assert _spin_until(ex, lambda: len(evasions) == 2, 10.0), "no evasion path in a mission"
 
 
 def test_stale_tracks_are_reported(ros, monkeypatch):
