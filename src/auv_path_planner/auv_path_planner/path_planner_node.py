@@ -428,14 +428,15 @@ class PathPlannerNode(Node):
             if dep == 0.0:
                 dep = now
             err = None
-            if not np.all(np.isfinite(start)):
-                err = "start: NaN or infinite coordinate"
-            elif not np.all(np.isfinite(goal)):
-                err = "goal: NaN or infinite coordinate"
-            elif dep < now - self.cfg.past_tolerance:
+            try:
+                # NaN, coordinate > 1e7 m, start = goal, leg > max_leg_length, depth: refused before 'busy'
+                validate_request(start, goal, dep, self.cfg.planner)
+            except ValueError as exc:
+                err = str(exc)
+            if err is None and dep < now - self.cfg.past_tolerance:
                 err = (f"departure_time: {dep:.3f} s is {now - dep:.3f} s in the past "
                        f"(tolerance {self.cfg.past_tolerance:g} s)")
-            elif not (math.isfinite(req.expected_time) and req.expected_time >= 0.0):
+            elif err is None and not (math.isfinite(req.expected_time) and req.expected_time >= 0.0):
                 err = "expected_time: must be finite and >= 0"
             if err is not None:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
@@ -443,8 +444,6 @@ class PathPlannerNode(Node):
                 self.get_logger().warning(f"plan_path rejected: {err}")
                 return resp
             try:
-                # coordinate > 1e7 m, start = goal, leg > max_leg_length, depth: refused before 'busy'
-                validate_request(start, goal, dep, self.cfg.planner)
                 res, field = self._plan(start, goal, dep, int(req.seed), bool(req.stand_off))
             except ValueError as exc:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST

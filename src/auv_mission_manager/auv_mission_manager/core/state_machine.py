@@ -966,8 +966,7 @@ class MissionStateMachine:
         if limit > 0 and silent >= limit:
             return self._fail(f"{down}: no answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
         cmds = self._request_path(eid, a, b)
-        self._note(f"path planner not answering ({why}): holding at {self._held_at(a)}, no leg flown "
-                   f"without a checked path; asking again ({self.path_outages} unanswered)")
+        self._note(f"{down}, no leg flown without a checked path; asking again ({self.path_outages} unanswered)")
         return cmds
 
     def _held_at(self, a: int) -> str:

@@ -174,9 +174,9 @@ def validate_request(start: Sequence[float], goal: Sequence[float], departure_ti
     except (TypeError, ValueError):
         raise ValueError("goal: expected 3 numbers") from None
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"start: must be finite, got {a.tolist()}")
+        raise ValueError(f"start: NaN or infinite coordinate, got {a.tolist()}")
     if not np.all(np.isfinite(b)):
-        raise ValueError(f"goal: must be finite, got {b.tolist()}")
+        raise ValueError(f"goal: NaN or infinite coordinate, got {b.tolist()}")
     if not math.isfinite(float(departure_time)):
         raise ValueError(f"departure_time: must be finite, got {departure_time!r}")
     if float(np.max(np.abs(np.concatenate([a, b])))) > MAX_COORDINATE:     # first: no overflow below
