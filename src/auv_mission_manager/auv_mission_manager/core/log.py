@@ -314,7 +314,8 @@ class MissionLog:
             return "\n".join(lines)
 
         return (table("Table 2 A. Global route calls (Route: the id Table B and the route plot use; Used: "
-                      "adopted for execution)", a_head, a_rows) + "\n\n"
+                      "adopted for execution; Source: planner = a plan_route call, divert = a direct route "
+                      "home the manager computed, no planner call)", a_head, a_rows) + "\n\n"
                 + table("Table 2 B. Local path calls (Cost [s] = flight time + penalty x violation; Mid 1 = a "
                         "mid-leg replan: the times flown are on its leg's row; PP_flag 1 = the path planner's next leg "
                         "of the same route came next, 0 = a new route or the end)", b_head, b_rows))
