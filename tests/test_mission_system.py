@@ -169,6 +169,7 @@ def test_default_mission_completes_and_never_flies_an_over_budget_route(probe, r
     # only the routes flown are published on /route (sonar_sim places obstacles on their legs):
     # the manager's plan_route calls are queries, and it publishes each route it adopts
     assert mg.seen.route_answers and mg.seen.routes
+    assert all(r.query_only for _, r in mg.seen.route_requests)
     published = {tuple(r.node_ids) for _, r in mg.seen.routes}
     reported = {tuple(st.route) for _, st in mg.seen.statuses}
     assert published <= reported, f"published but never the manager's route: {published - reported}"

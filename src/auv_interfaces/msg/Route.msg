@@ -2,7 +2,8 @@
 # Positions are in the graph's frame (header.frame_id, default "map", NED: x north, y east,
 # z down = depth), in metres.
 std_msgs/Header header
-uint32 route_id                    # increments with every route the planner returns (0 = none)
+uint32 route_id                    # route_planner: increments with every route it returns (0 = none);
+                                   # mission_manager: the mission's route number (Table 2 B), from 1 each mission
 uint32[] node_ids                  # visited node ids, start first, target last
 uint32[] edge_ids                  # traversed edge ids; len(edge_ids) == len(node_ids) - 1
 geometry_msgs/Point[] points       # node positions [m], one per node id

@@ -381,14 +381,18 @@ class MissionManagerNode(Node):
     # ------------------------------------------------------------------ dispatch
     def _dispatch(self, event) -> None:
         """Feed one event to the machine and execute its commands (caller holds the lock)."""
-        pending = list(self.sm.handle(event))
+        self._execute_all(list(self.sm.handle(event)))
+        self._publish_status()
+
+    def _execute_all(self, pending: list) -> None:
+        """Execute the machine's commands in order, and the ones they return; a command that
+        fails is logged and the rest still run."""
         while pending:
             cmd = pending.pop(0)
             try:
                 pending.extend(self._run(cmd))
             except Exception as exc:  # noqa: BLE001 - a driver error ends the mission with a reason
                 self.get_logger().error(f"command {type(cmd).__name__} failed: {exc}")
-        self._publish_status()
 
     def _run(self, cmd) -> list:
         now = self._now()
@@ -669,8 +673,7 @@ class MissionManagerNode(Node):
                                      smod.State.FOLLOWING, smod.State.REPLANNING):
                     out = list(self.sm.handle(Tick(now)))
                     if out:
-                        while out:
-                            out.extend(self._run(out.pop(0)))
+                        self._execute_all(out)
                         self._publish_status()
                 if steady - self._last_status >= 1.0:
                     self._publish_status()

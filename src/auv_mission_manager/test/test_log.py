@@ -123,3 +123,5 @@ def test_pp_flag_is_derived_as_in_the_papers_table_2b(tmp_path):
     assert paths_csv.read_text().splitlines()[0].endswith(",pp_flag")
     _eq(log, MissionLog.load_csv(tmp_path / "m"))          # the derived column is not loaded back
     _eq(log, MissionLog.from_json(log.to_json()))
+    log.meta["in_progress"] = True                         # the last leg is still being flown
+    assert log.pp_flags()[-1] is None

@@ -202,14 +202,18 @@ class MissionLog:
 
     # ---------------------------------------------------------------- analysis
     def pp_flags(self) -> list[bool | None]:
-        """Table 2 B's "PP Flag" of each path row, derived from the log: True when the leg was
-        followed by the path planner's next leg of the same route (no new route in between),
-        False when the route planner (or a direct route) came next or the mission ended there;
-        None for a mid-leg replan row (its leg's row carries the flag)."""
+        """Table 2 B's "PP Flag" of each path row, derived from the log: True when the path
+        planner came next on the same route (its next leg, or the same leg again after an
+        unusable or unanswered path), False when the route planner was called next (the replan
+        flag; also when its answer then kept the route) or another route came next, or the
+        mission ended there; None for a mid-leg replan row (its leg's row carries the flag) and
+        for the last row of a mission still in progress (meta ``in_progress``)."""
         legs = [i for i, p in enumerate(self.paths) if not p.midleg]
         flags: list[bool | None] = [None] * len(self.paths)
         for i, j in zip(legs, legs[1:] + [None]):
             p = self.paths[i]
+            if j is None and self.meta.get("in_progress"):
+                continue
             flags[i] = j is not None and not p.replan_flag and self.paths[j].route_id == p.route_id
         return flags
 
@@ -317,5 +321,5 @@ class MissionLog:
                       "adopted for execution; Source: planner = a plan_route call, divert = a direct route "
                       "home the manager computed, no planner call)", a_head, a_rows) + "\n\n"
                 + table("Table 2 B. Local path calls (Cost [s] = flight time + penalty x violation; Mid 1 = a "
-                        "mid-leg replan: the times flown are on its leg's row; PP_flag 1 = the path planner's next leg "
-                        "of the same route came next, 0 = a new route or the end)", b_head, b_rows))
+                        "mid-leg replan: the times flown are on its leg's row; PP_flag 1 = the path planner came next on "
+                        "the same route, 0 = the route planner, another route or the end)", b_head, b_rows))

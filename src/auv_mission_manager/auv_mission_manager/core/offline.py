@@ -20,7 +20,8 @@ The driver executes the machine's commands against the real cores, stepping simu
 * ``PerformTask``   -> the clock advances by the task duration (vehicle holding) -> ``TaskCompleted``.
 
 Obstacles are placed per leg with ``World.add_leg`` (eq. 13, the one scenario generator) for
-every leg of a route as soon as the route is answered (as ``sonar_sim`` does in the ROS graph),
+every leg of a route as soon as the mission adopts it (``AnnounceRoute``; a direct route home
+too, an answer it does not use never: as ``sonar_sim`` does with the manager's ``route``),
 with ``t0`` = the leg's planned departure (now + cumulative ``leg_times``), so moving ones cross
 the leg in its operating window. Each leg corridor has its own ``World`` (its own random
 streams); every step evaluates all of them, as ``sonar_sim``'s one world is. (Until 2026-12-14
@@ -640,8 +641,8 @@ class _OfflineDriver:
                 rest = []
                 while out:
                     c = out.pop(0)
-                    if isinstance(c, RequestPath):
-                        out.extend(self._path(c))
+                    if isinstance(c, (RequestPath, AnnounceRoute)):     # a direct route home: its
+                        out.extend(self._execute(c))                     # legs populated first
                     elif isinstance(c, FlyPath) and c.midleg:
                         self._fly(c)
                     else:
