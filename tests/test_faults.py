@@ -368,7 +368,8 @@ def _machine(budget=2000.0, legs=(100.0, 100.0, 100.0), **config):
                                                        divert_margin=10.0, **config))
     req = m.handle(smod.GoalReceived(0.0, 1, 5, budget))[0]
     r = smod.RouteInfo((1, 2, 3, 5), (12, 23, 35), tuple(legs), float(sum(legs)), priority=12.0, n_tasks=3)
-    return smod, m, m.handle(smod.RouteAnswer(0.0, req.request_id, 0, route=r))[0]
+    cmds = m.handle(smod.RouteAnswer(0.0, req.request_id, 0, route=r))
+    return smod, m, next(c for c in cmds if isinstance(c, smod.RequestPath))
 
 
 def _path(smod, cmd, flight):

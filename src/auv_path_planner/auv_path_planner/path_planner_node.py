@@ -496,7 +496,11 @@ class PathPlannerNode(Node):
             self._check_active(now)
 
     def _on_mission_status(self, msg: MissionStatus) -> None:
-        runs = int(msg.state) not in _NO_MISSION
+        try:
+            runs = int(msg.state) not in _NO_MISSION
+        except (AttributeError, TypeError, ValueError):     # a callback never raises
+            self.get_logger().warn("mission/status message without a state: ignored", throttle_duration_sec=5.0)
+            return
         with self._lock:
             self._mission_runs = runs
 

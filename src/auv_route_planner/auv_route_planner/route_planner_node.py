@@ -176,7 +176,8 @@ class RoutePlannerNode(Node):
         try:
             self.pub_route_markers.publish(route_markers(msg, msg.header))
         except Exception as exc:  # noqa: BLE001 - a malformed route is logged, the node goes on
-            self.get_logger().warn(f"route {msg.route_id}: no markers: {exc}")
+            self.get_logger().warn(f"a route on 'route' got no markers: {type(exc).__name__}: {exc}",
+                                   throttle_duration_sec=5.0)
 
     def _on_plan(self, request, response):
         """plan_route callback: never raises; every failure is an error code + message."""
