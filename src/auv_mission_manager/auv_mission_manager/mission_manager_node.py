@@ -749,6 +749,8 @@ class MissionManagerNode(Node):
                 self._report_stem = stem
             log.to_json(self._report_stem.with_suffix(".json"), indent=2 if final else None)
             log.save_csv(self._report_stem)
+            if final:
+                text += f"\nreport: {self._report_stem}.json, {self._report_stem}_routes.csv, _paths.csv"
         except OSError as exc:
             self.get_logger().error(f"cannot write report to {self.cfg.report_dir}: {exc}")
         return text

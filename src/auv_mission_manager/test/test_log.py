@@ -1,4 +1,5 @@
 """Table 2 log: JSON and CSV round trips, printing."""
+import dataclasses
 import math
 
 from auv_mission_manager.core.log import MissionLog, PathCallRow, RouteCallRow
@@ -115,6 +116,11 @@ def test_pp_flag_is_derived_as_in_the_papers_table_2b(tmp_path):
         if k == 1:      # a mid-leg replan during 24-7 carries no flag of its own
             log.paths.append(PathCallRow(rid, k + 1, k, a, b, 0.0, 1.0, 0.1, 1.0, midleg=True))
     assert log.pp_flags() == [True, True, None, False, True, False, False]
+    # a route call between two legs of one route (a reclaim whose answer was not used): 0
+    reclaimed = MissionLog(paths=[dataclasses.replace(p) for p in log.paths])
+    for p in reclaimed.paths[1:]:
+        p.route_calls = 1
+    assert reclaimed.pp_flags()[0] is False and reclaimed.pp_flags()[1] is True
     assert [r["pp_flag"] for r in log.to_dict()["paths"]] == [True, True, None, False, True, False, False]
     table_b = log.format_tables().split("Table 2 B")[1].splitlines()
     col, rows = table_b[1].split().index("PP_flag"), table_b[3:]

@@ -593,6 +593,9 @@ def test_reclaim_asks_the_route_planner_again_and_keeps_a_better_route(graph):
         assert m.route.node_ids == ((1, 2, 3, 5) if keep else (2, 3, 4, 5))
         # only an adopted route is announced (published on `route`, its legs populated)
         announced = [c for c in cmds if isinstance(c, AnnounceRoute)]
+        m.handle(PathAnswer(t, nxt.request_id, 0, path=straight(nxt)))
+        # the paper's PP flag of leg 1-2: 0, the route planner was called after it (used or not)
+        assert m.log.pp_flags()[0] is False
         if keep:
             assert not announced
         else:

@@ -93,6 +93,8 @@ class PathCallRow:
         midleg: this row is a mid-leg replan (path planner replanned during the leg).
         valid: the planner's path was collision free.
         divert: the leg was flown as part of a direct return (its task done only if it fit).
+        route_calls: Table 2 A rows logged before this row (orders the two tables: a route call
+            between two path rows of one route is a reclaim or a call whose answer was not used).
     """
 
     route_id: int
@@ -113,6 +115,7 @@ class PathCallRow:
     midleg: bool = False
     valid: bool = True
     divert: bool = False
+    route_calls: int = 0
 
     def set_planner_figures(self, violation: float, valid: bool, cost: float, cpu_time: float) -> None:
         """Fill in the planner's numbers of a row logged before they were known (a mid-leg replan
@@ -204,17 +207,19 @@ class MissionLog:
     def pp_flags(self) -> list[bool | None]:
         """Table 2 B's "PP Flag" of each path row, derived from the log: True when the path
         planner came next on the same route (its next leg, or the same leg again after an
-        unusable or unanswered path), False when the route planner was called next (the replan
-        flag; also when its answer then kept the route) or another route came next, or the
-        mission ended there; None for a mid-leg replan row (its leg's row carries the flag) and
-        for the last row of a mission still in progress (meta ``in_progress``)."""
+        unusable or unanswered path), False when the route planner was called next (after an
+        overrun, a reclaim, a blocked goal; also when its answer was not used and the route
+        kept) or another route came next, or the mission ended there; None for a mid-leg replan
+        row (its leg's row carries the flag) and for the last row of a mission still in progress
+        (meta ``in_progress``)."""
         legs = [i for i, p in enumerate(self.paths) if not p.midleg]
         flags: list[bool | None] = [None] * len(self.paths)
         for i, j in zip(legs, legs[1:] + [None]):
             p = self.paths[i]
             if j is None and self.meta.get("in_progress"):
                 continue
-            flags[i] = j is not None and not p.replan_flag and self.paths[j].route_id == p.route_id
+            flags[i] = (j is not None and not p.replan_flag and self.paths[j].route_id == p.route_id
+                        and self.paths[j].route_calls == p.route_calls)
         return flags
 
     def end_game(self, budget: float, remaining: float) -> dict[str, float]:

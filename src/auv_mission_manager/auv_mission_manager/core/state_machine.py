@@ -944,7 +944,8 @@ class MissionStateMachine:
                    cost=math.nan if p is None else float(p.cost),
                    cpu_time=0.0 if p is None else float(p.cpu_time), planned_flight_time=math.nan,
                    expected_time=float(self.route.leg_times[self.leg]),
-                   valid=False if p is None else bool(p.valid), divert=self.diverting)
+                   valid=False if p is None else bool(p.valid), divert=self.diverting,
+                   route_calls=len(self.log.routes))
         self.log.paths.append(PathCallRow(**{**row, **fields}))
 
     def _path_planner_down(self, eid: int, a: int, b: int, why: str) -> list[Command]:
