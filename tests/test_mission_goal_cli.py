@@ -79,6 +79,16 @@ def test_progress_lines_are_throttled_and_none_while_idle(capsys, monkeypatch):
     assert capsys.readouterr().out == ""
 
 
+def test_a_progress_line_says_off_a_waypoint_for_a_route_from_where_a_leg_ended_short():
+    """After a leg ended short of waypoint 38 the direct route 38-8-40 starts off 38: the line
+    says so, not "at 14" (the last waypoint reached, which is not on the route)."""
+    from auv_mission_manager import mission_goal
+    on = MissionStatus(state_name="FOLLOWING", current_node_id=14, next_node_id=8, route=[14, 38, 8, 40])
+    off = MissionStatus(state_name="FOLLOWING", current_node_id=14, next_node_id=8, route=[38, 8, 40])
+    assert " at  14 ->   8 " in mission_goal.format_progress(on, 1.0)
+    assert " off 38 ->   8 " in mission_goal.format_progress(off, 1.0)
+
+
 def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_cancels_on_ctrl_c(probe, ros_domain, log_dir):
     sc = DEFAULT_SCENARIO
     gfile = default_graph_file()

@@ -27,10 +27,15 @@ EXIT_SUCCESS, EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def format_progress(st, wall: float) -> str:
-    """One progress line of a MissionStatus (``wall``: seconds since the client started)."""
-    leg = f"{st.current_node_id:>3}" + (f" -> {st.next_node_id:>3}" if st.next_node_id != st.current_node_id
-                                       else "       ")      # next == current: not flying
-    return (f"  [{wall:6.1f} s] {st.state_name:<14} at {leg}  remaining {st.remaining_time:8.1f} s  route calls "
+    """One progress line of a MissionStatus (``wall``: seconds since the client started). A route
+    that does not pass the last waypoint reached starts where a leg ended short of its goal (a
+    direct route from there): the line says ``off <its first waypoint>``, not the last reached."""
+    route = [int(n) for n in st.route]
+    here = (f"at {st.current_node_id:>3}" if not route or st.current_node_id in route
+            else f"off {route[0]:>2}")
+    leg = here + (f" -> {st.next_node_id:>3}" if st.next_node_id != st.current_node_id
+                  else "       ")      # next == current: not flying
+    return (f"  [{wall:6.1f} s] {st.state_name:<14} {leg}  remaining {st.remaining_time:8.1f} s  route calls "
             f"{st.route_calls}  path calls {st.path_calls}  replans {st.replans}  tasks {st.tasks_done}")
 
 
