@@ -4,6 +4,7 @@ Domain 41. The fake vehicle "arrives" as soon as it gets a local_path, except on
 arrives 3 s late (an overrun): the manager must raise the replan flag and call plan_route from
 waypoint 2 with the remaining time and the visited edge excluded.
 """
+import itertools
 import os
 import sys
 import time
@@ -24,7 +25,10 @@ from auv_interfaces.msg import MissionStatus, ReplanFlag, Route, Task  # noqa: E
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
 
-DOMAIN = 41
+#: each test on its own DDS domain, 43..52 in turn (no other test uses them): twice in about ten
+#: fresh-clone CI runs a test here found no action server for 10-30 s, each time with the
+#: previous test's nodes of the same names just gone from the same domain (cause not found)
+DOMAINS = itertools.cycle(range(43, 53))
 SPEED = 50.0
 TASK_35 = 2.0       # [s] task duration of edge 35
 
@@ -55,8 +59,9 @@ def route_msg(g, nodes, edges, budget):
 
 @pytest.fixture
 def ros(tmp_path):
-    os.environ["ROS_DOMAIN_ID"] = str(DOMAIN)
-    rclpy.init(domain_id=DOMAIN)
+    domain = next(DOMAINS)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    rclpy.init(domain_id=domain)
     g = graph()
     gfile = tmp_path / "g.geojson"
     write_geojson(g, gfile)
@@ -141,9 +146,12 @@ def ros(tmp_path):
 
 
 def send(client, start, target, budget):
-    # discovery of the fresh node's action server: seconds as a rule, once over 10 s in a
-    # fresh-clone CI run (cause not found; 5 runs of the file after it passed)
-    assert client.wait_for_server(timeout_sec=30.0), "execute_mission server not discovered within 30 s"
+    # discovery of the fresh node's action server: seconds as a rule (see DOMAINS)
+    if not client.wait_for_server(timeout_sec=30.0):
+        node = client._node
+        raise AssertionError("execute_mission server not discovered within 30 s; the helper sees nodes "
+                             f"{node.get_node_names_and_namespaces()} and services "
+                             f"{[n for n, _ in node.get_service_names_and_types() if 'execute_mission' in n]}")
     return wait(client.send_goal_async(ExecuteMission.Goal(start_id=start, target_id=target, budget=budget)), 10.0)
 
 
