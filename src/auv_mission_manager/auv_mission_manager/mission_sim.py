@@ -349,6 +349,9 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     # the manager never overwrites a report: this run's is the one that was not there before (a
     # mission flown by hand with logs/start_nodes.sh leaves its report here too, and keeps it)
     before = set(mm_dir.glob("mission_*.json"))
+
+    def new_reports() -> list:
+        return sorted(set(mm_dir.glob("mission_*.json")) - before)
     start_pos = graph.positions[graph.node_index(sc.start_id)]
     specs = mission_node_specs(sc, graph_file, mm_dir, time_scale, sc.seed, start_pos, overrides)
     wall0 = time.monotonic()
@@ -434,13 +437,13 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             clear["active"] = False
             # let the manager write its report (and vehicle_sim send its final wall split)
             t_end = time.monotonic() + 5.0
-            while time.monotonic() < t_end and not (set(mm_dir.glob("mission_*.json")) - before and slow.get("ended")):
+            while time.monotonic() < t_end and not (new_reports() and slow.get("ended")):
                 rclpy.spin_once(node, timeout_sec=0.1)
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
     wall = time.monotonic() - wall0
-    files = sorted(set(mm_dir.glob("mission_*.json")) - before)
+    files = new_reports()
     log = MissionLog.from_json(files[-1]) if files else MissionLog()
     legs = legs_from_local_paths(paths, graph, list(truth.values()), track=flown)
     summary = {

@@ -1,6 +1,6 @@
 """In-process contract test of the mission_manager node with fake planners and a fake vehicle.
 
-Domain 41. The fake vehicle "arrives" as soon as it gets a local_path, except on edge 12 where it
+Each test on its own domain (``DOMAINS``). The fake vehicle "arrives" as soon as it gets a local_path, except on edge 12 where it
 arrives 3 s late (an overrun): the manager must raise the replan flag and call plan_route from
 waypoint 2 with the remaining time and the visited edge excluded.
 """
