@@ -10,7 +10,8 @@ serves ``plan_path`` (auv_interfaces/srv/PlanPath); publishes ``path_report``
 ``path_planner/replanned_path`` (nav_msgs/Path) when the active leg is replanned because new tracks
 make its remaining part violate a keep-out at its passing times, ``path_planner/evasion_path``
 (nav_msgs/Path) when the hold guard moves a vehicle that holds still out of the way of a predicted
-keep-out (``core.retreat``; not while ``mission/status`` says no mission runs), and
+keep-out (``core.retreat``; not while ``mission/status`` says no mission runs or its manager is
+gone), and
 ``path_planner/busy``
 (std_msgs/Bool, transient local: true while a plan is being computed, for a simulator that runs
 faster than real time - vehicle_sim then slows its clock so that a plan costs the mission the time
@@ -128,7 +129,8 @@ PARAMS = [
     ("hold_guard", True, _B, "hold guard: a vehicle holding still (speed below hold_speed for "
      "hold_time) whose position is predicted within evade_margin of a keep-out in the next "
      "evade_horizon s is sent a checked straight retreat on path_planner/evasion_path; not while "
-     "mission/status says no mission runs (idle, done, failed, aborted) [-]", None),
+     "mission/status says no mission runs (idle, done, failed, aborted) or, once a manager was heard, "
+     "while no node publishes mission/status [-]", None),
     ("hold_speed", 0.2, _F, "hold guard: below this speed the vehicle holds still [m/s]", (0.0, 20.0)),
     ("hold_time", 10.0, _F, "hold guard: the vehicle holds after this long below hold_speed [s]",
      (0.0, 3600.0)),
@@ -227,6 +229,7 @@ class PathPlannerNode(Node):
         self._odom_pos: np.ndarray | None = None
         self._still_since = math.nan      # ROS time [s] since the vehicle holds still (nan: moving)
         self._mission_runs: bool | None = None   # from mission/status; None: no manager heard (guard on)
+        self._manager_gone = False        # the manager that said a mission runs has no publisher left
         self._last_guard = -math.inf      # ROS time [s] of the last hold-guard check
         self._active: ActiveLeg | None = None
         self._last_replan = -math.inf     # ROS time [s] of the last mid-leg replan
@@ -245,7 +248,7 @@ class PathPlannerNode(Node):
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
         self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10)
         self.create_subscription(Odometry, "odom", self._on_odom, reliable10)
-        self.create_subscription(
+        self._status_sub = self.create_subscription(
             MissionStatus, "mission/status", self._on_mission_status,
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -511,7 +514,9 @@ class PathPlannerNode(Node):
         and, when it comes within ``evade_margin`` of a keep-out, a checked straight retreat is
         published on ``path_planner/evasion_path`` (the mission manager flies it). Not while
         ``mission/status`` says that no mission runs: the manager would drop the retreat (after
-        a mission's end it used to be computed and logged at the destination)."""
+        a mission's end it used to be computed and logged at the destination), nor once the
+        manager that said a mission runs is gone (no publisher of ``mission/status`` left: its
+        last status stays latched, and no one would fly the retreat)."""
         try:
             with self._lock:
                 pos, still = self._odom_pos, self._still_since
@@ -519,7 +524,15 @@ class PathPlannerNode(Node):
                         or now - self._last_guard < self.cfg.evade_interval:
                     return
                 self._last_guard = now
-                field = self._field
+                field, heard = self._field, self._mission_runs
+            gone = heard and self.count_publishers(self._status_sub.topic_name) == 0
+            if gone != self._manager_gone:
+                self._manager_gone = gone
+                self.get_logger().warn("hold guard: no mission manager publishes mission/status any more; "
+                                       "resting until one does" if gone else "hold guard: a mission manager "
+                                       "publishes mission/status again")
+            if gone:
+                return
             r = plan_retreat(pos, now, field, self.cfg.planner.speed, horizon=self.cfg.evade_horizon,
                              margin=self.cfg.evade_margin, depth_floor=self.cfg.planner.depth_floor)
             if r is None:

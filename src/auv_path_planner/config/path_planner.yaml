@@ -36,7 +36,7 @@
     replan_horizon: 180.0  # only a cut of the active leg within this many seconds ahead triggers a mid-leg replan [s]; range [1.0, 1e6]
     replan_min_interval: 15.0  # minimum time between two mid-leg replans of a leg [s]; range [0.0, 3600.0]
     replan_max_interval: 60.0  # the interval doubles after each mid-leg replan not adopted, up to this [s]; range [0.0, 3600.0]
-    hold_guard: true  # a vehicle holding still whose position is predicted within evade_margin of a keep-out in the next evade_horizon s is sent a checked straight retreat on path_planner/evasion_path; not while mission/status says no mission runs (idle, done, failed, aborted) [-]
+    hold_guard: true  # a vehicle holding still whose position is predicted within evade_margin of a keep-out in the next evade_horizon s is sent a checked straight retreat on path_planner/evasion_path; not while mission/status says no mission runs (idle, done, failed, aborted) or, once a manager was heard, while no node publishes mission/status [-]
     hold_speed: 0.2  # below this speed the vehicle holds still [m/s]; range [0.0, 20.0]
     hold_time: 10.0  # the vehicle holds after this long below hold_speed [s]; range [0.0, 3600.0]
     evade_horizon: 60.0  # look-ahead of the held position and of a retreat's end [s]; range [1.0, 3600.0]

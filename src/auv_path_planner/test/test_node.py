@@ -430,6 +430,14 @@ def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track()
         assert len(evasions) == 1 and node.evasions == 1
         pub_status.publish(MissionStatus(state=MissionStatus.STATE_FOLLOWING))
         assert _spin_until(ex, lambda: len(evasions) == 2, 10.0), "no evasion path in a mission"
+        # the manager dies mid-mission: its FOLLOWING stays the last status, but no node publishes
+        # mission/status any more, so no one would fly a retreat: the guard rests
+        client.destroy_publisher(pub_status)
+        assert _spin_until(ex, lambda: node.count_publishers("mission/status") == 0, 10.0)
+        odom(1.0)
+        odom(0.0)
+        _spin_until(ex, lambda: False, 1.5)
+        assert len(evasions) == 2 and node._mission_runs is True and node._manager_gone
 
 
 def test_stale_tracks_are_reported(ros, monkeypatch):
