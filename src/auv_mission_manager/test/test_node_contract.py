@@ -25,10 +25,10 @@ from auv_interfaces.msg import MissionStatus, ReplanFlag, Route, Task  # noqa: E
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
 
-#: each test on its own DDS domain, 43..52 in turn (no other test uses them): twice in about ten
+#: each test on its own DDS domain, 43..55 in turn (no other test uses them): twice in about ten
 #: fresh-clone CI runs a test here found no action server for 10-30 s, each time with the
 #: previous test's nodes of the same names just gone from the same domain (cause not found)
-DOMAINS = itertools.cycle(range(43, 53))
+DOMAINS = itertools.cycle(range(43, 56))
 SPEED = 50.0
 TASK_35 = 2.0       # [s] task duration of edge 35
 
