@@ -51,7 +51,7 @@ def offline_study(n: int, quick: bool, first_seed: int = 1, safety: bool = False
         s = r.summary()
         h = hindsight_optimum(graph, sc, r.measured, time_limit=2.0 if quick else 6.0)
         s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"], hindsight_exact=h["exact"],
-                 hindsight_bbo=h["bbo"])
+                 hindsight_bbo=h["bbo"], hindsight_remaining=h["remaining"])
         rows.append(s)
         print(f"  mission {seed:2d}: {'ok ' if s['success'] else 'FAIL'} remaining {s['remaining_time']:7.1f} s  "
               f"priority {s['priority']:6.1f} / hindsight {h['priority']:6.1f} (bound {h['bound']:.1f})  "
@@ -126,7 +126,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                 s, log, _ = run_ros_mission(replace(sc, seed=seed), graph, gfile, tmp / f"ros_mission_{seed}",
                                             200.0, dom.id, quiet=True)
             h = ros_hindsight(graph, sc, log)
-            s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"])
+            s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"], hindsight_remaining=h["remaining"])
             runs.append(s)
             ratio = 100.0 * s["priority"] / h["priority"] if h["priority"] > 0 else math.nan
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
@@ -142,7 +142,8 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
             out.setdefault("ros_error", f"seed {seed}: {type(exc).__name__}: {exc}")
     if runs:
         rr = [r["priority"] / r["hindsight_priority"] for r in runs if r.get("hindsight_priority", 0) > 0]
-        out.update(ros_priority_ratio=float(np.mean(rr)) if rr else math.nan)
+        out.update(ros_priority_ratio=float(np.mean(rr)) if rr else math.nan,
+                   ros_hindsight_remaining=float(np.nanmean([r["hindsight_remaining"] for r in runs])))
         out.update(ros_runs=len(runs), ros_success=sum(bool(r["success"]) for r in runs),
                    ros_wall=float(np.mean([r["wall_time"] for r in runs])),
                    ros_wall_max=float(np.max([r["wall_time"] for r in runs])),
@@ -209,6 +210,8 @@ def main(argv=None) -> int:
     print(f"{'missions at the destination within budget':<58} {100.0 * len(ok) / len(rows):13.0f}% {'100 %':>26}")
     print(f"{'mean remaining time [s]':<58} {rem.mean():14.1f} {'<= 108 s (paper 52.1 s)':>26}")
     print(f"{'mean remaining time / budget':<58} {100 * rem.mean() / sc.budget:13.2f}% {'<= 1 % (paper 0.48 %)':>26}")
+    print(f"{'mean time the hindsight route leaves [s]':<58} "
+          f"{np.nanmean([r['hindsight_remaining'] for r in rows]):14.1f} {'':>26}")
     print(f"{'mean priority / hindsight best (exact incumbent or BBO)':<58} {100 * np.nanmean(ratios):13.1f}% {'>= 90 %':>26}")
     print(f"{'min  priority / hindsight best':<58} {100 * np.nanmin(ratios):13.1f}% {'':>26}")
     if np.isfinite(bound_ratios).any():
@@ -240,6 +243,7 @@ def main(argv=None) -> int:
                 print(f"{'  of it at 1x [s]: after a task end, manager not yet on':<58} {res['ros_wall_task_end']:14.1f}")
             print(f"{'  mission time between the legs, mean [s]':<58} {res['ros_between_legs']:14.1f} {'offline: 0':>26}")
             print(f"{'  ROS mean priority / hindsight best':<58} {100 * res['ros_priority_ratio']:13.1f}% {'>= 90 %':>26}")
+            print(f"{'  ROS mean time the hindsight route leaves [s]':<58} {res['ros_hindsight_remaining']:14.1f}")
         if "ros_error" in res:
             print(f"{'one mission through the ROS graph':<58} {'error':>14}   {res['ros_error'][:60]}")
     print()

@@ -140,6 +140,7 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         if a.hindsight:
             h = hindsight_optimum(graph, sc, res.measured)
             s["hindsight_priority"], s["hindsight_bound"] = h["priority"], h["bound"]
+            s["hindsight_remaining"] = h["remaining"]
             s["hindsight_percent"] = 100.0 * s["priority"] / h["priority"] if h["priority"] else None
         rows.append(s)
         logs.append(res.log)

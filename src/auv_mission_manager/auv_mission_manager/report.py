@@ -301,7 +301,7 @@ def study_table(rows: Sequence[dict]) -> str:
     ``unused`` + ``reserve`` - ``overrun`` = ``T_remain``: the remaining time's sources at the
     last accepted route (``MissionLog.end_game``)."""
     head = ["exp", "seed", "ok", "T_mission[s]", "T_remain[s]", "unused[s]", "reserve[s]", "overrun[s]",
-            "tasks", "priority", "hindsight", "%hind", "collisions", "routes", "paths", "replans",
+            "tasks", "priority", "hindsight", "%hind", "hind_left[s]", "collisions", "routes", "paths", "replans",
             "cpu_route[s]", "cpu_path[s]", "wall[s]"]
 
     def num(v, nd=1):
@@ -316,7 +316,8 @@ def study_table(rows: Sequence[dict]) -> str:
 
     counts = ("n_tasks", "route_calls", "path_calls", "replans")
     cols = [("elapsed_time", 1), ("remaining_time", 1), ("end_unused", 1), ("end_reserve", 1), ("end_overrun", 1),
-            ("n_tasks", 1), ("priority", 1), ("hindsight_priority", 1), (percent, 1), (collisions, 0),
+            ("n_tasks", 1), ("priority", 1), ("hindsight_priority", 1), (percent, 1),
+            ("hindsight_remaining", 1), (collisions, 0),
             ("route_calls", 1), ("path_calls", 1), ("replans", 1), ("cpu_route", 2), ("cpu_path", 2),
             ("wall_time", 1)]
 
@@ -342,6 +343,7 @@ def study_table(rows: Sequence[dict]) -> str:
         "ok: at the destination within the budget; unused + reserve - overrun = T_remain (at the last adopted "
         "route: time it left unused, withheld as the planning reserve, and overrun by the legs after it); "
         "hindsight: the best route on the edge times flown (exact MILP or BBO), %hind the priority's share "
-        "of it; collisions: simulation steps (offline) or odom samples (ROS) inside a true obstacle; routes: "
+        "of it, hind_left the time that route leaves (the least among the routes of its priority when the MILP "
+        "proves it); collisions: simulation steps (offline) or odom samples (ROS) inside a true obstacle; routes: "
         "plan_route calls (Table 2 A also lists the direct routes computed without one); wall: the "
         "mission's own wall time"])

@@ -826,7 +826,10 @@ def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, floa
     optional when the scenario's mission asks for optional-task routes, by the route
     planner's exact mode (MILP, time-limited; its proven bound is reported) and, as a lower
     bound when the MILP stops on an incumbent, the BBO on the same times. Returns
-    ``{"priority": best known, "bound": proven upper bound or NaN, "exact": ..., "bbo": ...}``."""
+    ``{"priority": best known, "bound": proven upper bound or NaN, "exact": ..., "bbo": ...,
+    "remaining": the budget the best known route leaves}``: among routes of equal priority the
+    MILP takes the one that uses the budget most fully (eq. 6 tie-break), so with a proven
+    optimum ``remaining`` is the least time any route of the optimum priority leaves."""
     from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
     req = RouteRequest(scenario.start_id, scenario.target_id, scenario.budget, speed=scenario.speed,
                        edge_time_overrides=dict(measured), optional_tasks=bool(scenario.optional_tasks))
@@ -835,5 +838,7 @@ def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, floa
     bb = plan_route(graph, req, PlannerConfig(solver="bbo", speed=scenario.speed), np.random.default_rng(rng_seed))
     pe = float(ex.priority) if int(ex.status) == 0 else 0.0
     pb = float(bb.priority) if int(bb.status) == 0 else 0.0
+    best = ex if pe >= pb else bb
     return {"priority": max(pe, pb), "bound": float(ex.upper_bound), "exact": pe, "bbo": pb,
-            "exact_gap": float(ex.gap), "exact_solver": ex.solver}
+            "exact_gap": float(ex.gap), "exact_solver": ex.solver,
+            "remaining": float(scenario.budget - best.route_time) if max(pe, pb) > 0 else math.nan}
