@@ -525,7 +525,7 @@ class PathPlannerNode(Node):
                     return
                 self._last_guard = now
                 field, heard = self._field, self._mission_runs
-            gone = heard and self.count_publishers(self._status_sub.topic_name) == 0
+            gone = heard is True and self.count_publishers(self._status_sub.topic_name) == 0
             if gone != self._manager_gone:
                 self._manager_gone = gone
                 self.get_logger().warn("hold guard: no mission manager publishes mission/status any more; "

@@ -436,8 +436,8 @@ def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track()
         assert _spin_until(ex, lambda: node.count_publishers("mission/status") == 0, 10.0)
         odom(1.0)
         odom(0.0)
-        _spin_until(ex, lambda: False, 1.5)
-        assert len(evasions) == 2 and node._mission_runs is True and node._manager_gone
+        assert _spin_until(ex, lambda: node._manager_gone, 10.0), "the guard did not see the manager gone"
+        assert len(evasions) == 2 and node._mission_runs is True
 
 
 def test_stale_tracks_are_reported(ros, monkeypatch):
