@@ -39,6 +39,9 @@ from .core.sonar import Pose, SonarModel
 from .core.simulate import SonarSimulation
 from .core.world import LEG_KINDS, CurrentField, ScenarioError, World
 
+#: wall seconds after start before a sonar that does not ping says why (``idle_reason``)
+IDLE_GRACE = 5.0
+
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -152,6 +155,7 @@ class SonarSimNode(Node):
         self.pose_t = 0.0
         self.vel = np.zeros(3)
         self._last_truth_wall = 0.0
+        self._started = time.monotonic()
         self.counts = {"pings": 0, "odom_dropped": 0, "routes": 0, "routes_dropped": 0,
                        "pings_skipped": 0, "obstacles_retired": 0}
         group = MutuallyExclusiveCallbackGroup()
@@ -168,6 +172,15 @@ class SonarSimNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def idle_reason(self) -> str | None:
+        """Why the sonar does not ping (no clock yet, no odometry yet), or None."""
+        if self._now() <= 0.0:
+            return ("no pings: waiting for /clock (use_sim_time is set and no clock message has arrived: "
+                    "vehicle_sim publishes it; beside another vehicle start sonar_sim with --ros-args -p use_sim_time:=false)")
+        if self.pose is None:
+            return "no pings: no odometry on odom yet"
+        return None
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -231,6 +244,9 @@ class SonarSimNode(Node):
                     self.sim.release_before(retire)     # their corridors are populated again
             if time.monotonic() - self._last_truth_wall > 0.9:
                 self._publish_truth(max(self._now(), 0.0))   # also when no clock/odom runs
+            why = self.idle_reason()
+            if why and time.monotonic() - self._started > IDLE_GRACE:
+                self.get_logger().warning(why, throttle_duration_sec=10.0)
             vals = dict(self.counts)
             vals["obstacles"] = len(self.world)
             self.diag_pub.publish(stats_to_diagnostics("sonar_sim", "sonar_sim", vals, self._now()))

@@ -424,3 +424,25 @@ def test_the_sim_nodes_start_without_the_filter_and_scipy_stats():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_sonar_sim_says_why_it_does_not_ping():
+    """On sim time without a /clock (its installed file beside a vehicle other than vehicle_sim)
+    sonar_sim never pinged and said nothing; it now names the clock, then the missing odometry."""
+    from auv_obstacle_sim.sonar_sim_node import SonarSimNode
+    c = Context()
+    rclpy.init(context=c, domain_id=DOMAIN)
+    try:
+        sim = _make(SonarSimNode, c, use_sim_time=True)
+        assert "waiting for /clock" in sim.idle_reason() and "--ros-args -p use_sim_time:=false" in sim.idle_reason()
+        sim.destroy_node()
+        wall = _make(SonarSimNode, c, use_sim_time=False)
+        assert wall.idle_reason() == "no pings: no odometry on odom yet"
+        msg = Odometry()
+        msg.header.stamp = wall.get_clock().now().to_msg()
+        msg.pose.pose.orientation.w = 1.0
+        wall._on_odom(msg)
+        assert wall.idle_reason() is None
+        wall.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=c)
