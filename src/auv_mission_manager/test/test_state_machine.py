@@ -719,6 +719,38 @@ def test_evasion_is_flown_while_following_and_the_task_clock_keeps_running(graph
     assert m.handle(Evade(201.0, path=retreat)) == [] and m.evasions == 1      # terminal: dropped
 
 
+def test_a_retreat_during_the_destination_task_is_in_the_result(graph):
+    """A hold-guard retreat during the task at the destination leaves the vehicle where the
+    retreat ends, and the mission ends with the task: the result said only "reached destination"
+    with the vehicle 100 m off it."""
+    m, p = start_mission(graph)
+    cmds, t = fly_leg(m, p, 0.0, 100.0)                   # 1-2 (task 10 s)
+    cmds, t = fly_leg(m, one(cmds, RequestPath), t, 100.0)  # 2-3
+    p = one(cmds, RequestPath)
+    one(m.handle(PathAnswer(t, p.request_id, 0, path=straight(p))), FlyPath)
+    task = one(m.handle(LegArrived(t + 100.0, flight_time=100.0)), PerformTask)   # 3-5, task 5 s
+    retreat = PathInfo(points=np.array([[300.0, 0.0, 10.0], [300.0, 100.0, 10.0]]), times=np.array([0.0, 33.0]),
+                       flight_time=33.0, length=100.0)
+    one(m.handle(Evade(t + 101.0, path=retreat, reason="track 7")), FlyPath)
+    fin = one(m.handle(TaskCompleted(task.until)), Finish)
+    assert fin.success and m.state == State.DONE
+    assert fin.reason.endswith("(a hold-guard retreat during the task there left the vehicle 100 m from it)")
+    assert m.result().success and m.result().reason == fin.reason
+
+
+def test_a_last_leg_path_longer_than_the_remaining_time_is_said_when_it_is_planned(graph):
+    """The path of the leg into the destination came back longer than the time left (detours
+    around crowded obstacles): the mission failed when the budget ran out on it, with nothing
+    said before; the status message now says it when the path is flown."""
+    m, p = start_mission(graph)
+    cmds, t = fly_leg(m, p, 0.0, 100.0)                   # 1-2 (task 10 s)
+    cmds, t = fly_leg(m, one(cmds, RequestPath), t, 100.0)  # 2-3: 190 s left
+    p = one(cmds, RequestPath)
+    one(m.handle(PathAnswer(t, p.request_id, 0, path=straight(p, flight=250.0))), FlyPath)
+    assert m.message == ("flying edge 35 (3-5), planned 250.0 s, expected 105.0 s; it takes longer than the "
+                         "remaining 190.0 s: the budget runs out on it unless a replan shortens it")
+
+
 _CFG_PRIOR = MissionConfig(speed=1.0, replan_rel_tol=0.0, replan_abs_tol=1000.0, divert_margin=0.0,
                            route_reserve_fraction=0.02, reserve_prior_time=3600.0)
 

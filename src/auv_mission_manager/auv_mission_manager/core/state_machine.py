@@ -527,6 +527,7 @@ class MissionStateMachine:
         self._expected_sum = 0.0         # sum of expected times of the flown legs [s]
         self._flight_over_sum = 0.0      # sum of max(flight - expected transit, 0) over flown legs [s]
         self._transit_sum = 0.0          # sum of expected transit times (expected - task) [s]
+        self._off_target = 0.0           # [m] where a retreat during the destination's task ends
         self._route_slack = math.nan     # unused time [s] of the current route when it was accepted
         self.reclaims = 0
         self.route_outages = 0           # route calls that timed out / failed while a route was kept
@@ -1220,13 +1221,17 @@ class MissionStateMachine:
                 return self._start_divert(
                     f"leg {a}-{b} would take {p.flight_time + task:.1f} s leaving {after:.1f} s, "
                     f"fastest onward {f_after:.1f} s")
+        # a last leg longer than the time left is said when it is known (in mission/status), not
+        # only when the budget runs out on it
+        late = (f"; it takes longer than the remaining {self.remaining:.1f} s: the budget runs out on it "
+                f"unless a replan shortens it" if b == self.target_id and p.flight_time > self.remaining else "")
         self._leg_row = self.log.paths[-1]
         self._departure = self.now
         self._flight = math.nan
         self._in_task = False
         self.state = State.FOLLOWING
         self._note(f"flying edge {eid} ({a}-{b}), planned {p.flight_time:.1f} s, expected "
-                   f"{self.route.leg_times[self.leg]:.1f} s")
+                   f"{self.route.leg_times[self.leg]:.1f} s{late}")
         return [FlyPath(eid, a, b, self._pos(b), p)]
 
     def _on_midleg(self, ev: MidLegReplan) -> list[Command]:
@@ -1284,6 +1289,11 @@ class MissionStateMachine:
         self.evasions += 1
         self._note(f"evasion {self.evasions} on edge {eid}"
                    f"{' during the task' if self._in_task else ''}: {ev.reason or 'predicted keep-out'}")
+        pts = np.asarray(ev.path.points, float)
+        if self._in_task and not (self._holding or self._goal_hold) and b == self.target_id \
+                and pts.ndim == 2 and pts.shape[1] == 3 and len(pts) and np.all(np.isfinite(pts[-1])):
+            # the task at the destination: the mission ends with it, where the retreat took the vehicle
+            self._off_target = float(np.linalg.norm(pts[-1] - np.asarray(self._pos(b))))
         return [FlyPath(eid, a, b, self._pos(b), ev.path, midleg=True)]
 
     def _on_arrived(self, ev: LegArrived) -> list[Command]:
@@ -1463,6 +1473,9 @@ class MissionStateMachine:
             self.state = State.DONE
             self.success = True
             self.reason = f"reached destination {b} with {rem:.1f} s remaining"
+            if self._off_target > 1.0:
+                self.reason += (f" (a hold-guard retreat during the task there left the vehicle "
+                                f"{self._off_target:.0f} m from it)")
             self._note(self.reason)
             return [Finish(True, self.reason)]
         if rem < 0:
