@@ -25,7 +25,8 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_policy_name_from_kind
 from std_msgs.msg import Float64
 
 from auv_interfaces.action import ExecuteMission
@@ -44,6 +45,8 @@ from .core.state_machine import (
 NODE_NAME = "mission_manager"
 #: [s] (wall) between two saves of a running mission's report, when it changed
 SAVE_PERIOD = 5.0
+#: wall seconds without odometry while following (since it or the last local_path) before a warning
+ODOM_SILENCE = 5.0
 
 
 def _latched(depth: int) -> QoSProfile:
@@ -138,7 +141,8 @@ class MissionManagerNode(Node):
         # the route the mission flies (its own plan_route calls are queries: an answer it does
         # not adopt is not published, so sonar_sim places no obstacles on legs nobody flies)
         self.pub_route = self.create_publisher(Route, "route", _latched(1))
-        self.create_subscription(Odometry, "odom", self._on_odom, QoSProfile(depth=10), callback_group=self._cb_topics)
+        self.create_subscription(Odometry, "odom", self._on_odom, QoSProfile(depth=10), callback_group=self._cb_topics,
+                                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_odom_qos))
         self.create_subscription(Path, "path_planner/replanned_path", self._on_replanned, QoSProfile(depth=10),
                                  callback_group=self._cb_topics)
         self.create_subscription(Path, "path_planner/evasion_path", self._on_evasion, QoSProfile(depth=10),
@@ -174,6 +178,9 @@ class MissionManagerNode(Node):
         self._saved_at = None                     # (rows, decisions) of the last save
         self._last_save = -math.inf               # steady time [s] of the last save
         self.dropped_odom = 0
+        self.odom_incompatible = 0        # incompatible-QoS events of the odom subscription
+        self._odom_wall = -math.inf       # steady time [s] of the last odometry
+        self._path_wall = -math.inf       # steady time [s] of the last local_path published
         self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
         self._started = False             # it moved since the last local_path was published
         self._path_end = math.inf         # mission time [s] that path's flight time is over
@@ -464,6 +471,7 @@ class MissionManagerNode(Node):
         points: the path planner holding the vehicle short of a goal inside a keep-out)."""
         self._started = False
         self._moving_at = now
+        self._path_wall = self._steady.now().nanoseconds * 1e-9
         self._path_end = now + (flight_time if math.isfinite(flight_time) and flight_time >= 0 else math.inf)
 
     def _call(self, kind: str, client, req, request_id: int, timeout: float, attempt: int = 0) -> None:
@@ -517,7 +525,21 @@ class MissionManagerNode(Node):
             self.get_logger().error(f"{kind} response handling failed: {exc}")
 
     # ------------------------------------------------------------------ inputs
+    def _on_odom_qos(self, info) -> None:
+        """An ``odom`` publisher with a QoS that cannot match (a best-effort one): said by name,
+        since the manager then never sees the vehicle (rclpy's own warning names no remedy)."""
+        try:
+            policy = qos_policy_name_from_kind(info.last_policy_kind)
+        except Exception:  # noqa: BLE001 - a callback never raises
+            policy = "a"
+        self.get_logger().error(
+            f"odom: a publisher offers an incompatible {policy} QoS (the manager subscribes reliable, volatile, "
+            "depth 10: docs/integration.md 2.1); until it matches the manager does not see the vehicle",
+            throttle_duration_sec=10.0)
+        self.odom_incompatible += max(int(getattr(info, "total_count_change", 1)), 1)
+
     def _on_odom(self, msg: Odometry) -> None:
+        self._odom_wall = self._steady.now().nanoseconds * 1e-9
         try:
             p = msg.pose.pose.position
             pos = np.array([p.x, p.y, p.z], float)
@@ -675,6 +697,11 @@ class MissionManagerNode(Node):
                     if out:
                         self._execute_all(out)
                         self._publish_status()
+                silent = steady - max(self._odom_wall, self._path_wall)
+                if self.sm.state == smod.State.FOLLOWING and silent > ODOM_SILENCE:
+                    self.get_logger().warn(f"no odometry on odom for {silent:.0f} s (wall) while following: the "
+                                           "manager cannot see the vehicle arrive (is its driver running?)",
+                                           throttle_duration_sec=10.0)
                 if steady - self._last_status >= 1.0:
                     self._publish_status()
                 if self._goal_handle is not None and self._waiting_goal is None and \

@@ -25,10 +25,11 @@ from auv_interfaces.msg import MissionStatus, ReplanFlag, Route, Task  # noqa: E
 from auv_interfaces.srv import PlanPath, PlanRoute  # noqa: E402
 from auv_route_planner.core.graph import WaypointGraph, write_geojson  # noqa: E402
 
-#: each test on its own DDS domain, 43..55 in turn (no other test uses them): twice in about ten
-#: fresh-clone CI runs a test here found no action server for 10-30 s, each time with the
-#: previous test's nodes of the same names just gone from the same domain (cause not found)
-DOMAINS = itertools.cycle(range(43, 56))
+#: each test on its own DDS domain, 43..59 in turn (13 tests use one; no other test uses them):
+#: twice in about ten fresh-clone CI runs a test here found no action server for 10-30 s, each
+#: time with the previous test's nodes of the same names just gone from the same domain (cause
+#: not found)
+DOMAINS = itertools.cycle(range(43, 60))
 SPEED = 50.0
 TASK_35 = 2.0       # [s] task duration of edge 35
 
@@ -447,3 +448,14 @@ def test_every_mission_config_field_is_a_node_parameter():
     declared = {p[0] for p in _PARAMS}
     assert {f.name for f in fields(MissionConfig)} <= declared
     assert set(MISSION_PARAMETERS) <= {f.name for f in fields(MissionConfig)}
+
+
+def test_a_best_effort_odom_publisher_is_named(ros):
+    """A vehicle driver publishing odom best effort never matches the manager's reliable
+    subscription: only rclpy's generic warning said so; the manager now counts and names it."""
+    h = ros["client"]._node
+    h.create_publisher(Odometry, "odom", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    t_end = time.monotonic() + 10.0
+    while ros["mm"].odom_incompatible == 0 and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert ros["mm"].odom_incompatible >= 1
