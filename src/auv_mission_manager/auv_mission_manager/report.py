@@ -343,7 +343,7 @@ def study_table(rows: Sequence[dict]) -> str:
         "ok: at the destination within the budget; unused + reserve - overrun = T_remain (at the last adopted "
         "route: time it left unused, withheld as the planning reserve, and overrun by the legs after it); "
         "hindsight: the best route on the edge times flown (exact MILP or BBO), %hind the priority's share "
-        "of it, hind_left the time that route leaves (the least among the routes of its priority when the MILP "
-        "proves it); collisions: simulation steps (offline) or odom samples (ROS) inside a true obstacle; routes: "
+        "of it, hind_left the time that route leaves (the MILP prefers, among routes of its priority, "
+        "the one that uses the budget most); collisions: simulation steps (offline) or odom samples (ROS) inside a true obstacle; routes: "
         "plan_route calls (Table 2 A also lists the direct routes computed without one); wall: the "
         "mission's own wall time"])

@@ -828,8 +828,8 @@ def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, floa
     bound when the MILP stops on an incumbent, the BBO on the same times. Returns
     ``{"priority": best known, "bound": proven upper bound or NaN, "exact": ..., "bbo": ...,
     "remaining": the budget the best known route leaves}``: among routes of equal priority the
-    MILP takes the one that uses the budget most fully (eq. 6 tie-break), so with a proven
-    optimum ``remaining`` is the least time any route of the optimum priority leaves."""
+    MILP takes the one that uses the budget most fully (eq. 6 tie-break, to its gap and time
+    limit). Edges the mission did not fly are at their nominal time, so it is optimistic."""
     from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
     req = RouteRequest(scenario.start_id, scenario.target_id, scenario.budget, speed=scenario.speed,
                        edge_time_overrides=dict(measured), optional_tasks=bool(scenario.optional_tasks))
