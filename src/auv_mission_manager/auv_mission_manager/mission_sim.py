@@ -141,6 +141,7 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
             h = hindsight_optimum(graph, sc, res.measured)
             s["hindsight_priority"], s["hindsight_bound"] = h["priority"], h["bound"]
             s["hindsight_remaining"] = h["remaining"]
+            s["hindsight_edges"], s["hindsight_unflown_edges"] = h["edges"], h["unflown_edges"]
             s["hindsight_percent"] = 100.0 * s["priority"] / h["priority"] if h["priority"] else None
         rows.append(s)
         logs.append(res.log)

@@ -827,7 +827,8 @@ def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, floa
     planner's exact mode (MILP, time-limited; its proven bound is reported) and, as a lower
     bound when the MILP stops on an incumbent, the BBO on the same times. Returns
     ``{"priority": best known, "bound": proven upper bound or NaN, "exact": ..., "bbo": ...,
-    "remaining": the budget the best known route leaves}``: among routes of equal priority the
+    "remaining": the budget the best known route leaves, "edges" / "unflown_edges": its edges and
+    those of them the mission did not fly}``: among routes of equal priority the
     MILP takes the one that uses the budget most fully (eq. 6 tie-break, to its gap and time
     limit). Edges the mission did not fly are at their nominal time, so it is optimistic."""
     from auv_route_planner.core.planner import PlannerConfig, RouteRequest, plan_route
@@ -841,4 +842,5 @@ def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, floa
     best = ex if pe >= pb else bb
     return {"priority": max(pe, pb), "bound": float(ex.upper_bound), "exact": pe, "bbo": pb,
             "exact_gap": float(ex.gap), "exact_solver": ex.solver,
-            "remaining": float(scenario.budget - best.route_time) if max(pe, pb) > 0 else math.nan}
+            "remaining": float(scenario.budget - best.route_time) if max(pe, pb) > 0 else math.nan,
+            "edges": len(best.edge_ids), "unflown_edges": sum(1 for e in best.edge_ids if int(e) not in measured)}
