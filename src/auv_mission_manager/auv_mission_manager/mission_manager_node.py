@@ -529,11 +529,11 @@ class MissionManagerNode(Node):
         """An ``odom`` publisher with a QoS that cannot match (a best-effort one): said by name,
         since the manager then never sees the vehicle (rclpy's own warning names no remedy)."""
         try:
-            policy = qos_policy_name_from_kind(info.last_policy_kind)
+            policy = f" {qos_policy_name_from_kind(info.last_policy_kind)}"
         except Exception:  # noqa: BLE001 - a callback never raises
-            policy = "a"
+            policy = ""
         self.get_logger().error(
-            f"odom: a publisher offers an incompatible {policy} QoS (the manager subscribes reliable, volatile, "
+            f"odom: a publisher offers an incompatible{policy} QoS (the manager subscribes reliable, volatile, "
             "depth 10: docs/integration.md 2.1); until it matches the manager does not see the vehicle",
             throttle_duration_sec=10.0)
         self.odom_incompatible += max(int(getattr(info, "total_count_change", 1)), 1)

@@ -528,9 +528,11 @@ class PathPlannerNode(Node):
             gone = heard is True and self.count_publishers(self._status_sub.topic_name) == 0
             if gone != self._manager_gone:
                 self._manager_gone = gone
-                self.get_logger().warn("hold guard: no mission manager publishes mission/status any more; "
-                                       "resting until one does" if gone else "hold guard: a mission manager "
-                                       "publishes mission/status again")
+                log = self.get_logger()
+                if gone:
+                    log.warn("hold guard: no mission manager publishes mission/status any more; resting until one does")
+                else:
+                    log.info("hold guard: a mission manager publishes mission/status again")
             if gone:
                 return
             r = plan_retreat(pos, now, field, self.cfg.planner.speed, horizon=self.cfg.evade_horizon,
