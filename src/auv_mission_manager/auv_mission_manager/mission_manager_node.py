@@ -276,7 +276,7 @@ class MissionManagerNode(Node):
         if self._waiting_goal is None:
             return
         now = self._now()
-        steady = self._steady.now().nanoseconds * 1e-9
+        steady = self._steady_now()
         if now <= 0.0 and steady - self._waiting_since < self.cfg.clock_timeout:
             if not self._clock_warned:
                 self._clock_warned = True
@@ -338,7 +338,7 @@ class MissionManagerNode(Node):
             self._report_stem, self._saved_at = None, None
             g = goal_handle.request
             self._waiting_goal = (int(g.start_id), int(g.target_id), float(g.budget))
-            self._waiting_since = self._steady.now().nanoseconds * 1e-9
+            self._waiting_since = self._steady_now()
             self._clock_warned = False
             early = bytes(goal_handle.goal_id.uuid) in self._cancelled_early or goal_handle.is_cancel_requested
             self._cancelled_early.clear()
@@ -465,19 +465,23 @@ class MissionManagerNode(Node):
             return []
         return []
 
+    def _steady_now(self) -> float:
+        """Steady (wall) clock [s]: timeouts and periods that must not follow the sim clock."""
+        return self._steady.now().nanoseconds * 1e-9
+
     def _path_published(self, now: float, flight_time: float = math.inf) -> None:
         """A new local_path restarts the stop detection: the vehicle must first move on it, or its
         ``flight_time`` [s] pass (a path too short to show in odometry at 200x, down to two equal
         points: the path planner holding the vehicle short of a goal inside a keep-out)."""
         self._started = False
         self._moving_at = now
-        self._path_wall = self._steady.now().nanoseconds * 1e-9
+        self._path_wall = self._steady_now()
         self._path_end = now + (flight_time if math.isfinite(flight_time) and flight_time >= 0 else math.inf)
 
     def _call(self, kind: str, client, req, request_id: int, timeout: float, attempt: int = 0) -> None:
         """Start a service call; it is sent as soon as the server is matched (a request sent
         before DDS matched client and server is lost), the timeout runs from the call."""
-        steady = self._steady.now().nanoseconds * 1e-9
+        steady = self._steady_now()
         self._pending = {"kind": kind, "client": client, "req": req, "id": request_id, "future": None,
                          "deadline": steady + timeout, "timeout": timeout, "attempt": attempt, "t_sent": steady}
         self._send_if_ready(self._pending)
@@ -539,7 +543,7 @@ class MissionManagerNode(Node):
         self.odom_incompatible += max(int(getattr(info, "total_count_change", 1)), 1)
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom_wall = self._steady.now().nanoseconds * 1e-9
+        self._odom_wall = self._steady_now()
         try:
             p = msg.pose.pose.position
             pos = np.array([p.x, p.y, p.z], float)
@@ -659,7 +663,7 @@ class MissionManagerNode(Node):
                 if self.sm is None:
                     return
                 self._start_when_clock()
-                steady = self._steady.now().nanoseconds * 1e-9
+                steady = self._steady_now()
                 p = self._pending
                 if p is not None and p["future"] is None:
                     self._send_if_ready(p)
@@ -729,7 +733,7 @@ class MissionManagerNode(Node):
         elif self._pending is not None and "note" in self._pending:     # a planner call being retried
             msg.message = f"{msg.message} [{self._pending['note']}]" if msg.message else self._pending["note"]
         self.pub_status.publish(msg)
-        self._last_status = self._steady.now().nanoseconds * 1e-9
+        self._last_status = self._steady_now()
         gh = self._goal_handle
         if gh is not None and message is None:
             try:
@@ -761,7 +765,7 @@ class MissionManagerNode(Node):
                         goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts,
                         in_progress=not final)
         self._saved_at = self._save_marker()
-        self._last_save = self._steady.now().nanoseconds * 1e-9
+        self._last_save = self._steady_now()
         text = log.format_tables() if final else ""
         if not self.cfg.report_dir:
             return text

@@ -208,6 +208,12 @@ class MissionConfig:
 
 
 # ------------------------------------------------------------------------------------ payloads
+def _points(path) -> np.ndarray | None:
+    """A path's points as an (N >= 1, 3) array, or None when it has none or another shape."""
+    pts = np.asarray(path.points, float)
+    return pts if pts.ndim == 2 and len(pts) and pts.shape[1] == 3 else None
+
+
 @dataclass(frozen=True, eq=False)
 class RouteInfo:
     """A planned route as the machine needs it (from PlanRoute or the route planner core).
@@ -1258,9 +1264,9 @@ class MissionStateMachine:
         vehicle may still do the task of the edge into the destination, which a direct route from
         off the waypoint does not fly.)"""
         eid, a, b = self._leg_ids()
-        pts = np.asarray(p.points, float)
-        if not self.config.midleg_divert or b == self.target_id or pts.ndim != 2 or len(pts) == 0 \
-                or pts.shape[1] != 3 or not (np.all(np.isfinite(pts[0])) and math.isfinite(p.flight_time)):
+        pts = _points(p)
+        if not self.config.midleg_divert or b == self.target_id or pts is None \
+                or not (np.all(np.isfinite(pts[0])) and math.isfinite(p.flight_time)):
             return None
         rem, margin = self.remaining, self.config.divert_margin
         home_b = self._home_estimate(self._fastest(b)[0])
@@ -1289,9 +1295,9 @@ class MissionStateMachine:
         self.evasions += 1
         self._note(f"evasion {self.evasions} on edge {eid}"
                    f"{' during the task' if self._in_task else ''}: {ev.reason or 'predicted keep-out'}")
-        pts = np.asarray(ev.path.points, float)
+        pts = _points(ev.path)
         if self._in_task and not (self._holding or self._goal_hold) and b == self.target_id \
-                and pts.ndim == 2 and pts.shape[1] == 3 and len(pts) and np.all(np.isfinite(pts[-1])):
+                and pts is not None and np.all(np.isfinite(pts[-1])):
             # the task at the destination: the mission ends with it, where the retreat took the vehicle
             self._off_target = float(np.linalg.norm(pts[-1] - np.asarray(self._pos(b))))
         return [FlyPath(eid, a, b, self._pos(b), ev.path, midleg=True)]
