@@ -364,9 +364,10 @@ def test_a_task_ends_at_its_until_not_at_the_tick_that_notices_it(ros):
     assert ros["rec"]["status"][-1].task_end_time == 0.0
 
 
-def test_a_hold_guard_retreat_is_flown_during_the_task(ros):
-    """path_planner/evasion_path during the task at waypoint 5: the manager hands the retreat to
-    the vehicle (local_path) and the task still ends when it was due."""
+def test_a_hold_guard_retreat_is_flown_during_the_task_and_back_after_it(ros):
+    """path_planner/evasion_path during the task at destination 5: the manager hands the retreat
+    to the vehicle (local_path), the task still ends when it was due, and then the vehicle is
+    flown back to the destination on a path planned from where the retreat left it."""
     from auv_mission_manager.conversions import path_msg
     from auv_mission_manager.core.state_machine import PathInfo
     mm = ros["mm"]
@@ -385,6 +386,10 @@ def test_a_hold_guard_retreat_is_flown_during_the_task(ros):
     assert mm.sm.evasions == 1
     ends = [(p.poses[-1].pose.position.x, p.poses[-1].pose.position.y) for p in ros["rec"]["paths"] if p.poses]
     assert (300.0, 60.0) in ends                          # the retreat went to the vehicle
+    back = ros["rec"]["path_reqs"][-1]                    # asked after the task, from the retreat's end
+    assert (back.start.x, back.start.y, back.goal.x, back.goal.y) == (300.0, 60.0, 300.0, 0.0)
+    assert ends[-1] == (300.0, 0.0) and mm.sm.returns == 1
+    assert res.reason.endswith("(flew back 60 m after a hold-guard retreat during the task there)")
     import json
     log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]

@@ -55,6 +55,8 @@ ERR_UNKNOWN_IDS = (2, 3)           # PlanRoute.srv UNKNOWN_NODE, UNKNOWN_EDGE: i
 ERR_UNREACHABLE = 4                # PlanRoute.srv UNREACHABLE
 ERR_NO_FEASIBLE_ROUTE = 5          # PlanRoute.srv NO_FEASIBLE_ROUTE
 ERR_NO_COLLISION_FREE_PATH = 2     # PlanPath.srv NO_COLLISION_FREE_PATH
+RETURN_RADIUS = 10.0               # [m] a retreat during the destination's task ending farther away is flown back
+RETURN_FLOOR = 5.0                 # [s] a return to the destination still under way with less left ends there
 
 
 class State(IntEnum):
@@ -533,7 +535,14 @@ class MissionStateMachine:
         self._expected_sum = 0.0         # sum of expected times of the flown legs [s]
         self._flight_over_sum = 0.0      # sum of max(flight - expected transit, 0) over flown legs [s]
         self._transit_sum = 0.0          # sum of expected transit times (expected - task) [s]
+        self._off_note = ""              # why no return flew the vehicle back
         self._off_target = 0.0           # [m] where a retreat during the destination's task ends
+        self._off_at: tuple[float, float, float] | None = None   # ... that end of the retreat
+        self._returning = False          # flying back to the destination after its task (a retreat)
+        self._return_task = 0.0          # the destination's task time [s] (the return comes after it)
+        self._return_since = math.nan    # mission time the return began
+        self._back = 0.0                 # [s] flown back: in the leg's flight, not in its measured time
+        self.returns = 0                 # returns to the destination flown to it
         self._route_slack = math.nan     # unused time [s] of the current route when it was accepted
         self.reclaims = 0
         self.route_outages = 0           # route calls that timed out / failed while a route was kept
@@ -1016,6 +1025,10 @@ class MissionStateMachine:
             self._attempt += 1
             self._note(f"recovery path for edge {eid} unusable; retry")
             return self._request_path(eid, a, b)
+        if self._returning and (not usable or p.flight_time + RETURN_FLOOR > self.remaining):
+            return self._end_return("no usable path back" if not usable else
+                                    f"the path back ({p.flight_time:.0f} s) does not fit the remaining "
+                                    f"{self.remaining:.0f} s")
         self._recovering = False
         self.state = State.FOLLOWING
         if not usable:
@@ -1299,7 +1312,8 @@ class MissionStateMachine:
         if self._in_task and not (self._holding or self._goal_hold) and b == self.target_id \
                 and pts is not None and np.all(np.isfinite(pts[-1])):
             # the task at the destination: the mission ends with it, where the retreat took the vehicle
-            self._off_target = float(np.linalg.norm(pts[-1] - np.asarray(self._pos(b))))
+            self._off_at = tuple(float(v) for v in pts[-1])
+            self._off_target = math.dist(self._off_at, self._pos(b))
         return [FlyPath(eid, a, b, self._pos(b), ev.path, midleg=True)]
 
     def _on_arrived(self, ev: LegArrived) -> list[Command]:
@@ -1308,6 +1322,12 @@ class MissionStateMachine:
             return []
         assert self.route is not None
         self._short_of = None              # at a waypoint again: a hold is worded there
+        if self._returning:
+            # back at the destination: the leg's flight is the flight to it and the flight back
+            self._returning = False
+            self._back = max(min(float(ev.now), self.now) - self._return_since, 0.0)
+            self.returns += 1
+            return self._leg_done(self._return_task)
         flight = float(ev.flight_time)
         if not math.isfinite(flight) or flight < 0:
             flight = self.now - self._departure
@@ -1359,7 +1379,40 @@ class MissionStateMachine:
             return self._request_recovery()
         if self._holding:
             return self._hold_done()
-        return self._leg_done(max(self.now - self._arrival, 0.0))
+        task_time = max(self.now - self._arrival, 0.0)
+        return self._start_return(task_time) or self._leg_done(task_time)
+
+    def _start_return(self, task_time: float) -> list[Command] | None:
+        """The task at the destination is done where a hold-guard retreat during it left the vehicle,
+        ``_off_target`` m from the destination: ask for a path back from there (a recovery path of
+        the last leg) when its straight time, scaled by the measured transit overrun, +
+        ``divert_margin`` fits the remaining time. None: no return (the vehicle is within
+        ``RETURN_RADIUS``, or the return does not fit and the mission ends where the vehicle is)."""
+        eid, a, b = self._leg_ids()
+        if b != self.target_id or self._off_at is None or self._off_target <= RETURN_RADIUS:
+            return None
+        need = self._home_estimate(self._off_target / self.config.speed)
+        if need + self.config.divert_margin > self.remaining:
+            self._off_note = f"no time to fly back: {need:.0f} s + {self.config.divert_margin:g} s margin > " \
+                             f"remaining {self.remaining:.0f} s"
+            return None
+        self._returning = True
+        self._return_task = task_time
+        self._return_since = self.now
+        self._stop_pos = self._off_at
+        self._note(f"task at destination {b} done {self._off_target:.0f} m from it (a hold-guard retreat): "
+                   f"flying back (about {need:.0f} s)")
+        return self._request_recovery()
+
+    def _end_return(self, why: str) -> list[Command]:
+        """The return to the destination ends short of it (``why``): the mission ends where the
+        vehicle is, as without a return."""
+        self._returning = False
+        self._back = max(self.now - self._return_since, 0.0)
+        self._off_note = why
+        self._recovering = False
+        self.state = State.FOLLOWING
+        return [StopVehicle(why)] + self._leg_done(self._return_task)
 
     def _only_way_home(self, eid: int, a: int) -> bool:
         """True when edge ``eid`` out of waypoint ``a`` is the only way to the destination within
@@ -1430,12 +1483,13 @@ class MissionStateMachine:
         """The bookkeeping of the active leg ending: its edge and goal visited, its task counted
         when performed, its Table 2 B row completed; with ``measured`` (the edge was flown from
         its waypoint to its goal) its time becomes an override and enters the overrun ratios.
-        Returns ``(actual, expected, remaining, row)``."""
+        The flight back to the destination after its task (a retreat) is in the leg's flight and
+        actual time, not in its measured time. Returns ``(actual, expected, remaining, row)``."""
         assert self.route is not None
         eid, a, b = self._leg_ids()
         k = self._edge(eid)
         performed = self._task_performed
-        actual = dec.leg_actual_time(self._flight, task_time)
+        actual = dec.leg_actual_time(self._flight + self._back, task_time)
         expected = float(self.route.leg_times[self.leg])
         if self.diverting and performed:
             expected += task_time   # a direct leg's time is its transit; the task was chosen on arrival
@@ -1455,7 +1509,8 @@ class MissionStateMachine:
         rem = self.remaining
         row = self._leg_row
         if row is not None:
-            row.flight_time, row.task_time, row.actual_time, row.available_time = self._flight, task_time, actual, rem
+            row.flight_time, row.task_time, row.actual_time, row.available_time = \
+                self._flight + self._back, task_time, actual, rem
         if measured and not self.diverting and math.isfinite(actual) and math.isfinite(expected):
             self._overrun_sum += max(actual - expected, 0.0)
             self._expected_sum += max(expected, 0.0)
@@ -1471,7 +1526,8 @@ class MissionStateMachine:
         actual, expected, rem, row = self._close_leg(task_time)
         tol = dec.replan_tolerance(expected, self.config.replan_rel_tol, self.config.replan_abs_tol)
         over = dec.should_replan(actual, expected, tol)
-        self._note(f"leg {a}-{b} done: actual {actual:.1f} s (flight {self._flight:.1f} + task {task_time:.1f}) "
+        back = f" + back {self._back:.1f}" if self._back else ""
+        self._note(f"leg {a}-{b} done: actual {actual:.1f} s (flight {self._flight:.1f}{back} + task {task_time:.1f}) "
                    f"vs expected {expected:.1f} s, remaining {rem:.1f} s{' OVERRUN' if over else ''}")
         if b == self.target_id:
             if rem < 0:
@@ -1479,9 +1535,12 @@ class MissionStateMachine:
             self.state = State.DONE
             self.success = True
             self.reason = f"reached destination {b} with {rem:.1f} s remaining"
-            if self._off_target > 1.0:
+            if self.returns:
+                self.reason += (f" (flew back {self._off_target:.0f} m after a hold-guard retreat during "
+                                f"the task there)")
+            elif self._off_target > RETURN_RADIUS:
                 self.reason += (f" (a hold-guard retreat during the task there left the vehicle "
-                                f"{self._off_target:.0f} m from it)")
+                                f"{self._off_target:.0f} m from it; {self._off_note})")
             self._note(self.reason)
             return [Finish(True, self.reason)]
         if rem < 0:
@@ -1544,6 +1603,11 @@ class MissionStateMachine:
     def _on_tick(self, ev: Tick) -> list[Command]:
         if self.remaining < 0:
             return self._fail(f"budget exhausted ({self.remaining:.1f} s) in state {self.state.name}")
+        if self._returning:
+            # the return never overruns the budget: the mission ends short of the destination first
+            if self.remaining < RETURN_FLOOR:
+                return self._end_return(f"the return ran out of time with {self.remaining:.1f} s left")
+            return []
         if self.state == State.FOLLOWING and not self._in_task and self.route is not None:
             exp = float(self.route.leg_times[self.leg])
             limit = self.config.leg_timeout_factor * exp + self.config.leg_timeout_abs
