@@ -762,7 +762,7 @@ class MissionManagerNode(Node):
         log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
                         cut_short=list(r.cut_short),
                         priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans,
-                        goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts,
+                        goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts, returns=self.sm.returns,
                         in_progress=not final)
         self._saved_at = self._save_marker()
         self._last_save = self._steady_now()

@@ -107,6 +107,8 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     if summary.get("midleg_diverts"):
         print(f"  mid-leg diverts  : {summary['midleg_diverts']} leg(s) ended on the way to go directly home "
               f"(midleg_divert)")
+    if summary.get("returns"):
+        print("  return           : flown back to the destination after a hold-guard retreat during its task")
     print(f"  planning time    : route {summary['cpu_route']:.2f} s, path {summary['cpu_path']:.2f} s "
           f"(as the planners report it); wall {summary['wall_time']:.1f} s")
     if summary.get("wall_planning") is not None:     # ROS mode: vehicle_sim's clock at 1x
@@ -456,6 +458,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
         "path_calls": int(r.path_calls), "replans": int(r.replans),
         "goal_skips": int(log.meta.get("goal_skips", 0)),
         "midleg_diverts": int(log.meta.get("midleg_diverts", 0)),
+        "returns": int(log.meta.get("returns", 0)),
         "cpu_route": float(sum(x.cpu_time for x in log.routes)),
         "cpu_path": float(sum(x.cpu_time for x in log.paths)), "wall_time": wall,
         "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",

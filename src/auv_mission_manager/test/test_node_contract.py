@@ -381,15 +381,21 @@ def test_a_hold_guard_retreat_is_flown_during_the_task_and_back_after_it(ros):
     a, b = np.array([300.0, 0.0, 10.0]), np.array([300.0, 60.0, 10.0])
     ros["evasion_pub"].publish(path_msg(PathInfo(np.stack([a, b]), np.array([now, now + 60.0 / SPEED]),
                                                  60.0 / SPEED, 60.0), now))
+    t_end = time.monotonic() + 10.0
+    while time.monotonic() < t_end and not any(p.poses and p.poses[-1].pose.position.y == 60.0
+                                               for p in ros["rec"]["paths"]):
+        time.sleep(0.01)
+    assert mm.sm._in_task, "the task ended before the retreat was flown"
+    ros["arrive"](np.array([300.0, 30.0, 10.0]))          # the vehicle halfway on the retreat
     res = wait(gh.get_result_async(), 30.0).result
     assert res.success, res.reason
     assert mm.sm.evasions == 1
     ends = [(p.poses[-1].pose.position.x, p.poses[-1].pose.position.y) for p in ros["rec"]["paths"] if p.poses]
     assert (300.0, 60.0) in ends                          # the retreat went to the vehicle
-    back = ros["rec"]["path_reqs"][-1]                    # asked after the task, from the retreat's end
-    assert (back.start.x, back.start.y, back.goal.x, back.goal.y) == (300.0, 60.0, 300.0, 0.0)
+    back = ros["rec"]["path_reqs"][-1]                    # asked after the task, from where the vehicle is
+    assert (back.start.x, back.start.y, back.goal.x, back.goal.y) == (300.0, 30.0, 300.0, 0.0)
     assert ends[-1] == (300.0, 0.0) and mm.sm.returns == 1
-    assert res.reason.endswith("(flew back 60 m after a hold-guard retreat during the task there)")
+    assert res.reason.endswith("(flew back: a hold-guard retreat during the task there ended 60 m from it)")
     import json
     log = json.loads(sorted((ros["tmp"] / "rep").glob("mission_*.json"))[-1].read_text())
     row = [r for r in log["paths"] if r["edge_id"] == 35 and not r["midleg"]][-1]

@@ -719,10 +719,10 @@ def test_evasion_is_flown_while_following_and_the_task_clock_keeps_running(graph
     assert m.handle(Evade(201.0, path=retreat)) == [] and m.evasions == 1      # terminal: dropped
 
 
-def retreat_at_destination(graph, budget):
+def retreat_at_destination(graph, budget, cfg=CFG):
     """Fly 1-2-3-5 on time; a 100 m hold-guard retreat during the task at destination 5 (speed
     1 m/s, so 100 s back). Returns (machine, the TaskCompleted answer, its time)."""
-    m, p = start_mission(graph, budget=budget)
+    m, p = start_mission(graph, budget=budget, cfg=cfg)
     cmds, t = fly_leg(m, p, 0.0, 100.0)                   # 1-2 (task 10 s)
     cmds, t = fly_leg(m, one(cmds, RequestPath), t, 100.0)  # 2-3
     p = one(cmds, RequestPath)
@@ -731,6 +731,7 @@ def retreat_at_destination(graph, budget):
     retreat = PathInfo(points=np.array([[300.0, 0.0, 10.0], [300.0, 100.0, 10.0]]), times=np.array([0.0, 33.0]),
                        flight_time=33.0, length=100.0)
     one(m.handle(Evade(t + 101.0, path=retreat, reason="track 7")), FlyPath)
+    assert m.handle(Tick(t + 102.0)) == []                # a tick during the task: not the return's interval
     return m, m.handle(TaskCompleted(task.until)), task.until
 
 
@@ -738,22 +739,23 @@ def test_a_retreat_during_the_destination_task_is_flown_back(graph):
     """A hold-guard retreat during the task at the destination moved the vehicle 100 m off it, and
     the mission ended there saying "reached destination": the vehicle now flies back after the
     task (a recovery path from where the retreat ended), and the leg's flight includes it."""
-    m, cmds, t = retreat_at_destination(graph, 600.0)
+    m, cmds, t = retreat_at_destination(graph, 800.0, replace(CFG, leg_timeout_abs=0.0))
     back = one(cmds, RequestPath)
     assert m.state == State.PLANNING_PATH and m._returning
     assert (back.start, back.goal, back.end_id) == ((300.0, 100.0, 10.0), m._pos(5), 5)
     assert any("flying back (about 100 s)" in x for x in m.trace)
-    assert m.handle(Tick(t + 1.0)) == []                  # no leg timeout on the way back
-    fly = one(m.handle(PathAnswer(t + 1.0, back.request_id, 0, path=straight(back))), FlyPath)
+    fly = one(m.handle(PathAnswer(t + 1.0, back.request_id, 0, path=straight(back, flight=250.0))), FlyPath)
     assert fly.midleg and fly.goal == m._pos(5) and m.state == State.FOLLOWING
-    fin = one(m.handle(LegArrived(t + 101.0, flight_time=999.0)), Finish)
+    # the last leg left WP 3 at 200 s: its timeout (3 x 105 s expected) is past, not for the way back
+    assert m.handle(Tick(200.0 + 3 * 105.0 + 1.0)) == [] and m._returning
+    fin = one(m.handle(LegArrived(t + 251.0, flight_time=999.0)), Finish)
     assert fin.success and m.state == State.DONE and m.returns == 1
-    assert m.remaining == pytest.approx(600.0 - 315.0 - 101.0)
-    assert fin.reason == (f"reached destination 5 with {m.remaining:.1f} s remaining (flew back 100 m after a "
-                          f"hold-guard retreat during the task there)")
+    assert m.remaining == pytest.approx(800.0 - 315.0 - 251.0)
+    assert fin.reason == (f"reached destination 5 with {m.remaining:.1f} s remaining (flew back: a hold-guard "
+                          f"retreat during the task there ended 100 m from it)")
     assert m.log.paths[-1].midleg                          # the row of the path back (a recovery path)
     last = [r for r in m.log.paths if r.edge_id == 35 and not r.midleg][-1]
-    assert last.flight_time == pytest.approx(100.0 + 101.0) and last.task_time == pytest.approx(5.0)
+    assert last.flight_time == pytest.approx(100.0 + 251.0) and last.task_time == pytest.approx(5.0)
     assert m.measured[35] == pytest.approx(100.0 + 5.0)   # the way back is not the edge's time
 
 
@@ -763,20 +765,22 @@ def test_a_retreat_during_the_destination_task_is_not_flown_back_without_the_tim
     m, cmds, _ = retreat_at_destination(graph, 400.0)
     fin = one(cmds, Finish)
     assert fin.success and m.state == State.DONE and m.returns == 0
-    assert fin.reason.endswith("(a hold-guard retreat during the task there left the vehicle 100 m from it; "
+    assert fin.reason.endswith("(a hold-guard retreat during the task there ended 100 m from it; "
                                "no time to fly back: 100 s + 30 s margin > remaining 85 s)")
     assert m.result().success and m.result().reason == fin.reason
 
 
 @pytest.mark.parametrize("answer, why", [
-    ("none", "no usable path back"),                        # after path_retries
-    ("long", "the path back (260 s) does not fit the remaining 184 s"),
-    ("late", "the return ran out of time with 4.0 s left"),
+    ("none", "no usable path back (no collision-free path)"),          # after path_retries
+    ("long", "the path back (160 s) + 30 s margin > remaining 184 s"),
+    ("late", "the return ran out of time with 4.0 s left"),             # RETURN_FLOOR
+    ("coarse", "the return ran out of time with 10.0 s left"),          # ticks 10 s apart
 ])
 def test_a_return_to_the_destination_that_cannot_be_flown_ends_where_the_vehicle_is(graph, answer, why):
     """The return never ends in a failed or overrun mission: no usable path back, a path back
-    longer than the time left, or the time running out on the way (RETURN_FLOOR) end the mission
-    where the vehicle is, stopped, with the reason."""
+    that does not fit the time left with divert_margin, or the time running out on the way (less
+    than RETURN_FLOOR, or than two tick intervals: the main job ticks every 10 s of mission time)
+    end the mission where the vehicle is, stopped, with the reason."""
     m, cmds, t = retreat_at_destination(graph, 500.0)
     back = one(cmds, RequestPath)
     if answer == "none":
@@ -784,15 +788,16 @@ def test_a_return_to_the_destination_that_cannot_be_flown_ends_where_the_vehicle
             back = one(m.handle(PathAnswer(t, back.request_id, 2, "no collision-free path")), RequestPath)
         cmds = m.handle(PathAnswer(t, back.request_id, 2, "no collision-free path"))
     elif answer == "long":
-        cmds = m.handle(PathAnswer(t + 1.0, back.request_id, 0, path=straight(back, flight=260.0)))
+        cmds = m.handle(PathAnswer(t + 1.0, back.request_id, 0, path=straight(back, flight=160.0)))
     else:
         one(m.handle(PathAnswer(t, back.request_id, 0, path=straight(back))), FlyPath)
-        assert m.handle(Tick(500.0 - 6.0)) == []           # 6 s left
-        cmds = m.handle(Tick(500.0 - 4.0))
+        ticks = (494.0, 496.0) if answer == "late" else (480.0, 490.0)
+        assert m.handle(Tick(ticks[0])) == []
+        cmds = m.handle(Tick(ticks[1]))
     one(cmds, StopVehicle)
     fin = one(cmds, Finish)
     assert fin.success and m.state == State.DONE and m.returns == 0 and not m._returning
-    assert fin.reason.endswith(f"left the vehicle 100 m from it; {why})")
+    assert fin.reason.endswith(f"ended 100 m from it; {why})")
 
 
 def test_a_last_leg_path_longer_than_the_remaining_time_is_said_when_it_is_planned(graph):

@@ -546,7 +546,8 @@ class PathPlannerNode(Node):
             self.get_logger().info(
                 f"hold guard: track {r.obstacle_id} predicted {r.stay_clearance:.1f} m from the held "
                 f"position ({pos[0]:.0f}, {pos[1]:.0f}, {pos[2]:.0f}) within {self.cfg.evade_horizon:.0f} s; "
-                f"retreat to ({r.target[0]:.0f}, {r.target[1]:.0f}, {r.target[2]:.0f}) clears {r.clearance:.1f} m")
+                f"retreat to ({r.target[0]:.0f}, {r.target[1]:.0f}, {r.target[2]:.0f}) clears {r.clearance:.1f} m"
+                f"{r.body_note()}")
             self.pub_evasion.publish(result_to_path(pts, times, self.cfg.frame_id))
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             if self.context.ok():

@@ -65,3 +65,24 @@ def test_no_candidate_better_than_staying_returns_none():
 def test_bad_speed_is_rejected():
     with pytest.raises(ValueError, match="speed"):
         plan_retreat(HOLD, 0.0, ObstacleField.empty(), 0.0)
+
+
+def test_a_retreat_enters_no_estimated_body_to_leave_an_uncertainty_margin():
+    """Ranked by keep-out clearance alone, the best retreat west (-x) crosses a charted 5 m
+    obstacle (score -5 m) rather than go north or south into the wide uncertainty margins of two
+    loitering tracks (score -96 m, their bodies 45 m clear): offline seed 33 flew such a retreat
+    28 m into a charted obstacle. The body comes first: the retreat is north or south."""
+    threat = moving((100.0, 0.0, 50.0), (-1.0, 0.0, 0.0))                  # its body over the hold in 60 s
+    chart = ObstacleSpec(kind=ObstacleKind.STATIC_KNOWN, position=(-200.0, 0.0, 50.0), radius=5.0, obstacle_id=9)
+    loiter = [ObstacleSpec(kind=ObstacleKind.MOVING, position=(0.0, y, 50.0), radius=30.0, position_sigma_rate=2.0,
+                           t0=-400.0, obstacle_id=10 + i) for i, y in enumerate((480.0, -480.0))]
+    f = field(threat, chart, *loiter)
+    r = plan_retreat(HOLD, 0.0, f, 3.0, distances=(400.0,), headings=4)
+    assert r is not None and r.stay_clearance == pytest.approx(-10.0, abs=0.5)
+    assert abs(r.target[0]) < 1e-6 and abs(r.target[1]) == pytest.approx(400.0)
+    assert r.body_clearance >= 0.0 and r.clearance < -5.0                  # deep in a margin, no body
+    pts, times = retreat_path(HOLD, r.target, 0.0, 3.0)
+    assert float(np.min(f.body_clearance(pts, times))) >= 0.0
+    west, wt = retreat_path(HOLD, (-400.0, 0.0, 50.0), 0.0, 3.0)
+    assert min_clearance(f, west, wt) > r.clearance                        # what keep-outs alone would pick
+    assert float(np.min(f.body_clearance(west, wt))) < 0.0                 # ... through the chart's body

@@ -365,6 +365,7 @@ class OfflineMissionResult:
     evasions: int = 0
     goal_skips: int = 0
     midleg_diverts: int = 0
+    returns: int = 0
 
     def summary(self) -> dict:
         r = self.result
@@ -377,7 +378,7 @@ class OfflineMissionResult:
             "cpu_path": self.cpu_path, "wall_time": self.wall_time,
             "min_true_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
             "collision_steps": self.collision_steps, "holds": self.holds, "evasions": self.evasions,
-            "goal_skips": self.goal_skips, "midleg_diverts": self.midleg_diverts,
+            "goal_skips": self.goal_skips, "midleg_diverts": self.midleg_diverts, "returns": self.returns,
             "collision_legs": [[k, int(lg["edge_id"])] for k, lg in enumerate(self.legs)
                                if int(lg.get("collision_steps", 0)) > 0],
             "seed": self.scenario.seed,
@@ -719,7 +720,7 @@ class _OfflineDriver:
         path = PathInfo(points=pts, times=times, flight_time=float(times[-1] - times[0]),
                         length=float(np.linalg.norm(r.target - pos)), min_clearance=r.clearance)
         why = (f"track {r.obstacle_id} predicted {r.stay_clearance:.1f} m from the held position "
-               f"within {self.sc.evade_horizon:.0f} s; retreat clears {r.clearance:.1f} m")
+               f"within {self.sc.evade_horizon:.0f} s; retreat clears {r.clearance:.1f} m{r.body_note()}")
         out = self.sm.handle(Evade(self.t, path=path, reason=why))
         for c in out:
             if isinstance(c, FlyPath):
@@ -816,7 +817,7 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
         min_clearance=min((float(lg["min_clearance"]) for lg in drv.legs), default=math.inf),
         collision_steps=int(sum(int(lg["collision_steps"]) for lg in drv.legs)), visited_edges=list(sm.visited_edges),
         blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions, goal_skips=sm.goal_skips,
-        midleg_diverts=sm.midleg_diverts)
+        midleg_diverts=sm.midleg_diverts, returns=sm.returns)
 
 
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],

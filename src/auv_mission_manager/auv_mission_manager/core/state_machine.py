@@ -56,7 +56,8 @@ ERR_UNREACHABLE = 4                # PlanRoute.srv UNREACHABLE
 ERR_NO_FEASIBLE_ROUTE = 5          # PlanRoute.srv NO_FEASIBLE_ROUTE
 ERR_NO_COLLISION_FREE_PATH = 2     # PlanPath.srv NO_COLLISION_FREE_PATH
 RETURN_RADIUS = 10.0               # [m] a retreat during the destination's task ending farther away is flown back
-RETURN_FLOOR = 5.0                 # [s] a return to the destination still under way with less left ends there
+RETURN_FLOOR = 5.0                 # [s] a return to the destination still under way with less left (or with
+                                   # less than 2 tick intervals) ends there
 
 
 class State(IntEnum):
@@ -542,6 +543,7 @@ class MissionStateMachine:
         self._return_task = 0.0          # the destination's task time [s] (the return comes after it)
         self._return_since = math.nan    # mission time the return began
         self._back = 0.0                 # [s] flown back: in the leg's flight, not in its measured time
+        self._last_tick = math.nan       # mission time of the last Tick
         self.returns = 0                 # returns to the destination flown to it
         self._route_slack = math.nan     # unused time [s] of the current route when it was accepted
         self.reclaims = 0
@@ -1025,10 +1027,11 @@ class MissionStateMachine:
             self._attempt += 1
             self._note(f"recovery path for edge {eid} unusable; retry")
             return self._request_path(eid, a, b)
-        if self._returning and (not usable or p.flight_time + RETURN_FLOOR > self.remaining):
-            return self._end_return("no usable path back" if not usable else
-                                    f"the path back ({p.flight_time:.0f} s) does not fit the remaining "
-                                    f"{self.remaining:.0f} s")
+        if self._returning and not usable:
+            return self._finish_return(f"no usable path back ({ev.message or f'error {ev.error_code}'})")
+        if self._returning and p.flight_time + self.config.divert_margin > self.remaining:
+            return self._finish_return(f"the path back ({p.flight_time:.0f} s) + {self.config.divert_margin:g} s "
+                                       f"margin > remaining {self.remaining:.0f} s")
         self._recovering = False
         self.state = State.FOLLOWING
         if not usable:
@@ -1311,7 +1314,7 @@ class MissionStateMachine:
         pts = _points(ev.path)
         if self._in_task and not (self._holding or self._goal_hold) and b == self.target_id \
                 and pts is not None and np.all(np.isfinite(pts[-1])):
-            # the task at the destination: the mission ends with it, where the retreat took the vehicle
+            # the task at the destination: after it the vehicle flies back from there (_start_return)
             self._off_at = tuple(float(v) for v in pts[-1])
             self._off_target = math.dist(self._off_at, self._pos(b))
         return [FlyPath(eid, a, b, self._pos(b), ev.path, midleg=True)]
@@ -1323,11 +1326,8 @@ class MissionStateMachine:
         assert self.route is not None
         self._short_of = None              # at a waypoint again: a hold is worded there
         if self._returning:
-            # back at the destination: the leg's flight is the flight to it and the flight back
-            self._returning = False
-            self._back = max(min(float(ev.now), self.now) - self._return_since, 0.0)
             self.returns += 1
-            return self._leg_done(self._return_task)
+            return self._finish_return(until=min(float(ev.now), self.now))
         flight = float(ev.flight_time)
         if not math.isfinite(flight) or flight < 0:
             flight = self.now - self._departure
@@ -1404,14 +1404,17 @@ class MissionStateMachine:
                    f"flying back (about {need:.0f} s)")
         return self._request_recovery()
 
-    def _end_return(self, why: str) -> list[Command]:
-        """The return to the destination ends short of it (``why``): the mission ends where the
-        vehicle is, as without a return."""
+    def _finish_return(self, why: str = "", until: float | None = None) -> list[Command]:
+        """The return to the destination ends: back there at ``until`` (mission time), or short of it
+        (``why``: the mission ends where the vehicle is, stopped, as without a return). The flight
+        back is in the last leg's flight (``_back``)."""
         self._returning = False
-        self._back = max(self.now - self._return_since, 0.0)
-        self._off_note = why
         self._recovering = False
         self.state = State.FOLLOWING
+        self._back = max((self.now if until is None else until) - self._return_since, 0.0)
+        if not why:
+            return self._leg_done(self._return_task)
+        self._off_note = why
         return [StopVehicle(why)] + self._leg_done(self._return_task)
 
     def _only_way_home(self, eid: int, a: int) -> bool:
@@ -1536,10 +1539,10 @@ class MissionStateMachine:
             self.success = True
             self.reason = f"reached destination {b} with {rem:.1f} s remaining"
             if self.returns:
-                self.reason += (f" (flew back {self._off_target:.0f} m after a hold-guard retreat during "
-                                f"the task there)")
+                self.reason += (f" (flew back: a hold-guard retreat during the task there ended "
+                                f"{self._off_target:.0f} m from it)")
             elif self._off_target > RETURN_RADIUS:
-                self.reason += (f" (a hold-guard retreat during the task there left the vehicle "
+                self.reason += (f" (a hold-guard retreat during the task there ended "
                                 f"{self._off_target:.0f} m from it; {self._off_note})")
             self._note(self.reason)
             return [Finish(True, self.reason)]
@@ -1601,12 +1604,16 @@ class MissionStateMachine:
         return []
 
     def _on_tick(self, ev: Tick) -> list[Command]:
+        # the tick interval on the way back (the offline driver ticks only while the vehicle flies)
+        gap = self.now - self._last_tick if self._last_tick >= self._return_since else 0.0
+        self._last_tick = self.now
         if self.remaining < 0:
             return self._fail(f"budget exhausted ({self.remaining:.1f} s) in state {self.state.name}")
         if self._returning:
-            # the return never overruns the budget: the mission ends short of the destination first
-            if self.remaining < RETURN_FLOOR:
-                return self._end_return(f"the return ran out of time with {self.remaining:.1f} s left")
+            # the return never overruns the budget: the mission ends short of the destination
+            # first, ahead of the next tick (10 s of mission time apart in the main job at 200x)
+            if self.remaining < max(RETURN_FLOOR, 2.0 * gap):
+                return self._finish_return(f"the return ran out of time with {self.remaining:.1f} s left")
             return []
         if self.state == State.FOLLOWING and not self._in_task and self.route is not None:
             exp = float(self.route.leg_times[self.leg])

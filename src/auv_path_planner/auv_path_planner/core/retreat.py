@@ -10,9 +10,13 @@ steps inside an obstacle, about 80 % of them while holding for a task.
 vehicle is over the next ``horizon`` seconds; when it falls below ``margin`` it searches short
 straight retreats at the same depth (``headings`` directions x ``distances``) and scores each by
 the smallest predicted clearance along the flight and while holding at its end for the horizon.
-The shortest distance ring that has a retreat clearing the margin wins (the best score in it);
-without one, the best score overall if it beats staying. Pure numpy; used by the path planner
-node's hold guard and by the offline driver.
+A retreat that enters an obstacle's estimated body (``ObstacleField.body_clearance``: a charted
+obstacle, or a track's best estimate without its uncertainty margin) ranks below every one that
+does not, however deep the latter stays in the margins (offline seed 33 before this rule: a
+retreat out of a moving track's predicted margin crossed 28 m into a charted obstacle). The
+shortest distance ring that has a retreat clearing the margin wins (the best score in it);
+without one, the best ranked overall if it ranks above staying. Pure numpy; used by the path
+planner node's hold guard and by the offline driver.
 """
 from __future__ import annotations
 
@@ -32,12 +36,20 @@ class Retreat:
     """A planned retreat. ``target`` [m] is where to go, ``clearance`` [m] its score (the
     smallest predicted clearance flying there and holding there for the horizon), and
     ``stay_clearance`` [m] the score of staying put. ``obstacle_id`` is the track whose keep-out
-    threatens the held position."""
+    threatens the held position. ``body_clearance`` [m] is the same score to the estimated
+    bodies (negative: the retreat enters one, as the best of bad options)."""
 
     target: np.ndarray
     clearance: float
     stay_clearance: float
     obstacle_id: int
+    body_clearance: float = math.inf
+
+    def body_note(self) -> str:
+        """'' or, for a retreat that enters an estimated body, a clause saying so (for the logs)."""
+        if self.body_clearance >= 0:
+            return ""
+        return f"; it enters an estimated body by {-self.body_clearance:.1f} m (no retreat stays out of all)"
 
 
 def _hold_times(t: float, horizon: float, step: float) -> np.ndarray:
@@ -61,7 +73,8 @@ def plan_retreat(position: Sequence[float], now: float, field: ObstacleField, sp
 
     Returns:
         None when staying is clear by ``margin`` over the horizon (or the field is empty), or when
-        no candidate beats staying; else the :class:`Retreat`.
+        no candidate ranks above staying (rank: the body clearance up to 0, then the score);
+        else the :class:`Retreat`.
     """
     if not (math.isfinite(speed) and speed > 0):
         raise ValueError(f"speed: must be > 0, got {speed!r}")
@@ -69,33 +82,40 @@ def plan_retreat(position: Sequence[float], now: float, field: ObstacleField, sp
         return None
     pos = np.asarray(position, dtype=float).reshape(3)
     th = _hold_times(float(now), float(horizon), float(step))
-    stay_all = field.clearance(np.broadcast_to(pos, (th.size, 3)), th)      # (T, N)
+    stay_pts = np.broadcast_to(pos, (th.size, 3))
+    stay_all = field.clearance(stay_pts, th)                                  # (T, N)
     stay = float(np.min(stay_all))
     if stay >= margin:
         return None
     threat = int(field.ids[int(np.argmin(np.min(stay_all, axis=0)))])
     ang = np.linspace(0.0, 2.0 * math.pi, int(headings), endpoint=False)
     unit = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)   # (H, 3)
+    best_body = float(np.min(field.body_clearance(stay_pts, th)))
     best_score, best_target = stay, None
     for r in sorted(float(d) for d in distances):
         targets = pos + r * unit
         targets[:, 2] = min(max(pos[2], 0.0), depth_floor)
         u = np.linspace(0.0, 1.0, max(int(r / spacing), 1) + 1)[1:]           # (S,)
         pts = pos + u[None, :, None] * (targets - pos)[:, None, :]             # (H, S, 3)
-        t_fly = float(now) + u * r / speed
-        c_fly = np.min(field.clearance(pts, np.broadcast_to(t_fly, pts.shape[:2])), axis=(1, 2))
-        t_hold = _hold_times(t_fly[-1], float(horizon), float(step))
+        t_fly = np.broadcast_to(float(now) + u * r / speed, pts.shape[:2])
+        t_hold = _hold_times(float(now) + r / speed, float(horizon), float(step))
         hold_pts = np.broadcast_to(targets[:, None, :], (targets.shape[0], t_hold.size, 3))
-        c_hold = np.min(field.clearance(hold_pts, np.broadcast_to(t_hold, hold_pts.shape[:2])), axis=(1, 2))
-        score = np.minimum(c_fly, c_hold)
-        k = int(np.argmax(score))
-        if score[k] > best_score:
-            best_score, best_target = float(score[k]), targets[k].copy()
-        if best_score >= margin:
+        t_hold = np.broadcast_to(t_hold, hold_pts.shape[:2])
+        score = np.minimum(np.min(field.clearance(pts, t_fly), axis=(1, 2)),
+                           np.min(field.clearance(hold_pts, t_hold), axis=(1, 2)))
+        body = np.minimum(np.min(field.body_clearance(pts, t_fly), axis=(1, 2)),
+                          np.min(field.body_clearance(hold_pts, t_hold), axis=(1, 2)))
+        # rank: no body entered first (body clearance up to 0), then the keep-out score; the
+        # first heading of equal rank
+        k = int(np.lexsort((-score, -np.minimum(body, 0.0)))[0])
+        if (min(body[k], 0.0), score[k]) > (min(best_body, 0.0), best_score):
+            best_body, best_score, best_target = float(body[k]), float(score[k]), targets[k].copy()
+        if best_body >= 0.0 and best_score >= margin:
             break
     if best_target is None:
         return None
-    return Retreat(target=best_target, clearance=best_score, stay_clearance=stay, obstacle_id=threat)
+    return Retreat(target=best_target, clearance=best_score, stay_clearance=stay, obstacle_id=threat,
+                   body_clearance=best_body)
 
 
 def retreat_path(position: Sequence[float], target: Sequence[float], now: float, speed: float,
