@@ -1388,7 +1388,7 @@ class MissionStateMachine:
         the last leg) when its straight time, scaled by the measured transit overrun, +
         ``divert_margin`` fits the remaining time. None: no return (the vehicle is within
         ``RETURN_RADIUS``, or the return does not fit and the mission ends where the vehicle is)."""
-        eid, a, b = self._leg_ids()
+        b = self._leg_ids()[2]
         if b != self.target_id or self._off_at is None or self._off_target <= RETURN_RADIUS:
             return None
         need = self._home_estimate(self._off_target / self.config.speed)
