@@ -537,8 +537,7 @@ class MissionStateMachine:
         self._flight_over_sum = 0.0      # sum of max(flight - expected transit, 0) over flown legs [s]
         self._transit_sum = 0.0          # sum of expected transit times (expected - task) [s]
         self._off_note = ""              # why no return flew the vehicle back
-        self._off_target = 0.0           # [m] where a retreat during the destination's task ends
-        self._off_at: tuple[float, float, float] | None = None   # ... that end of the retreat
+        self._off_at: tuple[float, float, float] | None = None   # where a retreat during the destination's task ends
         self._returning = False          # flying back to the destination after its task (a retreat)
         self._return_task = 0.0          # the destination's task time [s] (the return comes after it)
         self._return_since = math.nan    # mission time the return began
@@ -1316,7 +1315,6 @@ class MissionStateMachine:
                 and pts is not None and np.all(np.isfinite(pts[-1])):
             # the task at the destination: after it the vehicle flies back from there (_start_return)
             self._off_at = tuple(float(v) for v in pts[-1])
-            self._off_target = math.dist(self._off_at, self._pos(b))
         return [FlyPath(eid, a, b, self._pos(b), ev.path, midleg=True)]
 
     def _on_arrived(self, ev: LegArrived) -> list[Command]:
@@ -1382,16 +1380,20 @@ class MissionStateMachine:
         task_time = max(self.now - self._arrival, 0.0)
         return self._start_return(task_time) or self._leg_done(task_time)
 
+    def _off_target(self) -> float:
+        """[m] from the destination to where a retreat during its task ended (0: none)."""
+        return 0.0 if self._off_at is None else math.dist(self._off_at, self._pos(self.target_id))
+
     def _start_return(self, task_time: float) -> list[Command] | None:
         """The task at the destination is done where a hold-guard retreat during it left the vehicle,
-        ``_off_target`` m from the destination: ask for a path back from there (a recovery path of
+        ``_off_target()`` m from the destination: ask for a path back from there (a recovery path of
         the last leg) when its straight time, scaled by the measured transit overrun, +
         ``divert_margin`` fits the remaining time. None: no return (the vehicle is within
         ``RETURN_RADIUS``, or the return does not fit and the mission ends where the vehicle is)."""
         b = self._leg_ids()[2]
-        if b != self.target_id or self._off_at is None or self._off_target <= RETURN_RADIUS:
+        if b != self.target_id or self._off_target() <= RETURN_RADIUS:
             return None
-        need = self._home_estimate(self._off_target / self.config.speed)
+        need = self._home_estimate(self._off_target() / self.config.speed)
         if need + self.config.divert_margin > self.remaining:
             self._off_note = f"no time to fly back: {need:.0f} s + {self.config.divert_margin:g} s margin > " \
                              f"remaining {self.remaining:.0f} s"
@@ -1400,7 +1402,7 @@ class MissionStateMachine:
         self._return_task = task_time
         self._return_since = self.now
         self._stop_pos = self._off_at
-        self._note(f"task at destination {b} done {self._off_target:.0f} m from it (a hold-guard retreat): "
+        self._note(f"task at destination {b} done {self._off_target():.0f} m from it (a hold-guard retreat): "
                    f"flying back (about {need:.0f} s)")
         return self._request_recovery()
 
@@ -1540,10 +1542,10 @@ class MissionStateMachine:
             self.reason = f"reached destination {b} with {rem:.1f} s remaining"
             if self.returns:
                 self.reason += (f" (flew back: a hold-guard retreat during the task there ended "
-                                f"{self._off_target:.0f} m from it)")
-            elif self._off_target > RETURN_RADIUS:
+                                f"{self._off_target():.0f} m from it)")
+            elif self._off_target() > RETURN_RADIUS:
                 self.reason += (f" (a hold-guard retreat during the task there ended "
-                                f"{self._off_target:.0f} m from it; {self._off_note})")
+                                f"{self._off_target():.0f} m from it; {self._off_note})")
             self._note(self.reason)
             return [Finish(True, self.reason)]
         if rem < 0:

@@ -472,6 +472,11 @@ class ObstacleField:
         estimate of an obstacle covers the point."""
         return self._centre_distances(points, times)[0] - self.base_radius
 
+    def clearances(self, points: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`clearance`, :meth:`body_clearance`) from one prediction of the centres."""
+        d, ko = self._centre_distances(points, times)
+        return d - ko, d - self.base_radius
+
     def _centre_distances(self, points: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(distance [m] from ``points`` (...,3) to each predicted centre at ``times``, the
         keep-out radii), both (..., N)."""

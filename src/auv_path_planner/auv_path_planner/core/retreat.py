@@ -82,15 +82,14 @@ def plan_retreat(position: Sequence[float], now: float, field: ObstacleField, sp
         return None
     pos = np.asarray(position, dtype=float).reshape(3)
     th = _hold_times(float(now), float(horizon), float(step))
-    stay_pts = np.broadcast_to(pos, (th.size, 3))
-    stay_all = field.clearance(stay_pts, th)                                  # (T, N)
+    stay_all, stay_body = field.clearances(np.broadcast_to(pos, (th.size, 3)), th)   # (T, N)
     stay = float(np.min(stay_all))
     if stay >= margin:
         return None
     threat = int(field.ids[int(np.argmin(np.min(stay_all, axis=0)))])
     ang = np.linspace(0.0, 2.0 * math.pi, int(headings), endpoint=False)
     unit = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)   # (H, 3)
-    best_body = float(np.min(field.body_clearance(stay_pts, th)))
+    best_body = float(np.min(stay_body))
     best_score, best_target = stay, None
     for r in sorted(float(d) for d in distances):
         targets = pos + r * unit
@@ -101,10 +100,10 @@ def plan_retreat(position: Sequence[float], now: float, field: ObstacleField, sp
         t_hold = _hold_times(float(now) + r / speed, float(horizon), float(step))
         hold_pts = np.broadcast_to(targets[:, None, :], (targets.shape[0], t_hold.size, 3))
         t_hold = np.broadcast_to(t_hold, hold_pts.shape[:2])
-        score = np.minimum(np.min(field.clearance(pts, t_fly), axis=(1, 2)),
-                           np.min(field.clearance(hold_pts, t_hold), axis=(1, 2)))
-        body = np.minimum(np.min(field.body_clearance(pts, t_fly), axis=(1, 2)),
-                          np.min(field.body_clearance(hold_pts, t_hold), axis=(1, 2)))
+        fly_ko, fly_body = field.clearances(pts, t_fly)
+        hold_ko, hold_body = field.clearances(hold_pts, t_hold)
+        score = np.minimum(np.min(fly_ko, axis=(1, 2)), np.min(hold_ko, axis=(1, 2)))
+        body = np.minimum(np.min(fly_body, axis=(1, 2)), np.min(hold_body, axis=(1, 2)))
         # rank: no body entered first (body clearance up to 0), then the keep-out score; the
         # first heading of equal rank
         k = int(np.lexsort((-score, -np.minimum(body, 0.0)))[0])
