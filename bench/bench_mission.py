@@ -34,7 +34,8 @@ import numpy as np
 
 
 def offline_study(n: int, quick: bool, first_seed: int = 1, safety: bool = False) -> list[dict]:
-    from auv_mission_manager.core.offline import DEFAULT_SCENARIO, hindsight_optimum, load_mission_graph, run_offline_mission
+    from auv_mission_manager.core.offline import (DEFAULT_SCENARIO, hindsight_fields, hindsight_optimum,
+                                                  load_mission_graph, run_offline_mission)
     from auv_mission_manager.mission_sim import default_graph_file
 
     # a generous route-planner wall-time limit: on a loaded machine the default 5 s cuts the BBO
@@ -50,8 +51,7 @@ def offline_study(n: int, quick: bool, first_seed: int = 1, safety: bool = False
         r = run_offline_mission(sc, graph=graph, seed=seed)
         s = r.summary()
         h = hindsight_optimum(graph, sc, r.measured, time_limit=2.0 if quick else 6.0)
-        s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"], hindsight_exact=h["exact"],
-                 hindsight_bbo=h["bbo"], hindsight_remaining=h["remaining"])
+        s.update(hindsight_fields(h, s["priority"]))
         rows.append(s)
         print(f"  mission {seed:2d}: {'ok ' if s['success'] else 'FAIL'} remaining {s['remaining_time']:7.1f} s  "
               f"priority {s['priority']:6.1f} / hindsight {h['priority']:6.1f} (bound {h['bound']:.1f})  "
@@ -118,6 +118,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
     if quick:
         return out
     # missions through the node graph, by the main job's driver (no copy of it here)
+    from auv_mission_manager.core.offline import hindsight_fields
     from auv_mission_manager.mission_sim import run_ros_mission
     runs = []
     for seed in range(1, max(int(ros_missions), 1) + 1):
@@ -126,7 +127,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                 s, log, _ = run_ros_mission(replace(sc, seed=seed), graph, gfile, tmp / f"ros_mission_{seed}",
                                             200.0, dom.id, quiet=True)
             h = ros_hindsight(graph, sc, log)
-            s.update(hindsight_priority=h["priority"], hindsight_bound=h["bound"], hindsight_remaining=h["remaining"])
+            s.update(hindsight_fields(h, s["priority"]))
             runs.append(s)
             ratio = 100.0 * s["priority"] / h["priority"] if h["priority"] > 0 else math.nan
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "

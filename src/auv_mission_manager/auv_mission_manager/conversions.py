@@ -157,6 +157,17 @@ def task_msgs(graph, edge_ids: Sequence[int]) -> list[Task]:
     return out
 
 
+def result_info(result_msg) -> MissionResultInfo:
+    """An ``ExecuteMission`` result as the core's :class:`MissionResultInfo` (the reverse of
+    :func:`fill_result`; tasks by their edge ids)."""
+    r = result_msg
+    return MissionResultInfo(
+        success=bool(r.success), reason=r.reason, final_route=tuple(int(n) for n in r.final_route),
+        tasks_done=tuple(int(t.edge_id) for t in r.tasks_done), priority_collected=float(r.priority_collected),
+        elapsed_time=float(r.elapsed_time), remaining_time=float(r.remaining_time), route_calls=int(r.route_calls),
+        path_calls=int(r.path_calls), replans=int(r.replans), cut_short=tuple(int(n) for n in r.cut_short))
+
+
 def fill_result(result_msg, res: MissionResultInfo, graph):
     result_msg.success = bool(res.success)
     result_msg.reason = res.reason

@@ -759,11 +759,7 @@ class MissionManagerNode(Node):
         (unindented JSON: 15 ms for a whole mission's log, under the node's lock)."""
         log = self.sm.log
         r = self.sm.result()
-        log.meta.update(mode="ros", success=r.success, reason=r.reason, final_route=list(r.final_route),
-                        cut_short=list(r.cut_short),
-                        priority=r.priority_collected, remaining_time=r.remaining_time, replans=r.replans,
-                        goal_skips=self.sm.goal_skips, midleg_diverts=self.sm.midleg_diverts, returns=self.sm.returns,
-                        in_progress=not final)
+        log.meta.update(mode="ros", **r.summary(), **self.sm.counters(), in_progress=not final)
         self._saved_at = self._save_marker()
         self._last_save = self._steady_now()
         text = log.format_tables() if final else ""

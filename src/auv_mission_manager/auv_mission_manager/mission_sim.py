@@ -25,8 +25,8 @@ from pathlib import Path
 from auv_path_planner.core.planner import PathPlannerConfig
 
 from .core.log import MissionLog, route_text
-from .core.offline import (DEFAULT_SCENARIO, TRAIL_PERIOD, MissionScenario, hindsight_optimum, load_mission_graph,
-                           run_offline_mission)
+from .core.offline import (DEFAULT_SCENARIO, TRAIL_PERIOD, MissionScenario, hindsight_fields, hindsight_optimum,
+                           load_mission_graph, run_offline_mission)
 from . import report
 from .mission_goal import progress_printer
 
@@ -140,11 +140,7 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         res = run_offline_mission(sc, graph=graph, seed=seed)
         s = res.summary()
         if a.hindsight:
-            h = hindsight_optimum(graph, sc, res.measured)
-            s["hindsight_priority"], s["hindsight_bound"] = h["priority"], h["bound"]
-            s["hindsight_remaining"] = h["remaining"]
-            s["hindsight_edges"], s["hindsight_unflown_edges"] = h["edges"], h["unflown_edges"]
-            s["hindsight_percent"] = 100.0 * s["priority"] / h["priority"] if h["priority"] else None
+            s.update(hindsight_fields(hindsight_optimum(graph, sc, res.measured), s["priority"]))
         rows.append(s)
         logs.append(res.log)
         ok &= bool(s["success"])
@@ -346,7 +342,8 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     from auv_interfaces.msg import ObstacleTracks
 
     from .bringup import Bringup, wait_manager_sees
-    from .conversions import time_to_sec
+    from .conversions import result_info, time_to_sec
+    from .core.state_machine import COUNTERS
 
     out.mkdir(parents=True, exist_ok=True)
     mm_dir = out / "mission_manager"
@@ -451,14 +448,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     log = MissionLog.from_json(files[-1]) if files else MissionLog()
     legs = legs_from_local_paths(paths, graph, list(truth.values()), track=flown)
     summary = {
-        "success": bool(r.success), "reason": r.reason, "final_route": list(r.final_route),
-        "cut_short": list(r.cut_short), "tasks_done": [int(t.edge_id) for t in r.tasks_done], "n_tasks": len(r.tasks_done),
-        "priority": float(r.priority_collected), "elapsed_time": float(r.elapsed_time),
-        "remaining_time": float(r.remaining_time), "route_calls": int(r.route_calls),
-        "path_calls": int(r.path_calls), "replans": int(r.replans),
-        "goal_skips": int(log.meta.get("goal_skips", 0)),
-        "midleg_diverts": int(log.meta.get("midleg_diverts", 0)),
-        "returns": int(log.meta.get("returns", 0)),
+        **result_info(r).summary(), **{name: int(log.meta.get(name, 0)) for name in COUNTERS},
         "cpu_route": float(sum(x.cpu_time for x in log.routes)),
         "cpu_path": float(sum(x.cpu_time for x in log.paths)), "wall_time": wall,
         "seed": sc.seed, "budget": sc.budget, "time_scale": time_scale, "mode": "ros",

@@ -127,8 +127,8 @@ def test_hold_guard_moves_a_holding_vehicle_out_of_the_way(graph):
                              obstacles_per_leg=(4, 6))
     on = [run_offline_mission(sc, graph=graph, seed=s) for s in (1, 2)]
     off = [run_offline_mission(dataclasses.replace(sc, hold_guard=False), graph=graph, seed=s) for s in (1, 2)]
-    assert all(r.evasions == 0 for r in off)
-    assert sum(r.evasions for r in on) >= 2
+    assert all(r.counters["evasions"] == 0 for r in off)
+    assert sum(r.counters["evasions"] for r in on) >= 2
     assert any("during the task" in t for r in on for t in r.trace if "evasion" in t)
     hits_on, hits_off = sum(r.collision_steps for r in on), sum(r.collision_steps for r in off)
     assert hits_off > 0 and hits_on <= 0.5 * hits_off, (hits_on, hits_off)

@@ -54,7 +54,7 @@ from .state_machine import (
     RequestRoute, RouteAnswer, RouteInfo, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
 __all__ = ["MissionScenario", "MISSION_PARAMETERS", "OfflineMissionResult", "run_offline_mission", "route_info_from_result",
-           "path_info_from_result", "load_mission_graph", "hindsight_optimum", "DEFAULT_SCENARIO"]
+           "path_info_from_result", "load_mission_graph", "hindsight_optimum", "hindsight_fields", "DEFAULT_SCENARIO"]
 
 
 #: The scenario fields that configure the mission core (``MissionConfig`` fields and
@@ -340,7 +340,8 @@ class OfflineMissionResult:
     positions inside a true obstacle, the obstacles within ``TRAIL_RANGE`` with their trails,
     min true clearance [m], collision steps); ``route_histories``/``path_histories``: planner
     convergence; ``measured``: edge id -> actual time [s]; ``cpu_route``/``cpu_path``: planning
-    CPU [s]; ``wall_time`` [s]; ``min_clearance``: smallest true clearance over the mission [m].
+    CPU [s]; ``wall_time`` [s]; ``min_clearance``: smallest true clearance over the mission [m];
+    ``holds``: the driver's mid-leg stops; ``counters``: the machine's (``MissionStateMachine.counters``).
     """
 
     scenario: MissionScenario
@@ -362,23 +363,14 @@ class OfflineMissionResult:
     visited_edges: list[int] = field(default_factory=list)
     blocked_edges: list[int] = field(default_factory=list)
     holds: int = 0
-    evasions: int = 0
-    goal_skips: int = 0
-    midleg_diverts: int = 0
-    returns: int = 0
+    counters: dict[str, int] = field(default_factory=dict)
 
     def summary(self) -> dict:
         r = self.result
         return {
-            "success": r.success, "reason": r.reason, "final_route": list(r.final_route),
-            "cut_short": list(r.cut_short), "tasks_done": list(r.tasks_done), "n_tasks": len(r.tasks_done),
-            "priority": r.priority_collected, "elapsed_time": r.elapsed_time,
-            "remaining_time": r.remaining_time, "route_calls": r.route_calls,
-            "path_calls": r.path_calls, "replans": r.replans, "cpu_route": self.cpu_route,
-            "cpu_path": self.cpu_path, "wall_time": self.wall_time,
+            **r.summary(), "cpu_route": self.cpu_route, "cpu_path": self.cpu_path, "wall_time": self.wall_time,
             "min_true_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
-            "collision_steps": self.collision_steps, "holds": self.holds, "evasions": self.evasions,
-            "goal_skips": self.goal_skips, "midleg_diverts": self.midleg_diverts, "returns": self.returns,
+            "collision_steps": self.collision_steps, "holds": self.holds, **self.counters,
             "collision_legs": [[k, int(lg["edge_id"])] for k, lg in enumerate(self.legs)
                                if int(lg.get("collision_steps", 0)) > 0],
             "seed": self.scenario.seed,
@@ -816,8 +808,7 @@ def run_offline_mission(scenario: MissionScenario = DEFAULT_SCENARIO, graph=None
         wall_time=time.perf_counter() - wall0,
         min_clearance=min((float(lg["min_clearance"]) for lg in drv.legs), default=math.inf),
         collision_steps=int(sum(int(lg["collision_steps"]) for lg in drv.legs)), visited_edges=list(sm.visited_edges),
-        blocked_edges=list(sm.blocked_edges), holds=drv.holds, evasions=sm.evasions, goal_skips=sm.goal_skips,
-        midleg_diverts=sm.midleg_diverts, returns=sm.returns)
+        blocked_edges=list(sm.blocked_edges), holds=drv.holds, counters=sm.counters())
 
 
 def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, float],
@@ -845,3 +836,12 @@ def hindsight_optimum(graph, scenario: MissionScenario, measured: dict[int, floa
             "exact_gap": float(ex.gap), "exact_solver": ex.solver,
             "remaining": float(scenario.budget - best.route_time) if max(pe, pb) > 0 else math.nan,
             "edges": len(best.edge_ids), "unflown_edges": sum(1 for e in best.edge_ids if int(e) not in measured)}
+
+
+def hindsight_fields(h: dict, priority: float) -> dict:
+    """A mission summary's ``hindsight_*`` fields from :func:`hindsight_optimum`'s answer ``h``
+    and the priority the mission collected (``hindsight_percent``: its share of the optimum)."""
+    return {"hindsight_priority": h["priority"], "hindsight_bound": h["bound"], "hindsight_exact": h["exact"],
+            "hindsight_bbo": h["bbo"], "hindsight_remaining": h["remaining"], "hindsight_edges": h["edges"],
+            "hindsight_unflown_edges": h["unflown_edges"],
+            "hindsight_percent": 100.0 * float(priority) / h["priority"] if h["priority"] else None}

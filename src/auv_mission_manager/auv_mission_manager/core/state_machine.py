@@ -42,7 +42,7 @@ from . import decisions as dec
 from .log import MissionLog, PathCallRow, RouteCallRow
 
 __all__ = [
-    "State", "MissionConfig", "RouteInfo", "PathInfo", "MissionStatusInfo", "MissionResultInfo",
+    "State", "MissionConfig", "RouteInfo", "PathInfo", "MissionStatusInfo", "MissionResultInfo", "COUNTERS",
     "Event", "GoalReceived", "RouteAnswer", "PathAnswer", "LegArrived", "TaskCompleted",
     "MidLegReplan", "Evade", "VehicleStopped", "BudgetChanged", "Tick", "Cancel",
     "Command", "RequestRoute", "RequestPath", "AnnounceRoute", "FlyPath", "PerformTask", "RaiseReplanFlag",
@@ -471,6 +471,18 @@ class MissionResultInfo:
     replans: int
     cut_short: tuple[int, ...] = ()      # final_route goals whose leg ended before reaching them
 
+    def summary(self) -> dict:
+        """The result as the flat dict of a mission summary (both modes; JSON-ready)."""
+        return {"success": bool(self.success), "reason": self.reason, "final_route": [int(n) for n in self.final_route],
+                "cut_short": [int(n) for n in self.cut_short], "tasks_done": [int(e) for e in self.tasks_done],
+                "n_tasks": len(self.tasks_done), "priority": float(self.priority_collected),
+                "elapsed_time": float(self.elapsed_time), "remaining_time": float(self.remaining_time),
+                "route_calls": int(self.route_calls), "path_calls": int(self.path_calls), "replans": int(self.replans)}
+
+
+#: the machine's event counters a mission's summary and report carry (``MissionStateMachine.counters``)
+COUNTERS = ("evasions", "goal_skips", "midleg_diverts", "returns")
+
 
 # ------------------------------------------------------------------------------------ machine
 class MissionStateMachine:
@@ -709,6 +721,10 @@ class MissionStateMachine:
             tasks_done=len(self.tasks_done), priority_collected=self.priority,
             route=tuple(self.route.node_ids) if self.route else (), visited=tuple(self.visited_nodes),
             message=self.message)
+
+    def counters(self) -> dict[str, int]:
+        """The :data:`COUNTERS` of this mission by name."""
+        return {name: int(getattr(self, name)) for name in COUNTERS}
 
     def result(self) -> MissionResultInfo:
         return MissionResultInfo(
