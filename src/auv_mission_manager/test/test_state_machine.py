@@ -629,11 +629,15 @@ def test_blocked_waypoint_holds_releases_the_edges_and_reroutes(graph):
     assert not [c for c in cmds if isinstance(c, (Finish, FlyPath))]
     m.handle(LegArrived(10.0, flight_time=10.0))          # nothing to arrive at while holding
     assert m.dropped == 1 and m.state == State.FOLLOWING
-    req = one(m.handle(TaskCompleted(50.0)), RequestRoute)
+    cmds = m.handle(TaskCompleted(50.0))
+    req, flag = one(cmds, RequestRoute), one(cmds, RaiseReplanFlag)   # the re-route raises the flag too
+    assert (flag.at_node_id, flag.remaining_time, m.replans) == (1, pytest.approx(950.0), 2)
+    assert "no usable path out" in flag.reason
     assert req.start_id == 1 and 12 not in req.excluded_edge_ids and 15 not in req.excluded_edge_ids
     assert req.available_time <= 950.0 + 1e-9
     row = m.log.paths[-1]                                  # the hold's time is accounted
     assert (row.start, row.end, row.flight_time, row.task_time, row.actual_time) == (1, 1, 0.0, 50.0, 50.0)
+    assert row.replan_flag
     p3 = one(m.handle(RouteAnswer(50.0, req.request_id, 0, route=route(graph, [1, 2, 3, 5], [12, 23, 35]))),
              RequestPath)
     assert p3.edge_id == 12 and p3.departure_time == pytest.approx(50.0)

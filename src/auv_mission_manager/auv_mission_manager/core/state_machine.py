@@ -1482,14 +1482,15 @@ class MissionStateMachine:
         eid = self.route.edge_ids[self.leg]
         self._log_path_row(eid, self.current, self.current, violation=0.0, planned_flight_time=0.0,
                            flight_time=0.0, task_time=held, actual_time=held, expected_time=0.0,
-                           available_time=self.remaining, valid=True)
+                           available_time=self.remaining, valid=True, replan_flag=not self.diverting)
         reason = f"held {held:.1f} s at {self._held_at(self.current)} (no usable path out)"
         if self.remaining < 0:
             return self._fail(f"budget exhausted while holding at {self._held_at(self.current)}")
         if self.diverting:
             return self._start_divert(reason)
         self.replans += 1
-        return self._need_route(reason)
+        flag = RaiseReplanFlag(self.current, eid, math.nan, float(self.route.leg_times[self.leg]), self.remaining, reason)
+        return [flag] + self._need_route(reason)
 
     def _planned_task(self, eid: int) -> float:
         """The task time [s] in the current route's expected time of its edge ``eid``: the task's
