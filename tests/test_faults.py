@@ -442,6 +442,26 @@ def _unanswered(smod, m, p, t):
     return next((c for c in cmds if isinstance(c, smod.RequestPath)), None)
 
 
+def test_core_path_outage_mid_leg_fails_after_path_outage_limit_not_at_the_leg_timeout():
+    """The vehicle stopped short mid-leg and the path planner went silent: it holds there and
+    asks again at each stop report, and the mission fails after ``path_outage_limit`` with a
+    reason that says so (before, only the leg timeout ended it, worded as a stuck vehicle)."""
+    smod, m, p = _machine(budget=10000.0, path_outage_limit=300.0, path_retries=0)
+    m.handle(smod.PathAnswer(0.0, p.request_id, 0, path=_path(smod, p, 100.0)))
+    for t in (50.0, 150.0, 340.0):
+        rp = next(c for c in m.handle(smod.VehicleStopped(t, position=(40.0, 0.0, 10.0)))
+                  if isinstance(c, smod.RequestPath))
+        cmds = m.handle(smod.PathAnswer(t + 1.0, rp.request_id, smod.ERR_TIMEOUT, "plan_path timed out"))
+        assert cmds == [] and m.state == smod.State.FOLLOWING       # holding where it stopped
+    rp = next(c for c in m.handle(smod.VehicleStopped(355.0, position=(40.0, 0.0, 10.0)))
+              if isinstance(c, smod.RequestPath))
+    cmds = m.handle(smod.PathAnswer(356.0, rp.request_id, smod.ERR_TIMEOUT, "plan_path timed out"))
+    assert m.state == smod.State.FAILED and any(isinstance(c, smod.Finish) for c in cmds)
+    assert "path planner not answering (plan_path timed out) while stopped at (40.0, 0.0, 10.0) short of " \
+           "waypoint 2: no answer for 306.0 s (path_outage_limit 300 s)" == m.reason
+    assert m.path_outages == 4
+
+
 def test_core_path_outage_fails_after_path_outage_limit_and_an_answer_restarts_the_count():
     """A dead path planner holds the vehicle for ``path_outage_limit`` of mission time from the
     first unanswered call, not for as long as the budget lasts; any answer restarts the count."""

@@ -17,7 +17,7 @@
     skip_blocked_goals: true       # a leg goal (not the destination) covered by an obstacle that does not clear within path_planner hold_short_wait: stand off, then end the leg there with the task skipped (false = fly in and do it) [-]
     blocked_goal_wait: 300.0       # before that skip, hold blocked_hold_time at a time in front of the goal and ask again, up to this per leg; 0 = skip at once [s]
     midleg_divert: true            # a replanned path leaving no time for the way home from the leg goal: go directly home from the vehicle when shorter by > divert_margin [-]
-    path_outage_limit: 600.0       # plan_path unanswered (path planner down): hold at most this long, then fail with the reason; 0 = until the destination no longer fits [s, mission time]
+    path_outage_limit: 600.0       # plan_path unanswered (path planner down), at a waypoint or stopped mid-leg: hold at most this long, then fail with the reason; 0 = until the destination no longer fits [s, mission time]
     path_retries: 1                # extra plan_path attempts for a leg without a usable path [-]
     max_path_failures: 3           # consecutive legs without a usable path before the mission fails [-]
     leg_timeout_factor: 3.0        # a leg fails after factor * expected + leg_timeout_abs [-]

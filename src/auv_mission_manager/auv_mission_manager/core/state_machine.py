@@ -159,8 +159,9 @@ class MissionConfig:
             down), the vehicle holds at the waypoint and asks again for at most this much mission
             time [s], counted from the first unanswered request; then the mission fails with the
             reason (a vehicle held for hours by a dead planner helps nobody). 0 = hold until the
-            destination no longer fits the remaining time. >= 0. (A stop-recovery path that goes
-            unanswered leaves the vehicle holding mid-leg, bounded by the leg timeout.)
+            destination no longer fits the remaining time. >= 0. The same for the path from where
+            the vehicle stopped short mid-leg (a stop recovery): it holds there, asked again at
+            each stop report.
     """
 
     speed: float = 3.0
@@ -1047,10 +1048,20 @@ class MissionStateMachine:
         if self._returning and p.flight_time + self.config.divert_margin > self.remaining:
             return self._finish_return(f"the path back ({p.flight_time:.0f} s) + {self.config.divert_margin:g} s "
                                        f"margin > remaining {self.remaining:.0f} s")
+        if ev.error_code == ERR_TIMEOUT and p is None:      # the path planner down: as before a leg
+            self.path_outages += 1
+            if not math.isfinite(self._outage_since):
+                self._outage_since = self._t_request
+            silent, limit = self.now - self._outage_since, self.config.path_outage_limit
+            if limit > 0 and silent >= limit:
+                at = "({:.1f}, {:.1f}, {:.1f})".format(*self._stop_pos) if self._stop_pos is not None else "?"
+                return self._fail(f"path planner not answering ({ev.message}) while stopped at {at} short of "
+                                  f"waypoint {b}: no answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
         self._recovering = False
         self.state = State.FOLLOWING
         if not usable:
-            # the vehicle holds where it is; the driver asks again later, the leg timeout bounds it
+            # the vehicle holds where it is; the driver asks again later (bounded by the leg
+            # timeout, and by path_outage_limit while the path planner does not answer)
             self._note(f"no usable recovery path for edge {eid}: the vehicle holds")
             return []
         self._note(f"recovery path for edge {eid}: {p.flight_time:.1f} s to {b}")
