@@ -3,11 +3,12 @@
 <package format="3">
   <name>auv_common</name>
   <version>0.1.0</version>
-  <description>The node runtime shared by the stack's nodes: one start-up path (a bad parameter is one log line and exit code 2), the shutdown of a spin, and the OffloadingExecutor.</description>
+  <description>The node runtime shared by the stack's nodes: one start-up path (a bad parameter is one log line and exit code 2), the shutdown of a spin, the OffloadingExecutor, and the stamp conversions.</description>
   <maintainer email="maintainers@auv-bbo-planner.org">AUV BBO planner maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
+  <depend>builtin_interfaces</depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_msgs</test_depend>

@@ -1,1 +1,2 @@
-"""The node runtime shared by the stack's nodes (``node_main``): start-up, spin, shutdown."""
+"""The node runtime shared by the stack's nodes (``node_main``): start-up, spin, shutdown; and
+the stamp conversions of their messages (``stamps``)."""

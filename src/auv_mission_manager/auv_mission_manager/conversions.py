@@ -5,6 +5,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from auv_common.stamps import sec_to_time, time_to_sec
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
@@ -15,19 +16,6 @@ from .core.state_machine import MissionResultInfo, MissionStatusInfo, PathInfo, 
 
 __all__ = ["time_to_sec", "sec_to_time", "route_info_from_msg", "route_msg", "path_info_from_msg", "path_msg",
            "status_msg", "replan_flag_msg", "task_msgs", "point"]
-
-
-def time_to_sec(t: TimeMsg) -> float:
-    return float(t.sec) + 1e-9 * float(t.nanosec)
-
-
-def sec_to_time(s: float) -> TimeMsg:
-    s = max(float(s), 0.0)
-    sec = int(math.floor(s))
-    ns = int(round((s - sec) * 1e9))
-    if ns >= 1_000_000_000:
-        sec, ns = sec + 1, ns - 1_000_000_000
-    return TimeMsg(sec=sec, nanosec=ns)
 
 
 def point(p: Sequence[float]) -> Point:

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, SonarContact, SonarContacts
-from builtin_interfaces.msg import Time
+from auv_common.stamps import sec_to_time as sec_to_stamp, time_to_sec as stamp_to_sec
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Vector3
 from nav_msgs.msg import Odometry, Path
@@ -27,21 +27,6 @@ __all__ = [
     "tracks_to_msg", "tracks_to_markers", "path_to_points", "route_to_legs",
     "stats_to_diagnostics", "msg_tracks_to_arrays",
 ]
-
-
-def sec_to_stamp(t: float) -> Time:
-    """Seconds -> builtin_interfaces/Time (t >= 0)."""
-    t = max(float(t), 0.0)
-    sec = int(math.floor(t))
-    nsec = int(round((t - sec) * 1e9))
-    if nsec >= 1_000_000_000:
-        sec, nsec = sec + 1, nsec - 1_000_000_000
-    return Time(sec=sec, nanosec=nsec)
-
-
-def stamp_to_sec(stamp: Time) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
 def quaternion_from_yaw_pitch(yaw: float, pitch: float = 0.0) -> Quaternion:

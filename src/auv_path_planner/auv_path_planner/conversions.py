@@ -4,7 +4,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
+from auv_common.stamps import sec_to_time, time_to_sec
+from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA, Header
@@ -21,21 +22,6 @@ __all__ = ["time_to_sec", "sec_to_time", "point_to_array", "track_noise", "track
            "path_to_arrays", "result_to_report", "markers_for", "STATIC_KINDS"]
 
 STATIC_KINDS = (int(ObstacleKind.STATIC_KNOWN), int(ObstacleKind.STATIC_UNCERTAIN))
-
-
-def time_to_sec(t: Time) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return float(t.sec) + 1e-9 * float(t.nanosec)
-
-
-def sec_to_time(s: float) -> Time:
-    """Seconds (>= 0) -> builtin_interfaces/Time."""
-    s = max(float(s), 0.0)
-    sec = int(math.floor(s))
-    nsec = int(round((s - sec) * 1e9))
-    if nsec >= 1_000_000_000:
-        sec, nsec = sec + 1, nsec - 1_000_000_000
-    return Time(sec=sec, nanosec=nsec)
 
 
 def point_to_array(p: Point) -> np.ndarray:

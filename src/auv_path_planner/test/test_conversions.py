@@ -19,12 +19,6 @@ def _track(i, kind, pos, radius=10.0, confirmed=True, cov=None):
     return t
 
 
-def test_time_roundtrip():
-    for s in (0.0, 1.5, 1234567.999999999, 17.25):
-        assert time_to_sec(sec_to_time(s)) == pytest.approx(s, abs=1e-9)
-    assert sec_to_time(-3.0).sec == 0
-
-
 def test_tracks_to_field_drops_and_kinds():
     msg = ObstacleTracks()
     msg.header.stamp = sec_to_time(100.0)
