@@ -4,7 +4,7 @@ uint8 KIND_STATIC_KNOWN=1
 uint8 KIND_STATIC_UNCERTAIN=2
 uint8 KIND_MOVING=3
 uint8 KIND_DRIFTING=4
-uint32 track_id                         # unique while the track lives; never reused by the estimator
+uint32 track_id                         # unique while the track lives; not reused while the estimator runs (a restarted one counts from 1 again)
 uint8 kind                              # KIND_* (UNKNOWN when the estimator cannot tell)
 geometry_msgs/Point position            # estimated centre [m] at the header stamp
 geometry_msgs/Vector3 velocity          # estimated velocity [m/s]

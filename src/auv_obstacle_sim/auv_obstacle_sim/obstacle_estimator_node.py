@@ -9,6 +9,7 @@ sonar silent, a rate below 1 Hz), the tracks predicted to now with their grown c
 
 from __future__ import annotations
 
+import math
 import time
 
 from auv_interfaces.msg import ObstacleTracks, SonarContacts
@@ -25,6 +26,18 @@ from .core.estimator import TrackManager, TrackManagerConfig
 
 
 _KIND_NAMES = {"unknown": 0, "static_known": 1, "static_uncertain": 2, "moving": 3, "drifting": 4}
+#: why a contact is dropped, by its EstimatorStats counter (one throttled warning per counter)
+CONTACT_DROPS = {
+    "contacts_nonfinite": "NaN or inf in a field",
+    "contacts_bad_range": "range <= 0, beyond max_contact_range, or its surface beyond the ping's max_range",
+    "contacts_bad_angle": "bearing outside [-pi, pi] or elevation outside [-pi/2, pi/2]",
+    "contacts_bad_value": "negative radius or a sigma <= 0",
+    "contacts_duplicate": "the same contact twice in the ping",
+}
+#: [s] of wall time a warning of one kind is held back after the last one (the count of those held is said)
+WARN_PERIOD = 5.0
+#: [s] of wall time diagnostics stay WARN after the last dropped or missed input
+DIAG_RECENT = 10.0
 
 # name -> (default, description, range) for float parameters of TrackManagerConfig
 FLOAT_PARAMS = {
@@ -37,6 +50,7 @@ FLOAT_PARAMS = {
     "radius_process_noise": (0.05, "random-walk density of the radius filter [m^2/s]", (0.0, 100.0)),
     "radius_spread_gain": (0.05, "EMA gain of the radius-variation estimate [-]", (0.0, 1.0)),
     "future_tolerance": (10.0, "pings stamped later than max(now, last accepted stamp) + this are dropped [s]", (0.0, 1e6)),
+    "max_ping_age": (600.0, "pings stamped earlier than now - this are dropped (stale: the sonar on another clock) [s]", (0.1, 1e9)),
     "max_contact_range": (10000.0, "contacts beyond this range are dropped [m]", (1.0, 1e6)),
 }
 INT_PARAMS = {
@@ -97,6 +111,9 @@ class ObstacleEstimatorNode(Node):
         self.tracks_period = 1.0 / rate if rate > 0 else 0.0
         self._last_tracks = 0.0
         self.callback_errors = 0
+        self._warned: dict[str, tuple[float, int]] = {}     # warning kind -> (wall time said, held back since)
+        self._diag_prev: dict[str, int] = {}
+        self._diag_recent: list[tuple[float, dict[str, int]]] = []   # (wall time, counters that grew)
         group = MutuallyExclusiveCallbackGroup()
         self.tracks_pub = self.create_publisher(ObstacleTracks, "obstacles/tracks", RELIABLE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "obstacles/markers", 10)
@@ -110,15 +127,44 @@ class ObstacleEstimatorNode(Node):
         self.get_logger().info(f"obstacle_estimator ready: sonar/contacts -> obstacles/tracks (frame {self.frame}, "
                                f"default kind {kind_name}, {'all' if self.publish_tentative else 'confirmed'} tracks)")
 
+    def _warn(self, kind: str, text: str) -> None:
+        """One warning of each ``kind`` every ``WARN_PERIOD`` wall seconds, saying how many of that
+        kind were held back since the last one (a kind never hides another)."""
+        wall = time.monotonic()
+        last, held = self._warned.get(kind, (-math.inf, 0))
+        if wall - last < WARN_PERIOD:
+            self._warned[kind] = (last, held + 1)
+            return
+        self._warned[kind] = (wall, 0)
+        self.get_logger().warning(text + (f" (and {held} more like it since the last such warning)" if held else ""))
+
+    def _checked_now(self) -> float:
+        """The node clock [s]; 0 before a sim clock started. A jump back (a restarted
+        simulation) or a bad stamp accepted before the clock started resets the tracks, said."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        note = self.manager.check_clock(now) if now > 0 else ""
+        if note:
+            self.get_logger().warning(f"tracks reset: {note}")
+        return now
+
     def _on_contacts(self, msg: SonarContacts) -> None:
         try:
-            now = self.get_clock().now().nanoseconds * 1e-9
+            now = self._checked_now()
             ping = msg_to_ping(msg)
+            s = self.manager.stats
+            before = {k: getattr(s, k) for k in (*CONTACT_DROPS, "pings_missed")}
             res = self.manager.process(ping, now=now if now > 0 else None)
             if not res.accepted:
-                self.get_logger().warning(f"ping {msg.ping_id} dropped ({res.reason}): {res.detail}",
-                                          throttle_duration_sec=5.0)
+                self._warn(res.reason, f"ping {msg.ping_id} dropped ({res.reason}): {res.detail}")
                 return
+            for k, why in CONTACT_DROPS.items():
+                if getattr(s, k) > before[k]:
+                    self._warn(k, f"ping {msg.ping_id}: {getattr(s, k) - before[k]} contact(s) dropped "
+                                  f"({k[len('contacts_'):]}: {why})")
+            if s.pings_missed > before["pings_missed"]:
+                self._warn("pings_missed", f"{s.pings_missed - before['pings_missed']} ping(s) missed before ping "
+                                           f"{msg.ping_id} (ids skipped: lost in transport, or the subscription "
+                                           f"queue overflowed)")
             wall = time.monotonic()
             if self.tracks_period == 0.0 or wall - self._last_tracks >= self.tracks_period:
                 self._last_tracks = wall
@@ -140,7 +186,7 @@ class ObstacleEstimatorNode(Node):
         (empty) message is the estimator's heartbeat (path_planner calls tracks stale after
         TRACKS_STALE wall seconds without one)."""
         try:
-            now = self.get_clock().now().nanoseconds * 1e-9
+            now = self._checked_now()
             # (0.5 s: this 1 s timer's tick after a message sent just over a second ago still sends)
             if time.monotonic() - self._last_tracks < 0.5 or now <= 0:
                 return
@@ -157,15 +203,33 @@ class ObstacleEstimatorNode(Node):
             self.get_logger().error(f"silence check failed: {exc}", throttle_duration_sec=5.0)
 
     def _on_diag(self) -> None:
+        """``diagnostics``: every counter; WARN while input was dropped or missed (or the tracks
+        reset) in the last ``DIAG_RECENT`` wall seconds, naming what grew, else OK."""
         try:
             vals = self.manager.stats.as_dict()
             vals["tracks"] = len(self.manager)
             vals["callback_errors"] = self.callback_errors
-            level = 1 if (self.manager.stats.pings_dropped or self.manager.stats.contacts_dropped) else 0
+            watched = {k: int(v) for k, v in vals.items()
+                       if k.startswith(("pings_", "contacts_")) and k not in ("pings_processed", "pings_empty",
+                                                                             "pings_dropped", "contacts_processed",
+                                                                             "contacts_dropped", "contacts_associated")
+                       or k in ("clock_resets", "callback_errors")}
+            wall = time.monotonic()
+            grew = {k: v - self._diag_prev.get(k, 0) for k, v in watched.items() if v > self._diag_prev.get(k, 0)}
+            self._diag_prev = watched
+            if grew:
+                self._diag_recent.append((wall, grew))
+            self._diag_recent = [(w, g) for w, g in self._diag_recent if wall - w <= DIAG_RECENT]
+            total: dict[str, int] = {}
+            for _, g in self._diag_recent:
+                for k, d in g.items():
+                    total[k] = total.get(k, 0) + d
+            level = 1 if total else 0
+            message = ("dropped or missed input in the last %g s: " % DIAG_RECENT
+                       + ", ".join(f"{k} +{d}" for k, d in sorted(total.items()))) if total else "ok"
             self.diag_pub.publish(stats_to_diagnostics(
                 "obstacle_estimator", "obstacle_estimator", vals,
-                self.get_clock().now().nanoseconds * 1e-9, level,
-                "dropped input" if level else "ok"))
+                self.get_clock().now().nanoseconds * 1e-9, level, message))
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"diagnostics failed: {exc}")
 

@@ -15,6 +15,7 @@
     radius_process_noise: 0.05      # [m^2/s] random-walk density of the radius filter, [0, 100]
     radius_spread_gain: 0.05        # [-] EMA gain of the radius-variation estimate, [0, 1]
     future_tolerance: 10.0          # [s] pings stamped later than max(now, last accepted stamp) + this are dropped, [0, 1e6]
+    max_ping_age: 600.0             # [s] pings stamped earlier than now - this are dropped (stale: the sonar on another clock), [0.1, 1e9]
     max_contact_range: 10000.0      # [m] contacts beyond this range are dropped, [1, 1e6]
     max_contacts_per_ping: 2000     # [-] pings with more contacts are dropped (oversized), [1, 1e6]
     max_tracks: 5000                # [-] no new tracks beyond this, [1, 1e6]

@@ -152,6 +152,37 @@ def test_lagging_local_clock_keeps_a_steady_ping_stream():
     assert not res.accepted and tm.stats.pings_future == 1 and tm.stats.pings_dropped == 1
 
 
+def test_a_ping_stamped_on_another_clock_is_stale():
+    """Sim stamps (seconds since the start) into an estimator on the system clock: dropped as
+    stale with a reason naming the clocks, not tracked (the planners would predict the track
+    decades ahead of its stamp); the same ping within max_ping_age is used."""
+    tm = TrackManager(TrackManagerConfig(max_ping_age=600.0))
+    res = tm.process(_manual_ping(10.0, [[60.0, 10.0, 50.0]]), now=1.7e9)
+    assert not res.accepted and res.reason == "stale" and "different clocks" in res.detail
+    assert tm.stats.pings_stale == 1 and tm.stats.pings_dropped == 1 and len(tm) == 0
+    assert tm.process(_manual_ping(1.7e9 - 599.0, [[60.0, 10.0, 50.0]]), now=1.7e9).accepted
+
+
+def test_check_clock_resets_after_a_jump_back_or_a_bad_stamp_before_the_clock():
+    """A clock that went back (a restarted simulation) would drop every later ping as out of
+    order; so would one bad stamp accepted before a sim clock started. Both reset the tracks and
+    the last stamp, and the pings of the new clock are tracked again."""
+    tm = _established()                                  # stamps 1..20, no receiver clock
+    assert tm.check_clock(20.5) == "" and len(tm) == 1
+    assert tm.check_clock(21.0) == ""
+    note = tm.check_clock(3.0)                           # back by 18 s
+    assert "jumped back from 21.000 s to 3.000 s: 1 track(s)" in note and len(tm) == 0
+    assert tm.stats.clock_resets == 1
+    assert tm.process(_manual_ping(3.5, [[60.0, 10.0, 50.0]], ping_id=0), now=3.5).accepted
+    tm = TrackManager(TrackManagerConfig())
+    assert tm.process(_manual_ping(4e8, [[60.0, 10.0, 50.0]]), now=None).accepted   # before any clock
+    assert not tm.process(_manual_ping(5.0, [[60.0, 10.0, 50.0]]), now=None).accepted  # out of order
+    note = tm.check_clock(5.0)
+    assert "before the clock started were stamped" in note and tm.stats.clock_resets == 1
+    assert tm.process(_manual_ping(6.0, [[60.0, 10.0, 50.0]], ping_id=2), now=6.0).accepted
+    assert tm.check_clock(6.5) == ""                     # a good reference: nothing to reset
+
+
 @pytest.mark.parametrize("case,counter", [
     ("out_of_order", "pings_out_of_order"), ("future", "pings_future"),
     ("oversized", "pings_oversized"), ("nan_stamp", "pings_malformed"),

@@ -63,7 +63,8 @@ def _contacts(t, ping_id, ranges):
     return m
 
 
-def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx):
+def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx, monkeypatch):
+    from auv_obstacle_sim import obstacle_estimator_node as mod
     from auv_obstacle_sim.obstacle_estimator_node import ObstacleEstimatorNode
     est = _make(ObstacleEstimatorNode, ctx)
     probe = rclpy.create_node(f"probe_{uuid.uuid4().hex[:6]}", context=ctx)
@@ -77,12 +78,13 @@ def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx):
     pub = probe.create_publisher(SonarContacts, "sonar/contacts", SENSOR)
     try:
         _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        t0 = float(int(time.time()))                       # the node is on the system clock
         for k in range(1, 8):
-            pub.publish(_contacts(float(k), k, [60.0, float("nan"), -3.0]))   # 2 bad contacts each
+            pub.publish(_contacts(t0 + k, k, [60.0, float("nan"), -3.0]))   # 2 bad contacts each
             _spin_until(ex, lambda: len(out) >= k)
-        pub.publish(_contacts(3.0, 99, [60.0]))            # out of order
-        pub.publish(_contacts(7.0, 7, [60.0]))             # duplicate stamp
-        pub.publish(_contacts(8.0, 8, [60.0]))             # good
+        pub.publish(_contacts(t0 + 3.0, 99, [60.0]))       # out of order
+        pub.publish(_contacts(t0 + 7.0, 7, [60.0]))        # duplicate stamp
+        pub.publish(_contacts(t0 + 8.0, 8, [60.0]))        # good
         _spin_until(ex, lambda: len(out) >= 8)
         last = out[-1]
         assert last.contacts_dropped == 14 and last.pings_dropped == 2 and last.pings_processed == 8
@@ -94,6 +96,13 @@ def test_estimator_node_counts_bad_input_and_keeps_tracking(ctx):
         keys = {kv.key: kv.value for kv in diags[-1].status[0].values}
         assert keys["contacts_nonfinite"] == "7" and keys["contacts_bad_range"] == "7"
         assert keys["callback_errors"] == "0"
+        st = diags[-1].status[0]        # WARN naming what grew lately, OK once it is DIAG_RECENT old
+        assert st.level in (1, b"\x01") and "contacts_nonfinite +7" in st.message and "pings_duplicate +1" in st.message
+        monkeypatch.setattr(mod, "DIAG_RECENT", 0.0)
+        n = len(diags)
+        est._on_diag()
+        _spin_until(ex, lambda: len(diags) > n, timeout=5.0)
+        assert diags[-1].status[0].level in (0, b"\x00") and diags[-1].status[0].message == "ok"
     finally:
         ex.shutdown()
         est.destroy_node()

@@ -47,6 +47,7 @@ from visualization_msgs.msg import MarkerArray
 from .conversions import (convergence, markers_for, point_to_array, result_to_path, result_to_report,
                           time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
+from .core.restart_hold import RestartHold
 from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path,
                            validate_request)
 from .core.retreat import plan_retreat, retreat_path
@@ -61,6 +62,9 @@ _MAX_STAMP = float(2 ** 31 - 1)  # [s] latest builtin_interfaces/Time (int32 sec
 #: [s] (wall) without an obstacles/tracks message, after a first one, before the tracks are called
 #: stale (logged, diagnostics WARN): obstacle_estimator publishes at least every 1.5 wall seconds
 TRACKS_STALE = 5.0
+#: pings a restarted obstacle_estimator processes before its tracks alone are planned on (the
+#: old one's last tracks are kept beside them until then: core.restart_hold; its confirm_n default)
+RESTART_WARMUP_PINGS = 5
 #: mission/status states in which no mission runs (the hold guard rests)
 _NO_MISSION = (MissionStatus.STATE_IDLE, MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED,
                MissionStatus.STATE_ABORTED)
@@ -223,6 +227,7 @@ class PathPlannerNode(Node):
             frame_id=str(g["frame_id"]))
         self._lock = threading.Lock()
         self._tracks_field = ObstacleField.empty()   # from obstacles/tracks
+        self._restart_hold = RestartHold(RESTART_WARMUP_PINGS)
         self._known_field = ObstacleField.empty()    # from obstacles/known (the chart)
         self._tracks_version = 0
         self._checked_version = 0
@@ -323,16 +328,22 @@ class PathPlannerNode(Node):
                                       f"({self.tracks_dropped} so far)", throttle_duration_sec=5.0)
         with self._lock:
             if tracks:
+                note = self._restart_hold.update(msg.pings_processed, self._tracks_field)
                 self._tracks_field = field
             else:
+                note = ""
                 self._known_field = field
             self._tracks_version += 1
+        if note and self._restart_hold.holding:
+            self.get_logger().warning(note)
+        elif note:
+            self.get_logger().info(note)
 
     @property
     def _field(self) -> ObstacleField:
         """What is planned on: the tracks + the chart (read under ``_lock``; built when a plan or
         a check needs it, not on every tracks message)."""
-        return ObstacleField.concatenate([self._tracks_field, self._known_field])
+        return ObstacleField.concatenate([self._tracks_field, self._restart_hold.held, self._known_field])
 
     def _on_odom(self, msg: Odometry) -> None:
         try:

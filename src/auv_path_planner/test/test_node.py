@@ -215,6 +215,38 @@ def test_the_chart_on_obstacles_known_is_planned_around_with_the_tracks(ros):
     assert r.length == pytest.approx(3000.0, rel=1e-3)
 
 
+def test_a_restarted_estimators_first_messages_do_not_clear_the_tracks(ros):
+    """The estimator restarted (pings_processed went down): its empty heartbeat and its first
+    tracks do not replace what the old one tracked until it has processed RESTART_WARMUP_PINGS
+    pings; a plan meanwhile still goes around the old track."""
+    from auv_path_planner.path_planner_node import RESTART_WARMUP_PINGS
+    node, client, ex = ros
+    cli = client.create_client(PlanPath, "plan_path")
+    pub_tracks = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+
+    def tracks(pings, *xs):
+        msg = ObstacleTracks(pings_processed=pings)
+        msg.header.frame_id = "map"
+        msg.header.stamp = node.get_clock().now().to_msg()
+        for i, x in enumerate(xs):
+            tr = ObstacleTrack(track_id=i + 1, kind=ObstacleTrack.KIND_STATIC_KNOWN, radius=100.0,
+                               radius_sigma=0.0, confirmed=True, covariance=[0.0] * 36)
+            tr.position = Point(x=float(x), y=0.0, z=30.0)
+            msg.tracks.append(tr)
+        return msg
+
+    pub_tracks.publish(tracks(400, 1500))
+    assert _spin_until(ex, lambda: len(node._field) == 1, 10.0)
+    v = node._tracks_version
+    pub_tracks.publish(tracks(0))                               # the new estimator's heartbeat
+    assert _spin_until(ex, lambda: node._tracks_version > v, 10.0) and len(node._field) == 1
+    r = _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), seed=1))
+    assert r.error_code == PlanPath.Response.SUCCESS and r.valid and r.length > 3000.0   # around it
+    v = node._tracks_version
+    pub_tracks.publish(tracks(RESTART_WARMUP_PINGS))            # warmed up: its tracks alone
+    assert _spin_until(ex, lambda: node._tracks_version > v, 10.0) and len(node._field) == 0
+
+
 def test_stand_off_a_blocked_goal_on_request_and_in_the_legs_midleg_replans(ros):
     """A charted obstacle covers the goal (it never clears): the answer says ``goal_blocked``;
     with ``stand_off`` the path stops short of the keep-out (valid, SUCCESS, the reason in

@@ -93,6 +93,7 @@ class TrackManagerConfig:
     max_contacts_per_ping: int = 2000      # [-] larger pings are dropped (oversized)
     max_tracks: int = 5000                 # [-] no new tracks beyond this
     future_tolerance: float = 1.0          # [s] stamps later than max(now, last stamp) + this are dropped
+    max_ping_age: float = 600.0            # [s] stamps earlier than now - this are dropped (stale: another clock)
     max_contact_range: float = 10000.0     # [m] ranges beyond this are dropped as malformed
     max_coordinate: float = MAX_COORDINATE  # [m] a sensor pose coordinate beyond this drops the ping (malformed)
     world_frame: str | None = None         # frame the sensor poses must be in (pings stating another are dropped); None: any
@@ -103,7 +104,7 @@ class TrackManagerConfig:
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (v == 0 and not zero_ok):
                 raise ValueError(f"TrackManagerConfig.{name} must be {'>=' if zero_ok else '>'} 0, got {v!r}")
         for n in ("process_noise", "max_coast_time", "max_position_sigma", "init_velocity_sigma",
-                  "max_contact_range", "max_coordinate"):
+                  "max_contact_range", "max_coordinate", "max_ping_age"):
             pos(n)
         for n in ("radius_process_noise", "future_tolerance", "position_diffusion", "radius_spread_gain"):
             pos(n, zero_ok=True)
@@ -197,10 +198,41 @@ class TrackManager:
         self._next_id = 1
         self._last_stamp: float | None = None
         self._last_ping_id: int | None = None
+        self._last_now: float | None = None
+        self._unchecked = False          # the last stamp was accepted without a receiver clock
         self._gate = self.config.gate
         self._h = np.hstack([np.eye(3), np.zeros((3, 3))])
 
     # ------------------------------------------------------------------ validation
+    def check_clock(self, now: float, jump_tolerance: float = 1.0) -> str:
+        """Called with the receiver's clock ``now`` [s] before a ping or an expiry: when that clock
+        went back by more than ``jump_tolerance`` since the last call (a restarted simulation, a
+        clock reset), or when pings accepted before it started left a last stamp more than
+        ``future_tolerance`` ahead of it (a bad stamp would otherwise drop every later ping as out
+        of order), the tracks and the last ping's stamp and id are forgotten (:meth:`reset`).
+        Returns what was reset, for a log line ("" when nothing was)."""
+        last, self._last_now = self._last_now, float(now)
+        if last is not None and now < last - jump_tolerance:
+            return f"the clock jumped back from {last:.3f} s to {now:.3f} s: {self.reset()} track(s) and the last stamp forgotten"
+        if self._unchecked and self._last_stamp is not None and self._last_stamp > now + self.config.future_tolerance:
+            ahead = self._last_stamp - now
+            return (f"pings accepted before the clock started were stamped {ahead:.6g} s ahead of it "
+                    f"({now:.3f} s): {self.reset()} track(s) and the last stamp forgotten")
+        self._unchecked = self._unchecked and now <= 0
+        return ""
+
+    def reset(self) -> int:
+        """Forget the tracks and the last ping's stamp and id, keeping the counters and the track
+        ids' sequence (ids are not reused); returns the number of tracks forgotten
+        (``clock_resets`` counts the resets)."""
+        n = len(self._tracks)
+        self._tracks = []
+        self._last_stamp = self._last_ping_id = None
+        self._unchecked = False
+        self.stats.clock_resets += 1
+        self.stats.tracks_deleted += n
+        return n
+
     def _check_ping(self, ping: Ping, now: float | None) -> tuple[str, str]:
         """("", "") for a usable ping, else (reason: the counter's suffix, detail: what was wrong)."""
         want, frame = self.config.world_frame, getattr(ping, "world_frame", None)
@@ -232,6 +264,10 @@ class TrackManager:
             ref = now if self._last_stamp is None else max(now, self._last_stamp)
             if stamp > ref + self.config.future_tolerance:
                 return "future", f"stamp {stamp:.3f} s is more than {self.config.future_tolerance:g} s ahead"
+            if stamp < now - self.config.max_ping_age:
+                return "stale", (f"stamp {stamp:.3f} s is {now - stamp:.6g} s behind the clock's {now:.3f} s "
+                                 f"(more than max_ping_age {self.config.max_ping_age:g} s): the sonar and the "
+                                 f"estimator on different clocks (use_sim_time)?")
         if self._last_stamp is not None:
             if stamp < self._last_stamp:
                 return "out_of_order", f"stamp {stamp:.3f} s before the last ping's {self._last_stamp:.3f} s"
@@ -275,7 +311,8 @@ class TrackManager:
 
     # ------------------------------------------------------------------ main step
     def process(self, ping: Ping, now: float | None = None) -> PingResult:
-        """Consume one ping; ``now`` [s] (the receiver's clock) rejects future stamps.
+        """Consume one ping; ``now`` [s] (the receiver's clock; None: not started) rejects future
+        and stale stamps.
 
         Never raises on bad data: the ping or contacts are dropped and counted in ``stats``.
         """
@@ -287,6 +324,7 @@ class TrackManager:
         stamp = float(ping.stamp)
         idx = self._valid_contacts(ping)
         self._last_stamp = stamp
+        self._unchecked = now is None or not math.isfinite(now)
         try:
             pid = int(ping.ping_id)
         except (TypeError, ValueError):

@@ -35,6 +35,8 @@ class EstimatorStats:
     pings_oversized: int = 0         # more contacts than max_contacts_per_ping
     pings_malformed: int = 0         # non-finite stamp/pose, a pose beyond max_coordinate, arrays of different lengths
     pings_wrong_frame: int = 0       # sensor pose in another frame than the estimator's world frame
+    pings_stale: int = 0             # stamp earlier than now - max_ping_age (the sonar on another clock)
+    clock_resets: int = 0            # tracks and the last stamp forgotten (TrackManager.check_clock)
     pings_missed: int = 0            # gaps in ping_id between processed pings (lost in transport;
                                      # not dropped here, so not in pings_dropped)
     contacts_processed: int = 0
@@ -53,7 +55,8 @@ class EstimatorStats:
     def pings_dropped(self) -> int:
         """All dropped pings."""
         return (self.pings_out_of_order + self.pings_duplicate + self.pings_future
-                + self.pings_oversized + self.pings_malformed + self.pings_wrong_frame)
+                + self.pings_oversized + self.pings_malformed + self.pings_wrong_frame
+                + self.pings_stale)
 
     @property
     def contacts_dropped(self) -> int:
