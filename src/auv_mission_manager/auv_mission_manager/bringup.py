@@ -306,7 +306,9 @@ class Bringup:
 
     def wait_ready(self, node: Any, services: Sequence[str] = (), topics: Sequence[str] = (),
                    actions: Sequence[str] = (), timeout: float = 15.0) -> float:
-        """Spin ``node`` until every named service, topic and action is in the graph.
+        """Spin ``node`` until every named service, topic and action is in the graph; a topic
+        counts once a publisher or subscription of another node than ``node`` has it (the
+        caller's own probe publisher puts the name in the graph too).
 
         Names are fully qualified (``/plan_route``). Returns the seconds waited. Raises
         :class:`NodeDied` if a node exits meanwhile, :class:`NotReady` on timeout.
@@ -314,14 +316,19 @@ class Bringup:
         import rclpy
         from rclpy.action import get_action_names_and_types
 
+        me = (node.get_name(), node.get_namespace())
+
+        def others(topic: str) -> bool:
+            ends = node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(topic)
+            return any((e.node_name, e.node_namespace) != me for e in ends)
+
         t0 = time.monotonic()
         missing: list[str] = []
         while True:
             self.check_alive()
             have_srv = {n for n, _ in node.get_service_names_and_types()}
-            have_top = {n for n, _ in node.get_topic_names_and_types()}
             have_act = {n for n, _ in get_action_names_and_types(node)}
-            missing = ([s for s in services if s not in have_srv] + [t for t in topics if t not in have_top]
+            missing = ([s for s in services if s not in have_srv] + [t for t in topics if not others(t)]
                        + [a for a in actions if a not in have_act])
             if not missing:
                 return time.monotonic() - t0
@@ -365,8 +372,9 @@ def wait_manager_sees(node: Any, timeout: float = 20.0, check: Any = None) -> No
 class DomainClaim:
     """Claim a ``ROS_DOMAIN_ID`` no other process on this machine holds (advisory file locks).
 
-    Concurrent test runs each get their own DDS domain. Valid ids are 0..101 (higher ids fail
-    in Fast DDS with "Calculated port number is too high").
+    Concurrent test runs each get their own DDS domain. Ids are 0..101, ROS's advice on Linux
+    (higher ids reach the ephemeral ports; above 232 Fast DDS fails with "Calculated port number
+    is too high").
     """
 
     def __init__(self, lo: int = 60, hi: int = 101):
