@@ -1,4 +1,5 @@
-# All detections of one sonar ping. header.stamp: the ping time; header.frame_id: the sonar frame.
+# All detections of one sonar ping. header.stamp: the ping time; header.frame_id: the sonar frame (its name
+# only: the estimator reads the geometry from sensor_pose in world_frame_id, FLU axes at that pose).
 std_msgs/Header header
 uint32 ping_id                          # increments each ping
 geometry_msgs/Pose sensor_pose          # sonar pose in the world frame (world_frame_id) at the ping time

@@ -57,7 +57,7 @@ INT_PARAMS = {
     "confirm_m": (3, "M of the M-of-N confirmation [-]", (1, 100)),
     "confirm_n": (5, "N of the M-of-N confirmation [-]", (1, 100)),
     "delete_misses": (8, "consecutive in-coverage misses deleting a confirmed track [-]", (1, 10000)),
-    "max_contacts_per_ping": (2000, "pings with more contacts are dropped [-]", (1, 1000000)),
+    "max_contacts_per_ping": (500, "pings with more contacts are dropped (the association cost grows with the square of it) [-]", (1, 1000000)),
     "max_tracks": (5000, "no new tracks beyond this [-]", (1, 1000000)),
 }
 

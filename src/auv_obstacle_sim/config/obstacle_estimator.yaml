@@ -17,7 +17,7 @@
     future_tolerance: 10.0          # [s] pings stamped later than max(now, last accepted stamp) + this are dropped, [0, 1e6]
     max_ping_age: 600.0             # [s] pings stamped earlier than now - this are dropped (stale: the sonar on another clock), [0.1, 1e9]
     max_contact_range: 10000.0      # [m] contacts beyond this range are dropped, [1, 1e6]
-    max_contacts_per_ping: 2000     # [-] pings with more contacts are dropped (oversized), [1, 1e6]
+    max_contacts_per_ping: 500      # [-] pings with more contacts are dropped (oversized; 500 cost 0.2 s a ping here, 2000 2-4 s), [1, 1e6]
     max_tracks: 5000                # [-] no new tracks beyond this, [1, 1e6]
     publish_tentative: false        # [bool] also publish unconfirmed tracks on obstacles/tracks
     max_tracks_rate: 0.0            # [Hz wall] maximum obstacles/tracks rate; 0 = one message per ping, [0, 1000]; at least one a wall second

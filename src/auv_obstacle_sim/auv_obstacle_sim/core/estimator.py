@@ -90,7 +90,7 @@ class TrackManagerConfig:
     init_velocity_sigma: float = 1.5       # [m/s] 1-sigma of the unknown initial velocity
     radius_process_noise: float = 0.05     # [m^2/s] random-walk density of the radius filter
     radius_spread_gain: float = 0.05       # [-] EMA gain of the radius-variation estimate
-    max_contacts_per_ping: int = 2000      # [-] larger pings are dropped (oversized)
+    max_contacts_per_ping: int = 500       # [-] larger pings are dropped (oversized; cost ~ its square)
     max_tracks: int = 5000                 # [-] no new tracks beyond this
     future_tolerance: float = 1.0          # [s] stamps later than max(now, last stamp) + this are dropped
     max_ping_age: float = 600.0            # [s] stamps earlier than now - this are dropped (stale: another clock)
@@ -242,7 +242,8 @@ class TrackManager:
         try:
             stamp = float(ping.stamp)
             if not math.isfinite(stamp) or not ping.sensor_pose.is_finite():
-                return "malformed", "non-finite stamp or sensor pose"
+                return "malformed", ("non-finite stamp or sensor pose (an orientation quaternion of norm 0 "
+                                     "or with NaN gives no heading)")
             if float(np.max(np.abs(ping.sensor_pose.position))) > self.config.max_coordinate:
                 return "malformed", f"sensor pose coordinate beyond {self.config.max_coordinate:g} m"
             arrays = [np.asarray(getattr(ping, n), dtype=float).reshape(-1) for n in
