@@ -29,7 +29,15 @@ import numpy as np
 from .bspline import arc_lengths
 from .obstacles import ObstacleField
 
-__all__ = ["CostModel", "CostResult"]
+__all__ = ["CostModel", "CostResult", "EXACT_BLOCK", "PLANES_BLOCK"]
+
+#: (sample, obstacle) pairs the exact evaluation holds at once (its (.., 3) arrays ~100 MB each):
+#: whole paths per block while one path fits, else one path in blocks of samples. In one piece, a
+#: 45 km leg's 50 paths against 100 obstacles took 4.3 GB, 20 000 tracks took a node past 24 GB.
+EXACT_BLOCK = 4_000_000
+#: (sample, obstacle) pairs of the optimisation mode's distance matrix at once (64 MB): more paths
+#: are evaluated in blocks of whole paths, with the same results as in one piece
+PLANES_BLOCK = 8_000_000
 
 
 @dataclass(frozen=True)
@@ -109,14 +117,31 @@ class CostModel:
         viol = self._depth_violation(pts[..., 2], w)
         times = self.t_dep + cum / self.speed
         if len(self.field):
-            c, ko = self.field.predict(times)                       # (P,S,N,3), (P,S,N)
-            d = np.linalg.norm(pts[:, :, None, :] - c, axis=-1)
-            pen = np.where(d < ko, 1.0 - d / np.where(ko > 0, ko, 1.0), 0.0)
-            viol = viol + np.sum(pen * w[:, :, None], axis=(1, 2))
-            mincl = np.min(d - ko, axis=(1, 2))
+            pen, mincl = np.zeros(P), np.full(P, np.inf)
+            n_obs = len(self.field)
+            if S * n_obs <= EXACT_BLOCK:      # whole paths per block: the same sums as in one piece
+                nb = max(1, EXACT_BLOCK // (S * n_obs))
+                for a in range(0, P, nb):
+                    pen[a:a + nb], mincl[a:a + nb] = self._exact_part(pts[a:a + nb], times[a:a + nb], w[a:a + nb])
+            else:
+                nb = max(1, EXACT_BLOCK // n_obs)
+                for p in range(P):
+                    for a in range(0, S, nb):
+                        v, m = self._exact_part(pts[p:p + 1, a:a + nb], times[p:p + 1, a:a + nb], w[p:p + 1, a:a + nb])
+                        pen[p] += v[0]
+                        mincl[p] = min(mincl[p], m[0])
+            viol = viol + pen
         else:
             mincl = np.full(P, np.inf)
         return CostResult(flight + self.penalty * viol, viol, flight, length, mincl)
+
+    def _exact_part(self, pts: np.ndarray, times: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(sum of w x keep-out penetration, min clearance) per path of samples ``pts`` (B, S, 3)
+        passed at ``times`` (B, S) with weights ``w`` (B, S), against the predicted keep-outs."""
+        c, ko = self.field.predict(times)                           # (B,S,N,3), (B,S,N)
+        d = np.linalg.norm(pts[:, :, None, :] - c, axis=-1)
+        pen = np.where(d < ko, 1.0 - d / np.where(ko > 0, ko, 1.0), 0.0)
+        return np.sum(pen * w[:, :, None], axis=(1, 2)), np.min(d - ko, axis=(1, 2))
 
     def evaluate_xyz(self, x: np.ndarray, y: np.ndarray, z: np.ndarray,
                      inflate: bool = True) -> CostResult:
@@ -133,6 +158,12 @@ class CostModel:
         ``depth_checked``: the caller guarantees depths within [0, floor] (corridor genes).
         """
         P = C.shape[0]
+        n_obs = len(self.field)
+        if P > 1 and n_obs * P * S > PLANES_BLOCK:
+            nb = max(1, PLANES_BLOCK // (n_obs * S))
+            parts = [self.evaluate_planes(C[a:a + nb], S, inflate, depth_checked) for a in range(0, P, nb)]
+            return CostResult(*(np.concatenate([getattr(r, f) for r in parts])
+                                for f in ("cost", "violation", "flight_time", "length")), None)
         Cv = C.reshape(P, 3, S)
         d = Cv[:, :, 1:] - Cv[:, :, :-1]
         seg = np.sqrt(np.einsum("pks,pks->ps", d, d))
