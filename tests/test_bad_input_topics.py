@@ -292,13 +292,34 @@ def test_charted_obstacle_dropped_and_counted(graph_nodes, row):
     assert h.spin_until(lambda: len(h.path._field) == 0)
 
 
+@pytest.mark.parametrize("row", ["frame", "stamp"])
+def test_tracks_in_another_frame_or_on_another_clock_are_dropped_whole(graph_nodes, row):
+    """T8-T9: a tracks message stating another frame than the planner's, or stamped far from its
+    clock (sim stamps into a planner on the system clock), is dropped and counted, not planned on
+    (a moving track stamped 0 was predicted decades ahead, and paths went through where it was)."""
+    h = graph_nodes
+    n0 = h.path.tracks_dropped
+    msg = ObstacleTracks(tracks=[_track(), _track(track_id=8)])
+    msg.header.stamp = h.path.get_clock().now().to_msg()
+    msg.header.frame_id = "base_link" if row == "frame" else "map"
+    if row == "stamp":
+        msg.header.stamp.sec -= 3600
+    assert h.publish_and_wait(h.tracks, msg, lambda: h.path.tracks_dropped == n0 + 2)
+    assert len(h.path._field) == 0
+    msg.header.frame_id, msg.header.stamp = "map", h.path.get_clock().now().to_msg()   # the same, right
+    assert h.publish_and_wait(h.tracks, msg, lambda: len(h.path._field) == 2)
+    h.tracks.publish(ObstacleTracks())
+    assert h.spin_until(lambda: len(h.path._field) == 0)
+
+
 def test_unconfirmed_tracks_are_skipped_not_counted(graph_nodes):
     """T7: confirmed_only (default) ignores tentative tracks without counting them."""
     h = graph_nodes
     n0 = h.path.tracks_dropped
     v0 = h.path._tracks_version
-    assert h.publish_and_wait(h.tracks, ObstacleTracks(tracks=[_track(confirmed=False)]),
-                              lambda: h.path._tracks_version > v0)
+    msg = ObstacleTracks(tracks=[_track(confirmed=False)])
+    msg.header.stamp = h.path.get_clock().now().to_msg()
+    assert h.publish_and_wait(h.tracks, msg, lambda: h.path._tracks_version > v0)
     assert len(h.path._field) == 0 and h.path.tracks_dropped == n0
 
 

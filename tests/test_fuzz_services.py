@@ -144,6 +144,7 @@ def test_fuzz_obstacle_tracks(ros, tracks, sec):
     v0, d0 = node._tracks_version, node.tracks_dropped
     cb(m)
     # used (its malformed tracks dropped and counted) or the whole message dropped and counted
+    # (1 for a message that could not be read, its tracks for one on another clock)
     used, dropped = node._tracks_version - v0, node.tracks_dropped - d0
-    assert (used == 1 and dropped >= 0) or (used == 0 and dropped == 1), (used, dropped)
+    assert (used == 1 and dropped >= 0) or (used == 0 and 1 <= dropped <= max(len(tracks), 1)), (used, dropped)
     assert len(node._field) <= len(tracks)

@@ -9,9 +9,9 @@ sonar silent, a rate below 1 Hz), the tracks predicted to now with their grown c
 
 from __future__ import annotations
 
-import math
 import time
 
+from auv_common.throttle import KindThrottle
 from auv_interfaces.msg import ObstacleTracks, SonarContacts
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -34,8 +34,6 @@ CONTACT_DROPS = {
     "contacts_bad_value": "negative radius or a sigma <= 0",
     "contacts_duplicate": "the same contact twice in the ping",
 }
-#: [s] of wall time a warning of one kind is held back after the last one (the count of those held is said)
-WARN_PERIOD = 5.0
 #: [s] of wall time diagnostics stay WARN after the last dropped or missed input
 DIAG_RECENT = 10.0
 
@@ -111,7 +109,7 @@ class ObstacleEstimatorNode(Node):
         self.tracks_period = 1.0 / rate if rate > 0 else 0.0
         self._last_tracks = 0.0
         self.callback_errors = 0
-        self._warned: dict[str, tuple[float, int]] = {}     # warning kind -> (wall time said, held back since)
+        self._warn = KindThrottle(self.get_logger().warning)   # one warning per drop reason every 5 s
         self._diag_prev: dict[str, int] = {}
         self._diag_recent: list[tuple[float, dict[str, int]]] = []   # (wall time, counters that grew)
         group = MutuallyExclusiveCallbackGroup()
@@ -126,17 +124,6 @@ class ObstacleEstimatorNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"obstacle_estimator ready: sonar/contacts -> obstacles/tracks (frame {self.frame}, "
                                f"default kind {kind_name}, {'all' if self.publish_tentative else 'confirmed'} tracks)")
-
-    def _warn(self, kind: str, text: str) -> None:
-        """One warning of each ``kind`` every ``WARN_PERIOD`` wall seconds, saying how many of that
-        kind were held back since the last one (a kind never hides another)."""
-        wall = time.monotonic()
-        last, held = self._warned.get(kind, (-math.inf, 0))
-        if wall - last < WARN_PERIOD:
-            self._warned[kind] = (last, held + 1)
-            return
-        self._warned[kind] = (wall, 0)
-        self.get_logger().warning(text + (f" (and {held} more like it since the last such warning)" if held else ""))
 
     def _checked_now(self) -> float:
         """The node clock [s]; 0 before a sim clock started. A jump back (a restarted

@@ -56,7 +56,7 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
                     process_noise_static: float = 0.0, confirmed_only: bool = True,
                     diffusion: float = 0.0,
                     sigma_horizon: float = DEFAULT_TRACK_SIGMA_HORIZON,
-                    max_sigma: float = math.inf) -> tuple[ObstacleField, float, int]:
+                    max_sigma: float = math.inf, reasons: list | None = None) -> tuple[ObstacleField, float, int]:
     """ObstacleTracks -> (ObstacleField, header time [s], number of malformed tracks dropped).
 
     Tracks with non-finite or negative values are dropped (and counted); unconfirmed tracks are
@@ -72,25 +72,36 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
     exceeds it is left out, not counted as dropped: its position is no longer known (it coasted
     out of sonar coverage) and its keep-out, ``k_sigma`` times that sigma, would block the
     neighbourhood; it comes back with the next contact. The offline mission uses the same limit
-    (``MissionScenario.max_track_sigma``).
+    (``MissionScenario.max_track_sigma``). ``reasons``: a list that gets one line per dropped
+    track, naming it and what was wrong.
     """
     t_ref = time_to_sec(msg.header.stamp)
     pos, vel, cov, rad, rsig, q, kinds, ids, dif = [], [], [], [], [], [], [], [], []
     dropped = 0
+
+    def drop(tr, why: str) -> None:
+        nonlocal dropped
+        dropped += 1
+        if reasons is not None:
+            reasons.append(f"track {int(tr.track_id)}: {why}")
+
     for tr in msg.tracks:
         if confirmed_only and not tr.confirmed:
             continue
         p = [tr.position.x, tr.position.y, tr.position.z]
         v = [tr.velocity.x, tr.velocity.y, tr.velocity.z]
         c = np.asarray(tr.covariance, dtype=float)
-        vals = np.concatenate([p, v, c, [tr.radius, tr.radius_sigma]])
-        if (not np.all(np.isfinite(vals)) or tr.radius < 0 or tr.radius_sigma < 0
-                or c.size != 36):
-            dropped += 1
+        bad = [name for name, x in (("position", p), ("velocity", v), ("covariance", c),
+                                    ("radius", [tr.radius]), ("radius_sigma", [tr.radius_sigma]))
+               if not np.all(np.isfinite(x))]
+        if bad or tr.radius < 0 or tr.radius_sigma < 0 or c.size != 36:
+            drop(tr, f"NaN or inf in {', '.join(bad)}" if bad else
+                 f"covariance of {c.size} values, not 36" if c.size != 36 else
+                 f"negative radius ({tr.radius:g})" if tr.radius < 0 else f"negative radius_sigma ({tr.radius_sigma:g})")
             continue
         cm = c.reshape(6, 6)
         if np.any(np.diag(cm) < 0):
-            dropped += 1
+            drop(tr, "negative variance on the covariance diagonal")
             continue
         if math.isfinite(max_sigma) and \
                 math.sqrt(max(float(np.linalg.eigvalsh(cm[:3, :3])[-1]), 0.0)) > max_sigma:
@@ -99,7 +110,8 @@ def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,
         noise = track_noise(tr.process_noise, tr.position_diffusion, static, process_noise,
                             process_noise_static, diffusion)
         if noise is None:
-            dropped += 1
+            drop(tr, f"process_noise {tr.process_noise:g} / position_diffusion {tr.position_diffusion:g} "
+                     f"negative or infinite")
             continue
         pos.append(p)
         vel.append(v)

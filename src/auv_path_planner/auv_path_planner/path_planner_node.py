@@ -52,6 +52,7 @@ from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_pat
                            validate_request)
 from .core.retreat import plan_retreat, retreat_path
 from auv_common.node_main import OffloadingExecutor, run_node
+from auv_common.throttle import KindThrottle
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
 SERVICE_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -65,6 +66,9 @@ TRACKS_STALE = 5.0
 #: pings a restarted obstacle_estimator processes before its tracks alone are planned on (the
 #: old one's last tracks are kept beside them until then: core.restart_hold; its confirm_n default)
 RESTART_WARMUP_PINGS = 5
+#: [s] a tracks message stamped farther than this from the node clock is dropped: the estimator
+#: is on another clock (its tracks would be predicted decades ahead of their stamp)
+TRACKS_MAX_OFFSET = 600.0
 #: mission/status states in which no mission runs (the hold guard rests)
 _NO_MISSION = (MissionStatus.STATE_IDLE, MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED,
                MissionStatus.STATE_ABORTED)
@@ -144,7 +148,8 @@ PARAMS = [
      "keep-out is left [m]", (0.0, 1000.0)),
     ("evade_interval", 5.0, _F, "hold guard: time between two checks of a held position [s]",
      (0.1, 3600.0)),
-    ("frame_id", "map", _S, "world frame of paths and markers [-]", None),
+    ("frame_id", "map", _S, "world frame of paths and markers, and of the tracks planned on (a tracks or "
+     "chart message stating another frame is dropped; not empty) [-]", None),
 ]
 
 
@@ -225,9 +230,12 @@ class PathPlannerNode(Node):
             hold_speed=g["hold_speed"], hold_time=g["hold_time"], evade_horizon=g["evade_horizon"],
             evade_margin=g["evade_margin"], evade_interval=g["evade_interval"],
             frame_id=str(g["frame_id"]))
+        if not self.cfg.frame_id.strip():
+            raise ValueError("frame_id must name the world frame (paths and markers are stamped with it), got ''")
         self._lock = threading.Lock()
         self._tracks_field = ObstacleField.empty()   # from obstacles/tracks
         self._restart_hold = RestartHold(RESTART_WARMUP_PINGS)
+        self._warn = KindThrottle(self.get_logger().warning)   # bad tracks: one warning per kind every 5 s
         self._known_field = ObstacleField.empty()    # from obstacles/known (the chart)
         self._tracks_version = 0
         self._checked_version = 0
@@ -313,19 +321,41 @@ class PathPlannerNode(Node):
         around from a leg's first path on, with their given radius and covariance."""
         self._store_obstacles("obstacles/known", msg, tracks=False, confirmed_only=False)
 
+    def _message_refusal(self, msg: ObstacleTracks, tracks: bool) -> str:
+        """Why a whole tracks / chart message cannot be planned on ("" when it can): another stated
+        frame than the planner's (no transform here), or tracks stamped more than
+        ``TRACKS_MAX_OFFSET`` from the node clock (another clock). An empty message always can."""
+        if not len(msg.tracks):
+            return ""
+        frame = msg.header.frame_id
+        if frame and frame != self.cfg.frame_id:
+            return f"in frame {frame!r}, not the planner's {self.cfg.frame_id!r} (no transform here)"
+        now, t = self._now(), time_to_sec(msg.header.stamp)
+        if tracks and now > 0 and abs(t - now) > TRACKS_MAX_OFFSET:
+            return (f"stamped {t:.3f} s, {abs(t - now):.6g} s {'behind' if t < now else 'ahead of'} the node clock "
+                    f"({now:.3f} s): the estimator on another clock (use_sim_time)?")
+        return ""
+
     def _store_obstacles(self, topic: str, msg: ObstacleTracks, tracks: bool, **kw) -> None:
-        """``tracks_to_field`` of one message (malformed entries dropped and counted); it replaces
-        the tracks (``tracks``) or the chart part of the planner's field."""
+        """``tracks_to_field`` of one message (malformed entries dropped, counted and named); it
+        replaces the tracks (``tracks``) or the chart part of the planner's field."""
+        reasons: list[str] = []
         try:
-            field, _, dropped = tracks_to_field(msg, self.cfg.k_sigma, self.cfg.k_radius, **kw)
+            why = self._message_refusal(msg, tracks)
+            if why:
+                self.tracks_dropped += len(msg.tracks)
+                self._warn(f"{topic}:message", f"{topic} message of {len(msg.tracks)} track(s) dropped: {why}")
+                return
+            field, _, dropped = tracks_to_field(msg, self.cfg.k_sigma, self.cfg.k_radius, reasons=reasons, **kw)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.tracks_dropped += 1
-            self.get_logger().warning(f"{topic} message dropped: {exc}", throttle_duration_sec=5.0)
+            self._warn(f"{topic}:error", f"{topic} message dropped: {exc}")
             return
         if dropped:
             self.tracks_dropped += dropped
-            self.get_logger().warning(f"{topic}: {dropped} malformed entr(y/ies) dropped "
-                                      f"({self.tracks_dropped} so far)", throttle_duration_sec=5.0)
+            shown = "; ".join(reasons[:3]) + (f"; and {len(reasons) - 3} more" if len(reasons) > 3 else "")
+            self._warn(f"{topic}:malformed", f"{topic}: {dropped} malformed track(s) dropped ({shown}; "
+                                             f"{self.tracks_dropped} so far)")
         with self._lock:
             if tracks:
                 note = self._restart_hold.update(msg.pings_processed, self._tracks_field)

@@ -42,5 +42,5 @@
     evade_horizon: 60.0  # look-ahead of the held position and of a retreat's end [s]; range [1.0, 3600.0]
     evade_margin: 10.0  # a held position predicted closer than this to a keep-out is left [m]; range [0.0, 1000.0]
     evade_interval: 5.0  # time between two checks of a held position [s]; range [0.1, 3600.0]
-    frame_id: "map"  # world frame of paths and markers [-]
+    frame_id: "map"  # world frame of paths and markers, and of the tracks planned on (another stated frame is dropped) [-]
     use_sim_time: false  # true in simulation (vehicle_sim publishes /clock) [-]
