@@ -107,6 +107,8 @@ def _overrides(text: str) -> dict[int, float]:
         k, colon, v = tok.partition(":")
         if not colon:
             raise ValueError(f"'{tok}' has no ':'")
+        if int(k) in out:
+            raise ValueError(f"edge {int(k)} given twice")
         out[int(k)] = float(v)
     return out
 

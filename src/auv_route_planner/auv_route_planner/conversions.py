@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 from auv_interfaces.msg import Route, Task
 from builtin_interfaces.msg import Duration
@@ -21,6 +22,11 @@ from .core.planner import SOLVERS, FastestRoute, RouteRequest, RouteResult, Rout
 
 __all__ = ["request_from_msg", "route_to_msg", "fastest_to_msg", "fill_response", "graph_markers",
            "route_markers"]
+
+
+#: [s] the largest time_limit a request may ask for (the node's time_limit parameter's range: a
+#: request of 1e300 s held the node's service, deaf to SIGTERM, until killed)
+MAX_TIME_LIMIT = 3600.0
 
 
 def request_from_msg(msg, speed: float):
@@ -36,13 +42,15 @@ def request_from_msg(msg, speed: float):
         bad = (RouteStatus.INVALID_REQUEST,
                f"override_edge_ids ({len(ov_ids)}) and override_edge_times ({len(ov_t)}) differ in length")
     elif len(set(ov_ids)) != len(ov_ids):
-        bad = (RouteStatus.INVALID_REQUEST, "duplicate id in override_edge_ids")
+        dup = sorted(e for e, n in Counter(ov_ids).items() if n > 1)
+        bad = (RouteStatus.INVALID_REQUEST, f"duplicate id(s) in override_edge_ids: {dup[:10]}")
     solver = str(msg.solver).strip()
     if bad is None and solver and solver not in SOLVERS:
         bad = (RouteStatus.INVALID_REQUEST, f"solver must be one of {SOLVERS} or empty, got {solver!r}")
     tl = float(msg.time_limit)
-    if bad is None and not (math.isfinite(tl) and tl >= 0):
-        bad = (RouteStatus.INVALID_REQUEST, f"time_limit must be finite and >= 0 s, got {tl}")
+    if bad is None and not (math.isfinite(tl) and 0 <= tl <= MAX_TIME_LIMIT):
+        bad = (RouteStatus.INVALID_REQUEST, f"time_limit must be in [0, {MAX_TIME_LIMIT:g}] s (0: the node's "
+                                            f"time_limit parameter), got {tl}")
     seed = int(msg.seed)
     if bad is None and seed < -1:
         bad = (RouteStatus.INVALID_REQUEST, f"seed must be >= 0 or -1 (node parameter), got {seed}")

@@ -113,6 +113,17 @@ def test_error_names_feature_id(tmp_path):
     assert ei.value.field == "properties.metadata.task.duration"
 
 
+@pytest.mark.parametrize("coords,needle", [("[0, 0, -20]", "depth z = -20 m is above the surface"),
+                                            ("[1e308, 0, 10]", "coordinate beyond 1e+07 m")])
+def test_a_waypoint_above_the_surface_or_far_out_is_refused(tmp_path, coords, needle):
+    """A waypoint at z < 0 loaded and was routed through, then every path to it was refused; one
+    at 1e308 m loaded with an overflow warning, and every route was 'unreachable'."""
+    p = _write(tmp_path, json.dumps(_doc()).replace("[0, 0, 10]", coords))
+    with pytest.raises(GraphError, match="coordinates") as ei:
+        load_geojson(p)
+    assert needle in str(ei.value) and str(p) in str(ei.value)
+
+
 def test_nan_coordinate(tmp_path):
     text = json.dumps(_doc()).replace("[0, 0, 10]", "[NaN, 0, 10]")
     p = _write(tmp_path, text)

@@ -39,6 +39,10 @@ __all__ = ["GraphError", "WaypointGraph", "load_geojson", "write_geojson", "grap
 _UINT32_MAX = 2 ** 32 - 1
 
 
+#: [m] largest coordinate of a waypoint (the path planner's bound too: beyond it lengths overflow)
+MAX_COORDINATE = 1e7
+
+
 class GraphError(ValueError):
     """A malformed graph. The message names the file, the feature (index and id) and the field.
 
@@ -132,6 +136,11 @@ class WaypointGraph:
             node_index[nid] = i
             if not np.all(np.isfinite(positions[i])):
                 raise GraphError(source, "non-finite coordinate", nid, "coordinates")
+            if float(np.max(np.abs(positions[i]))) > MAX_COORDINATE:   # its edge lengths would overflow
+                raise GraphError(source, f"coordinate beyond {MAX_COORDINATE:g} m", nid, "coordinates")
+            if positions[i][2] < 0:
+                raise GraphError(source, f"depth z = {positions[i][2]:g} m is above the surface (z is the "
+                                         f"depth, NED, >= 0)", nid, "coordinates")
         edge_index: dict[int, int] = {}
         src = np.empty(m, dtype=np.int64)
         dst = np.empty(m, dtype=np.int64)
