@@ -95,6 +95,8 @@ class ObstacleEstimatorNode(Node):
         kind_name = str(g("default_kind")).lower()
         if kind_name not in _KIND_NAMES:
             raise ValueError(f"default_kind {kind_name!r} unknown (expected one of {', '.join(sorted(_KIND_NAMES))})")
+        if not str(g("world_frame_id")).strip():
+            raise ValueError("world_frame_id must name the world frame (pings stating another are dropped), got ''")
         kw = {n: float(g(n)) for n in FLOAT_PARAMS}
         kw.update({n: int(g(n)) for n in INT_PARAMS})
         # sensor poses must be in the frame the tracks are published in (no TF lookup here)
