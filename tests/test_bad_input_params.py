@@ -174,6 +174,8 @@ def test_sonar_sim_declares_exactly_its_params_table(ros):
 REFUSED = {
     "N7_estimator_default_kind": ("obstacle_estimator", "default_kind", "rock", "default_kind 'rock' unknown"),
     "N8_estimator_inconsistent_config": ("obstacle_estimator", "confirm_m", 9, "confirm_m"),
+    "N8b_estimator_empty_world_frame": ("obstacle_estimator", "world_frame_id", "", "world_frame_id must name"),
+    "N8c_path_planner_empty_frame": ("path_planner", "frame_id", "", "frame_id must name"),
     "N9_sonar_sim_scenario_kind": ("sonar_sim", "scenario_kind", "lava", "scenario_kind 'lava' unknown"),
     "N9b_sonar_sim_kind_list_with_an_unknown": ("sonar_sim", "scenario_kind", "static,lava",
                                                 "scenario_kind 'static,lava' unknown"),

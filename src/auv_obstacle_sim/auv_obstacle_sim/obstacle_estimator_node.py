@@ -34,6 +34,10 @@ CONTACT_DROPS = {
     "contacts_bad_value": "negative radius or a sigma <= 0",
     "contacts_duplicate": "the same contact twice in the ping",
 }
+#: the counters of dropped or missed input (and resets) that make diagnostics WARN while they grow
+WATCHED = ("pings_out_of_order", "pings_duplicate", "pings_future", "pings_stale", "pings_oversized",
+           "pings_malformed", "pings_wrong_frame", "pings_missed", *CONTACT_DROPS, "clock_resets",
+           "callback_errors")
 #: [s] of wall time diagnostics stay WARN after the last dropped or missed input
 DIAG_RECENT = 10.0
 
@@ -198,11 +202,7 @@ class ObstacleEstimatorNode(Node):
             vals = self.manager.stats.as_dict()
             vals["tracks"] = len(self.manager)
             vals["callback_errors"] = self.callback_errors
-            watched = {k: int(v) for k, v in vals.items()
-                       if k.startswith(("pings_", "contacts_")) and k not in ("pings_processed", "pings_empty",
-                                                                             "pings_dropped", "contacts_processed",
-                                                                             "contacts_dropped", "contacts_associated")
-                       or k in ("clock_resets", "callback_errors")}
+            watched = {k: int(vals[k]) for k in WATCHED}
             wall = time.monotonic()
             grew = {k: v - self._diag_prev.get(k, 0) for k, v in watched.items() if v > self._diag_prev.get(k, 0)}
             self._diag_prev = watched
