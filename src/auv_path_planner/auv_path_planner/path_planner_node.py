@@ -371,8 +371,9 @@ class PathPlannerNode(Node):
 
     @property
     def _field(self) -> ObstacleField:
-        """What is planned on: the tracks + the chart (read under ``_lock``; built when a plan or
-        a check needs it, not on every tracks message)."""
+        """What is planned on: the tracks (+ a restarted estimator's predecessor's, while it warms
+        up) + the chart (read under ``_lock``; built when a plan or a check needs it, not on every
+        tracks message)."""
         return ObstacleField.concatenate([self._tracks_field, self._restart_hold.held, self._known_field])
 
     def _on_odom(self, msg: Odometry) -> None:
