@@ -43,13 +43,17 @@ _FLAGS = {"population": "--population", "iterations": "--iterations", "speed": "
           "start": "--start", "goal": "--goal", "departure_time": "--departure", "t0": "--departure"}
 
 
-def _in_user_terms(exc: object) -> str:
-    """A core ``ValueError`` text (``name: why``) with the core field names replaced by options."""
+def _in_user_terms(exc: object, from_file: tuple[str, ...] = ()) -> str:
+    """A core ``ValueError`` text (``name: why``) with the core field names replaced by options;
+    ``from_file``: fields the scenario file gave (named as the file's, not as an option)."""
     text = " ".join(str(exc).split())
     head, sep, rest = text.partition(":")
-    if sep and head in _FLAGS:
+    if sep and head in from_file:
+        text = f"the scenario file's {head}{sep}{rest}"
+    elif sep and head in _FLAGS:
         text = f"{_FLAGS[head]}{sep}{rest}"
-    return text.replace("depth_floor=", "--depth-floor ")
+    return (text.replace("depth_floor=", "--depth-floor ")
+            .replace("max_leg_length=", "max_leg_length (the planner's limit; a path_planner node parameter) "))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -140,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         res = plan_path(start, goal, dep, field, cfg, plan_rng)
     except ValueError as exc:
-        print(f"plan_path: invalid request: {_in_user_terms(exc)}", file=sys.stderr)
+        from_file = tuple(n for n in ("start", "goal") if getattr(args, n) is None and args.scenario not in SCENARIO_KINDS)
+        print(f"plan_path: invalid request: {_in_user_terms(exc, from_file)}", file=sys.stderr)
         return 2
     if args.json:
         out = res.to_dict(with_history=not args.no_history)

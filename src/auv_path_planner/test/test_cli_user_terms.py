@@ -63,3 +63,21 @@ def test_distinct_ids_still_load(tmp_path):
             o["id"] = 10 + k
     sc = load_scenario(_scenario_file(tmp_path, ids))
     assert [o.obstacle_id for o in sc.obstacles] == [10, 11, 12]
+
+
+def test_a_bad_goal_from_a_scenario_file_is_named_as_the_files(tmp_path, capsys):
+    """The goal came from the file, not from --goal: the error says so (it named --goal)."""
+    specs = make_leg_scenario("static", (0, 0, 10), (3000, 0, 10), 3, np.random.default_rng(1))
+    p = tmp_path / "deep.json"
+    save_scenario(p, Scenario(obstacles=tuple(specs), start=(0, 0, 10), goal=(3000, 0, 300)))
+    assert main(["--scenario", str(p), "--iterations", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "the scenario file's goal: depth 300.000 m outside [0, --depth-floor 100] m" in err and "--goal" not in err
+    assert main(["--scenario", str(p), "--iterations", "2", "--goal", "3000,0,400"]) == 2
+    assert "--goal: depth 400.000 m" in capsys.readouterr().err
+
+
+def test_a_leg_beyond_max_leg_length_is_said_in_the_users_terms(capsys):
+    assert main(["--obstacles", "0", "--iterations", "2", "--start", "0,0,10", "--goal", "60000,0,10"]) == 2
+    err = capsys.readouterr().err
+    assert "more than max_leg_length (the planner's limit; a path_planner node parameter) 50000 m" in err
