@@ -17,7 +17,7 @@ from .core.obstacles import (DEFAULT_K_SIGMA, DEFAULT_TRACK_SIGMA_HORIZON, RADIU
                              ObstacleField, ObstacleKind)
 from .core.planner import PathResult
 
-__all__ = ["time_to_sec", "sec_to_time", "point_to_array", "track_noise", "tracks_to_field",
+__all__ = ["time_to_sec", "sec_to_time", "point_to_array", "track_noise", "tracks_to_field", "message_refusal",
            "result_to_path",
            "path_to_arrays", "result_to_report", "markers_for", "STATIC_KINDS"]
 
@@ -49,6 +49,23 @@ def track_noise(process_noise: float, position_diffusion: float, static: bool,
     if unfilled or math.isnan(d):
         d = 0.0 if static else fallback_diffusion
     return q, d
+
+
+def message_refusal(msg: ObstacleTracks, frame_id: str, now: float, max_offset: float) -> str:
+    """Why a whole tracks / chart message cannot be planned on ("" when it can): another stated
+    frame than ``frame_id`` (no transform here; an empty one is taken as it), or, when ``now`` >
+    0 (the receiver's clock; 0: not checked), a stamp more than ``max_offset`` [s] from it (the
+    producer on another clock). An empty message always can."""
+    if not len(msg.tracks):
+        return ""
+    frame = msg.header.frame_id
+    if frame and frame != frame_id:
+        return f"in frame {frame!r}, not the planner's {frame_id!r} (no transform here)"
+    t = time_to_sec(msg.header.stamp)
+    if now > 0 and abs(t - now) > max_offset:
+        return (f"stamped {t:.3f} s, {abs(t - now):.6g} s {'behind' if t < now else 'ahead of'} the node clock "
+                f"({now:.3f} s): the estimator on another clock (use_sim_time)?")
+    return ""
 
 
 def tracks_to_field(msg: ObstacleTracks, k_sigma: float = DEFAULT_K_SIGMA,

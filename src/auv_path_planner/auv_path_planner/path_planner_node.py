@@ -44,8 +44,8 @@ from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
-from .conversions import (convergence, markers_for, point_to_array, result_to_path, result_to_report,
-                          time_to_sec, tracks_to_field)
+from .conversions import (convergence, markers_for, message_refusal, point_to_array, result_to_path,
+                          result_to_report, time_to_sec, tracks_to_field)
 from .core.obstacles import ObstacleField
 from .core.restart_hold import RestartHold
 from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path,
@@ -321,27 +321,12 @@ class PathPlannerNode(Node):
         around from a leg's first path on, with their given radius and covariance."""
         self._store_obstacles("obstacles/known", msg, tracks=False, confirmed_only=False)
 
-    def _message_refusal(self, msg: ObstacleTracks, tracks: bool) -> str:
-        """Why a whole tracks / chart message cannot be planned on ("" when it can): another stated
-        frame than the planner's (no transform here), or tracks stamped more than
-        ``TRACKS_MAX_OFFSET`` from the node clock (another clock). An empty message always can."""
-        if not len(msg.tracks):
-            return ""
-        frame = msg.header.frame_id
-        if frame and frame != self.cfg.frame_id:
-            return f"in frame {frame!r}, not the planner's {self.cfg.frame_id!r} (no transform here)"
-        now, t = self._now(), time_to_sec(msg.header.stamp)
-        if tracks and now > 0 and abs(t - now) > TRACKS_MAX_OFFSET:
-            return (f"stamped {t:.3f} s, {abs(t - now):.6g} s {'behind' if t < now else 'ahead of'} the node clock "
-                    f"({now:.3f} s): the estimator on another clock (use_sim_time)?")
-        return ""
-
     def _store_obstacles(self, topic: str, msg: ObstacleTracks, tracks: bool, **kw) -> None:
         """``tracks_to_field`` of one message (malformed entries dropped, counted and named); it
         replaces the tracks (``tracks``) or the chart part of the planner's field."""
         reasons: list[str] = []
         try:
-            why = self._message_refusal(msg, tracks)
+            why = message_refusal(msg, self.cfg.frame_id, self._now() if tracks else 0.0, TRACKS_MAX_OFFSET)
             if why:
                 self.tracks_dropped += len(msg.tracks)
                 self._warn(f"{topic}:message", f"{topic} message of {len(msg.tracks)} track(s) dropped: {why}")

@@ -988,21 +988,27 @@ class MissionStateMachine:
         mission fails with the reason once the destination no longer fits the remaining time or
         the planner has been silent for ``path_outage_limit``."""
         assert self.route is not None
-        self.path_outages += 1
         self._log_path_row(eid, a, b)
-        if not math.isfinite(self._outage_since):
-            self._outage_since = self._t_request
-        rem, silent, limit = self.remaining, self.now - self._outage_since, self.config.path_outage_limit
-        fastest = self._fastest(self.current)[0]
+        over = self._count_outage()
+        rem, fastest = self.remaining, self._fastest(self.current)[0]
         down = f"path planner not answering ({why}) while holding at {self._held_at(a)}"
         if not math.isfinite(fastest) or fastest > rem:
             return self._fail(f"{down}: the destination no longer fits (fastest {fastest:.1f} s > remaining "
                               f"{rem:.1f} s)")
-        if limit > 0 and silent >= limit:
-            return self._fail(f"{down}: no answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
+        if over:
+            return self._fail(f"{down}: {over}")
         cmds = self._request_path(eid, a, b)
         self._note(f"{down}, no leg flown without a checked path; asking again ({self.path_outages} unanswered)")
         return cmds
+
+    def _count_outage(self) -> str:
+        """Count an unanswered plan_path (its silence from the first unanswered request); returns
+        why the outage ends the mission ("no answer for ... (path_outage_limit ...)"), or ""."""
+        self.path_outages += 1
+        if not math.isfinite(self._outage_since):
+            self._outage_since = self._t_request
+        silent, limit = self.now - self._outage_since, self.config.path_outage_limit
+        return f"no answer for {silent:.1f} s (path_outage_limit {limit:g} s)" if 0 < limit <= silent else ""
 
     def _held_at(self, a: int) -> str:
         """Where the vehicle holds before leg ``a``-...: the waypoint; the position off it that
@@ -1048,15 +1054,11 @@ class MissionStateMachine:
         if self._returning and p.flight_time + self.config.divert_margin > self.remaining:
             return self._finish_return(f"the path back ({p.flight_time:.0f} s) + {self.config.divert_margin:g} s "
                                        f"margin > remaining {self.remaining:.0f} s")
-        if ev.error_code == ERR_TIMEOUT and p is None:      # the path planner down: as before a leg
-            self.path_outages += 1
-            if not math.isfinite(self._outage_since):
-                self._outage_since = self._t_request
-            silent, limit = self.now - self._outage_since, self.config.path_outage_limit
-            if limit > 0 and silent >= limit:
-                at = "({:.1f}, {:.1f}, {:.1f})".format(*self._stop_pos) if self._stop_pos is not None else "?"
-                return self._fail(f"path planner not answering ({ev.message}) while stopped at {at} short of "
-                                  f"waypoint {b}: no answer for {silent:.1f} s (path_outage_limit {limit:g} s)")
+        over = self._count_outage() if ev.error_code == ERR_TIMEOUT and p is None else ""   # planner down
+        if over:
+            at = "({:.1f}, {:.1f}, {:.1f})".format(*self._stop_pos) if self._stop_pos is not None else "?"
+            return self._fail(f"path planner not answering ({ev.message}) while stopped at {at} short of "
+                              f"waypoint {b}: {over}")
         self._recovering = False
         self.state = State.FOLLOWING
         if not usable:

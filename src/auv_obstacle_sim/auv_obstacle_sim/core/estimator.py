@@ -205,7 +205,7 @@ class TrackManager:
 
     # ------------------------------------------------------------------ validation
     def check_clock(self, now: float, jump_tolerance: float = 1.0) -> str:
-        """Called with the receiver's clock ``now`` [s] before a ping or an expiry: when that clock
+        """Called with the receiver's clock ``now`` [s] (started: > 0) before a ping or an expiry: when that clock
         went back by more than ``jump_tolerance`` since the last call (a restarted simulation, a
         clock reset), or when pings accepted before it started left a last stamp more than
         ``future_tolerance`` ahead of it (a bad stamp would otherwise drop every later ping as out
@@ -218,7 +218,7 @@ class TrackManager:
             ahead = self._last_stamp - now
             return (f"pings accepted before the clock started were stamped {ahead:.6g} s ahead of it "
                     f"({now:.3f} s): {self.reset()} track(s) and the last stamp forgotten")
-        self._unchecked = self._unchecked and now <= 0
+        self._unchecked = False          # the last stamp is checked against this clock from now on
         return ""
 
     def reset(self) -> int:
