@@ -189,3 +189,40 @@ def test_sigint_during_a_plan_stops_path_planner_cleanly(probe, ros_domain, log_
     assert busy[-1], "the plan (about 3 s) ended before the SIGINT: nothing was tested"
     assert code == 0, text[-2000:]
     assert "[ERROR]" not in text and "never retrieved" not in text and "Traceback" not in text, text[-2000:]
+
+
+def test_sigterm_during_a_long_route_search_ends_it_and_a_client_is_not_left_waiting(probe, ros_domain, log_dir):
+    """SIGTERM while ``plan_route`` searches with a 120 s time limit: the search ends at its next
+    iteration and the process exits within seconds (it used to run to the time limit, deaf to the
+    signal: up to 3600 s); ``route_request`` then has the route found so far (solver
+    ``...(stopped)``) or says the server went away, instead of waiting for its ``--timeout``."""
+    import subprocess
+
+    from service_msgs.msg import ServiceEventInfo
+
+    from auv_mission_manager.bringup import executable_path
+    spec = NodeSpec("auv_route_planner", "route_planner",
+                    params={"iterations": 100000, "service_introspection": "metadata"})
+    received: list[int] = []
+    probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event",
+                              lambda ev: received.append(ev.info.event_type)
+                              if ev.info.event_type == ServiceEventInfo.REQUEST_RECEIVED else None, 10)
+    with Bringup([spec], domain_id=ros_domain, log_dir=log_dir) as bringup:
+        bringup.wait_ready(probe, services=["/plan_route"], topics=["/plan_route/_service_event"], timeout=20.0)
+        client = subprocess.Popen([str(executable_path("auv_route_planner", "route_request")), "--start", "1",
+                                   "--target", "40", "--budget", "10800", "--solver", "bbo", "--time-limit", "120",
+                                   "--timeout", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                  env=bringup.env)
+        try:
+            _spin_until(probe, lambda: bool(received), 30.0, bringup)
+            t0 = time.monotonic()
+            code = bringup.kill("route_planner", sig=signal.SIGTERM, timeout=60.0)
+            took = time.monotonic() - t0
+            out, err = client.communicate(timeout=60.0)
+        finally:
+            if client.poll() is None:
+                client.kill()
+    assert code == 0, (log_dir / "route_planner.log").read_text(errors="replace")[-2000:]
+    assert took < 15.0, f"route_planner took {took:.1f} s to stop on SIGTERM"
+    assert (client.returncode == 0 and "(stopped)" in out) or (
+        client.returncode == 2 and "went away before it answered" in err), (client.returncode, out, err)

@@ -189,14 +189,14 @@ def test_a_goal_left_unanswered_is_cancelled_by_its_id_in_case_it_is_accepted_la
 
 
 def test_spin_until_sees_a_signal_and_a_server_gone_without_any_message(probe):
-    """``spin_until`` (mission_goal's waits) spins in short slices: a signal handler runs while
+    """``spin_until`` (the waits of mission_goal and route_request) spins in short slices: a signal handler runs while
     nothing arrives (Ctrl-C was not seen while a dead manager sent nothing: the whole wait was one
     blocking spin), and a server missing for ``grace`` s ends the wait."""
     import signal as sig
 
     from rclpy.task import Future
 
-    from auv_mission_manager.mission_goal import spin_until
+    from auv_common.waits import spin_until
 
     class Interrupted(Exception):
         pass

@@ -22,6 +22,8 @@ import threading
 import time
 import uuid
 
+from auv_common.waits import spin_until
+
 #: exit codes
 EXIT_SUCCESS, EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -68,33 +70,6 @@ def check_interrupt() -> None:
     """Raise KeyboardInterrupt, from Python code, when Ctrl-C was pressed."""
     if INTERRUPTED.is_set():
         raise KeyboardInterrupt
-
-
-def spin_until(node, future, timeout: float | None, alive=None, grace: float = 10.0,
-               interruptible: bool = True) -> str:
-    """Spin ``node`` until ``future`` is done: ``"done"``, ``"timeout"`` after ``timeout`` wall
-    seconds (None: no limit), or ``"gone"`` when ``alive()`` has been false for ``grace`` s (the
-    server went away). Spins in short slices so that Ctrl-C (:data:`INTERRUPTED`, or a signal
-    handler's exception) is seen between them even when no message arrives; ``interruptible``
-    False: not Ctrl-C (the cancel after it)."""
-    import rclpy
-    t0 = time.monotonic()
-    lost = None
-    while not (future.done() or future.cancelled()):
-        if interruptible:
-            check_interrupt()
-        now = time.monotonic()
-        if timeout is not None and now - t0 >= timeout:
-            return "timeout"
-        if alive is not None:
-            if alive():
-                lost = None
-            elif lost is None:
-                lost = now
-            elif now - lost >= grace:
-                return "gone"
-        rclpy.spin_once(node, timeout_sec=0.2)
-    return "done"
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -157,7 +132,7 @@ def main(argv=None) -> int:
             return EXIT_REFUSED
         goal = ExecuteMission.Goal(start_id=a.start, target_id=a.target, budget=a.budget)
         send = client.send_goal_async(goal, feedback_callback=progress_printer(a.progress, wall0), goal_uuid=goal_id)
-        if spin_until(node, send, a.server_timeout) != "done":
+        if spin_until(node, send, a.server_timeout, check=check_interrupt) != "done":
             answered, gh = True, ClientGoalHandle(client, goal_id, None)
             print(f"mission_goal: the goal was not answered within {a.server_timeout:.0f} s (mission_manager "
                   "stalled?); a cancel is sent for it, in case it is accepted late", file=sys.stderr)
@@ -175,7 +150,7 @@ def main(argv=None) -> int:
             return EXIT_REFUSED
         res_f = gh.get_result_async()
         how = spin_until(node, res_f, a.timeout if a.timeout > 0 else None, client.server_is_ready,
-                         grace=a.server_timeout)
+                         grace=a.server_timeout, check=check_interrupt)
         if how == "gone":
             gh = None                             # nobody to cancel it with
             print(f"mission_goal: the execute_mission server went away with the goal running (no server for "
@@ -193,7 +168,7 @@ def main(argv=None) -> int:
         return EXIT_SUCCESS if r.success else EXIT_FAILED
     except KeyboardInterrupt:
         if send is not None and not answered:     # Ctrl-C while the goal was being sent: cancel it too
-            spin_until(node, send, 2.0, interruptible=False)
+            spin_until(node, send, 2.0)
             r = send.result() if send.done() else None
             gh = ClientGoalHandle(client, goal_id, None) if r is None else (r if r.accepted else None)
         print("mission_goal: Ctrl-C: " + ("cancelling the goal" if gh is not None else "no goal running"),
@@ -203,7 +178,7 @@ def main(argv=None) -> int:
         try:
             if gh is not None and rclpy.ok():     # interrupted, timed out or unanswered with the goal running
                 cancel = gh.cancel_goal_async()
-                spin_until(node, cancel, 2.0, interruptible=False)
+                spin_until(node, cancel, 2.0)
                 ans = cancel.result() if cancel.done() else None
                 refused = {1: "rejected", 2: "unknown goal id", 3: "the goal had already ended"}
                 print("mission_goal: " + (

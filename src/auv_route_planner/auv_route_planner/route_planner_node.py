@@ -215,7 +215,8 @@ class RoutePlannerNode(Node):
                 from dataclasses import replace
                 cfg = replace(pc, solver=solver or pc.solver, time_limit=time_limit or pc.time_limit)
             rng = self._rng if seed is None else np.random.default_rng(seed)
-            res = plan_route(self.graph, req, cfg, rng)
+            # a SIGINT/SIGTERM during a search ends it (the answer cannot be sent any more)
+            res = plan_route(self.graph, req, cfg, rng, stop=lambda: not self.context.ok())
         if res.ok:
             with self._lock:
                 self.route_id += 1

@@ -13,7 +13,7 @@ Exit codes: 0 a valid route; 1 no route (UNREACHABLE, NO_FEASIBLE_ROUTE, INTERNA
 planner's error code and message are printed); 2 bad input (bad arguments, or the node's
 INVALID_REQUEST / UNKNOWN_NODE / UNKNOWN_EDGE with its message), a node without a graph (NO_GRAPH:
 its graph file did not load, the loader's message printed: a setup error), no service within
-``--server-timeout``, or no answer within ``--timeout``.
+``--server-timeout``, no answer within ``--timeout``, or the server gone (for 2 s) before it answered.
 """
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ import time
 from .cli import _ArgError, _edge_options, _float, _one_line_error, _Parser
 
 PROG = "route_request"
+#: wall seconds without a server of the service, a request unanswered, before the client gives up
+GONE_GRACE = 2.0
 
 
 def _parser() -> _Parser:
@@ -58,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         if not 0 <= getattr(a, name) < 2 ** 32:
             return _one_line_error(PROG, f"--{name} must be a node id in 0..{2 ** 32 - 1}")
     import rclpy
+    from auv_common.waits import spin_until
     from auv_interfaces.srv import PlanRoute
 
     codes = {getattr(PlanRoute.Response, n): n for n in ("SUCCESS", "INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE",
@@ -80,10 +83,14 @@ def main(argv: list[str] | None = None) -> int:
         end = time.monotonic() + a.timeout
         while True:
             fut = cli.call_async(req)
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=max(min(patience, end - time.monotonic()), 0.0))
-            if fut.done():
+            how = spin_until(node, fut, max(min(patience, end - time.monotonic()), 0.0),
+                             alive=cli.service_is_ready, grace=GONE_GRACE)
+            if how == "done":
                 break
             cli.remove_pending_request(fut)
+            if how == "gone":
+                return _one_line_error(PROG, f"the {a.service} server went away before it answered (no server "
+                                             f"for {GONE_GRACE:g} s: route_planner stopped?)")
             if time.monotonic() >= end:
                 return _one_line_error(PROG, f"no answer from {a.service} within {a.timeout:g} s")
         r = fut.result()

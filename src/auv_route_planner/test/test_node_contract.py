@@ -170,9 +170,9 @@ def test_requests_with_seed_minus_one_draw_on_one_stream_seeded_at_start(ctx, tm
     starts = []                                   # the generator's state as each plan starts
     real = rpn.plan_route
 
-    def spy(graph, req, cfg, rng):
+    def spy(graph, req, cfg, rng, **kw):
         starts.append(rng.bit_generator.state["state"]["state"])
-        return real(graph, req, cfg, rng)
+        return real(graph, req, cfg, rng, **kw)
 
     monkeypatch.setattr(rpn, "plan_route", spy)
     gfile = tmp_path / "hand.geojson"

@@ -210,3 +210,24 @@ def test_bbo_matches_brute_force_on_small_graphs():
         assert r.ok and r.priority <= bf[0] + 1e-9
         hits += r.priority >= bf[0] - 1e-9
     assert hits >= 9
+
+
+def test_a_stop_ends_the_search_with_the_best_valid_route_so_far():
+    """``stop`` (a node passes "shutting down") is asked after every BBO iteration: True ends the
+    search there, the route still valid, its solver marked; a stop that never says True changes
+    nothing (the same route as without it, same seed)."""
+    g = make_paper_graph(25, np.random.default_rng(3), edge_density=0.5)
+    req = RouteRequest(1, 25, 15000.0)
+    cfg = PlannerConfig(solver="bbo", iterations=200, population=40)
+    calls = []
+
+    def stop_after_3():
+        calls.append(1)
+        return len(calls) >= 3
+
+    r = plan_route(g, req, cfg, np.random.default_rng(1), stop=stop_after_3)
+    assert r.ok and r.valid and r.route_time <= 15000.0
+    assert r.solver.endswith("(stopped)") and r.iterations == 3 and len(calls) == 3
+    full = plan_route(g, req, cfg, np.random.default_rng(1))
+    never = plan_route(g, req, cfg, np.random.default_rng(1), stop=lambda: False)
+    assert never.node_ids == full.node_ids and never.solver == full.solver and never.iterations == 200

@@ -37,6 +37,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -848,10 +849,12 @@ def _route_of(dec: Decoded, i: int) -> tuple[list[int], list[int]]:
 
 
 def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
-            seeds: list[tuple[list[int], list[int]]] = ()) -> BBOResult:
+            seeds: list[tuple[list[int], list[int]]] = (),
+            stop: Callable[[], bool] | None = None) -> BBOResult:
     """Run BBO on ``prob``; ``seeds`` = (node idx, edge idx) routes, the first must be the fastest
     route (used to close routes that cannot be closed otherwise; seeded into the population only by
-    the improved method)."""
+    the improved method). ``stop``: asked after every iteration; when it says True the run ends
+    there with the best route so far, without the final local search (solver ``...(stopped)``)."""
     t0 = time.perf_counter()
     P, N = st.population, prob.n
     improved = st.method == "improved"
@@ -878,6 +881,7 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
     mrate = st.max_mutation * np.arange(P) / (P - 1)
     history = [float(cost[rk[0]])]
     best_cost, stall, it = float(cost[rk[0]]), 0, 0
+    stopped = False
     cols = np.arange(N)
     rows_new = np.arange(n_keep, P)              # the habitats replaced each generation
     lam_n = lam[rows_new].astype(np.float32)[:, None]
@@ -932,12 +936,15 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
             break
         if time.perf_counter() - t0 > st.time_limit:
             break
-    if use_ls:
+        if stop is not None and stop():
+            stopped = True
+            break
+    if use_ls and not stopped:
         _ls_best(prob, H, cost, dec, st, rng, fastest, st.ls_top, kicks=st.ils_final, cache=ls_cache, rk=rk)
         rk = rk.take(np.argsort(cost.take(rk), kind="stable"))
     b0 = int(rk[0])
     dec, cost = _take(dec, np.array([b0])), cost[[b0]]     # the best habitat's route
-    if use_ls and dec.time[0] <= prob.budget + _TOL:
+    if use_ls and not stopped and dec.time[0] <= prob.budget + _TOL:
         pol = polish_time_use(prob, _route_of(dec, 0)[0])
         h = encode_route(pol, N, rng, st.bias)[None, :]
         d1 = _decode_route(prob, pol)
@@ -949,6 +956,8 @@ def run_bbo(prob: Problem, st: BBOSettings, rng: np.random.Generator,
     nodes, edges = _route_of(dec, 0)
     strong = st.drop_add or st.ils_valid_cut or st.ils_tau > 0
     solver = ("bbo+ls-strong" if strong else "bbo+ls") if use_ls else ("bbo" if improved else "bbo-paper")
+    if stopped:
+        solver += "(stopped)"
     return BBOResult(nodes, edges, float(dec.time[0]), float(dec.priority[0]), float(cost[0]), it,
                      solver, history)
 

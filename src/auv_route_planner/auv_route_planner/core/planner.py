@@ -15,7 +15,7 @@ import enum
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -326,7 +326,7 @@ def _fail(status: RouteStatus, msg: str, t0: float, budget: float = 0.0,
 
 # ---------------------------------------------------------------------- front end
 def plan_route(graph: WaypointGraph | None, request: RouteRequest, config: PlannerConfig = PlannerConfig(),
-               rng: np.random.Generator | None = None) -> RouteResult:
+               rng: np.random.Generator | None = None, stop: Callable[[], bool] | None = None) -> RouteResult:
     """Plan a route (paper section 3) for ``request`` on ``graph``. Never raises.
 
     Validation (each a status + message): no graph -> NO_GRAPH; unknown start/target -> UNKNOWN_NODE;
@@ -337,15 +337,18 @@ def plan_route(graph: WaypointGraph | None, request: RouteRequest, config: Plann
 
     Args:
         rng: random generator for BBO (default ``np.random.default_rng(0)``); same seed, same route.
+        stop: asked after every BBO iteration (a node passes "is it shutting down"); True ends the
+            search there with the best valid route so far, its solver ``...(stopped)``. The exact
+            solver (HiGHS) cannot be stopped: it runs to its own time limit.
     """
     t0 = time.perf_counter()
     try:
-        return _plan(graph, request, config, rng if rng is not None else np.random.default_rng(0), t0)
+        return _plan(graph, request, config, rng if rng is not None else np.random.default_rng(0), t0, stop)
     except Exception as exc:  # never raise to the caller
         return _fail(RouteStatus.INTERNAL_ERROR, f"internal error: {type(exc).__name__}: {exc}", t0)
 
 
-def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -> RouteResult:
+def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float, stop=None) -> RouteResult:
     if graph is None:
         return _fail(RouteStatus.NO_GRAPH, "no graph loaded", t0)
     budget = request.available_time
@@ -409,7 +412,7 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
                      + (" (tasks optional)" if request.optional_tasks else
                         " (every edge flown does its task; with optional tasks an edge may be flown without it)"),
                      t0, budget, fastest)
-    nodes, edges, solver, ub, iters, hist = _solve(prob, config, rng, (fn, fe), t0)
+    nodes, edges, solver, ub, iters, hist = _solve(prob, config, rng, (fn, fe), t0, stop)
     simple = _is_simple_path(pg, prob, nodes, edges)
     if simple and config.objective == "priority" and prob.multigraph:
         edges = best_parallel_edges(prob, nodes, edges)
@@ -440,7 +443,7 @@ def _plan(graph, request: RouteRequest, config: PlannerConfig, rng, t0: float) -
         history=tuple(float(h) for h in hist))
 
 
-def _solve(prob: Problem, config: PlannerConfig, rng, fastest, t0: float):
+def _solve(prob: Problem, config: PlannerConfig, rng, fastest, t0: float, stop=None):
     """Dispatch to the solvers.
 
     Returns (node idx list, edge idx list, solver name, upper bound, BBO iterations, history).
@@ -450,7 +453,7 @@ def _solve(prob: Problem, config: PlannerConfig, rng, fastest, t0: float):
 
     def bbo(limit: float):
         st = BBOSettings.from_config(config, time_limit=limit)
-        return run_bbo(prob, st, rng, seeds=[fastest])
+        return run_bbo(prob, st, rng, seeds=[fastest], stop=stop)
 
     def left() -> float:
         return max(1e-3, config.time_limit - (time.perf_counter() - t0))
