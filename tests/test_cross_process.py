@@ -86,8 +86,16 @@ def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe,
         ok = run("--start", "1", "--target", "40", "--budget", "10800", "--seed", "1", "--json")
         assert ok.returncode == 0, ok.stdout + ok.stderr
         r = json.loads(ok.stdout)
-        assert r["error"] == "SUCCESS" and r["node_ids"][0] == 1 and r["node_ids"][-1] == 40
+        assert r["status"] == "SUCCESS" and r["route"][0] == 1 and r["route"][-1] == 40
         assert r["route_time"] <= 10800.0 and r["priority"] > 0 and r["valid"]
+        # the keys of plan_route --json (the planner in-process on the same graph file)
+        from auv_route_planner.core.graph import load_geojson
+        from auv_route_planner.core.planner import plan_route, RouteRequest
+        from auv_route_planner.route_planner_node import default_graph_file
+        local = plan_route(load_geojson(default_graph_file()), RouteRequest(1, 40, 10800.0)).to_dict()
+        assert set(r) == set(local) and set(r["fastest"]) == set(local["fastest"])
+        assert r["tasks"] == len(r["task_edges"]) and r["fastest"]["route"] == local["fastest"]["route"]
+        assert r["iterations"] == 60 and r["cost"] is None    # the message does not carry the cost
         # a query is not published on "route" (sonar_sim placed obstacles on every answer's legs,
         # and the vehicle's listeners took it for the route flown); --publish asks for that
         routes = []
@@ -102,7 +110,7 @@ def test_route_request_asks_a_running_route_planner_and_prints_its_answer(probe,
         end = time.monotonic() + 10.0
         while not routes and time.monotonic() < end:
             rclpy.spin_once(probe, timeout_sec=0.1)
-        assert routes and list(routes[-1].node_ids) == json.loads(pub.stdout)["node_ids"]
+        assert routes and list(routes[-1].node_ids) == json.loads(pub.stdout)["route"]
         bad = run("--start", "1", "--target", "999", "--budget", "10800")
         assert bad.returncode == 2 and bad.stdout.startswith("UNKNOWN_NODE: "), bad.stdout + bad.stderr
         short = run("--start", "1", "--target", "40", "--budget", "10")

@@ -28,7 +28,7 @@ import numpy as np
 from .core.exact import EXACT_OBJECTIVE_REFUSAL, EXACT_OBJECTIVES
 from .core.generate import make_paper_graph
 from .core.graph import GraphError, load_geojson, write_geojson
-from .core.planner import METHODS, OBJECTIVES, SOLVERS, PlannerConfig, RouteRequest, RouteStatus, plan_route
+from .core.planner import METHODS, OBJECTIVES, SOLVERS, PlannerConfig, RouteRequest, RouteResult, RouteStatus, plan_route
 
 __all__ = ["plan_route_main", "make_graph_main"]
 
@@ -212,17 +212,22 @@ def plan_route_main(argv: list[str] | None = None) -> int:
         res = plan_route(graph, req, cfg, np.random.default_rng(a.seed))
     if res.status in (RouteStatus.INVALID_REQUEST, RouteStatus.UNKNOWN_NODE, RouteStatus.UNKNOWN_EDGE):
         return _one_line_error(prog, res.message)
-    if a.json:
-        print(json.dumps(res.to_dict()))
-    else:
-        if res.ok:
-            print(f"route {'-'.join(map(str, res.node_ids))}: priority {res.priority:g}, {res.tasks} tasks, "
-                  f"time {res.route_time:.1f} / {res.available_time:.1f} s, valid {res.valid}, "
-                  f"solver {res.solver}, planning {res.planning_time:.3f} s, gap "
-                  f"{'n/a' if math.isnan(res.gap) else f'{100 * res.gap:.2f} %'}")
-        else:
-            print(f"{res.status.name}: {res.message}")
+    print_result(res, a.json)
     return 0 if res.ok else 1
+
+
+def print_result(res: RouteResult, as_json: bool) -> None:
+    """The answer of ``plan_route`` and ``route_request``: one JSON object (``RouteResult.to_dict``)
+    or one line."""
+    if as_json:
+        print(json.dumps(res.to_dict()))
+    elif res.ok:
+        print(f"route {'-'.join(map(str, res.node_ids))}: priority {res.priority:g}, {res.tasks} tasks, "
+              f"time {res.route_time:.1f} / {res.available_time:.1f} s, valid {res.valid}, "
+              f"solver {res.solver}, planning {res.planning_time:.3f} s, gap "
+              f"{'n/a' if math.isnan(res.gap) else f'{100 * res.gap:.2f} %'}")
+    else:
+        print(f"{res.status.name}: {res.message}")
 
 
 def _graph_parser() -> _Parser:

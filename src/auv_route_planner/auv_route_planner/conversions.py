@@ -3,7 +3,9 @@
 * :func:`request_from_msg`: ``PlanRoute.Request`` -> :class:`RouteRequest` + per-request solver,
   time limit and seed, or a (status, message) error for what only the message can get wrong
   (override length mismatch, unknown solver, bad time limit / seed).
-* :func:`route_to_msg`, :func:`fastest_to_msg`, :func:`fill_response`: results -> messages.
+* :func:`route_to_msg`, :func:`fastest_to_msg`, :func:`fill_response`: results -> messages;
+  :func:`result_from_response` back (``route_request --json`` prints what ``plan_route --json``
+  does).
 * :func:`graph_markers`, :func:`route_markers`: ``visualization_msgs/MarkerArray`` for RViz.
 """
 from __future__ import annotations
@@ -20,8 +22,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from .core.graph import WaypointGraph
 from .core.planner import SOLVERS, FastestRoute, RouteRequest, RouteResult, RouteStatus
 
-__all__ = ["request_from_msg", "route_to_msg", "fastest_to_msg", "fill_response", "graph_markers",
-           "route_markers"]
+__all__ = ["request_from_msg", "route_to_msg", "fastest_to_msg", "fill_response", "result_from_response",
+           "graph_markers", "route_markers"]
 
 
 #: [s] the largest time_limit a request may ask for (the node's time_limit parameter's range: a
@@ -118,6 +120,32 @@ def fill_response(resp, res: RouteResult, graph: WaypointGraph | None, route_id:
     resp.optimality_gap = float(res.gap)
     resp.convergence = [float(h) for h in res.history]
     return resp
+
+
+def result_from_response(resp) -> RouteResult:
+    """The :class:`RouteResult` of a ``PlanRoute.Response`` (the inverse of :func:`fill_response`,
+    but for the objective's ``cost``, which the message does not carry: NaN). An error code
+    outside :class:`RouteStatus` reads as INTERNAL_ERROR with the code in the message."""
+    try:
+        status = RouteStatus(int(resp.error_code))
+        message = str(resp.error_msg)
+    except ValueError:
+        status, message = RouteStatus.INTERNAL_ERROR, f"unknown error code {resp.error_code}: {resp.error_msg}"
+    r, f = resp.route, resp.fastest_route
+    history = tuple(float(h) for h in resp.convergence)
+    return RouteResult(
+        status=status, message=message, node_ids=tuple(int(n) for n in r.node_ids),
+        edge_ids=tuple(int(e) for e in r.edge_ids), leg_times=tuple(float(t) for t in r.leg_times),
+        route_time=float(r.route_time), priority=float(r.priority), tasks=len(r.tasks),
+        task_edge_ids=tuple(int(t.edge_id) for t in r.tasks), valid=bool(r.valid),
+        available_time=float(r.available_time), solver=str(resp.solver_used),
+        planning_time=float(resp.planning_time), upper_bound=float(resp.upper_bound),
+        gap=float(resp.optimality_gap),
+        fastest=FastestRoute(node_ids=tuple(int(n) for n in f.node_ids), edge_ids=tuple(int(e) for e in f.edge_ids),
+                             time=float(f.route_time) if f.node_ids else math.inf,
+                             leg_times=tuple(float(t) for t in f.leg_times),
+                             task_edge_ids=tuple(int(t.edge_id) for t in f.tasks)),
+        iterations=max(len(history) - 1, 0), history=history)
 
 
 def _color(r, g, b, a=1.0) -> ColorRGBA:

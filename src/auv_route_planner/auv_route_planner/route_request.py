@@ -17,12 +17,10 @@ its graph file did not load, the loader's message printed: a setup error), no se
 """
 from __future__ import annotations
 
-import json
-import math
 import sys
 import time
 
-from .cli import _ArgError, _edge_options, _float, _one_line_error, _Parser
+from .cli import _ArgError, _edge_options, _float, _one_line_error, _Parser, print_result
 
 PROG = "route_request"
 #: wall seconds without a server of the service, a request unanswered, before the client gives up
@@ -63,8 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     from auv_common.waits import spin_until
     from auv_interfaces.srv import PlanRoute
 
-    codes = {getattr(PlanRoute.Response, n): n for n in ("SUCCESS", "INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE",
-                                                          "UNREACHABLE", "NO_FEASIBLE_ROUTE", "NO_GRAPH", "INTERNAL_ERROR")}
+    from .conversions import result_from_response
+
     rclpy.init()
     node = rclpy.create_node("route_request")
     try:
@@ -93,26 +91,11 @@ def main(argv: list[str] | None = None) -> int:
                                              f"for {GONE_GRACE:g} s: route_planner stopped?)")
             if time.monotonic() >= end:
                 return _one_line_error(PROG, f"no answer from {a.service} within {a.timeout:g} s")
-        r = fut.result()
-        rt = r.route
-        name = codes.get(int(r.error_code), str(r.error_code))
-        if a.json:
-            print(json.dumps({"error_code": int(r.error_code), "error": name, "error_msg": r.error_msg,
-                              "node_ids": list(rt.node_ids), "edge_ids": list(rt.edge_ids),
-                              "priority": rt.priority, "tasks": [int(t.edge_id) for t in rt.tasks],
-                              "route_time": rt.route_time, "available_time": rt.available_time,
-                              "valid": rt.valid, "solver": r.solver_used, "planning_time": r.planning_time,
-                              "fastest_route": list(r.fastest_route.node_ids),
-                              "optimality_gap": None if math.isnan(r.optimality_gap) else r.optimality_gap}))
-        elif r.error_code == 0:
-            print(f"route {'-'.join(map(str, rt.node_ids))}: priority {rt.priority:g}, {len(rt.tasks)} tasks, "
-                  f"time {rt.route_time:.1f} / {rt.available_time:.1f} s, valid {rt.valid}, solver "
-                  f"{r.solver_used}, planning {r.planning_time:.3f} s")
-        else:
-            print(f"{name}: {r.error_msg}")
-        if name in ("INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE", "NO_GRAPH"):
+        res = result_from_response(fut.result())
+        print_result(res, a.json)
+        if res.status.name in ("INVALID_REQUEST", "UNKNOWN_NODE", "UNKNOWN_EDGE", "NO_GRAPH"):
             return 2
-        return 0 if r.error_code == 0 and rt.valid else 1
+        return 0 if res.ok and res.valid else 1
     except KeyboardInterrupt:
         return 130
     finally:

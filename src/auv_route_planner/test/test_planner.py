@@ -231,3 +231,25 @@ def test_a_stop_ends_the_search_with_the_best_valid_route_so_far():
     full = plan_route(g, req, cfg, np.random.default_rng(1))
     never = plan_route(g, req, cfg, np.random.default_rng(1), stop=lambda: False)
     assert never.node_ids == full.node_ids and never.solver == full.solver and never.iterations == 200
+
+
+def test_a_response_reads_back_as_the_result_it_was_filled_from():
+    """``route_request --json`` prints the result read back from the PlanRoute response: the same
+    keys and values as ``plan_route --json`` on the same result, but for the objective's cost,
+    which the message does not carry."""
+    from dataclasses import replace
+
+    from auv_interfaces.srv import PlanRoute
+    from std_msgs.msg import Header
+
+    from auv_route_planner.conversions import fill_response, result_from_response
+    g = make_paper_graph(20, np.random.default_rng(5), edge_density=0.5)
+    ok = plan_route(g, RouteRequest(1, 20, 9000.0), FAST, np.random.default_rng(2))
+    short = plan_route(g, RouteRequest(1, 20, 10.0), FAST, np.random.default_rng(2))
+    assert ok.ok and short.status == RouteStatus.NO_FEASIBLE_ROUTE
+    for res in (ok, short):
+        back = result_from_response(fill_response(PlanRoute.Response(), res, g, 7, Header()))
+        assert back.to_dict() == replace(res, cost=math.nan).to_dict()
+    odd = PlanRoute.Response(error_code=42, error_msg="from a newer planner")
+    back = result_from_response(odd)
+    assert back.status == RouteStatus.INTERNAL_ERROR and "unknown error code 42" in back.message
