@@ -142,7 +142,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
         except Exception as exc:  # noqa: BLE001
             out.setdefault("ros_error", f"seed {seed}: {type(exc).__name__}: {exc}")
     if runs:
-        rr = [r["priority"] / r["hindsight_priority"] for r in runs if r.get("hindsight_priority", 0) > 0]
+        rr = [r["hindsight_percent"] / 100.0 for r in runs if r.get("hindsight_percent") is not None]
         out.update(ros_priority_ratio=float(np.mean(rr)) if rr else math.nan,
                    ros_hindsight_remaining=float(np.nanmean([r["hindsight_remaining"] for r in runs])))
         out.update(ros_runs=len(runs), ros_success=sum(bool(r["success"]) for r in runs),
@@ -202,7 +202,7 @@ def main(argv=None) -> int:
         return 0
     ok = [r for r in rows if r["success"] and r["remaining_time"] >= 0]
     rem = np.array([r["remaining_time"] for r in rows])
-    ratios = np.array([r["priority"] / r["hindsight_priority"] if r["hindsight_priority"] > 0 else math.nan for r in rows])
+    ratios = np.array([math.nan if r["hindsight_percent"] is None else r["hindsight_percent"] / 100.0 for r in rows])
     bound_ratios = np.array([r["priority"] / r["hindsight_bound"] if r["hindsight_bound"] and math.isfinite(r["hindsight_bound"]) and r["hindsight_bound"] > 0 else math.nan for r in rows])
     res = {} if a.no_ros else ros_checks(sc, graph, a.quick, a.ros_missions)
     print()
