@@ -93,10 +93,10 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     print(f"  success          : {summary['success']} ({summary['reason']})"
           + ("; NOT collision free: see ground truth below" if inside else ""))
     print(f"  final route      : {route_text(summary['final_route'], summary.get('cut_short') or ())}")
-    hind = summary.get("hindsight_priority")
+    hind, pct = summary.get("hindsight_priority"), summary.get("hindsight_percent")
     print(f"  tasks / priority : {summary['n_tasks']} / {summary['priority']:.1f}"
-          + (f" ({100.0 * summary['priority'] / hind:.1f} % of the hindsight optimum {hind:.1f}: the best "
-             f"route on the edge times flown, exact MILP or BBO)" if hind else ""))
+          + (f" ({pct:.1f} % of the hindsight optimum {hind:.1f}: the best "
+             f"route on the edge times flown, exact MILP or BBO)" if pct is not None else ""))
     print(f"  mission time     : {summary['elapsed_time']:.1f} s of {summary['budget']:.1f} s "
           f"(remaining {summary['remaining_time']:.1f} s)")
     print(f"  calls            : {summary['route_calls']} route, {summary['path_calls']} path, "

@@ -307,16 +307,12 @@ def study_table(rows: Sequence[dict]) -> str:
     def num(v, nd=1):
         return f"{v:.{nd}f}" if isinstance(v, (int, float)) and math.isfinite(v) else "-"
 
-    def percent(r):
-        opt = r.get("hindsight_priority", math.nan)
-        return 100.0 * r["priority"] / opt if opt and math.isfinite(opt) and opt > 0 else math.nan
-
     def collisions(r):      # offline: simulation steps; ROS: odom samples inside a true obstacle
         return r.get("collision_steps", r.get("collision_samples", math.nan))
 
     counts = ("n_tasks", "route_calls", "path_calls", "replans")
     cols = [("elapsed_time", 1), ("remaining_time", 1), ("end_unused", 1), ("end_reserve", 1), ("end_overrun", 1),
-            ("n_tasks", 1), ("priority", 1), ("hindsight_priority", 1), (percent, 1),
+            ("n_tasks", 1), ("priority", 1), ("hindsight_priority", 1), ("hindsight_percent", 1),
             ("hindsight_remaining", 1), (collisions, 0),
             ("route_calls", 1), ("path_calls", 1), ("replans", 1), ("cpu_route", 2), ("cpu_path", 2),
             ("wall_time", 1)]

@@ -86,8 +86,8 @@ def test_between_legs_is_the_mission_time_outside_the_legs_actual_times():
 def test_study_table_has_the_end_game_columns_and_a_mean_row():
     from auv_mission_manager.report import study_table
     row = dict(success=True, seed=1, elapsed_time=10600.0, remaining_time=200.0, end_unused=150.0,
-               end_reserve=80.0, n_tasks=19, priority=160.0, hindsight_priority=175.0, hindsight_remaining=40.0,
-               route_calls=12, path_calls=70, replans=10, cpu_route=3.0, cpu_path=8.0, wall_time=30.0)
+               end_reserve=80.0, n_tasks=19, priority=160.0, hindsight_priority=175.0,
+               hindsight_percent=100.0 * 160.0 / 175.0, hindsight_remaining=40.0, route_calls=12, path_calls=70, replans=10, cpu_route=3.0, cpu_path=8.0, wall_time=30.0)
     rows = [row, dict(row, seed=2, success=False, remaining_time=-2.0, end_unused=math.nan)]
     lines = study_table(rows).splitlines()
     assert lines[0].split()[5:8] == ["unused[s]", "reserve[s]", "overrun[s]"]

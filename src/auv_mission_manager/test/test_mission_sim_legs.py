@@ -337,7 +337,7 @@ def test_the_summary_names_the_hindsight_optimum(capsys):
     s = {"success": True, "reason": "at the destination", "final_route": [1, 2], "n_tasks": 3, "priority": 60.0,
          "elapsed_time": 90.0, "budget": 100.0, "remaining_time": 10.0, "route_calls": 1, "path_calls": 1,
          "replans": 0, "cpu_route": 0.1, "cpu_path": 0.1, "wall_time": 1.0}
-    print_summary({**s, "hindsight_priority": 80.0}, MissionLog(), tables=False)
+    print_summary({**s, "hindsight_priority": 80.0, "hindsight_percent": 75.0}, MissionLog(), tables=False)
     assert "60.0 (75.0 % of the hindsight optimum 80.0" in capsys.readouterr().out
     print_summary(s, MissionLog(), tables=False)
     assert "hindsight" not in capsys.readouterr().out
