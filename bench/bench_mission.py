@@ -56,7 +56,7 @@ def offline_study(n: int, quick: bool, first_seed: int = 1, safety: bool = False
         print(f"  mission {seed:2d}: {'ok ' if s['success'] else 'FAIL'} remaining {s['remaining_time']:7.1f} s  "
               f"priority {s['priority']:6.1f} / hindsight {h['priority']:6.1f} (bound {h['bound']:.1f})  "
               f"replans {s['replans']}  true-collision steps {s['collision_steps']}  holds {s.get('holds', 0)}  "
-              f"evasions {s.get('evasions', 0)}  goals skipped {s.get('goal_skips', 0)}  mid-leg diverts {s.get('midleg_diverts', 0)}  wall {s['wall_time']:.1f} s  "
+              f"evasions {s.get('evasions', 0)}  goals skipped {s.get('goal_skips', 0)}  on-time task skips {s.get('time_skips', 0)}  mid-leg diverts {s.get('midleg_diverts', 0)}  wall {s['wall_time']:.1f} s  "
               f"{s['reason'][:70]}", flush=True)
     return rows, graph, sc
 
@@ -132,7 +132,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
             ratio = 100.0 * s["priority"] / h["priority"] if h["priority"] > 0 else math.nan
             print(f"  ROS mission seed {seed}: {'ok ' if s['success'] else 'FAIL'} remaining "
                   f"{s['remaining_time']:.1f} s, priority {s['priority']:.1f} / hindsight {h['priority']:.1f} "
-                  f"({ratio:.1f} %), replans {s['replans']}, blocked goals skipped {s.get('goal_skips', 0)}, "
+                  f"({ratio:.1f} %), replans {s['replans']}, blocked goals skipped {s.get('goal_skips', 0)}, on-time task skips {s.get('time_skips', 0)}, "
                   f"mid-leg diverts {s.get('midleg_diverts', 0)}, "
                   f"wall {s['wall_time']:.1f} s "
                   f"(1x: {_num(s.get('wall_planning'))} s plans, {_num(s.get('wall_busy'))} s busy, "

@@ -40,7 +40,23 @@ class NodeDied(RuntimeError):
         self.returncode = returncode
         self.last_lines = list(last_lines)
         tail = "\n    ".join(self.last_lines) or "(no output)"
-        super().__init__(f"node '{name}' died (exit code {returncode}); last log lines:\n    {tail}")
+        super().__init__(f"node '{name}' {exit_text(returncode)}; last log lines:\n    {tail}")
+
+
+def exit_text(returncode: int | None) -> str:
+    """How a node process ended, in words: a clean exit (0) while it should run is a SIGINT /
+    SIGTERM from outside the bringup (its nodes exit 0 on either); a negative code is the signal
+    that killed it."""
+    if returncode == 0:
+        return ("exited cleanly (exit code 0) while it should have run: stopped by a SIGINT/SIGTERM "
+                "from outside this bringup?")
+    if returncode is not None and returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
+        except ValueError:
+            name = f"signal {-returncode}"
+        return f"was killed by {name} (exit code {returncode})"
+    return f"died (exit code {returncode})"
 
 
 class NotReady(TimeoutError):
@@ -398,6 +414,9 @@ class DomainClaim:
                 continue
             self.id, self._fd = candidate, fd
             return self
+        if self.lo == self.hi:
+            raise RuntimeError(f"ROS_DOMAIN_ID {self.lo} is claimed by another process on this machine (a test "
+                               f"or another mission_sim run: {lock_dir / f'{self.lo}.lock'}); choose another id")
         raise RuntimeError(f"every ROS_DOMAIN_ID in {self.lo}..{self.hi} is claimed by another process")
 
     def __exit__(self, *exc: object) -> None:

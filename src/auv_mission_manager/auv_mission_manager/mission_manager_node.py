@@ -759,7 +759,10 @@ class MissionManagerNode(Node):
         (unindented JSON: 15 ms for a whole mission's log, under the node's lock)."""
         log = self.sm.log
         r = self.sm.result()
-        log.meta.update(mode="ros", **r.summary(), **self.sm.counters(), in_progress=not final)
+        summary = r.summary()
+        if not summary["reason"] and log.meta.get("stopped"):
+            summary["reason"] = log.meta["stopped"]     # stopped mid-mission: say so, not ''
+        log.meta.update(mode="ros", **summary, **self.sm.counters(), in_progress=not final)
         self._saved_at = self._save_marker()
         self._last_save = self._steady_now()
         text = log.format_tables() if final else ""

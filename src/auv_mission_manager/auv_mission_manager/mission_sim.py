@@ -104,6 +104,9 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     if summary.get("goal_skips"):
         print(f"  blocked goals    : {summary['goal_skips']} task(s) skipped, the leg goal covered by an obstacle "
               f"(skip_blocked_goals)")
+    if summary.get("time_skips"):
+        print(f"  on-time skips    : {summary['time_skips']} task(s) skipped on arrival, the way home would not have "
+              f"fitted after them (Table 2 B notes)")
     if summary.get("midleg_diverts"):
         print(f"  mid-leg diverts  : {summary['midleg_diverts']} leg(s) ended on the way to go directly home "
               f"(midleg_divert)")
@@ -491,13 +494,17 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         sub = out if a.missions == 1 else out / f"mission_{i + 1:02d}"
         print(f"--- mission {i + 1}/{a.missions} (seed {msc.seed}, time scale {a.time_scale:g}x) ---", flush=True)
         try:
-            if a.domain_id is not None:
-                s, log, legs = run_ros_mission(msc, graph, graph_file, sub.resolve(), a.time_scale, a.domain_id, a.quiet)
-            else:
-                with DomainClaim() as dom:
-                    s, log, legs = run_ros_mission(msc, graph, graph_file, sub.resolve(), a.time_scale, dom.id, a.quiet)
+            # --domain-id: that id claimed as the tests and other runs claim theirs (a run on an id
+            # a test holds met the test's nodes)
+            with (DomainClaim(a.domain_id, a.domain_id) if a.domain_id is not None else DomainClaim()) as dom:
+                s, log, legs = run_ros_mission(msc, graph, graph_file, sub.resolve(), a.time_scale, dom.id, a.quiet)
         except (NodeDied, NotReady, TimeoutError, RuntimeError, FileNotFoundError) as exc:
-            print(f"mission_sim: the node graph failed: {exc}", file=sys.stderr)
+            print(f"mission_sim: the node graph failed in mission {i + 1}: {exc}", file=sys.stderr)
+            if rows:        # the missions flown before it keep their study table
+                report.write_study_report(out, rows, logs)
+                print(report.study_table(rows))
+                print(f"mission_sim: the study stopped after {len(rows)} of {a.missions} missions; report: "
+                      f"{out.resolve()}", file=sys.stderr)
             return 3
         rows.append(s)
         logs.append(log)

@@ -187,7 +187,9 @@ def plot_convergence(route_histories: Sequence[Sequence[float]], path_histories:
         for i, h in enumerate(rh):
             a1.plot(h, lw=1, label=f"call {i + 1}")
         a1.set_xlabel("iteration")
-        a1.set_ylabel("best route cost")
+        # the BBO's own objective (route_planner objective "priority": -priority; not Table 2 A's
+        # normalised eq. 17 Cost)
+        a1.set_ylabel("best BBO objective (-priority)")
         a1.legend(fontsize=6, ncol=1 + len(rh) // 8)        # about 15 calls a mission
     else:
         a1.bar(np.arange(len(log.routes)) + 1, [r.cpu_time for r in log.routes])

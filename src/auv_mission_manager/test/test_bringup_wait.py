@@ -22,3 +22,19 @@ def test_wait_ready_does_not_count_the_callers_own_topic_endpoints(tmp_path):
             assert b.wait_ready(probe, topics=["/sonar/contacts"], timeout=10.0) < 10.0
         finally:
             rclpy.try_shutdown()
+
+
+def test_a_node_death_says_how_it_ended_and_a_held_domain_id_is_named():
+    """A node that exits 0 while it should run was stopped by a signal from outside (its nodes exit
+    0 on SIGINT/SIGTERM): "died (exit code 0)" read like a crash. An explicit domain id that another
+    run holds is refused by name (mission_sim --domain-id claims it as the tests claim theirs)."""
+    import pytest
+
+    from auv_mission_manager.bringup import NodeDied
+    assert "exited cleanly (exit code 0)" in str(NodeDied("route_planner", 0, ["x"]))
+    assert "was killed by SIGKILL (exit code -9)" in str(NodeDied("route_planner", -9, []))
+    assert "died (exit code 1)" in str(NodeDied("route_planner", 1, []))
+    with DomainClaim() as held:
+        with pytest.raises(RuntimeError, match=f"ROS_DOMAIN_ID {held.id} is claimed by another process"):
+            with DomainClaim(held.id, held.id):
+                pass

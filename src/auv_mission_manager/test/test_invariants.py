@@ -12,8 +12,8 @@ import math
 import pytest
 
 from auv_mission_manager.core.invariants import (INVARIANTS, check_collisions_flagged, check_invariants,
-                                                 check_route_budget, check_stated_end, check_time_accounting,
-                                                 small_scenario)
+                                                 check_replans_logged, check_route_budget, check_stated_end,
+                                                 check_time_accounting, small_scenario)
 from auv_mission_manager.core.offline import load_mission_graph, run_offline_mission
 
 # the small scenario (10 WPs, 50 edges, 5000 s; see core.invariants.small_scenario)
@@ -93,3 +93,28 @@ def test_time_accounting_check_catches_lost_seconds(missions):
     row.flight_time += 7.0
     row.actual_time += 7.0
     assert check_time_accounting(res)
+
+
+def test_replans_check_catches_a_flag_missing_from_table_2b(missions):
+    res = _doctored(next(r for r in missions.values() if r.result.replans > 0))
+    assert not check_replans_logged(res)
+    next(p for p in res.log.paths if p.replan_flag).replan_flag = False
+    assert check_replans_logged(res)
+
+
+def test_a_blocked_leg_and_a_task_skipped_for_time_are_on_table_2b():
+    """The paper-scale mission of offline seed 8: a blocked leg's row showed Replan 0 while the
+    replans counter had it, and a task skipped on arrival for lack of time was in no count and no
+    row (a new user's trial of the ROS graph, session 30). Its Table 2 B rows now say both."""
+    from dataclasses import replace
+
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO
+    from auv_route_planner.route_planner_node import default_graph_file
+    sc = replace(DEFAULT_SCENARIO, graph_file=default_graph_file())
+    res = run_offline_mission(sc, graph=load_mission_graph(sc), seed=8)
+    assert check_replans_logged(res) == []
+    blocked = [p for p in res.log.paths if "blocked: re-routed" in p.note]
+    skipped = [p for p in res.log.paths if p.note.startswith("task skipped (")]
+    assert blocked and all(p.replan_flag for p in blocked)
+    assert res.counters["time_skips"] == len(skipped) == 1 and skipped[0].task_time == 0.0
+    assert skipped[0].edge_id not in res.result.tasks_done

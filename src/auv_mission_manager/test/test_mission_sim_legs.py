@@ -341,3 +341,30 @@ def test_the_summary_names_the_hindsight_optimum(capsys):
     assert "60.0 (75.0 % of the hindsight optimum 80.0" in capsys.readouterr().out
     print_summary(s, MissionLog(), tables=False)
     assert "hindsight" not in capsys.readouterr().out
+
+
+def test_a_study_whose_node_graph_fails_keeps_the_table_of_the_missions_flown(tmp_path, monkeypatch, capsys):
+    """A node that dies in mission 2 of a ROS study ends it with exit 3, and the study table and
+    report of mission 1 are still written (they were lost: a new user's trial, session 30)."""
+    import auv_mission_manager.mission_sim as ms
+    from auv_mission_manager.bringup import NodeDied
+    from auv_mission_manager.core.log import MissionLog
+    from auv_mission_manager.core.offline import DEFAULT_SCENARIO
+
+    def fake_mission(msc, graph, graph_file, sub, *rest):
+        if msc.seed > DEFAULT_SCENARIO.seed:
+            raise NodeDied("route_planner", 0, ["[INFO] ..."])
+        s = {"success": True, "reason": "at the destination", "seed": msc.seed, "final_route": [1, 40],
+             "n_tasks": 3, "priority": 60.0, "elapsed_time": 90.0, "budget": 100.0, "remaining_time": 10.0,
+             "route_calls": 1, "path_calls": 1, "replans": 0, "cpu_route": 0.1, "cpu_path": 0.1, "wall_time": 1.0}
+        return s, MissionLog(), []
+    monkeypatch.setattr(ms, "run_ros_mission", fake_mission)
+    monkeypatch.setattr(ms.report, "write_mission_report", lambda *a, **k: None)
+    a = ms.parse_args(["--missions", "3", "--report-dir", str(tmp_path), "--quiet"])
+    sc = ms.load_scenario(a)
+    assert ms.run_ros(a, sc, None) == 3
+    cap = capsys.readouterr()
+    assert "the node graph failed in mission 2: node 'route_planner' exited cleanly" in cap.err
+    assert "the study stopped after 1 of 3 missions" in cap.err
+    assert "T_remain[s]" in cap.out       # the study table, of the one mission flown
+    assert (tmp_path / "study_summary.json").is_file()

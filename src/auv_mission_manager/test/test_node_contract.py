@@ -283,6 +283,8 @@ def test_a_manager_stopped_mid_mission_writes_its_log_and_says_so(ros):
     assert mm._execute_idle.wait(5.0)
     meta = _meta_when(ros["tmp"] / "rep" / "mission_001.json", lambda m: "stopped" in m, 5.0)
     assert meta["stopped"].startswith("mission_manager stopped mid-mission in state FOLLOWING at waypoint 1")
+    # the record's reason says it too (it was '' beside success False: a failed mission without a reason)
+    assert meta["reason"] == meta["stopped"] and meta["success"] is False
     assert wait(gh.get_result_async(), 10.0).status == 6     # GoalStatus.STATUS_ABORTED
 
 

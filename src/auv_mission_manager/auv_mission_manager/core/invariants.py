@@ -18,6 +18,9 @@ used by the property tests (``test/test_invariants.py``) and ``bench/bench_invar
    remaining = budget, and the legs' actual times (flight + task) sum to the elapsed time (a
    mission that ended mid-leg: the finished legs sum to no more than the elapsed time). Offline,
    planning takes no mission time, so nothing else may consume the budget.
+5. ``replans_logged``: the ``replans`` counter (the summary's, the action result's) equals the
+   Table 2 B rows with the Replan flag: every raised replan flag is on the row of the call that
+   raised it (an overrun, a blocked leg, a hold, the rest of the route no longer fitting).
 
 Each check returns a list of human-readable break descriptions (empty = invariant holds).
 """
@@ -27,10 +30,10 @@ import math
 from typing import Any
 
 __all__ = ["INVARIANTS", "small_scenario", "check_invariants", "check_route_budget", "check_stated_end",
-           "check_collisions_flagged", "check_time_accounting"]
+           "check_collisions_flagged", "check_time_accounting", "check_replans_logged"]
 
 #: names of the invariants, in the order of the module docstring
-INVARIANTS = ("route_over_budget", "no_stated_end", "unflagged_collision", "time_accounting")
+INVARIANTS = ("route_over_budget", "no_stated_end", "unflagged_collision", "time_accounting", "replans_logged")
 
 _EPS = 1e-6      # [s] float tolerance of the time sums
 
@@ -132,8 +135,15 @@ def check_time_accounting(res: Any) -> list[str]:
     return out
 
 
+def check_replans_logged(res: Any) -> list[str]:
+    """Invariant 5: the replans counter equals the Table 2 B rows flagged Replan."""
+    flagged = sum(1 for p in res.log.paths if p.replan_flag)
+    n = int(res.result.replans)
+    return [] if flagged == n else [f"{n} replans counted, {flagged} Table 2 B rows flagged Replan"]
+
+
 def check_invariants(res: Any) -> dict[str, list[str]]:
     """All invariants of one offline mission: ``{name: [break descriptions]}`` (empty lists = ok)."""
     return {"route_over_budget": check_route_budget(res), "no_stated_end": check_stated_end(res),
             "unflagged_collision": check_collisions_flagged(res),
-            "time_accounting": check_time_accounting(res)}
+            "time_accounting": check_time_accounting(res), "replans_logged": check_replans_logged(res)}

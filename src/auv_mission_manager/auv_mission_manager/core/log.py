@@ -95,6 +95,10 @@ class PathCallRow:
         divert: the leg was flown as part of a direct return (its task done only if it fit).
         route_calls: Table 2 A rows logged before this row (orders the two tables: a route call
             between two path rows of one route is a reclaim or a call whose answer was not used).
+        note: what the manager decided on this call beyond its numbers ('' = nothing): the leg
+            blocked and re-routed, its task skipped (on arrival for lack of time, or a blocked goal,
+            or the leg ended on the way home), the rest of the route no longer fitting, an error
+            answer's message.
     """
 
     route_id: int
@@ -116,6 +120,7 @@ class PathCallRow:
     valid: bool = True
     divert: bool = False
     route_calls: int = 0
+    note: str = ""
 
     def set_planner_figures(self, violation: float, valid: bool, cost: float, cpu_time: float) -> None:
         """Fill in the planner's numbers of a row logged before they were known (a mid-leg replan
@@ -301,14 +306,14 @@ class MissionLog:
                    ("-".join(str(x) for x in r.sequence) or "-") + (f"  ({r.reason})" if r.reason else "")]
                   for r in self.routes]
         b_head = ["Route", "PP_call", "Edge", "Leg", "Violation", "Cost", "T_CPU", "T_plan", "T_flight",
-                  "T_task", "T_actual", "T_Expected", "T_Avail", "Replan", "PP_flag", "Mid", "Divert"]
+                  "T_task", "T_actual", "T_Expected", "T_Avail", "Replan", "PP_flag", "Mid", "Divert", "Note"]
         b_rows = [[f(p.route_id), f(p.call_no), f(p.edge_id), f"{p.start}-{p.end}",
                    f"{p.violation:.6f}" if math.isfinite(p.violation) else f(p.violation),
                    f(p.cost), f(p.cpu_time, 3), f(p.planned_flight_time),
                    *(["-"] * 3 if p.midleg else [f(p.flight_time), f(p.task_time), f(p.actual_time)]),
                    f(p.expected_time), "-" if p.midleg else f(p.available_time),
                    "1" if p.replan_flag else "0", "-" if pp is None else ("1" if pp else "0"),
-                   "1" if p.midleg else "0", "1" if p.divert else "0"]
+                   "1" if p.midleg else "0", "1" if p.divert else "0", p.note]
                   for p, pp in zip(self.paths, self.pp_flags())]
 
         def table(title, head, rows):
@@ -322,9 +327,14 @@ class MissionLog:
                       for r in rows]
             return "\n".join(lines)
 
-        return (table("Table 2 A. Global route calls (Route: the id Table B and the route plot use; Used: "
-                      "adopted for execution; Source: planner = a plan_route call, divert = a direct route "
-                      "home the manager computed, no planner call)", a_head, a_rows) + "\n\n"
-                + table("Table 2 B. Local path calls (Cost [s] = flight time + penalty x violation; Mid 1 = a "
+        return (table("Table 2 A. Global route calls (Route: the id Table B and the route plot use; Cost: eq. 17 "
+                      "normalised; T_Avail [s]: the time the route was asked for, the remaining time less the "
+                      "planning reserve; Used: the paper's Validity, adopted for execution; Source: planner = a "
+                      "plan_route call, divert = a direct route home the manager computed, no planner call)",
+                      a_head, a_rows) + "\n\n"
+                + table("Table 2 B. Local path calls (Violation [m]: the path length inside keep-outs weighted "
+                        "by the fractional depth, eq. 16, 0 = collision free; Cost [s] = flight time + penalty "
+                        "(path_planner, 100 s/m by default) x violation; Mid 1 = a "
                         "mid-leg replan: the times flown are on its leg's row; PP_flag 1 = the path planner came next on "
-                        "the same route, 0 = the route planner, another route or the end)", b_head, b_rows))
+                        "the same route, 0 = the route planner, another route or the end; Replan 1 = the replan flag was raised "
+                        "on this call; Note: a re-route or a skipped task)", b_head, b_rows))

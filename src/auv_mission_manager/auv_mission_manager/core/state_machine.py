@@ -482,7 +482,7 @@ class MissionResultInfo:
 
 
 #: the machine's event counters a mission's summary and report carry (``MissionStateMachine.counters``)
-COUNTERS = ("evasions", "goal_skips", "midleg_diverts", "returns")
+COUNTERS = ("evasions", "goal_skips", "time_skips", "midleg_diverts", "returns")
 
 
 # ------------------------------------------------------------------------------------ machine
@@ -575,6 +575,7 @@ class MissionStateMachine:
         self._hold_start = math.nan
         self.waypoint_holds = 0          # blocked holds in the mission
         self.goal_skips = 0              # legs ended short of a blocked goal, task skipped
+        self.time_skips = 0              # tasks skipped on arrival: the way home would not have fitted
         self.midleg_diverts = 0          # legs ended on the way for a direct route home (midleg_divert)
         self._leg_start: tuple[float, float, float] | None = None   # the leg starts off its waypoint (there)
         self._short_of: tuple[int, tuple[float, float, float]] | None = None   # (goal, where) of a leg ended short
@@ -652,6 +653,13 @@ class MissionStateMachine:
     def _note(self, text: str) -> None:
         self.message = text
         self.trace.append(f"t={self.now - self.t0:.3f} {self.state.name}: {text}")
+
+    @staticmethod
+    def _row_note(row: PathCallRow | None, text: str) -> None:
+        """Add ``text`` to a Table 2 B row's note (what the manager decided on it beyond its
+        numbers: a task skipped, a re-route)."""
+        if row is not None:
+            row.note = f"{row.note}; {text}" if row.note else text
 
     def _next_id(self) -> int:
         self._req += 1
@@ -1101,6 +1109,7 @@ class MissionStateMachine:
         self.goal_skips += 1
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): "
                    f"leg ended at the stop position, task skipped")
+        self._row_note(self._leg_row, f"task skipped: goal {b} blocked")
         return self._leg_done(0.0)
 
     def _end_short(self, at: tuple[float, float, float] | None) -> None:
@@ -1219,10 +1228,12 @@ class MissionStateMachine:
         eid, a, b = self._leg_ids()
         p = ev.path
         usable = self._path_usable(ev)
-        if p is not None:
-            self._log_path_row(eid, a, b, p, planned_flight_time=float(p.flight_time))
         if ev.error_code == ERR_TIMEOUT and p is None:
             return self._path_planner_down(eid, a, b, ev.message)
+        if p is not None:
+            self._log_path_row(eid, a, b, p, planned_flight_time=float(p.flight_time))
+        else:       # an error answer: its row too (the Replan column counts the re-route it causes)
+            self._log_path_row(eid, a, b, note=f"error {ev.error_code}: {ev.message}"[:160])
         if not usable:
             why = ev.message or ("no collision-free path" if p is not None else f"error {ev.error_code}")
             if self._attempt < self.config.path_retries:
@@ -1257,6 +1268,8 @@ class MissionStateMachine:
             self._blocked_here.append(eid)
             self.replans += 1
             reason = f"edge {eid} ({a}-{b}) blocked: {why}"
+            self.log.paths[-1].replan_flag = True
+            self._row_note(self.log.paths[-1], "blocked: re-routed")
             cmds: list[Command] = [RaiseReplanFlag(a, eid, math.nan, float(self.route.leg_times[self.leg]),
                                                    self.remaining, reason)]
             # a direct route from off the waypoint (after a mid-leg divert) is recomputed from there
@@ -1326,6 +1339,7 @@ class MissionStateMachine:
                f"here {direct:.1f} s")
         self._end_short(here)
         self.midleg_diverts += 1
+        self._row_note(self._leg_row, "task skipped: ended on the way for a direct route home")
         self._close_leg(0.0, measured=False)
         self._note(f"leg {a}-{b} ended at ({here[0]:.1f}, {here[1]:.1f}, {here[2]:.1f}) after {self._flight:.1f} s, "
                    f"task skipped: {why}")
@@ -1376,8 +1390,11 @@ class MissionStateMachine:
             margin = 0.0 if b == self.target_id else self.config.divert_margin
             if not dec.route_fits(d + onward, self.remaining, margin):
                 # on-time termination first: a task that would leave no time to get home is skipped
+                self.time_skips += 1
                 self._note(f"task on edge {eid} ({d:.1f} s) skipped: remaining {self.remaining:.1f} s, "
                            f"fastest onward {onward:.1f} s (measured overrun included)")
+                self._row_note(self._leg_row, f"task skipped ({d:.1f} s): {onward:.1f} s onward, "
+                                              f"{self.remaining:.1f} s left")
                 return self._leg_done(0.0)
             self._task_performed = True
             if d <= 0:
@@ -1594,6 +1611,9 @@ class MissionStateMachine:
             reason = f"rest of route {rest:.1f} s no longer fits remaining {rem:.1f} s"
             if self.diverting:
                 return self._start_divert(reason)
+            if row is not None:
+                row.replan_flag = True
+            self._row_note(row, reason)
             self.replans += 1
             return [RaiseReplanFlag(b, eid, actual, expected, rem, reason)] + self._need_route(reason)
         if not self.diverting and self.config.fill_slack > 0 and b not in self._fill_tried:
