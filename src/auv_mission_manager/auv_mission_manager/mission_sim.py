@@ -51,7 +51,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--scenario", help="mission scenario JSON (any of the fields --print-scenario shows; a relative "
                                        "graph_file is relative to this file); default: the paper's 6C")
     ap.add_argument("--print-scenario", action="store_true",
-                    help="print the scenario (default or --scenario, with --seed) as JSON, every field, and exit")
+                    help="print the scenario (default or --scenario, with --seed) as JSON, every field (but "
+                         "graph_nodes, graph_edges, graph_seed, unused with a graph_file), and exit")
     ap.add_argument("--seed", type=int, default=None, help="mission seed (default: the scenario's)")
     ap.add_argument("--time-scale", type=float, default=200.0, help="simulated seconds per wall second (ROS mode; default 200)")
     ap.add_argument("--missions", type=int, default=1, help="number of missions (seeds seed..seed+N-1; default 1)")
@@ -71,6 +72,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         # Bringup refuses higher ids (on Linux they reach the ephemeral ports)
         ap.error("--domain-id must be in 0..101")
     return a
+
+
+#: scenario fields of the generated graph, used only when ``graph_file`` is empty
+GENERATED_GRAPH_FIELDS = ("graph_nodes", "graph_edges", "graph_seed")
 
 
 def load_scenario(a: argparse.Namespace) -> MissionScenario:
@@ -127,7 +132,10 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
               f"fitted); the legs after it took {summary['end_overrun']:.1f} s more than planned")
     mc = summary.get("min_true_clearance")
     mc = "none in range" if mc is None else f"{mc:.1f} m"
-    if "collision_samples" in summary:     # ROS mode: odom samples against sonar/ground_truth
+    if "collision_samples" in summary and not summary.get("truth_samples"):
+        print("  ground truth     : no obstacle on sonar/ground_truth while the mission ran (none placed): "
+              "no odom sample to check")
+    elif "collision_samples" in summary:     # ROS mode: odom samples against sonar/ground_truth
         print(f"  ground truth     : {summary['collision_samples']} of {summary['truth_samples']} odom samples "
               f"inside an obstacle, min clearance {mc}")
     elif "collision_steps" in summary:     # offline: every simulation step
@@ -527,13 +535,21 @@ def main(argv=None) -> int:
     try:
         sc = load_scenario(a)
         if a.print_scenario:            # a start for a scenario file of one's own
-            print(json.dumps(sc.to_dict(), indent=2))
+            d = sc.to_dict()
+            if sc.graph_file:           # the generated graph's fields: unused with a graph file
+                for name in GENERATED_GRAPH_FIELDS:
+                    d.pop(name)
+            print(json.dumps(d, indent=2))
             return 0
-        graph = load_mission_graph(sc)          # a bad graph file is a bad scenario: exit 2
+        where = f"scenario {a.scenario}" if a.scenario else "the default scenario"
+        try:
+            graph = load_mission_graph(sc)      # a bad graph file is a bad scenario: exit 2
+        except (ValueError, OSError) as exc:
+            raise ValueError(f"graph_file of {where}: {exc}") from None
         for name in ("start_id", "target_id"):
             if int(getattr(sc, name)) not in graph.node_ids:
-                raise ValueError(f"scenario {name} {getattr(sc, name)} is not a waypoint of the graph "
-                                 f"({len(graph.node_ids)} waypoints)")
+                raise ValueError(f"{where}: {name} {getattr(sc, name)} is not a waypoint of its graph "
+                                 f"{sc.graph_file or '(generated)'} ({len(graph.node_ids)} waypoints)")
         deep = [(int(i), float(z)) for i, z in zip(graph.node_ids, graph.positions[:, 2])
                 if not 0.0 <= z <= DEPTH_FLOOR]
         if deep:    # any waypoint (a route may pass it): every leg to it would be refused, and the

@@ -212,6 +212,23 @@ def test_mission_sim_refuses_a_bad_scenario_with_exit_2(tmp_path, capsys, data, 
         assert text in err and err.count("\n") == 1
 
 
+def test_a_scenario_whose_graph_is_missing_or_lacks_its_waypoints_is_named_with_the_file(tmp_path, capsys):
+    """The error names the scenario file and its graph file (a new user's trial: "target_id 99 is
+    not a waypoint of the graph (12 waypoints)" and "nonexist.geojson: cannot read file" named
+    neither the field nor the scenario)."""
+    import json
+    from auv_mission_manager.mission_sim import default_graph_file, main
+    f = tmp_path / "sc.json"
+    for data, text in (({"graph_file": "nonexist.geojson"}, f"graph_file of scenario {f}: "),
+                       ({"graph_file": default_graph_file(), "target_id": 99},
+                        f"scenario {f}: target_id 99 is not a waypoint of its graph {default_graph_file()} "
+                        "(40 waypoints)")):
+        f.write_text(json.dumps(data))
+        assert main(["--scenario", str(f), "--report-dir", str(tmp_path / "r"), "--offline"]) == 2
+        err = capsys.readouterr().err
+        assert text in err and err.count("\n") == 1, err
+
+
 def test_mission_sim_refuses_a_graph_with_a_waypoint_below_the_depth_floor(tmp_path, capsys):
     """A waypoint at 250 m in a 100 m field: every leg to it was refused by the path planner and the
     mission ended 'cannot reach destination 6 within the budget' (found by a new user)."""
@@ -244,6 +261,9 @@ def test_print_scenario_gives_a_file_that_loads_back_and_graph_file_is_relative_
     assert main(["--print-scenario", "--seed", "7"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["seed"] == 7 and data["budget"] == 10800.0 and data["graph_file"] == default_graph_file()
+    # the generated graph's fields are not printed beside a graph file (they said 40 nodes, 1320
+    # edges, seed 1 for a new user's 12-node graph)
+    assert not {"graph_nodes", "graph_edges", "graph_seed"} & set(data)
     (tmp_path / "sub").mkdir()
     shutil.copy(data["graph_file"], tmp_path / "sub" / "mine.geojson")
     f = tmp_path / "sub" / "sc.json"
@@ -341,6 +361,9 @@ def test_the_summary_names_the_hindsight_optimum(capsys):
     assert "60.0 (75.0 % of the hindsight optimum 80.0" in capsys.readouterr().out
     print_summary(s, MissionLog(), tables=False)
     assert "hindsight" not in capsys.readouterr().out
+    # ROS mode without any obstacle placed: said so, not "0 of 0 odom samples inside an obstacle"
+    print_summary({**s, "collision_samples": 0, "truth_samples": 0}, MissionLog(), tables=False)
+    assert "no obstacle on sonar/ground_truth while the mission ran" in capsys.readouterr().out
 
 
 def test_a_study_whose_node_graph_fails_keeps_the_table_of_the_missions_flown(tmp_path, monkeypatch, capsys):
