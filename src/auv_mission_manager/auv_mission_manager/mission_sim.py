@@ -163,7 +163,7 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
                 f"  {'ok' if s['success'] else 'FAILED'}: {s['reason']}; priority {s['priority']:.1f}, "
                 f"remaining {s['remaining_time']:.1f} s, replans {s['replans']}, wall {s['wall_time']:.1f} s")
     if a.missions > 1:
-        report.write_study_report(out, rows, logs)
+        report.write_study_report(out, rows, logs, graph)
         print(report.study_table(rows))
     print(f"report: {out.resolve()}")
     return 0 if ok else 1
@@ -509,7 +509,7 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
         except (NodeDied, NotReady, TimeoutError, RuntimeError, FileNotFoundError) as exc:
             print(f"mission_sim: the node graph failed in mission {i + 1}: {exc}", file=sys.stderr)
             if rows:        # the missions flown before it keep their study table
-                report.write_study_report(out, rows, logs)
+                report.write_study_report(out, rows, logs, graph)
                 print(report.study_table(rows))
                 print(f"mission_sim: the study stopped after {len(rows)} of {a.missions} missions; report: "
                       f"{out.resolve()}", file=sys.stderr)
@@ -521,7 +521,7 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
                                     [{"best_cost": h} for h in log.meta.get("path_convergence", [])])
         print_summary(s, log, tables=not a.quiet)
     if a.missions > 1:
-        report.write_study_report(out, rows, logs)
+        report.write_study_report(out, rows, logs, graph)
         print(report.study_table(rows))
     print(f"report: {out.resolve()}")
     script = sub / "logs" / "start_nodes.sh"               # the last mission's graph

@@ -238,9 +238,19 @@ def write_mission_report(out_dir: Path, graph, log: MissionLog, summary: dict, l
     return files
 
 
-def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[MissionLog]) -> list[Path]:
+def final_route_cost(row: dict, graph) -> float:
+    """The paper's "total cost of the final route" (Fig. 14's reference, Table 2's 1.128): eq. 17,
+    normalised (``decisions.route_cost``), of the mission time against the budget and the
+    priorities of the tasks done."""
+    from .core.decisions import route_cost
+    prios = [float(graph.priority[graph.edge_index(int(e))]) for e in row.get("tasks_done", ())]
+    return route_cost(float(row["elapsed_time"]), float(row["budget"]), prios)
+
+
+def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[MissionLog], graph=None) -> list[Path]:
     """The 10-experiment study: Fig. 13 (mission time vs budget, CPU time per experiment),
-    Fig. 14 (cost spread of both planners per experiment), summary JSON/CSV."""
+    Fig. 14 (cost spread of both planners per experiment, with each final route's cost when the
+    ``graph`` is given), summary JSON/CSV."""
     plt = _plt()
     from matplotlib.ticker import MaxNLocator
     out_dir = Path(out_dir)
@@ -283,6 +293,10 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
     pc = [[p.cost for p in lg.paths if not p.midleg and math.isfinite(p.cost) and p.cost > 0]
           or [math.nan] for lg in logs]
     a1.boxplot(rc)
+    if graph is not None:       # the paper's reference: the spread centres on the final route's cost
+        a1.plot(np.arange(1, len(rows) + 1), [final_route_cost(r, graph) for r in rows], "rx",
+                label="final route (mission time, tasks done)")
+        a1.legend(fontsize=7)
     a1.set_title("Fig. 14 route cost spread (eq. 17, normalised)")
     a1.set_xlabel("experiment")
     a1.set_ylabel("route cost of the adopted routes [-]")

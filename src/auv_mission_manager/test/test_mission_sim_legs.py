@@ -391,3 +391,20 @@ def test_a_study_whose_node_graph_fails_keeps_the_table_of_the_missions_flown(tm
     assert "the study stopped after 1 of 3 missions" in cap.err
     assert "T_remain[s]" in cap.out       # the study table, of the one mission flown
     assert (tmp_path / "study_summary.json").is_file()
+
+
+def test_fig14_marks_each_final_routes_cost(tmp_path):
+    """Fig. 14's reference (the paper: the planners' costs centre on the final route's total cost,
+    Table 2's 1.128): eq. 17 of the mission time against the budget and the tasks done."""
+    from auv_mission_manager.core.log import MissionLog
+    from auv_mission_manager.report import final_route_cost, write_study_report
+    from auv_route_planner.core.graph import load_geojson
+    from auv_mission_manager.mission_sim import default_graph_file
+    g = load_geojson(default_graph_file())
+    e1, e2 = int(g.edge_ids[0]), int(g.edge_ids[5])
+    row = {"elapsed_time": 10000.0, "budget": 10800.0, "tasks_done": [e1, e2], "success": True, "cpu_route": 1.0,
+           "cpu_path": 2.0}
+    p1, p2 = (float(g.priority[g.edge_index(e)]) for e in (e1, e2))
+    assert final_route_cost(row, g) == pytest.approx(800.0 / 10800.0 + (1 / p1 + 1 / p2) / 2)
+    files = write_study_report(tmp_path, [row, dict(row, elapsed_time=10700.0)], [MissionLog(), MissionLog()], g)
+    assert (tmp_path / "fig14_cost_spread.png") in files and (tmp_path / "fig14_cost_spread.png").stat().st_size > 0
