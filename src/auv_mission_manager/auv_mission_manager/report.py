@@ -99,9 +99,11 @@ def obstacle_on_leg(ob: dict, track: np.ndarray, track_t: np.ndarray) -> tuple[n
     return trail[k, 1:3], trail[:, 1:3]
 
 
-def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 16) -> None:
+def plot_legs(legs: Sequence[dict], out: Path, max_legs: int = 24) -> None:
     """Each leg's local path(s) among its obstacles: true radius circles where each obstacle came
-    nearest the vehicle during the leg, and the moving ones' trails (``obstacle_on_leg``)."""
+    nearest the vehicle during the leg, and the moving ones' trails (``obstacle_on_leg``). At most
+    ``max_legs`` panels (24: a paper-scale mission flies 15-23 legs; 16 left out its last legs,
+    the way home where the overruns are)."""
     plt = _plt()
     legs = list(legs)
     shown = f" - the first {max_legs} of {len(legs)} legs" if len(legs) > max_legs else ""
