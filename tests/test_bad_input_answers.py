@@ -40,7 +40,9 @@ def _route(nodes, edges, leg_times, valid=True):
 
 ROUTES = {   # row -> (answer, text of the rejection in the Table 2 route row)
     "M1_route_unknown_node": (_route([1, 99, 5], [12, 25], [2.0, 4.0]), "edge 12 does not join 1 -> 99"),
-    "M2_route_nan_leg_time": (_route([1, 2, 5], [12, 25], [math.nan, 4.0]), "route time nan s exceeds"),
+    "M2_route_nan_leg_time": (_route([1, 2, 5], [12, 25], [math.nan, 4.0]), "route leg time 1 is nan s"),
+    # a negative leg time made an over-budget route fit the on-time check (a reviewer, session 30)
+    "M2b_route_negative_leg_time": (_route([1, 2, 5], [12, 25], [-100.0, 4.0]), "route leg time 1 is -100.0 s"),
     "M3_route_edges_do_not_chain": (_route([1, 2, 5], [12, 34], [2.0, 2.0]), "edge 34 does not join 2 -> 5"),
 }
 

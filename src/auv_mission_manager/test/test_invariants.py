@@ -113,7 +113,7 @@ def test_a_blocked_leg_and_a_task_skipped_for_time_are_on_table_2b():
     sc = replace(DEFAULT_SCENARIO, graph_file=default_graph_file())
     res = run_offline_mission(sc, graph=load_mission_graph(sc), seed=8)
     assert check_replans_logged(res) == []
-    blocked = [p for p in res.log.paths if "blocked: re-routed" in p.note]
+    blocked = [p for p in res.log.paths if "blocked: replan flag raised" in p.note]
     skipped = [p for p in res.log.paths if p.note.startswith("task skipped (")]
     assert blocked and all(p.replan_flag for p in blocked)
     assert res.counters["time_skips"] == len(skipped) == 1 and skipped[0].task_time == 0.0

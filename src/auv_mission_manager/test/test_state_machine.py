@@ -1057,3 +1057,80 @@ def test_a_route_planner_on_another_graph_is_named_as_the_likely_cause(graph):
     alien = RouteInfo((1, 7, 5), (1001, 1002), (10.0, 10.0), 20.0, priority=5.0, n_tasks=1)
     m.handle(RouteAnswer(0.0, req.request_id, 0, route=alien))
     assert "route uses unknown edge 1001 (route_planner on another graph_file" in m.log.routes[0].reason
+
+
+# ----------------------------------------------------------------- a reviewer's findings (session 30)
+def test_a_late_answer_to_an_earlier_missions_request_is_stale_in_the_next_mission(graph):
+    """Request ids started again at 1 with every goal, so a cancelled mission's late route answer
+    was adopted by the next mission."""
+    m = MissionStateMachine(graph, CFG)
+    old = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    m.handle(Cancel(1.0))
+    new = one(m.handle(GoalReceived(2.0, 1, 5, 1000.0)), RequestRoute)
+    assert new.request_id != old.request_id
+    assert m.handle(RouteAnswer(3.0, old.request_id, 0, route=route(graph, [1, 5], [15]))) == []
+    assert m.dropped == 1 and m.route is None and m.state == State.PLANNING_ROUTE
+    assert one(m.handle(RouteAnswer(4.0, new.request_id, 0, route=route(graph, [1, 2, 3, 5], [12, 23, 35]))),
+               RequestPath)
+
+
+def test_a_new_goal_starts_on_its_own_clock_even_behind_the_last_missions(graph):
+    """A goal stamped before the previous mission's last event (the simulator restarted) took
+    that event's time as its start, and its first seconds were not charged to the budget."""
+    m, _ = start_mission(graph, budget=400.0)
+    m.handle(Tick(350.0))
+    m.handle(Cancel(350.0))
+    one(m.handle(GoalReceived(10.0, 1, 5, 400.0)), RequestRoute)
+    assert m.t0 == 10.0
+    m.handle(Tick(200.0))
+    assert m.elapsed == pytest.approx(190.0) and m.remaining == pytest.approx(210.0)
+
+
+def test_an_arrival_without_a_flight_time_is_flown_up_to_its_stamp(graph):
+    """LegArrived without flight_time, noticed late: the flight ran to the notice and the task from
+    the stamp, so the leg's actual time exceeded the mission time."""
+    m, p = start_mission(graph, budget=400.0)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    m.handle(Tick(120.0))
+    task = one(m.handle(LegArrived(100.0)), PerformTask)
+    m.handle(TaskCompleted(task.until))
+    row = m.log.paths[-1]
+    # flight to the stamp; the task from there to the machine's clock (120 s: it never runs back)
+    assert row.flight_time == pytest.approx(100.0) and row.actual_time == pytest.approx(m.elapsed)
+
+
+@pytest.mark.parametrize("event", [BudgetChanged(5.0, budget=None), VehicleStopped(5.0, position=None),
+                                   VehicleStopped(5.0, position=(1.0, "x", 2.0))])
+def test_a_malformed_event_is_dropped_not_an_internal_error(graph, event):
+    m, p = start_mission(graph, budget=400.0)
+    m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))
+    assert m.handle(event) == [] and m.dropped == 1 and m.state == State.FOLLOWING
+
+
+def test_a_goal_with_an_id_that_is_not_a_number_is_rejected_with_the_reason(graph):
+    m = MissionStateMachine(graph, CFG)
+    fin = one(m.handle(GoalReceived(0.0, None, 5, 400.0)), Finish)
+    assert not fin.success and "start waypoint None is not an id" in fin.reason and m.state == State.FAILED
+
+
+@pytest.mark.parametrize("change, text", [
+    (dict(leg_times=(-100.0, 100.0, 105.0), route_time=105.0), "route leg time 1 is -100.0 s"),
+    (dict(route_time=999.0), "route time 999.0 s is not the sum of its leg times"),
+    (dict(leg_times=(110.0, math.nan, 105.0), route_time=math.nan), "route leg time 2 is nan s")])
+def test_a_route_whose_leg_times_cannot_be_flown_on_is_rejected(graph, change, text):
+    """The on-time check added the leg times: a negative one let a route over the remaining time
+    pass, and a route_time other than their sum showed a used route longer than the time left."""
+    m = MissionStateMachine(graph, CFG)
+    req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
+    m.handle(RouteAnswer(0.0, req.request_id, 0, route=replace(route(graph, [1, 2, 3, 5], [12, 23, 35]), **change)))
+    assert not m.log.routes[0].valid and text in m.log.routes[0].reason
+
+
+def test_a_path_not_flown_for_lack_of_time_keeps_its_validity_and_says_why(graph):
+    """The diverted leg's row was marked not collision free (valid False) for a collision-free path."""
+    m, p = start_mission(graph, budget=340.0)
+    cmds = m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p, flight=150.0)))
+    row = m.log.paths[0]
+    assert m.diverting and row.valid and row.violation == 0.0
+    assert row.note.startswith("not flown: leg 1-2 would take 160.0 s"), row.note
+    assert cmds

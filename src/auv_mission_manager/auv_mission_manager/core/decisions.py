@@ -285,6 +285,20 @@ def route_cost(route_time: float, available_time: float, priorities: Sequence[fl
 GRAPH_MISMATCH_HINT = " (route_planner on another graph_file than mission_manager?)"
 
 
+def leg_times_problem(leg_times: Sequence[float], route_time: float, rel_tol: float = 1e-6) -> str | None:
+    """Why a route's leg times cannot be flown on, or None: each finite and >= 0 s, and their sum
+    the route's time (the on-time check adds the leg times; a negative one made an over-budget
+    route fit, and Table 2 A then showed a route longer than the time left)."""
+    times = [float(t) for t in leg_times]
+    bad = next((i for i, t in enumerate(times) if not (math.isfinite(t) and t >= 0)), None)
+    if bad is not None:
+        return f"route leg time {bad + 1} is {times[bad]} s (not finite and >= 0)"
+    total, rt = float(sum(times)), float(route_time)
+    if not (math.isfinite(rt) and abs(total - rt) <= rel_tol * max(1.0, abs(total)) + 1e-6):
+        return f"route time {rt} s is not the sum of its leg times ({total:.3f} s)"
+    return None
+
+
 def validate_route(
     graph,
     node_ids: Sequence[int],

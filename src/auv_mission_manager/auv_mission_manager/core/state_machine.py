@@ -212,6 +212,24 @@ class MissionConfig:
 
 
 # ------------------------------------------------------------------------------------ payloads
+def _number(v) -> float:
+    """``v`` as a float, NaN when it is not a number (a malformed event's payload is dropped, not
+    an internal error that ends the mission)."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _position(v) -> tuple[float, float, float] | None:
+    """``v`` as 3 finite floats, or None."""
+    try:
+        pos = tuple(float(x) for x in v)
+    except (TypeError, ValueError):
+        return None
+    return pos if len(pos) == 3 and all(math.isfinite(x) for x in pos) else None
+
+
 def _points(path) -> np.ndarray | None:
     """A path's points as an (N >= 1, 3) array, or None when it has none or another shape."""
     pts = np.asarray(path.points, float)
@@ -499,6 +517,7 @@ class MissionStateMachine:
     def __init__(self, graph, config: MissionConfig | None = None) -> None:
         self.graph = graph
         self.config = config or MissionConfig()
+        self._req = 0        # request ids: never reset, so a late answer to an earlier mission's request is stale
         self._reset()
         self.state = State.IDLE
 
@@ -526,7 +545,6 @@ class MissionStateMachine:
         self.route_calls = 0
         self.path_calls = 0
         self.replans = 0
-        self._req = 0
         self._pending_id = -1
         self._pending_route_req: RequestRoute | None = None
         self._attempt = 0
@@ -676,7 +694,11 @@ class MissionStateMachine:
         if not (math.isfinite(budget) and budget > 0):
             return f"budget must be finite and > 0 s, got {budget}"
         for name, nid in (("start", start_id), ("target", target_id)):
-            if not self.graph.has_node(int(nid)):
+            try:
+                known = self.graph.has_node(int(nid))
+            except (TypeError, ValueError, OverflowError):
+                return f"{name} waypoint {nid!r} is not an id"
+            if not known:
                 return f"unknown {name} waypoint {nid}"
         if int(start_id) == int(target_id):
             return f"start and target are the same waypoint {start_id}"
@@ -689,10 +711,10 @@ class MissionStateMachine:
             if not math.isfinite(now):
                 self.dropped += 1
                 return []
+            if isinstance(event, GoalReceived):     # a new mission starts on its own clock (a sim
+                return self._on_goal(event, now)    # restarted since the last one may be behind it)
             if self.state != State.IDLE and now < self.now:
                 now = self.now                      # the clock never runs backwards here
-            if isinstance(event, GoalReceived):
-                return self._on_goal(event, now)
             if self.state == State.IDLE or self.state in TERMINAL:
                 self.dropped += 1
                 return []
@@ -924,9 +946,8 @@ class MissionStateMachine:
         """The vehicle stopped short of the leg goal: never fly an unchecked straight line; ask the
         path planner for a path from the stop position to the leg goal (same leg, its departure
         and flight time keep running)."""
-        pos = tuple(float(v) for v in ev.position)
-        if self.state != State.FOLLOWING or self._in_task or self.route is None \
-                or len(pos) != 3 or not all(math.isfinite(v) for v in pos):
+        pos = _position(ev.position)
+        if self.state != State.FOLLOWING or self._in_task or self.route is None or pos is None:
             self.dropped += 1
             return []
         eid, a, b = self._leg_ids()
@@ -1158,6 +1179,8 @@ class MissionStateMachine:
                                          req.excluded_edge_ids)
             if problem is None and len(r.leg_times) != len(r.edge_ids):
                 problem = "route leg times do not match its edges"
+            if problem is None:
+                problem = dec.leg_times_problem(r.leg_times, r.route_time)
             if problem is None and not dec.route_fits(float(sum(r.leg_times)), rem):
                 problem = (f"route time {sum(r.leg_times):.1f} s exceeds the remaining {rem:.1f} s")
         reclaim, self._reclaiming = self._reclaiming, False
@@ -1269,7 +1292,7 @@ class MissionStateMachine:
             self.replans += 1
             reason = f"edge {eid} ({a}-{b}) blocked: {why}"
             self.log.paths[-1].replan_flag = True
-            self._row_note(self.log.paths[-1], "blocked: re-routed")
+            self._row_note(self.log.paths[-1], "blocked: replan flag raised")
             cmds: list[Command] = [RaiseReplanFlag(a, eid, math.nan, float(self.route.leg_times[self.leg]),
                                                    self.remaining, reason)]
             # a direct route from off the waypoint (after a mid-leg divert) is recomputed from there
@@ -1280,10 +1303,10 @@ class MissionStateMachine:
             after = self.remaining - (p.flight_time + task)
             f_after, _, _ = self._fastest(b, extra_excl=[eid])
             if b != self.target_id and not dec.route_fits(f_after, after):
-                self.log.paths[-1].valid = False
-                return self._start_divert(
-                    f"leg {a}-{b} would take {p.flight_time + task:.1f} s leaving {after:.1f} s, "
-                    f"fastest onward {f_after:.1f} s")
+                why = (f"leg {a}-{b} would take {p.flight_time + task:.1f} s leaving {after:.1f} s, "
+                       f"fastest onward {f_after:.1f} s")
+                self._row_note(self.log.paths[-1], f"not flown: {why}")
+                return self._start_divert(why)
         # a last leg longer than the time left is said when it is known (in mission/status), not
         # only when the budget runs out on it
         late = (f"; it takes longer than the remaining {self.remaining:.1f} s: the budget runs out on it "
@@ -1369,12 +1392,12 @@ class MissionStateMachine:
         if self._returning:
             self.returns += 1
             return self._finish_return(until=min(float(ev.now), self.now))
-        flight = float(ev.flight_time)
-        if not math.isfinite(flight) or flight < 0:
-            flight = self.now - self._departure
-        self._flight = flight
         # the vehicle was there at ev.now (clamped to the leg's departure); noticed at self.now
         self._arrival = min(max(float(ev.now), self._departure), self.now)
+        flight = _number(ev.flight_time)
+        if not math.isfinite(flight) or flight < 0:
+            flight = self._arrival - self._departure    # up to the arrival, where the task starts
+        self._flight = flight
         eid = self.route.edge_ids[self.leg]
         k = self._edge(eid)
         self._task_performed = False
@@ -1534,7 +1557,9 @@ class MissionStateMachine:
     def _close_leg(self, task_time: float, measured: bool = True) -> tuple[float, float, float, PathCallRow | None]:
         """The bookkeeping of the active leg ending: its edge and goal visited, its task counted
         when performed, its Table 2 B row completed; with ``measured`` (the edge was flown from
-        its waypoint to its goal) its time becomes an override and enters the overrun ratios.
+        its waypoint: to its goal, or to the stop short of a blocked goal whose task was then
+        skipped, the holds there included: they are waits the way home meets too, docs/
+        study_history.md session 21) its time becomes an override and enters the overrun ratios.
         The flight back to the destination after its task (a retreat) is in the leg's flight and
         actual time, not in its measured time. Returns ``(actual, expected, remaining, row)``."""
         assert self.route is not None
@@ -1643,7 +1668,7 @@ class MissionStateMachine:
         return self._next_leg()
 
     def _on_budget(self, ev: BudgetChanged) -> list[Command]:
-        b = float(ev.budget)
+        b = _number(ev.budget)
         if not math.isfinite(b) or b < 0:
             self.dropped += 1
             return []
