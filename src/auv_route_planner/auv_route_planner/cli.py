@@ -28,7 +28,8 @@ import numpy as np
 from .core.exact import EXACT_OBJECTIVE_REFUSAL, EXACT_OBJECTIVES
 from .core.generate import make_paper_graph
 from .core.graph import GraphError, load_geojson, write_geojson
-from .core.planner import METHODS, OBJECTIVES, SOLVERS, PlannerConfig, RouteRequest, RouteResult, RouteStatus, plan_route
+from .core.planner import (METHODS, OBJECTIVES, SOLVERS, PlannerConfig, RouteRequest, RouteResult, RouteStatus,
+                           plan_route)
 
 __all__ = ["plan_route_main", "make_graph_main"]
 
