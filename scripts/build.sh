@@ -17,6 +17,11 @@ pip_quiet() {
 }
 
 # --- prerequisites, each named in one line with what to install -------------------------
+# a space in the path: the installed executables' "#!" line names the venv's python, and Linux
+# cannot run a "#!" interpreter path with a space in it (nor do colcon's setup scripts quote it)
+case "$ROOT" in
+  *[[:space:]]*) die "the repository path '$ROOT' contains a space: the installed executables could not start (their '#!' line names .venv/bin/python there). Clone or move the repository to a path without spaces" ;;
+esac
 command -v "$PYTHON" >/dev/null 2>&1 || die "no '$PYTHON' found: install Python 3.10-3.13 (apt install python3 python3-venv python3-dev)"
 "$PYTHON" -c 'import sys; sys.exit(0 if (3, 10) <= sys.version_info[:2] <= (3, 14) else 1)' \
   || die "$("$PYTHON" -V 2>&1) is not supported: the ROS 2 Jazzy wheels need Python 3.10 to 3.14"

@@ -59,3 +59,18 @@ def test_a_benchmark_outside_the_workspace_says_how_to_run_it():
         assert p.returncode == 2, (script, p.stderr)
         assert "make bench" in p.stderr and "auv_route_planner" in p.stderr
         assert "Traceback" not in p.stderr
+
+
+def test_the_build_refuses_a_repository_path_with_a_space(tmp_path):
+    """A clone under a path with a space built, and then no installed executable could start: their
+    '#!' line named "/tmp/sp ace/repo/.venv/bin/python" (quoted), which Linux does not split (and
+    colcon's local_setup.bash failed on it). The build now says so first, naming the path."""
+    import shutil
+    import subprocess
+    root = tmp_path / "my repo"
+    (root / "scripts").mkdir(parents=True)
+    shutil.copy(ROOT / "scripts" / "build.sh", root / "scripts" / "build.sh")
+    p = subprocess.run(["bash", str(root / "scripts" / "build.sh")], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1, p.stdout + p.stderr
+    assert f"the repository path '{root}' contains a space" in p.stderr and "without spaces" in p.stderr
+    assert not (root / ".venv").exists()
