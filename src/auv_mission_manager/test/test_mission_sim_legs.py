@@ -408,3 +408,27 @@ def test_fig14_marks_each_final_routes_cost(tmp_path):
     assert final_route_cost(row, g) == pytest.approx(800.0 / 10800.0 + (1 / p1 + 1 / p2) / 2)
     files = write_study_report(tmp_path, [row, dict(row, elapsed_time=10700.0)], [MissionLog(), MissionLog()], g)
     assert (tmp_path / "fig14_cost_spread.png") in files and (tmp_path / "fig14_cost_spread.png").stat().st_size > 0
+
+
+def test_an_explicit_domain_id_is_claimed_and_a_held_one_refused_by_name(tmp_path, monkeypatch, capsys):
+    """mission_sim --domain-id N ran on N whatever held it (a test's nodes, another run): it now
+    claims N as the tests claim theirs, and names it when another process holds it."""
+    import auv_mission_manager.mission_sim as ms
+    from auv_mission_manager.bringup import DomainClaim
+    from auv_mission_manager.core.log import MissionLog
+    used = []
+
+    def fake_mission(msc, graph, graph_file, sub, scale, domain_id, quiet):
+        used.append(domain_id)
+        return {"success": True, "reason": "at the destination", "final_route": [1, 40], "n_tasks": 0,
+                "priority": 0.0, "elapsed_time": 1.0, "budget": 2.0, "remaining_time": 1.0, "route_calls": 1,
+                "path_calls": 1, "replans": 0, "cpu_route": 0.0, "cpu_path": 0.0, "wall_time": 1.0}, MissionLog(), []
+    monkeypatch.setattr(ms, "run_ros_mission", fake_mission)
+    monkeypatch.setattr(ms.report, "write_mission_report", lambda *a, **k: None)
+    with DomainClaim() as held, DomainClaim() as other:      # other: an id free once released
+        a = ms.parse_args(["--domain-id", str(held.id), "--report-dir", str(tmp_path), "--quiet"])
+        assert ms.run_ros(a, ms.load_scenario(a), None) == 3
+        assert f"ROS_DOMAIN_ID {held.id} is claimed by another process" in capsys.readouterr().err
+        free = other.id
+    a = ms.parse_args(["--domain-id", str(free), "--report-dir", str(tmp_path), "--quiet"])
+    assert ms.run_ros(a, ms.load_scenario(a), None) == 0 and used == [free]
