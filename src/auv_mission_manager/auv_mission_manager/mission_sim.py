@@ -558,10 +558,28 @@ def main(argv=None) -> int:
                              f"[0, depth_floor={DEPTH_FLOOR:g}] m, no leg could reach it ({len(deep)} such "
                              f"waypoint(s))")
         Path(a.report_dir).mkdir(parents=True, exist_ok=True)
+        lock = report_dir_lock(Path(a.report_dir))
     except (ValueError, OSError) as exc:         # GraphError / ScenarioError are ValueErrors
         print(f"mission_sim: {exc}", file=sys.stderr)
         return 2
-    return run_offline(a, sc, graph) if a.offline else run_ros(a, sc, graph)
+    with lock:
+        return run_offline(a, sc, graph) if a.offline else run_ros(a, sc, graph)
+
+
+def report_dir_lock(report_dir: Path):
+    """An exclusive lock on ``report_dir`` for one run (two ``make demo`` at once in one clone
+    wrote one report folder over each other). Raises ValueError naming the folder when another
+    mission_sim holds it; returns the open lock file (closing it releases the lock)."""
+    import fcntl
+    path = report_dir / ".mission_sim.lock"
+    fh = open(path, "w")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise ValueError(f"another mission_sim is writing its report to {report_dir} (it holds {path}); "
+                         f"wait for it, or give this run its own --report-dir") from None
+    return fh
 
 
 def _entry() -> None:

@@ -432,3 +432,16 @@ def test_an_explicit_domain_id_is_claimed_and_a_held_one_refused_by_name(tmp_pat
         free = other.id
     a = ms.parse_args(["--domain-id", str(free), "--report-dir", str(tmp_path), "--quiet"])
     assert ms.run_ros(a, ms.load_scenario(a), None) == 0 and used == [free]
+
+
+def test_a_second_run_on_the_same_report_folder_is_refused_by_name(tmp_path, capsys):
+    """Two `make demo` at once in one clone wrote one report folder over each other: a second
+    mission_sim is refused in one line, before it starts anything, while the first holds the
+    folder; the lock goes with the first run."""
+    from auv_mission_manager.mission_sim import main, report_dir_lock
+    with report_dir_lock(tmp_path):
+        for mode in (["--offline"], []):
+            assert main([*mode, "--report-dir", str(tmp_path)]) == 2
+            err = capsys.readouterr().err
+            assert f"another mission_sim is writing its report to {tmp_path}" in err and err.count("\n") == 1
+    report_dir_lock(tmp_path).close()
