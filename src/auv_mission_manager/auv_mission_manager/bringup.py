@@ -385,6 +385,18 @@ def wait_manager_sees(node: Any, timeout: float = 20.0, check: Any = None) -> No
         node.destroy_subscription(sub)
 
 
+def try_lock(path: Path) -> int | None:
+    """An exclusive advisory lock (``flock``) on ``path`` (created): its open descriptor, or None
+    when another process holds it. Closing the descriptor (or the process ending) releases it."""
+    fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    return fd
+
+
 class DomainClaim:
     """Claim a ``ROS_DOMAIN_ID`` no other process on this machine holds (advisory file locks).
 
@@ -406,14 +418,10 @@ class DomainClaim:
         start = os.getpid() % (self.hi - self.lo + 1)
         for k in range(self.hi - self.lo + 1):
             candidate = self.lo + (start + k) % (self.hi - self.lo + 1)
-            fd = os.open(lock_dir / f"{candidate}.lock", os.O_CREAT | os.O_RDWR, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                os.close(fd)
-                continue
-            self.id, self._fd = candidate, fd
-            return self
+            fd = try_lock(lock_dir / f"{candidate}.lock")
+            if fd is not None:
+                self.id, self._fd = candidate, fd
+                return self
         if self.lo == self.hi:
             raise RuntimeError(f"ROS_DOMAIN_ID {self.lo} is claimed by another process on this machine (a test "
                                f"or another mission_sim run: {lock_dir / f'{self.lo}.lock'}); choose another id")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import replace
@@ -562,24 +563,23 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as exc:         # GraphError / ScenarioError are ValueErrors
         print(f"mission_sim: {exc}", file=sys.stderr)
         return 2
-    with lock:
+    try:
         return run_offline(a, sc, graph) if a.offline else run_ros(a, sc, graph)
+    finally:
+        os.close(lock)
 
 
-def report_dir_lock(report_dir: Path):
+def report_dir_lock(report_dir: Path) -> int:
     """An exclusive lock on ``report_dir`` for one run (two ``make demo`` at once in one clone
     wrote one report folder over each other). Raises ValueError naming the folder when another
-    mission_sim holds it; returns the open lock file (closing it releases the lock)."""
-    import fcntl
+    mission_sim holds it; returns the lock's descriptor (closing it releases the lock)."""
+    from .bringup import try_lock
     path = report_dir / ".mission_sim.lock"
-    fh = open(path, "w")
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        fh.close()
+    fd = try_lock(path)
+    if fd is None:
         raise ValueError(f"another mission_sim is writing its report to {report_dir} (it holds {path}); "
-                         f"wait for it, or give this run its own --report-dir") from None
-    return fh
+                         f"wait for it, or give this run its own --report-dir")
+    return fd
 
 
 def _entry() -> None:

@@ -438,10 +438,13 @@ def test_a_second_run_on_the_same_report_folder_is_refused_by_name(tmp_path, cap
     """Two `make demo` at once in one clone wrote one report folder over each other: a second
     mission_sim is refused in one line, before it starts anything, while the first holds the
     folder; the lock goes with the first run."""
+    import os
+
     from auv_mission_manager.mission_sim import main, report_dir_lock
-    with report_dir_lock(tmp_path):
-        for mode in (["--offline"], []):
-            assert main([*mode, "--report-dir", str(tmp_path)]) == 2
-            err = capsys.readouterr().err
-            assert f"another mission_sim is writing its report to {tmp_path}" in err and err.count("\n") == 1
-    report_dir_lock(tmp_path).close()
+    first = report_dir_lock(tmp_path)
+    for mode in (["--offline"], []):
+        assert main([*mode, "--report-dir", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert f"another mission_sim is writing its report to {tmp_path}" in err and err.count("\n") == 1
+    os.close(first)
+    os.close(report_dir_lock(tmp_path))     # free again once the first run let go

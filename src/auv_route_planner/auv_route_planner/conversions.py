@@ -26,8 +26,8 @@ __all__ = ["request_from_msg", "route_to_msg", "fastest_to_msg", "fill_response"
            "graph_markers", "route_markers"]
 
 
-#: [s] the largest time_limit a request may ask for (the node's time_limit parameter's range: a
-#: request of 1e300 s held the node's service, deaf to SIGTERM, until killed)
+#: [s] the largest time_limit a request may ask for, and the top of the node's time_limit and
+#: auto_time_limit parameter ranges (a request of 1e300 s held the node's service until killed)
 MAX_TIME_LIMIT = 3600.0
 
 

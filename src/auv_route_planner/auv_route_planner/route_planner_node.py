@@ -34,7 +34,7 @@ from auv_interfaces.msg import Route
 from auv_interfaces.srv import PlanRoute
 from visualization_msgs.msg import MarkerArray
 
-from .conversions import fill_response, graph_markers, request_from_msg, route_markers
+from .conversions import MAX_TIME_LIMIT, fill_response, graph_markers, request_from_msg, route_markers
 from .core.exact import EXACT_OBJECTIVE_REFUSAL, EXACT_OBJECTIVES
 from .core.graph import GraphError, WaypointGraph, load_geojson
 from .core.planner import PlannerConfig, RouteResult, RouteStatus, plan_route
@@ -61,8 +61,8 @@ PARAMS = [
     ("seed", 0, _I, "seed of the node's random stream, which every plan with request seed -1 draws on "
      "(seeded once at start: the same requests in the same order get the same routes) [-]", (0, 2 ** 31 - 1)),
     ("speed", 3.0, _F, "vehicle speed V_AUV for eq. 4 edge times [m/s]", (0.01, 50.0)),
-    ("time_limit", 10.0, _F, "solver wall-time limit when a request's is 0 [s]", (0.01, 3600.0)),
-    ("auto_time_limit", 1.0, _F, "exact-solver limit tried first by solver 'auto' [s]", (0.01, 3600.0)),
+    ("time_limit", 10.0, _F, "solver wall-time limit when a request's is 0 [s]", (0.01, MAX_TIME_LIMIT)),
+    ("auto_time_limit", 1.0, _F, "exact-solver limit tried first by solver 'auto' [s]", (0.01, MAX_TIME_LIMIT)),
     ("frame_id", "map", _S, "frame of the route points and markers (graph frame) [-]", None),
     ("service_introspection", "off", _S, "plan_route service introspection on plan_route/_service_event: "
      "'off', 'metadata' or 'contents' (requests and responses, for tests and audits) [-]", None),
