@@ -1,4 +1,6 @@
 """B-spline, cost (eq. 15-16), BBO and the planner."""
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -112,6 +114,27 @@ def test_violation_zero_iff_clear_of_every_keepout(seed, n):
     assert np.all(infl.violation >= fast.violation - 1e-9)
     if n:
         np.testing.assert_allclose(ex.min_clearance, np.min(field.clearance(pts, times), axis=(1, 2)))
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), n=st.integers(1, 6))
+def test_the_optimiser_keeps_the_growth_the_check_caps(seed, n):
+    """A track's keep-out stops growing ``sigma_horizon`` after its stamp in the validation
+    (exact mode) only; the optimisation mode lets it grow until the vehicle passes (see the
+    module docstring of core.cost for why): it never sees less violation than the check, and the
+    same without a cap."""
+    rng = np.random.default_rng(seed)
+    free = _random_field(rng, n)
+    capped = dataclasses.replace(free, sigma_horizon=np.where(rng.random(n) < 0.5, rng.uniform(0.0, 400.0, n), np.inf))
+    cor = make_corridor((0, 0, 50), (2000, 0, 50), 8)
+    B = basis_matrix(10, 4, np.linspace(0, 1, 40))
+    pts = curves(B, cor.decode(rng.random((8, 24))))
+    for field in (free, capped):
+        model = CostModel(field, 0.0, 3.0, penalty=100.0, depth_floor=100.0)
+        fast, ex = model.evaluate(pts, inflate=False), model.evaluate(pts, exact=True)
+        assert np.all(fast.violation >= ex.violation - 1e-6 * (1.0 + ex.violation))
+    free_fast = CostModel(free, 0.0, 3.0, penalty=100.0, depth_floor=100.0).evaluate(pts, inflate=False)
+    np.testing.assert_allclose(fast.violation, free_fast.violation)      # the optimiser ignores the cap
 
 
 def test_depth_violation_counted():

@@ -18,6 +18,13 @@ Two evaluation modes:
   the squared-distance expansion (BLAS matmuls) and an inflated keep-out
   R_eff^2 = R^2 + (h (1 + |v|/V) / 2)^2 (h = the longer chord next to the sample, v the obstacle
   velocity), so that when two neighbouring samples clear R_eff the chord between them clears R.
+  Its keep-outs grow with their position sigma until the vehicle passes: the cap of a track's
+  growth (``ObstacleField.sigma_horizon``, 60 s after the track's stamp) applies to the exact
+  mode only, so the optimiser keeps a berth from a track's uncertainty far ahead that the
+  validation does not require (where a young track's uncapped keep-out covers the goal, the
+  validation still finds the path valid). On purpose: with the cap in both modes (session 31,
+  offline seeds 1-40) the legs flew closer to moving tracks and grew through their mid-leg
+  replans: 30/40 missions at the destination (39/40), 72.7 % of the hindsight priority (89.2 %).
 """
 from __future__ import annotations
 
