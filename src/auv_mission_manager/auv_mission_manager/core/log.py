@@ -40,7 +40,7 @@ class RouteCallRow:
         start, target: node ids.
         tasks: number of tasks on the route; weight: their total priority.
         cost: normalised route cost (eq. 17 without compute term, see decisions.route_cost).
-        cpu_time: planning time reported by the planner [s].
+        cpu_time: planning time reported by the planner [s] (its wall time).
         available_time: budget the route was requested with [s].
         route_time: expected time of the route [s].
         valid: the route was accepted for execution.
@@ -82,7 +82,7 @@ class PathCallRow:
         edge_id, start, end: the leg (edge id and its end nodes).
         violation: collision/depth violation of the planned path (0 = free).
         cost: path cost [s] (flight time + penalties, eq. 15-16).
-        cpu_time: planning time [s].
+        cpu_time: planning time [s] (the planner's wall time).
         planned_flight_time: flight time of the planned path [s].
         flight_time: flight time actually flown [s] (NaN until the leg ends).
         task_time: task duration performed on the edge [s].
@@ -328,12 +328,14 @@ class MissionLog:
             return "\n".join(lines)
 
         return (table("Table 2 A. Global route calls (Route: the id Table B and the route plot use; Cost: eq. 17 "
-                      "normalised; T_Avail [s]: the time the route was asked for, the remaining time less the "
+                      "normalised, with the mean of 1/priority over the route's tasks where eq. 17 sums it; "
+                      "T_CPU [s]: the planner's wall time for the call; T_Avail [s]: the time the route was asked for, the remaining time less the "
                       "planning reserve; Used: the paper's Validity, adopted for execution; Source: planner = a "
                       "plan_route call, divert = a direct route home the manager computed, no planner call)",
                       a_head, a_rows) + "\n\n"
                 + table("Table 2 B. Local path calls (Violation [m]: the path length inside keep-outs weighted "
-                        "by the fractional depth, eq. 16, 0 = collision free; Cost [s] = flight time + penalty "
+                        "by how far into the keep-out it runs (1 - distance / keep-out radius), eq. 16, 0 = "
+                        "collision free; Cost [s] = flight time + penalty "
                         "(path_planner, 100 s/m by default) x violation; Mid 1 = a "
                         "mid-leg replan: the times flown are on its leg's row; PP_flag 1 = the path planner came next on "
                         "the same route, 0 = the route planner, another route or the end; Replan 1 = the replan flag was raised "

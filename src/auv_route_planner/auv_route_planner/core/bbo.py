@@ -5,8 +5,9 @@ one route step per numpy step, argmax over a dense (P, k+1) float32 score table 
 in as -inf and a sentinel "no move" column, see :func:`_decode_tables`): start at the start
 node; the next node is the highest-priority unvisited neighbour; visited nodes (and so their edges)
 are removed; the route ends when the target is chosen. A route that dead-ends is closed at the target
-"as the paper does": it is cut back to its last node that has an edge to the target, and the target
-is appended (so a decoded route is always a simple start->target path along existing edges; if no
+(the paper replaces its last node by the destination, which can need an edge the graph does not
+have; here it is cut back to its last node that has an edge to the target, and the target is
+appended, so a decoded route is always a simple start->target path along existing edges; if no
 prefix node has such an edge the fastest route is used). Multigraphs: the most valuable parallel edge
 is taken (or, with the budget-aware decode, the fastest one when the valuable one does not fit).
 
@@ -486,8 +487,9 @@ def _target_columns(prob: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 def _close_dead(prob: Problem, rows: np.ndarray, dec: Decoded, cum: np.ndarray, budget_aware: bool,
                 fastest: tuple[list[int], list[int]]) -> None:
-    """Close dead-ended routes at the target (paper: "the last node ... replaced by the
-    destination"): cut back to the last route node with an edge to the target (within budget for
+    """Close dead-ended routes at the target (the paper's "the last node ... replaced by the
+    destination" needs an edge from the node before it to the target, which may not exist; here:
+    cut back to the last route node with an edge to the target (within budget for
     the budget-aware decode) and append the target; the fastest route when no node qualifies.
     ``cum`` (len(rows), N): time [s] from the start to each route node of those rows."""
     N = dec.routes.shape[1]
