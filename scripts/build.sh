@@ -22,15 +22,23 @@ pip_quiet() {
 case "$ROOT" in
   *[[:space:]]*) die "the repository path '$ROOT' contains a space: the installed executables could not start (their '#!' line names .venv/bin/python there). Clone or move the repository to a path without spaces" ;;
 esac
-command -v "$PYTHON" >/dev/null 2>&1 || die "no '$PYTHON' found: install Python 3.10-3.13 (apt install python3 python3-venv python3-dev)"
-"$PYTHON" -c 'import sys; sys.exit(0 if (3, 10) <= sys.version_info[:2] <= (3, 14) else 1)' \
-  || die "$("$PYTHON" -V 2>&1) is not supported: the ROS 2 Jazzy wheels need Python 3.10 to 3.14"
+command -v "$PYTHON" >/dev/null 2>&1 || die "no '$PYTHON' found: install Python 3.11-3.14 (apt install python3 python3-venv python3-dev)"
+# 3.11 at least: requirements.lock pins numpy 2.4 and scipy 1.17 (Requires-Python >= 3.11); the
+# ROS 2 Jazzy wheels themselves are built for 3.10 to 3.14
+"$PYTHON" -c 'import sys; sys.exit(0 if (3, 11) <= sys.version_info[:2] <= (3, 14) else 1)' \
+  || die "$("$PYTHON" -V 2>&1) is not supported: requirements.lock needs Python 3.11 to 3.14 (numpy 2.4, scipy 1.17; the ROS 2 Jazzy wheels: 3.10 to 3.14). Set PYTHON=/path/to/python3.11 or newer"
 "$PYTHON" -c 'import venv, ensurepip' 2>/dev/null || die "Python's venv module is missing: apt install python3-venv"
 command -v cmake >/dev/null 2>&1 || die "no 'cmake' found: apt install cmake (3.8 or newer)"
 command -v gcc >/dev/null 2>&1 || die "no C compiler 'gcc' found: apt install build-essential"
 command -v g++ >/dev/null 2>&1 || die "no C++ compiler 'g++' found: apt install build-essential"
 
-# --- venv: recreated only when the lock file changed -------------------------------------
+# --- venv: recreated only when the lock file changed, or when it was made at another path --
+# (a moved or copied clone: the "#!" lines of its scripts - pip, colcon - and the workspace's
+# CMake caches name the old path, so both are made again here)
+if [[ -f "$VENV/bin/pip" && "$(head -n 1 "$VENV/bin/pip")" != "#!$VENV/bin/python"* ]]; then
+  echo "== $VENV was made at another path ($(head -n 1 "$VENV/bin/pip" | cut -c3-)): recreating it and the workspace build"
+  rm -rf "$VENV" "$WS/build" "$WS/install"
+fi
 STAMP="$VENV/.lock.sha256"
 LOCK_SHA="$(sha256sum "$LOCK" | cut -d' ' -f1)"
 if [[ ! -f "$STAMP" || "$(cat "$STAMP")" != "$LOCK_SHA" ]]; then

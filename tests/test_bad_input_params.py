@@ -279,6 +279,20 @@ def test_executable_refuses_ros_arguments_rcl_cannot_parse(tmp_path, pkg, exe, a
     assert len(lines) == 1 and f"[{exe}]" in lines[0] and "/project/src" not in lines[0], out[-2000:]
 
 
+@pytest.mark.parametrize("pkg,exe,domain,text", [
+    ("auv_route_planner", "route_planner", "300", "cannot start: ROS_DOMAIN_ID=300 is out of range 0..232"),
+    ("auv_mission_manager", "mission_manager", "-1", "cannot start: ROS_DOMAIN_ID=-1 is out of range 0..232"),
+    ("auv_obstacle_sim", "sonar_sim", "seven", "cannot start: ROS_DOMAIN_ID='seven' is not an integer"),
+])
+def test_executable_refuses_a_ros_domain_id_dds_cannot_use(pkg, exe, domain, text):
+    """A deployer's trial: ROS_DOMAIN_ID=300 exited 1 with only Fast DDS's "Calculated port number
+    is too high"; now one FATAL line naming the variable, exit 2, before rclpy starts."""
+    p = _run(pkg, exe, domain)
+    out = p.stdout + p.stderr
+    assert p.returncode == 2 and text in out and "Traceback" not in out, (p.returncode, out[-2000:])
+    assert len([ln for ln in out.splitlines() if "[FATAL]" in ln]) == 1, out[-2000:]
+
+
 @pytest.mark.parametrize("pkg,exe", [("auv_route_planner", "route_planner"),
                                      ("auv_path_planner", "path_planner"),
                                      ("auv_obstacle_sim", "obstacle_estimator")])

@@ -525,6 +525,55 @@ def test_package_python_dependencies_are_in_the_vehicle_requirements():
             assert dist in kept, f"{xml.parent.name} needs python3-{dep}; '{dist}' is not in the filtered lock"
 
 
+#: rosdep keys of the Python distributions the packages import (the rest are ROS packages of
+#: the same name as their Python module)
+ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "matplotlib": "python3-matplotlib",
+               "yaml": "python3-yaml", "filterpy": "python3-filterpy", "pytest": "python3-pytest",
+               "hypothesis": "python3-hypothesis"}
+
+
+def _imported_keys(files, own: set[str]) -> dict[str, str]:
+    """rosdep key -> one file importing it, over ``files`` (absolute imports only; the standard
+    library and ``own`` modules left out)."""
+    found: dict[str, str] = {}
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                mods = [node.module]
+            else:
+                continue
+            for top in (m.split(".")[0] for m in mods):
+                if top not in sys.stdlib_module_names and top not in own:
+                    found.setdefault(ROSDEP_KEYS.get(top, top), f.name)
+    return found
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_package_xml_declares_what_the_package_imports(pkg):
+    """A rosdep / colcon install on a vehicle installs what package.xml names: every module the
+    package's code and launch files import is a <depend>/<exec_depend>, every one its tests
+    import also may be a <test_depend> (a deployer's import scan found eleven missing)."""
+    src = ROOT / "src" / pkg
+    xml = (src / "package.xml").read_text()
+    run = set(re.findall(r"<(?:depend|exec_depend)>([^<]+)</", xml))
+    test = set(re.findall(r"<test_depend>([^<]+)</", xml))
+    tests = sorted((src / "test").rglob("*.py")) if (src / "test").is_dir() else []
+    code = [f for f in sorted(src.rglob("*.py")) if f not in tests and f.name != "setup.py"]
+    own = {pkg} | {f.stem for f in tests}
+    missing = {k: f for k, f in _imported_keys(code, own).items() if k not in run}
+    assert not missing, f"{pkg}/package.xml lacks <exec_depend> for {missing} (key: a file importing it)"
+    missing = {k: f for k, f in _imported_keys(tests, own).items() if k not in run | test}
+    assert not missing, f"{pkg}/package.xml lacks <test_depend> for {missing}"
+
+
+def test_interfaces_with_an_action_depend_on_action_msgs():
+    xml = (ROOT / "src" / "auv_interfaces" / "package.xml").read_text()
+    assert list((ROOT / "src" / "auv_interfaces" / "action").glob("*.action"))
+    assert "<depend>action_msgs</depend>" in xml
+
+
 # --------------------------------------------------------------------------- lock filter
 def run_filter(*args: str, lock: Path = LOCK) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(DOCKER / "filter_lock.py"), str(lock), *args],

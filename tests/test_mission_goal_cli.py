@@ -13,6 +13,8 @@ import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from nav_msgs.msg import Path
+
 from auv_interfaces.msg import MissionStatus
 from auv_mission_manager.bringup import Bringup, executable_path, node_environment, wait_manager_sees
 from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
@@ -149,6 +151,34 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         while time.monotonic() < deadline and statuses[-1].state_name != "ABORTED":
             rclpy.spin_once(probe, timeout_sec=0.1)
         assert statuses[-1].state_name == "ABORTED"
+        # SIGTERM to the manager mid-mission (systemd / docker stop): it tells the vehicle to stop
+        # and ends the goal with the reason before it exits 0 (before, the vehicle flew on and
+        # the client heard only that the server was gone)
+        paths = []
+        probe.create_subscription(Path, "/local_path", paths.append, LATCHED)
+        proc = subprocess.Popen([str(CLIENT), "--start", str(best[1]), "--target", str(sc.target_id),
+                                 "--budget", str(sc.budget), "--progress", "0.1"], env=b.env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 30.0
+            while time.monotonic() < deadline and not (statuses[-1].state_name == "FOLLOWING" and paths
+                                                       and len(paths[-1].poses) > 1):
+                rclpy.spin_once(probe, timeout_sec=0.1)
+            assert statuses[-1].state_name == "FOLLOWING" and len(paths[-1].poses) > 1
+            n_paths = len(paths)
+            assert b.kill("mission_manager", sig=signal.SIGTERM, timeout=20.0) == 0
+            out, err = proc.communicate(timeout=30.0)
+            assert proc.returncode == 1, (proc.returncode, out, err)
+            assert "result: success False: aborted: mission_manager stopped by SIGTERM" in out, out + err
+        finally:
+            proc.kill()
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and len(paths) == n_paths:
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert len(paths) > n_paths and len(paths[-1].poses) == 1        # the hold path
+        assert statuses[-1].state_name == "ABORTED"
+        log = (log_dir / "mission_manager.log").read_text()
+        assert "mission_manager stopped by SIGTERM mid-mission in state FOLLOWING" in log and "Traceback" not in log
 
 
 @pytest.mark.filterwarnings("ignore:failed to send response")     # the client is gone by then, as intended

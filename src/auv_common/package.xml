@@ -10,6 +10,8 @@
   <depend>rclpy</depend>
   <depend>builtin_interfaces</depend>
 
+  <exec_depend>rcl_interfaces</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>std_srvs</test_depend>

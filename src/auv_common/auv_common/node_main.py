@@ -9,7 +9,9 @@ process exits with code 2, instead of a Python traceback. rows N11-N13 of docs/r
 """
 from __future__ import annotations
 
+import os
 import re
+import signal
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -24,6 +26,7 @@ from rclpy.executors import (ConditionReachedException, Executor, ExternalShutdo
                              TimeoutException)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 #: Exit code of a node refused at start-up (bad parameter / bad input file).
 EXIT_BAD_PARAMETER = 2
@@ -188,9 +191,77 @@ def shut_down_within(context, timeout: float) -> bool:
     return True
 
 
+#: Vehicle speed range [m/s] every node of the stack accepts (``speed``, ``vehicle_speed``), so
+#: that one site parameter file holds for all of them.
+SPEED_RANGE = (0.1, 20.0)
+
+#: Largest ROS_DOMAIN_ID DDS can map to ports (ROS advises 0..101 on Linux: 102..232 can meet
+#: the operating system's ephemeral ports).
+MAX_DOMAIN_ID = 232
+
+
+def domain_id_problem(value: str | None) -> str | None:
+    """Why ``ROS_DOMAIN_ID`` (its text, None = unset) cannot start a node, or None. Fast DDS
+    refuses an id above 232 only when the node is created, with its own words (exit 1)."""
+    if value is None or not value.strip():
+        return None
+    try:
+        d = int(value)
+    except ValueError:
+        return f"ROS_DOMAIN_ID={value!r} is not an integer (0..{MAX_DOMAIN_ID}; ROS advises 0..101 on Linux)"
+    if not 0 <= d <= MAX_DOMAIN_ID:
+        return f"ROS_DOMAIN_ID={d} is out of range 0..{MAX_DOMAIN_ID} (DDS port numbers; ROS advises 0..101 on Linux)"
+    return None
+
+
+#: How long [s, wall] a node's ``on_signal`` hook may run before the node goes down anyway
+#: (a second SIGINT/SIGTERM ends the wait at once).
+SIGNAL_HOOK_LIMIT = 5.0
+
+
+class _SignalStop:
+    """SIGINT/SIGTERM for a node with an ``on_signal`` hook (rclpy's own handlers, which shut the
+    context down at once, are not installed): the Python handler only records the signal; a
+    thread runs ``hook(node, signal name)`` while the node still spins, then shuts rclpy down.
+    The handler takes no lock and calls no rclpy: it may interrupt the main thread anywhere."""
+
+    def __init__(self, node: Node, hook: Callable[[Node, str], None]) -> None:
+        self.node, self.hook = node, hook
+        self.first, self.again = threading.Event(), threading.Event()
+        self.signame = ""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handler)
+        threading.Thread(target=self._watch, name="signal-stop", daemon=True).start()
+
+    def _handler(self, signum, _frame) -> None:
+        if self.first.is_set():
+            self.again.set()
+            return
+        self.signame = signal.Signals(signum).name
+        self.first.set()
+
+    def _watch(self) -> None:
+        self.first.wait()
+        done = threading.Event()
+
+        def run() -> None:
+            try:
+                self.hook(self.node, self.signame)
+            except Exception as exc:  # noqa: BLE001 - the node goes down in any case
+                self.node.get_logger().error(f"on {self.signame}: {type(exc).__name__}: {exc}")
+            finally:
+                done.set()
+        threading.Thread(target=run, name="signal-hook", daemon=True).start()
+        end = time.monotonic() + SIGNAL_HOOK_LIMIT
+        while not done.wait(0.05) and not self.again.is_set() and time.monotonic() < end:
+            pass
+        rclpy.try_shutdown()
+
+
 def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: int | None = None,
              executor: Callable[[Node], Executor] | None = None,
-             fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "") -> int:
+             fatal: tuple[type[BaseException], ...] = (), fatal_prefix: str = "",
+             on_signal: Callable[[Node, str], None] | None = None) -> int:
     """rclpy.init, build the node, spin it under an executor, shut down cleanly.
 
     Args:
@@ -204,6 +275,10 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             e.g. ``lambda node: OffloadingExecutor([node.plan_group])``.
         fatal: further exception types that refuse the start-up (printed with ``fatal_prefix``).
         fatal_prefix: text before the message of a ``fatal`` exception (default ``bad input``).
+        on_signal: ``hook(node, "SIGINT" | "SIGTERM")`` run on the first SIGINT/SIGTERM while the
+            node still spins (it can publish: stop the vehicle, answer a goal), at most
+            ``SIGNAL_HOOK_LIMIT`` s or until a second signal; then rclpy shuts down. None: rclpy's
+            own signal handlers (the context goes down at the signal).
 
     Returns:
         0 after a clean shutdown; exits the process with code 2 (``SystemExit``) when the node
@@ -212,8 +287,15 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         parse: a missing ``--params-file``, ...; a bad ``ROS_DOMAIN_ID``), ``bad arguments:
         unknown ROS arguments [...]`` for a ``--ros-args`` flag it does not know.
     """
+    bad_domain = domain_id_problem(os.environ.get("ROS_DOMAIN_ID"))
+    if bad_domain:
+        rclpy.logging.get_logger(name).fatal(f"cannot start: {bad_domain}")
+        raise SystemExit(EXIT_BAD_PARAMETER)
     try:
-        rclpy.init(args=args)
+        if on_signal is None:
+            rclpy.init(args=args)
+        else:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
         what = "bad arguments" if isinstance(exc, _rclpy.UnknownROSArgsError) else "cannot start"
         rclpy.logging.get_logger(name).fatal(f"{what}: {describe_startup_error(exc)}")
@@ -237,6 +319,8 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             else:
                 spinner = MultiThreadedExecutor(num_threads=num_threads)
             spinner.add_node(node)
+            if on_signal is not None:
+                _SignalStop(node, on_signal)
             try:
                 spinner.spin()
             except Exception:

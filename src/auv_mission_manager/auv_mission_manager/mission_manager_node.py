@@ -32,7 +32,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
-from auv_common.node_main import OffloadingExecutor, run_node
+from auv_common.node_main import SPEED_RANGE, OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec
@@ -81,7 +81,7 @@ _STR = "str"
 _PARAMS = [
     # name, default, type, description, (lo, hi)
     ("graph_file", "", _STR, "mission graph GeoJSON; empty = the route planner's installed mission_graph.geojson", None),
-    ("speed", 3.0, _FLOAT, "vehicle speed v [m/s] (eq. 4)", (0.01, 50.0)),
+    ("speed", 3.0, _FLOAT, "vehicle speed v [m/s] (eq. 4)", SPEED_RANGE),
     ("replan_rel_tol", 0.01, _FLOAT, "relative leg overrun tolerated before the replan flag [-]", (0.0, 10.0)),
     ("replan_abs_tol", 5.0, _FLOAT, "absolute leg overrun tolerated before the replan flag [s]", (0.0, 10000.0)),
     ("divert_margin", 30.0, _FLOAT, "on-time termination margin: go directly when fastest + margin > remaining [s]", (0.0, 100000.0)),
@@ -192,8 +192,11 @@ class MissionManagerNode(Node):
         # on two topics; whichever comes second completes the Table 2 B row (paired by flight time)
         self._midleg_reports: deque = deque(maxlen=8)   # reports not yet matched to a path
         self._midleg_rows: deque = deque(maxlen=8)      # (flight time, row) not yet reported
-        if self.graph is not None:
-            self.get_logger().info(f"mission graph: {self.graph.n_nodes} nodes, {self.graph.n_edges} edges")
+        graph = (f"mission graph {self.graph.n_nodes} nodes, {self.graph.n_edges} edges" if self.graph is not None
+                 else "mission graph MISSING (every goal is rejected)")
+        report = (f"Table 2 log to {self.cfg.report_dir}" if self.cfg.report_dir
+                  else "no Table 2 log (report_dir is empty)")
+        self.get_logger().info(f"mission_manager ready: execute_mission action server, {graph}, {report}")
         self._publish_status()
 
     # ------------------------------------------------------------------ setup
@@ -306,6 +309,25 @@ class MissionManagerNode(Node):
         except Exception as exc:  # noqa: BLE001
             self.get_logger().error(f"cancel failed: {exc}")
         return CancelResponse.ACCEPT
+
+    def stop_for_signal(self, signame: str, wait: float = 3.0) -> None:
+        """On SIGINT/SIGTERM, before the context goes down (``run_node(on_signal=)``): a mission
+        in progress is aborted as a cancel is - the vehicle is sent a stop (hold) path, the goal
+        ends ABORTED with the reason, the Table 2 log is written - and the caller waits at most
+        ``wait`` wall seconds for the execute callback to hand the result to the client."""
+        with self._lock:
+            if self._goal_handle is None or self.sm is None:
+                return
+            why = f"mission_manager stopped by {signame}"
+            if self._waiting_goal is not None:
+                self._begin(self._now(), abort=why)
+            elif self.sm.state not in smod.TERMINAL:
+                st = self.sm.status()
+                self.get_logger().warn(f"{why} mid-mission in state {st.state_name} at waypoint "
+                                       f"{st.current_node_id} with {st.remaining_time:.1f} s left: the vehicle "
+                                       f"is told to stop and the goal is aborted")
+                self._dispatch(Cancel(self._now(), reason=why))
+        self._execute_idle.wait(wait)
 
     def destroy_node(self):
         """End a running ``execute_mission`` callback first (its goal is aborted while the action
@@ -805,8 +827,11 @@ def _report_fields(r: PathReport) -> dict:
 
 
 def main(args=None) -> None:
-    """Jazzy main (:func:`auv_common.node_main.run_node`): a bad parameter exits 2."""
-    run_node(MissionManagerNode, args, name="mission_manager", executor=executor_for)
+    """Jazzy main (:func:`auv_common.node_main.run_node`): a bad parameter exits 2; SIGINT /
+    SIGTERM abort a mission in progress (:meth:`MissionManagerNode.stop_for_signal`) before the
+    node goes down."""
+    run_node(MissionManagerNode, args, name="mission_manager", executor=executor_for,
+             on_signal=lambda node, signame: node.stop_for_signal(signame))
 
 
 if __name__ == "__main__":

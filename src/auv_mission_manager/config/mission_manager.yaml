@@ -1,5 +1,5 @@
 # Parameters of the mission_manager node (auv_mission_manager). Units per line.
-/**:
+/**/mission_manager:  # any namespace
   ros__parameters:
     graph_file: ""                 # mission graph GeoJSON; "" = auv_route_planner share/config/mission_graph.geojson
     speed: 3.0                     # vehicle speed v [m/s] (eq. 4)

@@ -30,6 +30,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from auv_common.node_main import SPEED_RANGE
 from auv_path_planner.core.obstacles import ObstacleKind
 
 from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
@@ -81,7 +82,7 @@ PARAMS = [
     ("leg_probability", 1.0, "probability that a new route leg gets obstacles at all [-]", (0.0, 1.0)),
     ("scenario_kind", "moving", "obstacle scenario per leg: static | moving | current, or a comma "
      "list of them (each leg draws one uniformly, e.g. 'static,moving,current')", None),
-    ("vehicle_speed", 3.0, "vehicle speed used by the placement (passing times) [m/s]", (0.01, 20.0)),
+    ("vehicle_speed", 3.0, "vehicle speed used by the placement (passing times) [m/s]", SPEED_RANGE),
     ("world_step", 1.0, "ground-truth integration step [s]", (0.01, 60.0)),
     ("current_variation_amplitude", 0.0, "amplitude of the spatial current variation [m/s]", (0.0, 5.0)),
     ("current_variation_wavelength", 2000.0, "wavelength of the spatial current variation [m]", (1.0, 1e6)),

@@ -38,6 +38,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
+from auv_common.node_main import SPEED_RANGE
 from auv_interfaces.msg import MissionStatus
 
 from .node_main import spin_node
@@ -91,7 +92,7 @@ class VehicleSimNode(Node):
         d("initial_yaw", 0.0, ParameterDescriptor(description="initial heading [rad]",
                                                   floating_point_range=_fr(-math.pi, math.pi)))
         d("speed", 3.0, ParameterDescriptor(description="constant along-path speed [m/s]",
-                                            floating_point_range=_fr(0.01, 20.0)))
+                                            floating_point_range=_fr(*SPEED_RANGE)))
         d("time_scale", 200.0, ParameterDescriptor(
             description="simulated seconds per wall second [-]", floating_point_range=_fr(0.01, 10000.0)))
         d("idle_time_scale", 1.0, ParameterDescriptor(

@@ -51,7 +51,7 @@ from .core.restart_hold import RestartHold
 from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path,
                            validate_request)
 from .core.retreat import plan_retreat, retreat_path
-from auv_common.node_main import OffloadingExecutor, run_node
+from auv_common.node_main import SPEED_RANGE, OffloadingExecutor, run_node
 from auv_common.throttle import KindThrottle
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
@@ -75,7 +75,7 @@ _NO_MISSION = (MissionStatus.STATE_IDLE, MissionStatus.STATE_DONE, MissionStatus
 
 #: name, default, type, description (with unit), range
 PARAMS = [
-    ("speed", 3.0, _F, "vehicle speed V [m/s]", (0.1, 20.0)),
+    ("speed", 3.0, _F, "vehicle speed V [m/s]", SPEED_RANGE),
     ("n_control_points", 8, _I, "free B-spline control points between the waypoints [-]", (1, 30)),
     ("order", 4, _I, "B-spline order K (degree K-1) [-]", (2, 10)),
     ("sample_spacing", 100.0, _F, "BBO sampling along the leg [m]", (1.0, 1000.0)),

@@ -29,7 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.service_introspection import ServiceIntrospectionState
 from std_msgs.msg import Header
 
-from auv_common.node_main import run_node
+from auv_common.node_main import SPEED_RANGE, run_node
 from auv_interfaces.msg import Route
 from auv_interfaces.srv import PlanRoute
 from visualization_msgs.msg import MarkerArray
@@ -60,7 +60,7 @@ PARAMS = [
     ("mutation", 0.8, _F, "BBO maximum mutation rate m_max (eq. 3) [-]", (0.0, 1.0)),
     ("seed", 0, _I, "seed of the node's random stream, which every plan with request seed -1 draws on "
      "(seeded once at start: the same requests in the same order get the same routes) [-]", (0, 2 ** 31 - 1)),
-    ("speed", 3.0, _F, "vehicle speed V_AUV for eq. 4 edge times [m/s]", (0.01, 50.0)),
+    ("speed", 3.0, _F, "vehicle speed V_AUV for eq. 4 edge times [m/s]", SPEED_RANGE),
     ("time_limit", 10.0, _F, "solver wall-time limit when a request's is 0 [s]", (0.01, MAX_TIME_LIMIT)),
     ("auto_time_limit", 1.0, _F, "exact-solver limit tried first by solver 'auto' [s]", (0.01, MAX_TIME_LIMIT)),
     ("frame_id", "map", _S, "frame of the route points and markers (graph frame) [-]", None),
