@@ -293,12 +293,9 @@ def test_executable_refuses_a_ros_domain_id_dds_cannot_use(pkg, exe, domain, tex
     assert len([ln for ln in out.splitlines() if "[FATAL]" in ln]) == 1, out[-2000:]
 
 
-@pytest.mark.parametrize("pkg,exe", [("auv_route_planner", "route_planner"),
-                                     ("auv_path_planner", "path_planner"),
-                                     ("auv_obstacle_sim", "obstacle_estimator")])
-def test_executable_warns_about_an_unknown_parameter(pkg, exe):
-    """N14: a mistyped parameter name (rclpy ignores undeclared overrides) is named in one warning
-    at start-up; the node keeps running with its declared parameters."""
+def _lines_until_warned(pkg, exe, ros_args, needle: str) -> list[str]:
+    """Start an installed node, read its output until a whole line with ``needle`` (at most 30 s),
+    check it still runs, stop it; its output lines."""
     import selectors
     import time
     from auv_mission_manager.bringup import DomainClaim
@@ -307,7 +304,7 @@ def test_executable_warns_about_an_unknown_parameter(pkg, exe):
                    RCUTILS_COLORIZED_OUTPUT="0")
         # unbuffered: a buffered readline after select left the warning, which came in one read
         # with the line before it, in Python's buffer while select waited for more (a CI flake)
-        p = subprocess.Popen([str(INSTALL / pkg / "lib" / pkg / exe), "--ros-args", "-p", "nosuch_param:=3"],
+        p = subprocess.Popen([str(INSTALL / pkg / "lib" / pkg / exe), "--ros-args", *ros_args],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, bufsize=0, env=env)
         text = ""
         try:
@@ -315,7 +312,7 @@ def test_executable_warns_about_an_unknown_parameter(pkg, exe):
             sel.register(p.stdout, selectors.EVENT_READ)
             deadline = time.monotonic() + 30.0
             def warned() -> bool:       # the whole warning line (a read may end inside it)
-                return any("unknown parameter" in ln and ln.endswith("\n") for ln in text.splitlines(keepends=True))
+                return any(needle in ln and ln.endswith("\n") for ln in text.splitlines(keepends=True))
             while time.monotonic() < deadline and not warned():
                 if sel.select(timeout=1.0):
                     chunk = os.read(p.stdout.fileno(), 65536)
@@ -327,5 +324,35 @@ def test_executable_warns_about_an_unknown_parameter(pkg, exe):
         finally:
             p.terminate()
             p.wait(timeout=20)
+    return out
+
+
+@pytest.mark.parametrize("pkg,exe", [("auv_route_planner", "route_planner"),
+                                     ("auv_path_planner", "path_planner"),
+                                     ("auv_obstacle_sim", "obstacle_estimator")])
+def test_executable_warns_about_an_unknown_parameter(pkg, exe):
+    """N14: a mistyped parameter name (rclpy ignores undeclared overrides) is named in one warning
+    at start-up; the node keeps running with its declared parameters."""
+    out = _lines_until_warned(pkg, exe, ["-p", "nosuch_param:=3"], "unknown parameter")
     warn = [ln for ln in out if "unknown parameter" in ln]
     assert len(warn) == 1 and "nosuch_param" in warn[0] and f"[{exe}]" in warn[0], "".join(out)
+
+
+@pytest.mark.parametrize("key,ns", [("/**/route_planer", None), ("route_planner", "/auv1")])
+def test_executable_warns_about_a_parameter_file_with_no_section_for_it(tmp_path, key, ns):
+    """N14b (a deployer's trial): a parameter file whose node key is mistyped, or a plain
+    ``route_planner:`` key for a node started in a namespace, was applied to nothing, silently."""
+    f = tmp_path / "site.yaml"
+    f.write_text(f"{key}:\n  ros__parameters:\n    population: 80\n")
+    args = ["--params-file", str(f)] + (["-r", f"__ns:={ns}"] if ns else [])
+    out = _lines_until_warned("auv_route_planner", "route_planner", args, "no section applies")
+    warn = [ln for ln in out if "no section applies" in ln]
+    fqn = f"{ns or ''}/route_planner"
+    assert len(warn) == 1 and f"node {fqn} (its sections: {key})" in warn[0], "".join(out)
+    assert "use /**/route_planner: for any namespace" in warn[0]
+    # the installed file (/**/route_planner) applies: no warning (the file check runs just before
+    # the one of unknown parameters, whose warning ends the wait)
+    ok = INSTALL / "auv_route_planner" / "share" / "auv_route_planner" / "config" / "route_planner.yaml"
+    out = _lines_until_warned("auv_route_planner", "route_planner",
+                              ["--params-file", str(ok), "-p", "nosuch_param:=3"] + args[2:], "unknown parameter")
+    assert not [ln for ln in out if "no section applies" in ln], "".join(out)

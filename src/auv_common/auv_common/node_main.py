@@ -100,6 +100,42 @@ def warn_unknown_overrides(node: Node) -> list[str]:
     return unknown
 
 
+def _section_applies(key: str, fqn: str) -> bool:
+    """Whether a parameter file section ``key`` (``/**/route_planner``, ``route_planner``,
+    ``/auv1/*``: rcl's wildcards, ``*`` one name, ``**`` any namespaces) names the node ``fqn``."""
+    key = key if key.startswith("/") else "/" + key
+    parts = []
+    for tok in key.strip("/").split("/"):
+        parts.append("(/[^/]+)*" if tok == "**" else "/" + ("[^/]+" if tok == "*" else re.escape(tok)))
+    return re.fullmatch("".join(parts), fqn) is not None
+
+
+def warn_unmatched_param_files(node: Node, args=None) -> list[str]:
+    """Log one warning for each ``--params-file`` of the command line with no section for this
+    node (a mistyped node name in the file, ``route_planer:``, or a plain ``route_planner:`` key
+    for a node started in a namespace): rcl applies nothing from such a file, silently. Returns
+    the files named."""
+    import sys
+    import yaml
+    argv = list(sys.argv if args is None else args)
+    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]
+    fqn = node.get_fully_qualified_name()
+    unmatched = []
+    for f in files:
+        try:
+            with open(f) as fh:
+                doc = yaml.safe_load(fh)
+        except (OSError, yaml.YAMLError):
+            continue            # rcl itself refused an unreadable file already
+        keys = [str(k) for k in doc] if isinstance(doc, dict) else []
+        if keys and not any(_section_applies(k, fqn) for k in keys):
+            unmatched.append(f)
+            node.get_logger().warning(f"parameter file {f}: no section applies to node {fqn} (its sections: "
+                                      f"{', '.join(keys)}); nothing in it was used (use /**/{node.get_name()}: "
+                                      f"for any namespace)")
+    return unmatched
+
+
 class OffloadingExecutor(SingleThreadedExecutor):
     """A SingleThreadedExecutor that hands the callbacks of some callback groups (and, optionally,
     the tasks that belong to no entity: an action's execute callback, a future's done callbacks)
@@ -310,6 +346,7 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         except (ParameterException, ValueError) as exc:
             refusal = f"bad parameter: {describe_startup_error(exc)}"
         if refusal is None:
+            warn_unmatched_param_files(node, args)
             warn_unknown_overrides(node)
             refuse_parameter_changes(node)
             if executor is not None:
