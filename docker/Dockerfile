@@ -1,7 +1,8 @@
 # syntax=docker/dockerfile:1
 # Vehicle computers (x86_64 and arm64): ROS 2 Jazzy from apt (the official image), the stack built
-# with colcon, Python dependencies from the repository's requirements.lock (without the PyPI ROS
-# wheels and colcon, which apt provides: docker/filter_lock.py).
+# with colcon; numpy, scipy, matplotlib and PyYAML from apt (apt's ROS message types are built
+# against its numpy 1.26), the other Python dependencies from the repository's requirements.lock
+# (without the PyPI ROS wheels and colcon, which apt provides: docker/filter_lock.py --apt-numeric).
 #
 #   docker build -f docker/Dockerfile -t auv-bbo:vehicle .          # context: the repository root
 #   docker run --rm --network host --ipc host --pid host auv-bbo:vehicle launch vehicle
@@ -17,15 +18,17 @@ ENV DEBIAN_FRONTEND=noninteractive \
 
 RUN apt-get update \
  && apt-get install -y --no-install-recommends python3-pip python3-venv python3-dev python3-colcon-common-extensions \
+      python3-numpy python3-scipy python3-matplotlib python3-yaml \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/auv
 
-# Python dependencies: the SAME lock minus ros-*/colcon-*, in a venv that also sees apt's
-# packages (rclpy and colcon come from apt; Ubuntu 24.04 forbids pip in the system Python).
+# Python dependencies: the SAME lock minus ros-*/colcon-* and apt's numeric stack, in a venv that
+# also sees apt's packages (rclpy, colcon, numpy come from apt; Ubuntu 24.04 forbids pip in the
+# system Python).
 COPY requirements.lock ./
 COPY docker/filter_lock.py docker/
-RUN python3 docker/filter_lock.py requirements.lock -o /tmp/requirements.vehicle.txt \
+RUN python3 docker/filter_lock.py requirements.lock --apt-numeric -o /tmp/requirements.vehicle.txt \
  && python3 -m venv --system-site-packages /opt/auv/.venv \
  && /opt/auv/.venv/bin/pip install --no-cache-dir -r /tmp/requirements.vehicle.txt
 ENV VIRTUAL_ENV=/opt/auv/.venv \
@@ -40,7 +43,7 @@ RUN source /opt/ros/jazzy/setup.bash \
  && rm -rf build log
 
 # Fail the image build, not the mission: message types with numpy arrays (apt nav_msgs and our
-# interfaces) must convert under the lock's numpy.
+# interfaces) must convert under the numpy the venv sees (apt's).
 RUN source /opt/ros/jazzy/setup.bash && source ros2_ws/install/setup.bash \
  && python -c "import numpy, scipy, filterpy, rclpy; \
 from rclpy.serialization import serialize_message; \

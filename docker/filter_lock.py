@@ -13,7 +13,14 @@ Dropped:
   * ``colcon-*``       colcon and its extensions (apt: python3-colcon-common-extensions)
   * APT_BUILD_TOOLS    build tooling that is in the lock only because of the wheel-built ROS /
                        colcon and that apt ROS provides in the versions it was built with.
-  * ``--exclude NAME`` anything else (e.g. ``--exclude numpy`` to use apt's python3-numpy).
+  * ``--apt-numeric``  numpy, scipy, matplotlib (with its own dependencies) and PyYAML, for
+                       apt's python3-numpy / -scipy / -matplotlib / -yaml: apt's ROS message
+                       types are C extensions built against apt's numpy 1.26, which a numpy 2
+                       in the venv would break ("A module that was compiled using NumPy 1.x
+                       cannot be run in NumPy 2"). The stack's code runs on Ubuntu 24.04's numpy
+                       1.26.4 / scipy 1.11.4 / matplotlib 3.6.3 (session 31: its unit tests, and
+                       an offline mission decision for decision the same as on the lock's).
+  * ``--exclude NAME`` anything else.
 
 Usage::
 
@@ -41,6 +48,11 @@ APT_BUILD_TOOLS = frozenset({
     "argcomplete",   # colcon-argcomplete / ros2cli dependency (python3-argcomplete)
     "docutils",      # catkin-pkg dependency
 })
+
+#: What ``--apt-numeric`` leaves to apt (normalised names): the numeric stack, matplotlib's own
+#: dependencies (apt's python3-matplotlib brings them), PyYAML (python3-yaml).
+APT_NUMERIC = frozenset({"numpy", "scipy", "matplotlib", "contourpy", "cycler", "fonttools", "kiwisolver",
+                         "pillow", "pyparsing", "python-dateutil", "pyyaml"})
 
 _PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)(\[[^\]]*\])?==([^\s;#]+)\s*(;[^#]*)?(#.*)?$")
 
@@ -81,9 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, help="write here instead of stdout")
     parser.add_argument("--exclude", action="append", default=[], metavar="NAME",
                         help="also drop this distribution (repeatable)")
+    parser.add_argument("--apt-numeric", action="store_true",
+                        help="also drop numpy, scipy, matplotlib (and its dependencies) and PyYAML: "
+                             "apt's python3-* packages, whose numpy apt's ROS message types are built against")
     args = parser.parse_args(argv)
+    excludes = frozenset(normalise(n) for n in args.exclude) | (APT_NUMERIC if args.apt_numeric else frozenset())
     try:
-        kept = filter_lock(args.lock.read_text(), frozenset(normalise(n) for n in args.exclude))
+        kept = filter_lock(args.lock.read_text(), excludes)
     except (OSError, ValueError) as exc:
         print(f"filter_lock: {args.lock}: {exc}", file=sys.stderr)
         return 1

@@ -486,7 +486,9 @@ def test_dockerfile_copies_existing_files(name):
 
 def test_vehicle_dockerfile_uses_the_filtered_lock_and_colcon():
     text = " ".join(a for _, a in dockerfile_instructions(DOCKER / "Dockerfile"))
-    assert "docker/filter_lock.py requirements.lock -o /tmp/requirements.vehicle.txt" in text
+    assert "docker/filter_lock.py requirements.lock --apt-numeric -o /tmp/requirements.vehicle.txt" in text
+    # apt's numeric stack, not the lock's: apt's message types are built against apt's numpy
+    assert re.search(r"apt-get install .*python3-numpy python3-scipy python3-matplotlib python3-yaml", text)
     assert "pip install --no-cache-dir -r /tmp/requirements.vehicle.txt" in text
     assert re.search(r"colcon\)\"? build --base-paths /opt/auv/src", text), "colcon build of src/ missing"
     assert "source /opt/ros/jazzy/setup.bash" in text
@@ -604,6 +606,10 @@ def test_filter_lock_options_and_errors(tmp_path):
     assert res.returncode == 0 and not re.search(r"^numpy==", res.stdout, re.M | re.I)
     out = tmp_path / "req.txt"
     assert run_filter("-o", str(out)).returncode == 0 and "scipy==" in out.read_text()
+    res = run_filter("--apt-numeric")
+    names = {ln.split("==")[0].lower() for ln in res.stdout.splitlines() if ln and not ln.startswith("#")}
+    assert res.returncode == 0 and "filterpy" in names and "hypothesis" in names
+    assert not names & {"numpy", "scipy", "matplotlib", "contourpy", "kiwisolver", "pillow", "pyyaml"}, names
     bad = tmp_path / "bad.lock"
     bad.write_text("numpy>=2\n")
     res = run_filter(lock=bad)
