@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -115,7 +116,6 @@ def warn_unmatched_param_files(node: Node, args=None) -> list[str]:
     node (a mistyped node name in the file, ``route_planer:``, or a plain ``route_planner:`` key
     for a node started in a namespace): rcl applies nothing from such a file, silently. Returns
     the files named."""
-    import sys
     import yaml
     argv = list(sys.argv if args is None else args)
     files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]

@@ -59,7 +59,8 @@ def test_each_leg_keeps_only_its_obstacles_and_a_margin_box():
 def test_plot_panels_titled_and_zoomed_to_their_leg(tmp_path, monkeypatch):
     plt = report._plt()
     figs = []
-    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    # figures only: matplotlib 3.6 (Ubuntu 24.04's) calls close("all") itself when pyplot picks its backend
+    monkeypatch.setattr(plt, "close", lambda fig=None: None if isinstance(fig, str) else figs.append(fig))
     out = tmp_path / "legs.png"
     report.plot_legs(legs_from_local_paths(_paths(), _graph(), OBSTACLES), out)
     assert out.exists() and figs
