@@ -32,12 +32,22 @@ command -v cmake >/dev/null 2>&1 || die "no 'cmake' found: apt install cmake (3.
 command -v gcc >/dev/null 2>&1 || die "no C compiler 'gcc' found: apt install build-essential"
 command -v g++ >/dev/null 2>&1 || die "no C++ compiler 'g++' found: apt install build-essential"
 
+# one build of this clone at a time (concurrent ones would clash in .venv and the workspace)
+mkdir -p "$WS/log"
+exec 9>"$WS/.build.lock"
+flock 9
+
 # --- venv: recreated only when the lock file changed, or when it was made at another path --
-# (a moved or copied clone: the "#!" lines of its scripts - pip, colcon - and the workspace's
-# CMake caches name the old path, so both are made again here)
-if [[ -f "$VENV/bin/pip" && "$(head -n 1 "$VENV/bin/pip")" != "#!$VENV/bin/python"* ]]; then
-  echo "== $VENV was made at another path ($(head -n 1 "$VENV/bin/pip" | cut -c3-)): recreating it and the workspace build"
-  rm -rf "$VENV" "$WS/build" "$WS/install"
+# (a moved or copied clone: the interpreter its scripts - pip, colcon - start, and the
+# workspace's CMake caches name the old path, so both are made again here). pip's script names
+# it in its "#!" line, or for a long path in an "exec" line after "#!/bin/sh"; only a path found
+# there and resolving elsewhere than this venv counts (a symlinked path to it does not).
+if [[ -f "$VENV/bin/pip" ]]; then
+  NAMED="$(head -n 2 "$VENV/bin/pip" | grep -o '/[^" ]*/bin/python[0-9.]*' | head -n 1 || true)"
+  if [[ -n "$NAMED" && "$(realpath -m "$(dirname "$NAMED")")" != "$(realpath "$VENV/bin")" ]]; then
+    echo "== $VENV was made at another path ($NAMED): recreating it and the workspace build"
+    rm -rf "$VENV" "$WS/build" "$WS/install"
+  fi
 fi
 STAMP="$VENV/.lock.sha256"
 LOCK_SHA="$(sha256sum "$LOCK" | cut -d' ' -f1)"
@@ -50,7 +60,7 @@ if [[ ! -f "$STAMP" || "$(cat "$STAMP")" != "$LOCK_SHA" ]]; then
   echo "$LOCK_SHA" > "$STAMP"
 fi
 
-# --- colcon build (serialised: concurrent builds of one workspace would clash) ----------
+# --- colcon build (under the build lock taken above) -------------------------------------
 set +u
 # shellcheck disable=SC1091
 source "$VENV/bin/activate"
@@ -58,9 +68,6 @@ set -u
 export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 cd "$WS"
-mkdir -p "$WS/log"
-exec 9>"$WS/.build.lock"
-flock 9
 echo "== colcon build in $WS"
 # byte-compile the installed packages even where PYTHONDONTWRITEBYTECODE is set (setuptools
 # then warns "byte-compiling is disabled" on every package); the nodes start from the .pyc files

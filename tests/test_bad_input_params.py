@@ -350,9 +350,13 @@ def test_executable_warns_about_a_parameter_file_with_no_section_for_it(tmp_path
     fqn = f"{ns or ''}/route_planner"
     assert len(warn) == 1 and f"node {fqn} (its sections: {key})" in warn[0], "".join(out)
     assert "use /**/route_planner: for any namespace" in warn[0]
-    # the installed file (/**/route_planner) applies: no warning (the file check runs just before
-    # the one of unknown parameters, whose warning ends the wait)
+    # files that apply: no warning (the file check runs just before the one of unknown
+    # parameters, whose warning ends the wait): the installed file (/**/route_planner), and a
+    # nested namespace key (auv1: route_planner:, which rcl joins to /auv1/route_planner)
     ok = INSTALL / "auv_route_planner" / "share" / "auv_route_planner" / "config" / "route_planner.yaml"
-    out = _lines_until_warned("auv_route_planner", "route_planner",
-                              ["--params-file", str(ok), "-p", "nosuch_param:=3"] + args[2:], "unknown parameter")
-    assert not [ln for ln in out if "no section applies" in ln], "".join(out)
+    nested = tmp_path / "nested.yaml"
+    nested.write_text("auv1:\n  route_planner:\n    ros__parameters:\n      population: 80\n")
+    for good, more in ((ok, args[2:]), (nested, ["-r", "__ns:=/auv1"])):
+        out = _lines_until_warned("auv_route_planner", "route_planner",
+                                  ["--params-file", str(good), "-p", "nosuch_param:=3"] + more, "unknown parameter")
+        assert not [ln for ln in out if "no section applies" in ln], (good, "".join(out))

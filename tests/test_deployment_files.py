@@ -576,6 +576,20 @@ def test_interfaces_with_an_action_depend_on_action_msgs():
     assert "<depend>action_msgs</depend>" in xml
 
 
+def test_vehicle_image_installs_every_python_dependency():
+    """The vehicle image's recipe (apt's python3-* packages + the lock filtered with
+    --apt-numeric) covers every python3-* dependency of the package.xml files."""
+    text = " ".join(a for _, a in dockerfile_instructions(DOCKER / "Dockerfile"))
+    apt = set(re.findall(r"\b(python3-[\w-]+)", text.split("apt-get install", 1)[1].split("&&", 1)[0]))
+    out = subprocess.run([sys.executable, str(DOCKER / "filter_lock.py"), str(LOCK), "--apt-numeric"],
+                         capture_output=True, text=True, check=True).stdout
+    pip = {re.sub(r"[-_.]+", "-", ln.split("==")[0]).lower() for ln in out.splitlines() if ln and not ln.startswith("#")}
+    for xml in (ROOT / "src").glob("*/package.xml"):
+        for dep in re.findall(r"<(?:exec_)?depend>(python3-[\w-]+)</", xml.read_text()):
+            dist = {"python3-yaml": "pyyaml"}.get(dep, dep.removeprefix("python3-"))
+            assert dep in apt or dist in pip, f"{xml.parent.name} needs {dep}: neither apt-installed nor pip-installed"
+
+
 # --------------------------------------------------------------------------- lock filter
 def run_filter(*args: str, lock: Path = LOCK) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(DOCKER / "filter_lock.py"), str(lock), *args],

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import re
+import select
 import signal
 import sys
 import threading
@@ -111,6 +112,19 @@ def _section_applies(key: str, fqn: str) -> bool:
     return re.fullmatch("".join(parts), fqn) is not None
 
 
+def _node_sections(doc, prefix: str = ""):
+    """The node keys of a parameter file: nested maps join their keys (``auv1: {route_planner:
+    {ros__parameters: ...}}`` is ``auv1/route_planner``, as rcl reads it)."""
+    if not isinstance(doc, dict):
+        return
+    for k, v in doc.items():
+        key = f"{prefix}/{k}" if prefix else str(k)
+        if isinstance(v, dict) and "ros__parameters" in v:
+            yield key
+        else:
+            yield from _node_sections(v, key)
+
+
 def warn_unmatched_param_files(node: Node, args=None) -> list[str]:
     """Log one warning for each ``--params-file`` of the command line with no section for this
     node (a mistyped node name in the file, ``route_planer:``, or a plain ``route_planner:`` key
@@ -118,7 +132,12 @@ def warn_unmatched_param_files(node: Node, args=None) -> list[str]:
     the files named."""
     import yaml
     argv = list(sys.argv if args is None else args)
-    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]
+    files, in_ros = [], False
+    for i, a in enumerate(argv):        # rcl reads --params-file only between --ros-args and --
+        if a in ("--ros-args", "--"):
+            in_ros = a == "--ros-args"
+        elif in_ros and a == "--params-file" and i + 1 < len(argv):
+            files.append(argv[i + 1])
     fqn = node.get_fully_qualified_name()
     unmatched = []
     for f in files:
@@ -127,7 +146,7 @@ def warn_unmatched_param_files(node: Node, args=None) -> list[str]:
                 doc = yaml.safe_load(fh)
         except (OSError, yaml.YAMLError):
             continue            # rcl itself refused an unreadable file already
-        keys = [str(k) for k in doc] if isinstance(doc, dict) else []
+        keys = list(_node_sections(doc))
         if keys and not any(_section_applies(k, fqn) for k in keys):
             unmatched.append(f)
             node.get_logger().warning(f"parameter file {f}: no section applies to node {fqn} (its sections: "
@@ -257,40 +276,60 @@ SIGNAL_HOOK_LIMIT = 5.0
 
 class _SignalStop:
     """SIGINT/SIGTERM for a node with an ``on_signal`` hook (rclpy's own handlers, which shut the
-    context down at once, are not installed): the Python handler only records the signal; a
-    thread runs ``hook(node, signal name)`` while the node still spins, then shuts rclpy down.
-    The handler takes no lock and calls no rclpy: it may interrupt the main thread anywhere."""
+    context down at once, are not installed). Installed before ``rclpy.init``: the signals then
+    never have their default action (SIGTERM killed a node still being constructed) nor raise
+    KeyboardInterrupt. CPython writes each signal's number to a wakeup pipe from its C-level
+    handler; the Python handlers do nothing (they would run only when the main thread leaves its
+    wait, which an executor without timers never does, and they could interrupt it anywhere).
+    A watcher thread reads the pipe: at the first signal it waits until the node spins
+    (:meth:`attach`), runs ``hook(node, signal name)`` for at most ``SIGNAL_HOOK_LIMIT`` s or until
+    a second signal, then shuts rclpy down, which wakes the executor."""
 
-    def __init__(self, node: Node, hook: Callable[[Node, str], None]) -> None:
-        self.node, self.hook = node, hook
-        self.first, self.again = threading.Event(), threading.Event()
-        self.signame = ""
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._handler)
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self._r, w = os.pipe()
+        os.set_blocking(w, False)
+        self._w = w
+        self._old = {sig: signal.signal(sig, lambda *_: None) for sig in self.SIGNALS}
+        self._old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        self.requested = threading.Event()      # set by the watcher thread, never by a handler
+        self._ready = threading.Event()
+        self.node: Node | None = None
+        self.hook: Callable[[Node, str], None] | None = None
         threading.Thread(target=self._watch, name="signal-stop", daemon=True).start()
 
-    def _handler(self, signum, _frame) -> None:
-        if self.first.is_set():
-            self.again.set()
-            return
-        self.signame = signal.Signals(signum).name
-        self.first.set()
+    def attach(self, node: Node, hook: Callable[[Node, str], None]) -> None:
+        """The node is about to spin: a signal (also one that came before) runs ``hook`` now."""
+        self.node, self.hook = node, hook
+        self._ready.set()
+
+    def restore(self) -> None:
+        signal.set_wakeup_fd(self._old_fd)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
     def _watch(self) -> None:
-        self.first.wait()
+        try:
+            signame = signal.Signals(os.read(self._r, 1)[0]).name
+        except (OSError, ValueError, IndexError):
+            return
+        self.requested.set()
+        self._ready.wait()
         done = threading.Event()
 
         def run() -> None:
             try:
-                self.hook(self.node, self.signame)
+                self.hook(self.node, signame)
             except Exception as exc:  # noqa: BLE001 - the node goes down in any case
-                self.node.get_logger().error(f"on {self.signame}: {type(exc).__name__}: {exc}")
+                self.node.get_logger().error(f"on {signame}: {type(exc).__name__}: {exc}")
             finally:
                 done.set()
         threading.Thread(target=run, name="signal-hook", daemon=True).start()
         end = time.monotonic() + SIGNAL_HOOK_LIMIT
-        while not done.wait(0.05) and not self.again.is_set() and time.monotonic() < end:
-            pass
+        while not done.is_set() and time.monotonic() < end:
+            if select.select([self._r], [], [], min(0.05, max(end - time.monotonic(), 0.0)))[0]:
+                break           # a second signal: down now
         rclpy.try_shutdown()
 
 
@@ -313,7 +352,8 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         fatal_prefix: text before the message of a ``fatal`` exception (default ``bad input``).
         on_signal: ``hook(node, "SIGINT" | "SIGTERM")`` run on the first SIGINT/SIGTERM while the
             node still spins (it can publish: stop the vehicle, answer a goal), at most
-            ``SIGNAL_HOOK_LIMIT`` s or until a second signal; then rclpy shuts down. None: rclpy's
+            ``SIGNAL_HOOK_LIMIT`` s or until a second signal; then rclpy shuts down. A signal during
+            start-up runs it once the node spins. None, or run_node off the main thread: rclpy's
             own signal handlers (the context goes down at the signal).
 
     Returns:
@@ -327,14 +367,18 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
     if bad_domain:
         rclpy.logging.get_logger(name).fatal(f"cannot start: {bad_domain}")
         raise SystemExit(EXIT_BAD_PARAMETER)
+    stopper = (_SignalStop() if on_signal is not None and threading.current_thread() is threading.main_thread()
+               else None)
     try:
-        if on_signal is None:
+        if stopper is None:
             rclpy.init(args=args)
         else:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as exc:
         what = "bad arguments" if isinstance(exc, _rclpy.UnknownROSArgsError) else "cannot start"
         rclpy.logging.get_logger(name).fatal(f"{what}: {describe_startup_error(exc)}")
+        if stopper is not None:
+            stopper.restore()
         raise SystemExit(EXIT_BAD_PARAMETER) from None
     node = None
     refusal = None
@@ -356,8 +400,8 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
             else:
                 spinner = MultiThreadedExecutor(num_threads=num_threads)
             spinner.add_node(node)
-            if on_signal is not None:
-                _SignalStop(node, on_signal)
+            if stopper is not None:
+                stopper.attach(node, on_signal)
             try:
                 spinner.spin()
             except Exception:
@@ -378,6 +422,8 @@ def run_node(factory: Callable[[], Node], args=None, *, name: str, num_threads: 
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if stopper is not None:
+            stopper.restore()
     if refusal is not None:
         raise SystemExit(EXIT_BAD_PARAMETER)
     return 0

@@ -86,3 +86,72 @@ def test_rcl_argument_errors_lose_the_rcl_source_locations():
     assert describe_startup_error(exc) == \
         "Couldn't parse params file: '--params-file /x.yaml'. Error: Error opening YAML file"
     assert describe_startup_error(_rclpy.UnknownROSArgsError("['--bogus']")) == "unknown ROS arguments ['--bogus']"
+
+
+_SIGNAL_NODE = r'''
+import sys, time
+import rclpy
+from auv_common.node_main import run_node
+
+def factory():
+    print("constructing", flush=True)
+    time.sleep(float(sys.argv[1]))
+    node = rclpy.create_node("signal_hook_test")      # no timer: its executor waits without a timeout
+    print("constructed", flush=True)                  # the spin starts right after
+    return node
+
+def hook(node, signame):
+    print(f"hook {signame} {node.get_name()}", flush=True)
+
+print("exit", run_node(factory, ["--ros-args"], name="signal_hook_test", num_threads=1, on_signal=hook), flush=True)
+'''
+
+
+def _signalled(tmp_path, construct: float, marker: str, sig):
+    """Run a node with an ``on_signal`` hook in a process, send ``sig`` once ``marker`` is printed."""
+    import os
+    import select
+    import subprocess
+    import sys
+    import time
+    script = tmp_path / "signal_node.py"
+    script.write_text(_SIGNAL_NODE)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    p = subprocess.Popen([sys.executable, str(script), str(construct)], stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        out, deadline = "", time.monotonic() + 30.0
+        while marker not in out and time.monotonic() < deadline:
+            if select.select([p.stdout], [], [], 1.0)[0]:
+                out += p.stdout.readline()
+        assert marker in out, out
+        if marker == "constructed":     # the main thread blocks in the executor's wait (state S)
+            asleep, deadline = 0, time.monotonic() + 10.0
+            while asleep < 5 and time.monotonic() < deadline:
+                with open(f"/proc/{p.pid}/stat") as f:
+                    asleep = asleep + 1 if f.read().rsplit(")", 1)[1].split()[0] == "S" else 0
+                time.sleep(0.02)
+            assert asleep >= 5, "the node's main thread never waited"
+        p.send_signal(sig)
+        rest, _ = p.communicate(timeout=15.0)
+        return p.returncode, out + rest
+    finally:
+        p.kill()
+
+
+def test_a_signal_to_an_idle_node_with_a_hook_runs_it_and_exits_0(tmp_path):
+    """run_node(on_signal=): an executor without timers waits without a timeout, so a Python
+    signal handler never ran and the node hung for ever (a review's repro); the watcher thread
+    reads CPython's wakeup pipe instead."""
+    import signal
+    code, out = _signalled(tmp_path, 0.0, "constructed", signal.SIGTERM)
+    assert code == 0 and "hook SIGTERM signal_hook_test" in out and "exit 0" in out, out
+
+
+def test_a_signal_while_the_node_is_constructed_waits_for_it_and_runs_the_hook(tmp_path):
+    """SIGTERM before the node spins killed the process (default action, exit -15) and SIGINT
+    raised KeyboardInterrupt; the signal now runs the hook once the node spins."""
+    import signal
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        code, out = _signalled(tmp_path, 1.5, "constructing", sig)
+        assert code == 0 and f"hook {sig.name} signal_hook_test" in out and "Traceback" not in out, out

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass, fields
 from pathlib import Path as FsPath
@@ -45,6 +46,9 @@ from .core.state_machine import (
 NODE_NAME = "mission_manager"
 #: [s] (wall) between two saves of a running mission's report, when it changed
 SAVE_PERIOD = 5.0
+#: [s] (wall) a mission aborted by a signal keeps the node up after its execute callback ended,
+#: for the action server's task that sends the result to the client
+RESULT_GRACE = 1.0
 #: wall seconds without odometry while following (since it or the last local_path) before a warning
 ODOM_SILENCE = 5.0
 
@@ -313,8 +317,11 @@ class MissionManagerNode(Node):
     def stop_for_signal(self, signame: str, wait: float = 3.0) -> None:
         """On SIGINT/SIGTERM, before the context goes down (``run_node(on_signal=)``): a mission
         in progress is aborted as a cancel is - the vehicle is sent a stop (hold) path, the goal
-        ends ABORTED with the reason, the Table 2 log is written - and the caller waits at most
-        ``wait`` wall seconds for the execute callback to hand the result to the client."""
+        ends ABORTED with the reason, the Table 2 log is written. Then it waits at most ``wait``
+        wall seconds for the execute callback to end, and ``RESULT_GRACE`` more: rclpy's action
+        server sends the result from a task of the executor after the callback has returned (a
+        review measured the client without its result in 3 of 4 runs when the node went down at
+        once)."""
         with self._lock:
             if self._goal_handle is None or self.sm is None:
                 return
@@ -327,7 +334,8 @@ class MissionManagerNode(Node):
                                        f"{st.current_node_id} with {st.remaining_time:.1f} s left: the vehicle "
                                        f"is told to stop and the goal is aborted")
                 self._dispatch(Cancel(self._now(), reason=why))
-        self._execute_idle.wait(wait)
+        if self._execute_idle.wait(wait):
+            time.sleep(RESULT_GRACE)
 
     def destroy_node(self):
         """End a running ``execute_mission`` callback first (its goal is aborted while the action
