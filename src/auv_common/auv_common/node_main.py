@@ -246,10 +246,6 @@ def shut_down_within(context, timeout: float) -> bool:
     return True
 
 
-#: Vehicle speed range [m/s] every node of the stack accepts (``speed``, ``vehicle_speed``), so
-#: that one site parameter file holds for all of them.
-SPEED_RANGE = (0.1, 20.0)
-
 #: Largest ROS_DOMAIN_ID DDS can map to ports (ROS advises 0..101 on Linux: 102..232 can meet
 #: the operating system's ephemeral ports).
 MAX_DOMAIN_ID = 232

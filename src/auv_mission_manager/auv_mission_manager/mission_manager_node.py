@@ -33,7 +33,8 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
-from auv_common.node_main import SPEED_RANGE, OffloadingExecutor, run_node
+from auv_common.limits import SPEED_RANGE
+from auv_common.node_main import OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec

@@ -182,7 +182,7 @@ def test_the_node_graph_runs_the_planners_with_the_scenario_settings():
     ({"route_solver": "milp"}, "route_solver must be 'bbo', 'exact' or 'auto', got 'milp'"),
     ({"start_id": 40, "target_id": 40}, "start_id and target_id are the same waypoint (40)"),
     ({"replan_check_interval": 500.0}, "replan_check_interval must be in [0.01, 100] s, got 500.0"),
-    ({"speed": 60.0}, "speed must be in [0.1, 20] m/s, got 60.0"),     # was: the nodes started, one died
+    ({"speed": 60.0}, "speed must be in [0.01, 50] m/s, got 60.0"),     # was: the nodes started, one died
     # wrong JSON types: refused by name (were a raw traceback, or run as 1.5 -> WP 1, true -> 1 s)
     ({"seed": "x"}, "seed must be an integer, got 'x'"),
     ({"seed": -5}, "seed must be >= 0, got -5"),

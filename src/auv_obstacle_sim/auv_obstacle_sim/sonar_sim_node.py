@@ -30,7 +30,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from auv_common.node_main import SPEED_RANGE
+from auv_common.limits import SPEED_RANGE
 from auv_path_planner.core.obstacles import ObstacleKind
 
 from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node

@@ -38,7 +38,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
-from auv_common.node_main import SPEED_RANGE
+from auv_common.limits import SPEED_RANGE
 from auv_interfaces.msg import MissionStatus
 
 from .node_main import spin_node

@@ -8,7 +8,7 @@
     obstacles_per_leg_max: -1             # [-] most obstacles on a leg (count uniform in [obstacles_per_leg, this]); -1 = exactly obstacles_per_leg, [-1, 200]
     leg_probability: 1.0                  # [-] probability that a new route leg gets obstacles at all, [0, 1]
     scenario_kind: moving                 # [static|moving|current, or a comma list: each leg draws one] obstacle scenario per leg
-    vehicle_speed: 3.0                    # [m/s] speed used for the placement passing times, [0.1, 20]
+    vehicle_speed: 3.0                    # [m/s] speed used for the placement passing times, [0.01, 50]
     world_step: 1.0                       # [s] ground-truth integration step, [0.01, 60]
     current_variation_amplitude: 0.0      # [m/s] spatial current variation amplitude, [0, 5]
     current_variation_wavelength: 2000.0  # [m] spatial current variation wavelength, [1, 1e6]

@@ -4,7 +4,7 @@
     use_sim_time: false              # [bool] must stay false: this node publishes /clock
     initial_position: [0.0, 0.0, 0.0]  # [m] NED start position (x north, y east, z depth)
     initial_yaw: 0.0                 # [rad] initial heading, [-pi, pi]
-    speed: 3.0                       # [m/s] constant along-path speed, [0.1, 20]
+    speed: 3.0                       # [m/s] constant along-path speed, [0.01, 50]
     time_scale: 200.0                # [-] simulated seconds per wall second, [0.01, 10000]
     idle_time_scale: 1.0             # [-] ... while mission/status says planning, path_planner/busy, or after a task's end, [0.01, 10000]
     busy_timeout: 10.0               # [s wall] a path_planner/busy true, or a task end passed, longer ago is ignored, [0.1, 3600]

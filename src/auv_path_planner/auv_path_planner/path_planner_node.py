@@ -51,7 +51,8 @@ from .core.restart_hold import RestartHold
 from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path,
                            validate_request)
 from .core.retreat import plan_retreat, retreat_path
-from auv_common.node_main import SPEED_RANGE, OffloadingExecutor, run_node
+from auv_common.limits import SPEED_RANGE
+from auv_common.node_main import OffloadingExecutor, run_node
 from auv_common.throttle import KindThrottle
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request

@@ -1,7 +1,7 @@
 # Parameters of the path_planner node (auv_path_planner). Units and ranges in the comments.
 /**/path_planner:  # any namespace
   ros__parameters:
-    speed: 3.0  # vehicle speed V [m/s]; range [0.1, 20.0]
+    speed: 3.0  # vehicle speed V [m/s]; range [0.01, 50.0]
     n_control_points: 8  # free B-spline control points between the waypoints [-]; range [1, 30]
     order: 4  # B-spline order K (degree K-1) [-]; range [2, 10]
     sample_spacing: 100.0  # BBO sampling along the leg [m]; range [1.0, 1000.0]

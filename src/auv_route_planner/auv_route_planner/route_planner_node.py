@@ -29,7 +29,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.service_introspection import ServiceIntrospectionState
 from std_msgs.msg import Header
 
-from auv_common.node_main import SPEED_RANGE, run_node
+from auv_common.limits import SPEED_RANGE
+from auv_common.node_main import run_node
 from auv_interfaces.msg import Route
 from auv_interfaces.srv import PlanRoute
 from visualization_msgs.msg import MarkerArray

@@ -13,7 +13,7 @@
     emigration: 0.2           # maximum emigration rate E, lambda = 1 - mu, 0.01..1 (paper: 0.2) [-]
     mutation: 0.8             # maximum mutation rate m_max (eq. 3), 0..1 (paper: 0.8) [-]
     seed: 0                   # seed of the node's random stream, drawn on by every request with seed -1 (seeded once at start), 0..2^31-1 [-]
-    speed: 3.0                # vehicle speed V_AUV for eq. 4 edge times, 0.1..20 [m/s]
+    speed: 3.0                # vehicle speed V_AUV for eq. 4 edge times, 0.01..50 [m/s]
     time_limit: 10.0          # solver wall-time limit when a request's time_limit is 0, 0.01..3600 [s]
     auto_time_limit: 1.0      # exact-solver limit tried first by solver auto, 0.01..3600 [s]
     frame_id: "map"           # frame of route points and markers (the graph's frame) [-]

@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from auv_common.limits import SPEED_RANGE
+
 from . import decisions as dec
 from . import state_machine as smod
 from .log import MissionLog
@@ -199,9 +201,9 @@ class MissionScenario:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"MissionScenario.{name} must be finite and > 0, got {v}")
-        if not 0.1 <= self.speed <= 20.0:
-            # the narrowest node range of the graph it runs on (path_planner's speed; vehicle_sim 0.01-20)
-            raise ValueError(f"MissionScenario.speed must be in [0.1, 20] m/s, got {self.speed}")
+        lo, hi = SPEED_RANGE            # the nodes' range: the main job passes it to every node
+        if not lo <= self.speed <= hi:
+            raise ValueError(f"MissionScenario.speed must be in [{lo:g}, {hi:g}] m/s, got {self.speed}")
         if not 0.01 <= self.replan_check_interval <= 100.0:
             # path_planner's replan_rate (its inverse) is in [0.01, 100] Hz
             raise ValueError("MissionScenario.replan_check_interval must be in [0.01, 100] s, got "
