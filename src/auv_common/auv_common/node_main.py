@@ -286,10 +286,8 @@ class _SignalStop:
     def __init__(self) -> None:
         self._r, w = os.pipe()
         os.set_blocking(w, False)
-        self._w = w
         self._old = {sig: signal.signal(sig, lambda *_: None) for sig in self.SIGNALS}
         self._old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
-        self.requested = threading.Event()      # set by the watcher thread, never by a handler
         self._ready = threading.Event()
         self.node: Node | None = None
         self.hook: Callable[[Node, str], None] | None = None
@@ -310,7 +308,6 @@ class _SignalStop:
             signame = signal.Signals(os.read(self._r, 1)[0]).name
         except (OSError, ValueError, IndexError):
             return
-        self.requested.set()
         self._ready.wait()
         done = threading.Event()
 
