@@ -327,6 +327,20 @@ def test_tick_budget_exhausted_and_leg_timeout(graph):
     assert m.state == State.FAILED and "not done" in one(cmds, Finish).reason
 
 
+def test_an_arrival_at_the_destination_after_the_budget_says_budget_exhausted(graph):
+    """The arrival came before any tick past the budget: a stated failure in the words every end
+    past the budget uses (a fault test of the node graph met "reached destination 40 0.7 s over
+    the budget" where it looked for "budget exhausted")."""
+    m = MissionStateMachine(graph, CFG)
+    p = one(m.handle(GoalReceived(0.0, 1, 5, 320.0)), RequestPath)     # only the direct 1-5 fits
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    cmds = m.handle(LegArrived(325.0, flight_time=325.0))
+    fin = one(cmds, Finish)
+    assert m.state == State.FAILED and not fin.success
+    assert fin.reason == "budget exhausted: reached destination 5 5.0 s over the budget"
+    one(cmds, StopVehicle)
+
+
 def test_midleg_replan_is_flown_and_logged(graph):
     m, p = start_mission(graph, budget=500.0)
     m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p)))

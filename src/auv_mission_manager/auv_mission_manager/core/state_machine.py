@@ -1608,7 +1608,9 @@ class MissionStateMachine:
                    f"vs expected {expected:.1f} s, remaining {rem:.1f} s{' OVERRUN' if over else ''}")
         if b == self.target_id:
             if rem < 0:
-                return self._fail(f"reached destination {b} {-rem:.1f} s over the budget", stop=True)
+                # every end past the budget says "budget exhausted" first (the tick's words), here
+                # an arrival noticed after the budget ran out but before a tick did
+                return self._fail(f"budget exhausted: reached destination {b} {-rem:.1f} s over the budget", stop=True)
             self.state = State.DONE
             self.success = True
             self.reason = f"reached destination {b} with {rem:.1f} s remaining"
