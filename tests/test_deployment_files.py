@@ -516,14 +516,10 @@ def test_docker_files_name_only_repository_packages():
 
 def test_package_python_dependencies_are_in_the_vehicle_requirements():
     """Every python3-* exec_depend of src/ packages is pip-installed from the filtered lock."""
-    out = subprocess.run([sys.executable, str(DOCKER / "filter_lock.py"), str(LOCK)],
-                         capture_output=True, text=True, check=True).stdout
-    kept = {re.sub(r"[-_.]+", "-", ln.split("==")[0]).lower() for ln in out.splitlines()
-            if ln and not ln.startswith("#")}
-    rosdep_to_pypi = {"yaml": "pyyaml", "pytest": "pytest"}
+    kept = _filtered_dists()
     for xml in (ROOT / "src").glob("*/package.xml"):
-        for dep in re.findall(r"<(?:exec_)?depend>python3-([\w-]+)</", xml.read_text()):
-            dist = rosdep_to_pypi.get(dep, dep)
+        for key in re.findall(r"<(?:exec_)?depend>(python3-[\w-]+)</", xml.read_text()):
+            dep, dist = key.removeprefix("python3-"), _pypi_dist(key)
             assert dist in kept, f"{xml.parent.name} needs python3-{dep}; '{dist}' is not in the filtered lock"
 
 
@@ -532,6 +528,19 @@ def test_package_python_dependencies_are_in_the_vehicle_requirements():
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "matplotlib": "python3-matplotlib",
                "yaml": "python3-yaml", "filterpy": "python3-filterpy", "pytest": "python3-pytest",
                "hypothesis": "python3-hypothesis"}
+
+
+def _filtered_dists(*args: str) -> set[str]:
+    """The (normalised) distributions docker/filter_lock.py keeps of the lock, with ``args``."""
+    res = run_filter(*args)
+    assert res.returncode == 0, res.stderr
+    return {re.sub(r"[-_.]+", "-", ln.split("==")[0]).lower() for ln in res.stdout.splitlines()
+            if ln and not ln.startswith("#")}
+
+
+def _pypi_dist(key: str) -> str:
+    """The PyPI distribution (normalised) of a python3-* rosdep key of ROSDEP_KEYS."""
+    return {"python3-yaml": "pyyaml"}.get(key, key.removeprefix("python3-"))
 
 
 def _imported_keys(files, own: set[str]) -> dict[str, str]:
@@ -581,12 +590,10 @@ def test_vehicle_image_installs_every_python_dependency():
     --apt-numeric) covers every python3-* dependency of the package.xml files."""
     text = " ".join(a for _, a in dockerfile_instructions(DOCKER / "Dockerfile"))
     apt = set(re.findall(r"\b(python3-[\w-]+)", text.split("apt-get install", 1)[1].split("&&", 1)[0]))
-    out = subprocess.run([sys.executable, str(DOCKER / "filter_lock.py"), str(LOCK), "--apt-numeric"],
-                         capture_output=True, text=True, check=True).stdout
-    pip = {re.sub(r"[-_.]+", "-", ln.split("==")[0]).lower() for ln in out.splitlines() if ln and not ln.startswith("#")}
+    pip = _filtered_dists("--apt-numeric")
     for xml in (ROOT / "src").glob("*/package.xml"):
         for dep in re.findall(r"<(?:exec_)?depend>(python3-[\w-]+)</", xml.read_text()):
-            dist = {"python3-yaml": "pyyaml"}.get(dep, dep.removeprefix("python3-"))
+            dist = _pypi_dist(dep)
             assert dep in apt or dist in pip, f"{xml.parent.name} needs {dep}: neither apt-installed nor pip-installed"
 
 

@@ -1181,8 +1181,9 @@ class MissionStateMachine:
                 problem = "route leg times do not match its edges"
             if problem is None:
                 problem = dec.leg_times_problem(r.leg_times, r.route_time)
-            if problem is None and not dec.route_fits(float(sum(r.leg_times)), rem):
-                problem = (f"route time {sum(r.leg_times):.1f} s exceeds the remaining {rem:.1f} s")
+            total = float(sum(r.leg_times))
+            if problem is None and not dec.route_fits(total, rem):
+                problem = f"route time {total:.1f} s exceeds the remaining {rem:.1f} s"
         reclaim, self._reclaiming = self._reclaiming, False
         if problem is None and reclaim and self.route is not None:
             rest_priority = float(sum(float(self.graph.priority[self._edge(e)])
