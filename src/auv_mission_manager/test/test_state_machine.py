@@ -469,6 +469,21 @@ def test_unusable_recovery_path_keeps_the_vehicle_holding(graph):
     one(m.handle(VehicleStopped(70.0, position=(40.0, 0.0, 10.0))), RequestPath)
 
 
+def test_a_recovery_path_error_gets_its_table_2_b_row(graph):
+    """An error answer to a path from the stop position (no path in it) is a Table 2 B row as a
+    first plan's error is: mid-leg, not valid, the error in its note."""
+    m, p = start_mission(graph, cfg=MissionConfig(speed=1.0, path_retries=0))
+    one(m.handle(PathAnswer(0.0, p.request_id, 0, path=straight(p))), FlyPath)
+    rows = len(m.log.paths)
+    for code, why in ((sm.ERR_TIMEOUT, "plan_path timed out"), (1, "invalid request: start below the seabed")):
+        rp = one(m.handle(VehicleStopped(50.0, position=(40.0, 0.0, 10.0))), RequestPath)
+        assert m.handle(PathAnswer(51.0, rp.request_id, code, why)) == [] and m.state == State.FOLLOWING
+        rows += 1
+        row = m.log.paths[-1]
+        assert len(m.log.paths) == rows and row.midleg and not row.valid and row.edge_id == 12
+        assert row.note == f"error {code}: {why}"
+
+
 def _blocked(cmd: RequestPath, short: float = 30.0) -> PathInfo:
     """A stand-off answer: a collision-free path stopping ``short`` m before a blocked goal."""
     a, b = np.array(cmd.start), np.array(cmd.goal)

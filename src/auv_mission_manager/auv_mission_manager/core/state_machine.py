@@ -1072,6 +1072,8 @@ class MissionStateMachine:
         if p is not None:
             self._log_path_row(eid, a, b, p, planned_flight_time=(self.now - self._departure) + float(p.flight_time),
                                midleg=True)
+        else:       # an error answer (a timeout too): its row, as a first plan's
+            self._log_path_row(eid, a, b, midleg=True, note=f"error {ev.error_code}: {ev.message}"[:160])
         if p is not None and p.goal_blocked and self._stands_off(b):
             return self._hold_for_goal(ev.message) or self._skip_blocked_goal(ev.message)
         if not usable and self._attempt < self.config.path_retries:
