@@ -191,6 +191,15 @@ def test_default_mission_completes_and_never_flies_an_over_budget_route(probe, r
     end = mg.graph.positions[mg.graph.node_index(mg.scenario.target_id)]
     last = np.array([float(track[-1][k]) for k in ("x", "y", "z")])
     assert np.linalg.norm(last - end) < 3.0 * mg.scenario.speed * 2.0 + 10.0, (last, end)
+    # its velocity is in map NED (the odometry's twist is in base_link, REP 105): between rows
+    # 2 s apart while flying, the positions moved along it
+    pos = np.array([[float(r[k]) for k in ("x", "y", "z")] for r in track])
+    vel = np.array([[float(r[k]) for k in ("vx", "vy", "vz")] for r in track])
+    step = np.diff(pos, axis=0) / gaps[:, None]
+    flying = (np.abs(gaps - 2.0) < 0.05) & (np.linalg.norm(vel[:-1], axis=1) > 0.5 * mg.scenario.speed)
+    cos = np.sum(step[flying] * vel[:-1][flying], axis=1) / (
+        np.linalg.norm(step[flying], axis=1) * np.linalg.norm(vel[:-1][flying], axis=1) + 1e-12)
+    assert flying.sum() > 100 and np.median(cos) > 0.99, (flying.sum(), np.median(cos))
 
 
 def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_waypoint(probe, ros_domain, log_dir):

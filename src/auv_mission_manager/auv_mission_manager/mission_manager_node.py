@@ -35,6 +35,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
+from auv_common.frames import world_from_body
 from auv_common.limits import SPEED_RANGE
 from auv_common.node_main import OffloadingExecutor, run_node
 
@@ -701,7 +702,8 @@ class MissionManagerNode(Node):
                 if self._track.due(now) and self.sm is not None and self._waiting_goal is None \
                         and self._goal_handle is not None and self.sm.state not in smod.TERMINAL:
                     st = self.sm.status()       # its times are those of the last decision: now's here
-                    self._track.add(now, now - self.sm.t0, pos, (v.x, v.y, v.z), st.state_name, st.current_node_id,
+                    vel = world_from_body(msg.pose.pose.orientation, v)     # the twist is in the body frame
+                    self._track.add(now, now - self.sm.t0, pos, vel, st.state_name, st.current_node_id,
                                     st.next_node_id, dec.update_remaining(self.sm.budget, self.sm.t0, now))
                 if math.isfinite(speed) and speed >= self.cfg.stop_speed:
                     self._moving_at = now

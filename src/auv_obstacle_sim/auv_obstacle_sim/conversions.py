@@ -1,7 +1,8 @@
 """Messages <-> core dataclasses for auv_obstacle_sim (pure functions; message types, no rclpy).
 
 Frames: world ``map`` NED; vehicle ``base_link`` FRD; the vehicle orientation quaternion is the
-rotation NED <- FRD with yaw (heading) and pitch, roll 0 (q = qz(yaw) * qy(pitch)).
+rotation NED <- FRD with yaw (heading) and pitch, roll 0 (q = qz(yaw) * qy(pitch)); the
+odometry's twist is in the body frame (REP 105).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import math
 
 import numpy as np
 from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, SonarContact, SonarContacts
+from auv_common.frames import body_from_world, world_from_body
 from auv_common.stamps import sec_to_time as sec_to_stamp, time_to_sec as stamp_to_sec
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Vector3
@@ -61,26 +63,29 @@ def yaw_pitch_from_quaternion(q: Quaternion) -> tuple[float, float]:
 
 
 def odom_to_pose(msg: Odometry) -> tuple[float, Pose, np.ndarray]:
-    """(stamp [s], Pose, velocity NED [m/s]) of an Odometry (twist taken as world-frame linear)."""
+    """(stamp [s], Pose, velocity NED [m/s]) of an Odometry: its twist is in the body frame
+    (``child_frame_id``, REP 105), turned into ``map`` by the pose's orientation."""
     p = msg.pose.pose.position
-    yaw, pitch = yaw_pitch_from_quaternion(msg.pose.pose.orientation)
-    v = msg.twist.twist.linear
+    q = msg.pose.pose.orientation
+    yaw, pitch = yaw_pitch_from_quaternion(q)
     return (stamp_to_sec(msg.header.stamp), Pose([p.x, p.y, p.z], yaw, pitch),
-            np.array([v.x, v.y, v.z], dtype=float))
+            np.array(world_from_body(q, msg.twist.twist.linear), dtype=float))
 
 
 def vehicle_state_to_odom(state: VehicleState, t: float, frame_id: str = "map",
                           child_frame_id: str = "base_link") -> Odometry:
-    """Odometry of a vehicle state at ``t`` [s]; the twist is the NED velocity (frame_id)."""
+    """Odometry of a vehicle state at ``t`` [s]; the twist is the velocity in the body frame
+    (``child_frame_id`` FRD, REP 105: forward, starboard, down)."""
     msg = Odometry()
     msg.header.stamp = sec_to_stamp(t)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     p = state.pose.position
     msg.pose.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-    msg.pose.pose.orientation = quaternion_from_yaw_pitch(state.pose.yaw, state.pose.pitch)
+    q = msg.pose.pose.orientation = quaternion_from_yaw_pitch(state.pose.yaw, state.pose.pitch)
     v = state.velocity
-    msg.twist.twist.linear = Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+    b = body_from_world(q, Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])))
+    msg.twist.twist.linear = Vector3(x=b[0], y=b[1], z=b[2])
     return msg
 
 

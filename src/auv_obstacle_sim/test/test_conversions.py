@@ -114,3 +114,25 @@ def test_sonar_pose_in_the_message_puts_the_contacts_where_they_are(yaw, pitch):
         assert world + [c.x, c.y, c.z] == pytest.approx(pts[k], abs=1e-9)
     back = msg_to_ping(msg).sensor_pose
     assert (back.yaw, back.pitch) == pytest.approx((yaw, pitch), abs=1e-12)
+
+
+@pytest.mark.parametrize("yaw, pitch", [(0.0, 0.0), (math.pi / 2, 0.0), (-2.5, 0.3)])
+def test_odometry_twist_is_in_the_body_frame(yaw, pitch):
+    """REP 105: the twist of the odometry is in ``child_frame_id`` (base_link FRD): a vehicle
+    flying along its nose says (speed, 0, 0) whatever its heading; reading it back gives NED."""
+    from auv_obstacle_sim.conversions import odom_to_pose, vehicle_state_to_odom
+    from auv_obstacle_sim.core.vehicle import VehicleState
+    nose = np.array([math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch), -math.sin(pitch)])
+    drift = np.array([0.0, 0.0, 0.5])                   # sinking besides: a body z (down) share
+    v = 3.0 * nose + drift
+    state = VehicleState(t=5.0, pose=Pose([10.0, 20.0, 30.0], yaw, pitch), velocity=v, distance_along=0.0,
+                         path_length=0.0, index_reached=-1, done=False)
+    msg = vehicle_state_to_odom(state, 5.0)
+    tw = msg.twist.twist.linear
+    assert msg.child_frame_id == "base_link"
+    assert math.sqrt(tw.x ** 2 + tw.y ** 2 + tw.z ** 2) == pytest.approx(np.linalg.norm(v))
+    if drift @ nose == 0.0 and pitch == 0.0:
+        assert (tw.x, tw.y, tw.z) == pytest.approx((3.0, 0.0, 0.5), abs=1e-9)
+    t, pose, vel = odom_to_pose(msg)
+    assert t == pytest.approx(5.0) and vel == pytest.approx(v, abs=1e-9)
+    assert (pose.yaw, pose.pitch) == pytest.approx((yaw, pitch))

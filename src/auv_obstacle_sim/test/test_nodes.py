@@ -174,16 +174,19 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
         pub.publish(Path())                       # empty
         _spin_until(ex, lambda: veh.paths_dropped == 2)
         good = Path()
-        for x in (0.0, 500.0):
+        for y in (0.0, 500.0):           # east
             ps = PoseStamped()
-            ps.pose.position = Point(x=x, y=0.0, z=10.0)
+            ps.pose.position = Point(x=0.0, y=y, z=10.0)
             good.poses.append(ps)
         pub.publish(good)
         _spin_until(ex, lambda: veh.paths_received == 1)
-        _spin_until(ex, lambda: bool(odoms) and odoms[-1].pose.pose.position.x > 30.0)
+        _spin_until(ex, lambda: bool(odoms) and odoms[-1].pose.pose.position.y > 30.0)
         o = odoms[-1]
         assert o.header.frame_id == "map" and o.child_frame_id == "base_link"
-        assert o.twist.twist.linear.x == pytest.approx(3.0)
+        # the twist in base_link FRD (REP 105): forward at 3 m/s, heading east
+        tw = o.twist.twist.linear
+        assert (tw.x, tw.y, tw.z) == pytest.approx((3.0, 0.0, 0.0), abs=1e-6)
+        assert 2.0 * math.atan2(o.pose.pose.orientation.z, o.pose.pose.orientation.w) == pytest.approx(math.pi / 2)
         assert not veh.get_parameter("use_sim_time").value
         # the clock's source stays on the wall clock at run time too (ros2 param set)
         from rclpy.parameter import Parameter
