@@ -359,3 +359,31 @@ def test_expire_ages_tracks_without_pings_and_counts_missed_ping_ids():
     assert tm.stats.pings_missed == 3 and tm.stats.pings_dropped == 0
     tm.process(_manual_ping(201.0, [[60.0, 10.0, 50.0]], ping_id=0))
     assert tm.stats.pings_missed == 3
+
+
+def test_a_singular_pair_does_not_ungate_the_whole_ping(monkeypatch):
+    """One track-contact covariance that cannot be solved keeps that pair out of the gate; the
+    other pairs of the ping associate as usual (it put every contact out of every gate, and each
+    started a new track beside its own)."""
+    tm = TrackManager(TrackManagerConfig(default_kind=KIND_MOVING))
+    a, b = (60.0, 10.0, 50.0), (-40.0, 70.0, 50.0)
+    for k in range(20):
+        tm.process(_manual_ping(float(k + 1), [a, b], ping_id=k))
+    ids = tm.tracks(confirmed_only=True).ids.tolist()
+    assert len(ids) == 2
+    solve = np.linalg.solve
+    bad = {"pair": None}
+
+    def flaky(m, v):
+        if m.ndim == 4:                     # the batched solve of every pair
+            raise np.linalg.LinAlgError("Singular matrix")
+        if bad["pair"] is None:             # the first pair alone is singular
+            bad["pair"] = True
+            raise np.linalg.LinAlgError("Singular matrix")
+        return solve(m, v)
+
+    monkeypatch.setattr(np.linalg, "solve", flaky)
+    res = tm.process(_manual_ping(21.0, [a, b], ping_id=20))
+    monkeypatch.undo()
+    assert res.associated == 1 and res.created == 1     # pair (0, 0) out of the gate, (1, 1) in
+    assert sorted(set(res.assignment.values()) & set(ids)) == [ids[1]]

@@ -92,7 +92,7 @@ class TrackManagerConfig:
     radius_spread_gain: float = 0.05       # [-] EMA gain of the radius-variation estimate
     max_contacts_per_ping: int = 500       # [-] larger pings are dropped (oversized; cost ~ its square)
     max_tracks: int = 5000                 # [-] no new tracks beyond this
-    future_tolerance: float = 1.0          # [s] stamps later than max(now, last stamp) + this are dropped
+    future_tolerance: float = 10.0         # [s] (the node's default too) stamps later than max(now, last stamp) + this are dropped
     max_ping_age: float = 600.0            # [s] stamps earlier than now - this are dropped (stale: another clock)
     max_contact_range: float = 10000.0     # [m] ranges beyond this are dropped as malformed
     max_coordinate: float = MAX_COORDINATE  # [m] a sensor pose coordinate beyond this drops the ping (malformed)
@@ -372,9 +372,14 @@ class TrackManager:
             big = (ps[:, None, :, :] + r_pair)                       # [T, C, 3, 3]
             try:
                 sol = np.linalg.solve(big, y[..., None])[..., 0]
-                d2 = np.einsum("tci,tci->tc", y, sol)
-            except np.linalg.LinAlgError:
-                d2 = np.full((nt, nc), np.inf)
+            except np.linalg.LinAlgError:   # a singular pair: that pair alone is out of every gate
+                sol = np.full_like(y, np.nan)
+                for ti, ci in np.ndindex(nt, nc):
+                    try:
+                        sol[ti, ci] = np.linalg.solve(big[ti, ci], y[ti, ci])
+                    except np.linalg.LinAlgError:
+                        pass
+            d2 = np.einsum("tci,tci->tc", y, sol)
             d2 = np.where(np.isfinite(d2) & (d2 >= 0), d2, np.inf)
             gated = d2 < self._gate
             in_any_gate = gated.any(axis=0)
