@@ -229,10 +229,13 @@ def test_odom_dropped_and_counted_by_every_subscriber(graph_nodes, row):
 
 
 def test_odom_velocity_nan_dropped_by_sonar_sim(graph_nodes):
-    """O3: sonar_sim needs a finite velocity and orientation (the others only use the position)."""
+    """O3: sonar_sim needs a finite velocity and orientation; the manager takes the position and
+    reads the NaN speed as no evidence of a stop (it counted as one: a stop recovery mid-leg)."""
     h = graph_nodes
     ss = h.sonar.counts["odom_dropped"]
-    assert h.publish_and_wait(h.odom, _odom(vx=math.nan), lambda: h.sonar.counts["odom_dropped"] == ss + 1)
+    h.mm._moving_at = -1.0
+    assert h.publish_and_wait(h.odom, _odom(vx=math.nan), lambda: h.sonar.counts["odom_dropped"] == ss + 1
+                              and h.mm._moving_at != -1.0)
     assert h.publish_and_wait(h.odom, _odom(qw=0.0), lambda: h.sonar.counts["odom_dropped"] == ss + 2)
 
 
@@ -458,10 +461,18 @@ def vehicle():
 
 
 LOCAL_PATH_ROWS = {
-    "V1_empty_path": _path([]),
     "V2_nan_point": _path([(0, 0, 10), (math.nan, 0, 10)]),
     "V3_inf_point": _path([(0, 0, 10), (10, math.inf, 10)]),
 }
+
+
+def test_an_empty_local_path_is_no_path_the_vehicle_holds(vehicle):
+    """V1: a path of no poses is not bad input but "no path: hold where you are" (the manager's
+    at a mission's end); it is taken, not dropped."""
+    h = vehicle
+    n0, r0 = h.node.paths_dropped, h.node.paths_received
+    assert h.publish_and_wait(h.pub, _path([]), lambda: h.node.paths_received == r0 + 1)
+    assert h.node.paths_dropped == n0
 
 
 @pytest.mark.parametrize("row", sorted(LOCAL_PATH_ROWS))

@@ -183,7 +183,9 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         deadline = time.monotonic() + 5.0
         while time.monotonic() < deadline and len(paths) == n_paths:
             rclpy.spin_once(probe, timeout_sec=0.1)
-        assert len(paths) > n_paths and len(paths[-1].poses) == 1        # the hold path
+        # the hold path, then the mission's end: no path (hold where you are), which the latched
+        # depth-1 subscription may be all that it keeps of the two
+        assert len(paths) > n_paths and len(paths[-1].poses) == 0
         assert statuses[-1].state_name == "ABORTED"
         log = (log_dir / "mission_manager.log").read_text()
         assert "mission_manager stopped by SIGTERM mid-mission in state FOLLOWING" in log and "Traceback" not in log

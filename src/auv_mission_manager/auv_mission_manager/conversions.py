@@ -15,7 +15,7 @@ from auv_interfaces.msg import MissionStatus, ReplanFlag, Route, Task
 
 from .core.state_machine import MissionResultInfo, MissionStatusInfo, PathInfo, RaiseReplanFlag, RouteInfo
 
-__all__ = ["time_to_sec", "sec_to_time", "route_info_from_msg", "route_msg", "path_info_from_msg", "path_msg",
+__all__ = ["time_to_sec", "sec_to_time", "route_info_from_msg", "route_msg", "path_info_from_msg", "path_msg", "empty_path_msg",
            "status_msg", "replan_flag_msg", "task_msgs", "point"]
 
 
@@ -88,6 +88,14 @@ def path_msg(info: PathInfo, depart: float, frame_id: str = "map", stamp: TimeMs
         ps.pose.orientation.w = 1.0
         msg.poses.append(ps)
     set_headings(msg.poses, info.points)
+    return msg
+
+
+def empty_path_msg(now: float, frame_id: str = "map") -> Path:
+    """A path without poses: no path to follow, the vehicle holds where it is (a mission's end)."""
+    msg = Path()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = sec_to_time(now)
     return msg
 
 

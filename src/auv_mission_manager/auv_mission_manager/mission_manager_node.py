@@ -575,6 +575,9 @@ class MissionManagerNode(Node):
             self._leg_goal = None
             self._pending = None
             self._task_until = math.nan      # a mission ended during a task or hold leaves none
+            # the latched local_path becomes "no path: hold where you are", so a follower that
+            # (re)starts after the mission never flies its last leg or its hold point
+            self.pub_path.publish(conv.empty_path_msg(now, self.cfg.frame_id))
             self.get_logger().info(f"mission finished: success={cmd.success}: {cmd.reason}")
             if self._done is not None:
                 self._done.set()
@@ -705,7 +708,9 @@ class MissionManagerNode(Node):
                     vel = world_from_body(msg.pose.pose.orientation, v)     # the twist is in the body frame
                     self._track.add(now, now - self.sm.t0, pos, vel, st.state_name, st.current_node_id,
                                     st.next_node_id, dec.update_remaining(self.sm.budget, self.sm.t0, now))
-                if math.isfinite(speed) and speed >= self.cfg.stop_speed:
+                if not math.isfinite(speed):    # no speed in it: no evidence of a stop either
+                    self._moving_at = now
+                elif speed >= self.cfg.stop_speed:
                     self._moving_at = now
                     self._started = True
                 if self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None \

@@ -96,6 +96,8 @@ def ros(tmp_path, request):
         return resp
 
     def on_path(msg):
+        with lock:
+            rec["last_path_poses"] = len(msg.poses)
         if len(msg.poses) < 2:
             return
         s, e = msg.poses[0].pose.position, msg.poses[-1].pose.position
@@ -171,6 +173,12 @@ def test_stop_short_asks_plan_path_from_the_stop_position_never_a_straight_line(
         assert any(np.allclose(start, p) for p in planned)
     assert ros["mm"].stop_recoveries == 1
     assert list(res.final_route) == [1, 5]
+    # the mission over, the latched local_path is no path (a follower starting now holds where it
+    # is; it flew the mission's last leg)
+    wait_until = time.monotonic() + 5.0
+    while ros["rec"].get("last_path_poses") != 0 and time.monotonic() < wait_until:
+        time.sleep(0.02)
+    assert ros["rec"].get("last_path_poses") == 0
 
 
 @pytest.mark.parametrize("ros", ["hold_first"], indirect=True)

@@ -196,8 +196,11 @@ class VehicleSimNode(Node):
     def _on_path(self, msg: Path) -> None:
         try:
             pts, times = path_to_points(msg)
-            if len(pts) == 0:
-                raise ValueError("empty path")
+            if len(pts) == 0:       # no path (the manager's at a mission's end): hold where it is
+                self.vehicle.set_path(self.vehicle.state().pose.position[None, :])
+                self.paths_received += 1
+                self.get_logger().info("empty path: holding where it is")
+                return
             self.vehicle.set_path(pts, times)
             self.paths_received += 1
             self.get_logger().info(f"following a new path of {len(pts)} points")

@@ -171,8 +171,6 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
         bad.poses = [p]
         pub.publish(bad)
         _spin_until(ex, lambda: veh.paths_dropped == 1)
-        pub.publish(Path())                       # empty
-        _spin_until(ex, lambda: veh.paths_dropped == 2)
         good = Path()
         for y in (0.0, 500.0):           # east
             ps = PoseStamped()
@@ -187,6 +185,13 @@ def test_vehicle_sim_node_drops_bad_paths_and_follows_good_ones(ctx):
         tw = o.twist.twist.linear
         assert (tw.x, tw.y, tw.z) == pytest.approx((3.0, 0.0, 0.0), abs=1e-6)
         assert 2.0 * math.atan2(o.pose.pose.orientation.z, o.pose.pose.orientation.w) == pytest.approx(math.pi / 2)
+        # a path of no poses (a mission's end): no path, the vehicle holds where it is
+        pub.publish(Path())
+        _spin_until(ex, lambda: veh.paths_received == 2)
+        n = len(odoms)
+        _spin_until(ex, lambda: len(odoms) > n + 20)
+        held = [o.pose.pose.position.y for o in odoms[n + 10:]]
+        assert veh.paths_dropped == 1 and max(held) - min(held) < 1e-6 and 30.0 < held[0] < 500.0
         assert not veh.get_parameter("use_sim_time").value
         # the clock's source stays on the wall clock at run time too (ros2 param set)
         from rclpy.parameter import Parameter
