@@ -632,6 +632,9 @@ class MissionManagerNode(Node):
                     info = conv.route_info_from_msg(resp.route, resp.planning_time, resp.solver_used,
                                                     resp.optimality_gap)
                     self._keep_convergence("route", resp.convergence)
+                    if int(resp.error_code) in smod.ERR_UNKNOWN_IDS:    # a configuration error: said loud
+                        self.get_logger().error(f"plan_route answered error {resp.error_code}: {resp.error_msg}"
+                                                f"{dec.GRAPH_MISMATCH_HINT}")
                     self._dispatch(RouteAnswer(now, request_id, int(resp.error_code), resp.error_msg,
                                                route=info if resp.error_code == 0 else None,
                                                cpu_time=float(resp.planning_time)))

@@ -1075,17 +1075,31 @@ def test_the_leg_into_the_destination_is_never_cut_short(graph):
 def test_a_route_planner_on_another_graph_is_named_as_the_likely_cause(graph):
     """route_planner and mission_manager on different graph files (a new user left graph_file
     out of one parameter file): the planner's 'excluded edge ... is not in the graph' and a route
-    through edges this graph has not say what is probably wrong; the mission diverts as before."""
+    through edges this graph has not say what is probably wrong. The planner's own error (it does not
+    know ids of this graph) at the first route call, nothing flown, fails the goal with it (it flew
+    a direct route without tasks, said only in Table 2: an adoption trial); mid-mission, and for a
+    route through unknown edges, the mission goes on (kept route or home directly)."""
     m = MissionStateMachine(graph, CFG)
     req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
-    m.handle(RouteAnswer(0.0, req.request_id, 3, "excluded edge 21 is not in the graph"))
+    fin = one(m.handle(RouteAnswer(0.0, req.request_id, 3, "excluded edge 21 is not in the graph")), Finish)
     assert "(route_planner on another graph_file than mission_manager?)" in m.log.routes[0].reason
-    assert m.diverting and m.log.routes[-1].source == "divert"
+    assert m.state == State.FAILED and not fin.success
+    assert fin.reason == ("route call 1: route planner error 3: excluded edge 21 is not in the graph (route_planner "
+                          "on another graph_file than mission_manager?); nothing flown")
     m = MissionStateMachine(graph, CFG)
     req = one(m.handle(GoalReceived(0.0, 1, 5, 400.0)), RequestRoute)
     alien = RouteInfo((1, 7, 5), (1001, 1002), (10.0, 10.0), 20.0, priority=5.0, n_tasks=1)
     m.handle(RouteAnswer(0.0, req.request_id, 0, route=alien))
     assert "route uses unknown edge 1001 (route_planner on another graph_file" in m.log.routes[0].reason
+    assert m.diverting and m.log.routes[-1].source == "divert"     # a malformed answer: home directly
+    # mid-mission (a route planner restarted on another graph): the mission goes on as before
+    # (here the current route still fits: it is kept; else the vehicle goes home directly)
+    m, p = start_mission(graph, budget=1000.0)
+    cmds, t = fly_leg(m, p, 0.0, 300.0)                  # leg 1-2 overran: a new route is asked
+    req = one(cmds, RequestRoute)
+    cmds = m.handle(RouteAnswer(t, req.request_id, 3, "excluded edge 12 is not in the graph"))
+    assert one(cmds, RequestPath).start_id == 2 and m.state != State.FAILED
+    assert "kept the current route" in m.log.routes[-1].reason and "another graph_file" in m.log.routes[-1].reason
 
 
 # ----------------------------------------------------------------- a reviewer's findings (session 30)

@@ -1225,6 +1225,11 @@ class MissionStateMachine:
         if problem is not None:
             row.reason = f"{req.reason}; rejected: {problem}"
             self._note(f"route call {req.call_no} rejected: {problem}")
+            if ev.error_code in ERR_UNKNOWN_IDS and self.route is None and not self.visited_edges:
+                # the planner does not know ids of this graph: a configuration error, not a
+                # passing one, and nothing has been flown yet (mid-mission, and for a malformed
+                # route, the mission goes on as below)
+                return self._fail(f"route call {req.call_no}: {problem}; nothing flown")
             if "exceeds the remaining" in problem and self._route_rejections < 1:
                 self._route_rejections += 1
                 return self._need_route(f"{req.reason}; retry with a larger planning reserve",
