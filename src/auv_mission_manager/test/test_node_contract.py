@@ -204,9 +204,10 @@ def test_bad_goals_are_rejected(ros):
     assert not send(ros["client"], 1, 1, 100.0).accepted
 
 
-def test_a_goal_from_a_waypoint_the_vehicle_is_not_at_is_rejected_with_the_reason(ros):
+def test_a_goal_from_a_waypoint_the_vehicle_is_not_at_is_rejected_with_the_reason(ros, capfd):
     """The vehicle's odometry puts it 1000 m from WP 1 (start_tolerance 100 m here): a goal from
-    WP 1 is refused, and mission/status says why; from WP 1 again once the vehicle is there."""
+    WP 1 is refused, and mission/status says why; from WP 1 again once the vehicle is near it
+    (40 m, within the tolerance: accepted, with a warning that the first leg flies from there)."""
     put_vehicle(ros, [1000.0, 0.0, 10.0])
     assert not send(ros["client"], 1, 5, 100.0).accepted
     t_end = time.monotonic() + 10.0
@@ -215,13 +216,12 @@ def test_a_goal_from_a_waypoint_the_vehicle_is_not_at_is_rejected_with_the_reaso
     msg = [m.message for m in ros["rec"]["status"] if "from start waypoint 1" in m.message]
     assert msg and msg[-1].startswith("goal rejected: the vehicle is 1000 m from start waypoint 1"), msg
     assert msg[-1].endswith("the waypoint nearest to it is 5 (700 m)"), msg
-    ros["arrive"](np.array([0.0, 0.0, 10.0]))
-    t_end = time.monotonic() + 10.0
-    while ros["mm"]._position[0] != 0.0 and time.monotonic() < t_end:
-        time.sleep(0.01)
+    put_vehicle(ros, [40.0, 0.0, 10.0])
     gh = send(ros["client"], 1, 5, 100.0)
     assert gh.accepted
     assert wait(gh.get_result_async(), 60.0).result.success
+    err = capfd.readouterr().err
+    assert "the vehicle is 40 m from start waypoint 1 (within start_tolerance 100 m): the first leg is flown" in err
 
 
 def test_overrun_raises_flag_and_replans_from_current_waypoint(ros):
