@@ -228,6 +228,48 @@ def test_a_goal_left_unanswered_is_cancelled_by_its_id_in_case_it_is_accepted_la
         node.destroy_node()
 
 
+def test_a_server_restarted_with_the_goal_running_is_said_not_to_know_it(probe, ros_domain):
+    """The manager killed and restarted within --server-timeout (here: the test's server replaced
+    by a new one): the result request sent to the old server is lost with it, and the client waited
+    for ever (an adoption trial). It asks again every RESULT_RECHECK s; the new server answers
+    "unknown goal", and the client exits 1 saying so."""
+    from rclpy.action import ActionServer, GoalResponse
+
+    from auv_interfaces.action import ExecuteMission
+
+    def serve(name, goals):
+        n = rclpy.create_node(name)
+        return n, ActionServer(n, ExecuteMission, "execute_mission", execute_callback=lambda h: None,
+                               goal_callback=lambda goal: GoalResponse.ACCEPT,
+                               handle_accepted_callback=lambda h: goals.append(h))   # never executed
+    goals = []
+    node, server = serve("first_execute_mission_server", goals)
+    proc = subprocess.Popen([str(CLIENT), "--start", "1", "--target", "40", "--budget", "1000", "--server-timeout",
+                             "3", "--progress", "0"], env=node_environment(ros_domain),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and not goals:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert goals, "the goal never came"
+        t_end = time.monotonic() + 1.0                 # its result request reaches the first server
+        while time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        server.destroy()
+        node.destroy_node()
+        node, server = serve("second_execute_mission_server", [])
+        deadline = time.monotonic() + 40.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        out, err = proc.communicate(timeout=10.0)
+        assert proc.returncode == 1, (proc.returncode, out, err)
+        assert "the execute_mission server does not know the goal any more" in err, err
+    finally:
+        proc.kill()
+        server.destroy()
+        node.destroy_node()
+
+
 def test_spin_until_sees_a_signal_and_a_server_gone_without_any_message(probe):
     """``spin_until`` (the waits of mission_goal and route_request) spins in short slices: a signal handler runs while
     nothing arrives (Ctrl-C was not seen while a dead manager sent nothing: the whole wait was one

@@ -4,8 +4,9 @@ The command-line client for a node graph started by hand (``ros2 run`` or the in
 executables; this install has no ``ros2 action send_goal``): prints a progress line from the
 action feedback at most every ``--progress`` wall seconds and the result, and exits 0 when the
 mission reached the destination within the budget, 1 when it ended otherwise (the result's
-reason is printed) or the server went away with the goal running (none for ``--server-timeout``
-s: the manager stopped), 2 when no server answered or the goal was rejected (unknown waypoint,
+reason is printed), the server went away with the goal running (none for ``--server-timeout``
+s: the manager stopped) or no longer knows it (a manager restarted meanwhile: the result is asked
+again every ``RESULT_RECHECK`` s, and a new server answers "unknown goal"), 2 when no server answered or the goal was rejected (unknown waypoint,
 start = target, a budget not finite and > 0, a mission already running: the reason, which the
 action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C
 (the goal is cancelled first). For a goal left unanswered for ``--server-timeout`` s (the manager
@@ -28,6 +29,8 @@ from auv_common.waits import split_ros_args, spin_until
 
 #: exit codes
 EXIT_SUCCESS, EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: wall seconds between the requests for the result while a goal runs (see main)
+RESULT_RECHECK = 10.0
 
 
 def format_progress(st, wall: float) -> str:
@@ -75,7 +78,13 @@ def check_interrupt() -> None:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="mission_goal", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="mission_goal", description=__doc__.split("\n\n")[0],
+        usage="%(prog)s --start ID --target ID --budget S [options] [--ros-args ... [--]]",
+        epilog="ROS arguments after --ros-args reach the node as `ros2 run` passes them, e.g. "
+               "--ros-args -r __ns:=/auv1 for a graph started in that namespace. Exit codes: 0 at the "
+               "destination within the budget; 1 the mission ended otherwise, or its server went away "
+               "or no longer knows the goal; 2 no server, the goal rejected or unanswered; 130 Ctrl-C.")
     ap.add_argument("--start", type=int, required=True, help="start waypoint id")
     ap.add_argument("--target", type=int, required=True, help="destination waypoint id")
     ap.add_argument("--budget", type=float, required=True, help="mission time budget [s of mission (ROS) time]")
@@ -102,7 +111,9 @@ def main(argv=None) -> int:
     a = parse_args(own)
     import rclpy
     from rclpy.action import ActionClient
+    from action_msgs.msg import GoalStatus
     from rclpy.action.client import ClientGoalHandle
+    from rclpy.task import Future
     from unique_identifier_msgs.msg import UUID
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
@@ -164,9 +175,24 @@ def main(argv=None) -> int:
                   f"{why}", file=sys.stderr)
             gh = None
             return EXIT_REFUSED
-        res_f = gh.get_result_async()
+        # the result, asked again every RESULT_RECHECK s: a request sent to a server that then
+        # died is lost, and a server restarted meanwhile answers a new one "unknown goal"
+        res_f = Future()
+
+        def ask() -> None:
+            if not res_f.done() and client.server_is_ready():
+                gh.get_result_async().add_done_callback(
+                    lambda f: None if res_f.done() or f.result() is None else res_f.set_result(f.result()))
+
+        ask()
+        node.create_timer(RESULT_RECHECK, ask)
         how = spin_until(node, res_f, a.timeout if a.timeout > 0 else None, client.server_is_ready,
                          grace=a.server_timeout, check=check_interrupt)
+        if how == "done" and res_f.result().status == GoalStatus.STATUS_UNKNOWN:
+            gh = None                             # that server has no such goal to cancel
+            print("mission_goal: the execute_mission server does not know the goal any more (mission_manager "
+                  "restarted with it running?); the mission's end is not known", file=sys.stderr)
+            return EXIT_FAILED
         if how == "gone":
             gh = None                             # nobody to cancel it with
             print(f"mission_goal: the execute_mission server went away with the goal running (no server for "
