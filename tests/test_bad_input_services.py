@@ -140,10 +140,12 @@ def test_plan_path_bad_field(ros, row):
 
 
 def test_plan_path_zero_departure_means_now_and_negative_seed_means_parameter(ros):
-    """P7/P8: departure_time 0 = the node's now; any seed < 0 = the node's seed parameter."""
+    """P7/P8: departure_time 0 = the node's now; seed -1 = the node's random stream, a seed below
+    -1 refused as plan_route refuses it (an adoption trial found the two services disagreeing)."""
     a = ros.call(ros.path_cli, path_req(seed=-1))
     b = ros.call(ros.path_cli, path_req(seed=-12345))
-    assert a.error_code == P.SUCCESS and b.error_code == P.SUCCESS
+    assert a.error_code == P.SUCCESS and b.error_code == P.INVALID_REQUEST
+    assert b.error_msg == "seed must be >= 0 or -1 (node parameter), got -12345"
     now = ros.path.get_clock().now().nanoseconds * 1e-9
     t0 = a.path.poses[0].header.stamp.sec + 1e-9 * a.path.poses[0].header.stamp.nanosec
     assert abs(now - t0) < 60.0

@@ -1177,3 +1177,14 @@ def test_a_path_not_flown_for_lack_of_time_keeps_its_validity_and_says_why(graph
     assert m.diverting and row.valid and row.violation == 0.0
     assert row.note.startswith("not flown: leg 1-2 would take 160.0 s"), row.note
     assert cmds
+
+
+def test_a_destination_no_edge_leads_to_says_so_not_visited_edges():
+    """A goal to a waypoint no edge leads to from the start: the failure says there is no way
+    along the graph's edges (it blamed the visited/blocked edges, of which there were none)."""
+    from auv_route_planner.core.graph import WaypointGraph
+    g = WaypointGraph.build([1, 2, 5], [(0, 0, 10), (100, 100, 10), (100, 0, 10)], [21, 52],
+                            [2, 5], [1, 2], [0.0, 0.0], [0.0, 0.0])
+    m = MissionStateMachine(g, CFG)
+    fin = one(m.handle(GoalReceived(0.0, 1, 5, 240.0)), Finish)
+    assert not fin.success and fin.reason == "destination 5 unreachable from 1 (no way along the graph's edges)"

@@ -170,6 +170,11 @@ class SonarSimNode(Node):
         self.create_timer(1.0 / self.sonar.ping_rate, self._on_timer, callback_group=group)
         self.create_timer(1.0, self._on_diag, callback_group=group,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        where = (f"scenario file {self.scenario_file}" if self.scenario_file else
+                 f"{'-'.join(map(str, sorted(set(self.count))))} obstacles ({', '.join(self.kinds)}) placed "
+                 f"on each leg of the routes on route")
+        self.get_logger().info(f"sonar_sim ready: odom -> sonar/contacts at {self.sonar.ping_rate:g} Hz of "
+                               f"{'sim' if g('use_sim_time') else 'system'} time; {where}")
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -471,6 +471,8 @@ class PathPlannerNode(Node):
                        f"(tolerance {self.cfg.past_tolerance:g} s)")
             elif err is None and not (math.isfinite(req.expected_time) and req.expected_time >= 0.0):
                 err = "expected_time: must be finite and >= 0"
+            elif err is None and req.seed < -1:      # as plan_route: -1 is the node's stream
+                err = f"seed must be >= 0 or -1 (node parameter), got {req.seed}"
             if err is not None:
                 resp.error_code = PlanPath.Response.INVALID_REQUEST
                 resp.error_msg = err

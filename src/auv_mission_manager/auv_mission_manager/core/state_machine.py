@@ -828,8 +828,9 @@ class MissionStateMachine:
         rem = self.remaining
         fastest, _, _ = self._fastest(self.current)
         if not math.isfinite(fastest):
-            return self._fail(f"destination {self.target_id} unreachable from {self.current} "
-                              f"without the visited/blocked edges")
+            cut = " without the visited/blocked edges" if self.visited_edges or self.blocked_edges else \
+                " (no way along the graph's edges)"
+            return self._fail(f"destination {self.target_id} unreachable from {self.current}{cut}")
         if fastest > rem:
             return self._fail(f"cannot reach destination {self.target_id} within the budget: "
                               f"fastest {fastest:.1f} s > remaining {rem:.1f} s")
