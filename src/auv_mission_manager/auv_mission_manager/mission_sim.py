@@ -61,6 +61,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--report-dir", default="reports/mission", help="report folder (default reports/mission)")
     ap.add_argument("--hindsight", action="store_true", help="offline: also compute the hindsight optimum")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID, 0..101 (default: a free one)")
+    ap.add_argument("--require-collision-free", action="store_true",
+                    help="exit 1 also when a mission reached the destination but its ground truth put the vehicle "
+                         "inside an obstacle (odom samples in ROS mode, simulation steps offline); default: exit 0 "
+                         "for every mission at the destination within the budget, collisions said in the summary")
     ap.add_argument("--quiet", action="store_true", help="less output: no progress lines, no Table 2 on the console (it is in the report folder)")
     a = ap.parse_args(argv)
     if a.missions < 1:
@@ -95,7 +99,7 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
         print(log.format_tables())
         print()
     print("Summary")
-    inside = summary.get("collision_samples", summary.get("collision_steps", 0)) or 0
+    inside = inside_count(summary)
     print(f"  success          : {summary['success']} ({summary['reason']})"
           + ("; NOT collision free: see ground truth below" if inside else ""))
     print(f"  final route      : {route_text(summary['final_route'], summary.get('cut_short') or ())}")
@@ -146,6 +150,17 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
         print(f"  ground truth     : {summary['collision_steps']} steps inside an obstacle, min clearance {mc}" + where)
 
 
+def inside_count(summary: dict) -> int:
+    """Ground truth inside an obstacle: odom samples (ROS mode) or simulation steps (offline)."""
+    return int(summary.get("collision_samples", summary.get("collision_steps", 0)) or 0)
+
+
+def mission_ok(s: dict, a: argparse.Namespace) -> bool:
+    """A mission counts for the exit code: at the destination within the budget, and with
+    ``--require-collision-free`` nothing of its ground truth inside an obstacle."""
+    return bool(s["success"]) and not (a.require_collision_free and inside_count(s) > 0)
+
+
 # ------------------------------------------------------------------------------ offline
 def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
     out = Path(a.report_dir)
@@ -158,7 +173,7 @@ def run_offline(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
             s.update(hindsight_fields(hindsight_optimum(graph, sc, res.measured), s["priority"]))
         rows.append(s)
         logs.append(res.log)
-        ok &= bool(s["success"])
+        ok &= mission_ok(s, a)
         sub = out if a.missions == 1 else out / f"mission_{i + 1:02d}"
         report.write_mission_report(sub, graph, res.log, s, res.legs, res.route_histories, res.path_histories)
         if a.missions == 1 or not a.quiet:
@@ -522,7 +537,7 @@ def run_ros(a: argparse.Namespace, sc: MissionScenario, graph) -> int:
             return 3
         rows.append(s)
         logs.append(log)
-        ok &= s["success"]
+        ok &= mission_ok(s, a)
         report.write_mission_report(sub, graph, log, s, legs, log.meta.get("route_convergence", []),
                                     [{"best_cost": h} for h in log.meta.get("path_convergence", [])])
         print_summary(s, log, tables=not a.quiet)

@@ -459,3 +459,17 @@ def test_a_second_run_on_the_same_report_folder_is_refused_by_name(tmp_path, cap
         assert f"another mission_sim is writing its report to {tmp_path}" in err and err.count("\n") == 1
     os.close(first)
     os.close(report_dir_lock(tmp_path))     # free again once the first run let go
+
+
+def test_require_collision_free_makes_a_collision_fail_the_exit_code():
+    """``--require-collision-free``: a mission at the destination whose ground truth put the vehicle
+    inside an obstacle does not count as ok (``make demo`` exited 0 with the vehicle 60 m inside
+    one, an adoption trial); without it, success alone counts, as the issue's exit code says."""
+    from auv_mission_manager.mission_sim import mission_ok, parse_args
+    strict, plain = parse_args(["--require-collision-free"]), parse_args([])
+    assert strict.require_collision_free and not plain.require_collision_free
+    hit_ros, hit_offline = {"success": True, "collision_samples": 36}, {"success": True, "collision_steps": 2}
+    clear = {"success": True, "collision_samples": 0, "truth_samples": 5000}
+    assert mission_ok(hit_ros, plain) and mission_ok(hit_offline, plain) and mission_ok(clear, strict)
+    assert not mission_ok(hit_ros, strict) and not mission_ok(hit_offline, strict)
+    assert not mission_ok({"success": False, "collision_samples": 0}, plain)
