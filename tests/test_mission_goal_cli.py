@@ -181,11 +181,10 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         finally:
             proc.kill()
         deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and len(paths) == n_paths:
+        while time.monotonic() < deadline and (len(paths) == n_paths or len(paths[-1].poses) > 0):
             rclpy.spin_once(probe, timeout_sec=0.1)
-        # the hold path, then the mission's end: no path (hold where you are), which the latched
-        # depth-1 subscription may be all that it keeps of the two
-        assert len(paths) > n_paths and len(paths[-1].poses) == 0
+        # the hold path, then the mission's end: no path (hold where you are)
+        assert len(paths) > n_paths and len(paths[-1].poses) == 0, [len(p.poses) for p in paths[n_paths:]]
         assert statuses[-1].state_name == "ABORTED"
         log = (log_dir / "mission_manager.log").read_text()
         assert "mission_manager stopped by SIGTERM mid-mission in state FOLLOWING" in log and "Traceback" not in log
