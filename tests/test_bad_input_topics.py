@@ -208,6 +208,7 @@ def _odom(x=0.0, y=0.0, z=10.0, qw=1.0, vx=0.0) -> Odometry:
 ODOM_ROWS = {
     "O1_position_nan": dict(x=math.nan),
     "O2_position_inf": dict(z=math.inf),
+    "O2b_position_beyond_1e7_m": dict(x=1e9),
 }
 
 

@@ -5,3 +5,9 @@
 #: route_planner and mission_manager, 0.1-20 in path_planner and the main job, 0.01-20 in the
 #: simulators).
 SPEED_RANGE = (0.01, 50.0)
+
+#: [m] the largest coordinate the stack takes: a waypoint (route_planner's graph loader), a
+#: plan_path start or goal and a sonar pose (path_planner, obstacle_estimator), an odometry position
+#: (mission_manager, path_planner). No mission area is that large, and beyond it the distances
+#: computed from such values overflow.
+MAX_COORDINATE = 1e7

@@ -36,7 +36,7 @@ from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
 from auv_common.frames import world_from_body
-from auv_common.limits import SPEED_RANGE
+from auv_common.limits import MAX_COORDINATE, SPEED_RANGE
 from auv_common.node_main import OffloadingExecutor, run_node
 
 from . import conversions as conv
@@ -698,8 +698,8 @@ class MissionManagerNode(Node):
         try:
             p = msg.pose.pose.position
             pos = np.array([p.x, p.y, p.z], float)
-            if not np.all(np.isfinite(pos)):
-                self.dropped_odom += 1
+            if not (np.all(np.isfinite(pos)) and float(np.max(np.abs(pos))) <= MAX_COORDINATE):
+                self.dropped_odom += 1          # NaN, or farther than any mission area (1e7 m)
                 return
             v = msg.twist.twist.linear
             speed = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)

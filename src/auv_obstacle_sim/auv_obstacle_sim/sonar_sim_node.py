@@ -30,7 +30,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from auv_common.limits import SPEED_RANGE
+from auv_common.limits import MAX_COORDINATE, SPEED_RANGE
 from auv_path_planner.core.obstacles import ObstacleKind
 
 from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
@@ -193,6 +193,8 @@ class SonarSimNode(Node):
             t, pose, vel = odom_to_pose(msg)
             if not (pose.is_finite() and np.all(np.isfinite(vel)) and math.isfinite(t)):
                 raise ValueError("non-finite odometry")
+            if float(np.max(np.abs(pose.position))) > MAX_COORDINATE:
+                raise ValueError(f"position beyond {MAX_COORDINATE:g} m")
             self.pose, self.pose_t, self.vel = pose, t, vel
         except Exception as exc:  # noqa: BLE001
             self.counts["odom_dropped"] += 1

@@ -38,7 +38,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from auv_path_planner.core.obstacles import predict_tracks
-from auv_path_planner.core.planner import MAX_COORDINATE
+from auv_common.limits import MAX_COORDINATE
 
 from .tracks import (KIND_DRIFTING, KIND_MOVING, KIND_STATIC_KNOWN, KIND_STATIC_UNCERTAIN,  # noqa: F401
                      KIND_UNKNOWN, _KINDS, EstimatorStats, TrackArrays)

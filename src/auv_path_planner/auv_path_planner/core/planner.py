@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Sequence
 
 import numpy as np
+from auv_common.limits import MAX_COORDINATE
 
 from .bbo import METHODS, BBOConfig, bbo_minimise
 from .bspline import arc_lengths, basis_matrix, curves, gene_curve_map, make_corridor
@@ -159,9 +160,6 @@ class PathResult:
         return out
 
 
-#: [m] the largest start/goal (and sonar pose) coordinate accepted: no mission area is that large,
-#: and larger values overflow the distances computed from them
-MAX_COORDINATE = 1e7
 
 
 def validate_request(start: Sequence[float], goal: Sequence[float], departure_time: float,

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+from auv_common.limits import MAX_COORDINATE
 
 __all__ = ["GraphError", "WaypointGraph", "load_geojson", "write_geojson", "graph_to_geojson",
            "graph_from_geojson", "pass_through_graph"]
@@ -39,8 +40,6 @@ __all__ = ["GraphError", "WaypointGraph", "load_geojson", "write_geojson", "grap
 _UINT32_MAX = 2 ** 32 - 1
 
 
-#: [m] largest coordinate of a waypoint (the path planner's bound too: beyond it lengths overflow)
-MAX_COORDINATE = 1e7
 
 
 class GraphError(ValueError):
