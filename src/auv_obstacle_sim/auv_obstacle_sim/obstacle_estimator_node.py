@@ -48,7 +48,7 @@ FLOAT_PARAMS = {
     "gate_probability": (0.99999, "chi-square (3 dof) gate probability [-]", (0.5, 0.999999)),
     "max_coast_time": (120.0, "delete a track without update for this long [s]", (0.1, 1e6)),
     "max_position_sigma": (60.0, "delete a track whose position 1-sigma exceeds this [m]", (0.1, 1e5)),
-    "init_velocity_sigma": (1.5, "1-sigma of the unknown initial velocity [m/s]", (0.01, 100.0)),
+    "init_velocity_sigma": (0.6, "1-sigma of the unknown initial velocity [m/s]", (0.01, 100.0)),
     "radius_process_noise": (0.05, "random-walk density of the radius filter [m^2/s]", (0.0, 100.0)),
     "radius_spread_gain": (0.05, "EMA gain of the radius-variation estimate [-]", (0.0, 1.0)),
     "future_tolerance": (10.0, "pings stamped later than max(now, last accepted stamp) + this are dropped [s]", (0.0, 1e6)),

@@ -11,7 +11,7 @@
     delete_misses: 8                # [-] consecutive in-coverage misses deleting a confirmed track, [1, 10000]
     max_coast_time: 120.0           # [s] delete a track without update for this long, [0.1, 1e6]
     max_position_sigma: 60.0        # [m] delete a track whose position 1-sigma exceeds this, [0.1, 1e5]
-    init_velocity_sigma: 1.5        # [m/s] 1-sigma of the unknown initial velocity, [0.01, 100]
+    init_velocity_sigma: 0.6        # [m/s] 1-sigma of the unknown initial velocity, [0.01, 100]
     radius_process_noise: 0.05      # [m^2/s] random-walk density of the radius filter, [0, 100]
     radius_spread_gain: 0.05        # [-] EMA gain of the radius-variation estimate, [0, 1]
     future_tolerance: 10.0          # [s] pings stamped later than max(now, last accepted stamp) + this are dropped, [0, 1e6]

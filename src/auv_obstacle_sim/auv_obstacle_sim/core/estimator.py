@@ -87,7 +87,7 @@ class TrackManagerConfig:
     delete_misses: int = 8                 # [-] consecutive in-coverage misses that delete a confirmed track
     max_coast_time: float = 120.0          # [s] without an update -> deleted
     max_position_sigma: float = 60.0       # [m] 1-sigma (largest axis) above which a track is deleted
-    init_velocity_sigma: float = 1.5       # [m/s] 1-sigma of the unknown initial velocity
+    init_velocity_sigma: float = 0.6       # [m/s] 1-sigma of the unknown initial velocity (see README)
     radius_process_noise: float = 0.05     # [m^2/s] random-walk density of the radius filter
     radius_spread_gain: float = 0.05       # [-] EMA gain of the radius-variation estimate
     max_contacts_per_ping: int = 500       # [-] larger pings are dropped (oversized; cost ~ its square)

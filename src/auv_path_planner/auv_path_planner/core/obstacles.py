@@ -374,8 +374,8 @@ class ObstacleField:
             diffusion: optional position random walk [m^2/s] (eq. 11), scalar or (N,).
             sigma_horizon: the position sigma stops growing this long [s] after ``t_ref``
                 (scalar or (N,); inf = never). A receding-horizon cap: the keep-out of a young
-                track (velocity sigma ~1.5 m/s) grows at k_sigma x 1.5 m/s without it and covers
-                the leg goal at arrival (measured: 209 of 217 invalid mission plans, keep-outs
+                track (velocity sigma 1.5 m/s, the estimator's default until session 35) grew at k_sigma x
+                1.5 m/s without it and covered the leg goal at arrival (measured: 209 of 217 invalid mission plans, keep-outs
                 300-1560 m around 50-120 m obstacles). The caller must re-check and replan with
                 fresh tracks well within the horizon (the mid-leg checks do).
         """
