@@ -6,7 +6,8 @@ action feedback at most every ``--progress`` wall seconds and the result, and ex
 mission reached the destination within the budget, 1 when it ended otherwise (the result's
 reason is printed), the server went away with the goal running (none for ``--server-timeout``
 s: the manager stopped) or no longer knows it (a manager restarted meanwhile: the result is asked
-again every ``RESULT_RECHECK`` s, and a new server answers "unknown goal"), 2 when no server answered or the goal was rejected (unknown waypoint,
+again after ``RESULT_RECHECK`` s and then at doubling intervals, and a new server answers
+"unknown goal"), 2 when no server answered or the goal was rejected (unknown waypoint,
 start = target, a budget not finite and > 0, a mission already running: the reason, which the
 action protocol does not carry, comes from the manager's ``mission/status`` message), 130 on Ctrl-C
 (the goal is cancelled first). For a goal left unanswered for ``--server-timeout`` s (the manager
@@ -29,8 +30,8 @@ from auv_common.waits import split_ros_args, spin_until
 
 #: exit codes
 EXIT_SUCCESS, EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 2, 130
-#: wall seconds between the requests for the result while a goal runs (see main)
-RESULT_RECHECK = 10.0
+#: wall seconds before the result is asked again while a goal runs, doubling up to the max (see main)
+RESULT_RECHECK, RESULT_RECHECK_MAX = 10.0, 300.0
 
 
 def format_progress(st, wall: float) -> str:
@@ -175,17 +176,22 @@ def main(argv=None) -> int:
                   f"{why}", file=sys.stderr)
             gh = None
             return EXIT_REFUSED
-        # the result, asked again every RESULT_RECHECK s: a request sent to a server that then
-        # died is lost, and a server restarted meanwhile answers a new one "unknown goal"
+        # the result, asked again after RESULT_RECHECK s, then at doubling intervals (at most
+        # RESULT_RECHECK_MAX): a request sent to a server that then died is lost, and a server
+        # restarted meanwhile answers a new one "unknown goal"; a live server answers them all
+        # at the goal's end
         res_f = Future()
+        nxt = [time.monotonic(), RESULT_RECHECK]          # when to ask next, the interval after it
 
         def ask() -> None:
-            if not res_f.done() and client.server_is_ready():
-                gh.get_result_async().add_done_callback(
-                    lambda f: None if res_f.done() or f.result() is None else res_f.set_result(f.result()))
+            if res_f.done() or time.monotonic() < nxt[0] or not client.server_is_ready():
+                return
+            nxt[0], nxt[1] = time.monotonic() + nxt[1], min(2.0 * nxt[1], RESULT_RECHECK_MAX)
+            gh.get_result_async().add_done_callback(
+                lambda f: None if res_f.done() or f.result() is None else res_f.set_result(f.result()))
 
         ask()
-        node.create_timer(RESULT_RECHECK, ask)
+        node.create_timer(1.0, ask)
         how = spin_until(node, res_f, a.timeout if a.timeout > 0 else None, client.server_is_ready,
                          grace=a.server_timeout, check=check_interrupt)
         if how == "done" and res_f.result().status == GoalStatus.STATUS_UNKNOWN:

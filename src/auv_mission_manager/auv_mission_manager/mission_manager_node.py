@@ -36,7 +36,7 @@ from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
 from auv_common.frames import world_from_body
-from auv_common.limits import MAX_COORDINATE, SPEED_RANGE
+from auv_common.limits import SPEED_RANGE, position_ok
 from auv_common.node_main import OffloadingExecutor, run_node
 
 from . import conversions as conv
@@ -582,12 +582,14 @@ class MissionManagerNode(Node):
             self._leg_goal = None
             self._pending = None
             self._task_until = math.nan      # a mission ended during a task or hold leaves none
-            # the latched local_path becomes "no path: hold where you are", so a follower that
-            # (re)starts after the mission never flies its last leg or its hold point
-            self.pub_path.publish(conv.empty_path_msg(now, self.cfg.frame_id))
             self.get_logger().info(f"mission finished: success={cmd.success}: {cmd.reason}")
-            if self._done is not None:
-                self._done.set()
+            try:
+                # the latched local_path becomes "no path: hold where you are", so a follower that
+                # (re)starts after the mission never flies its last leg or its hold point
+                self.pub_path.publish(conv.empty_path_msg(now, self.cfg.frame_id))
+            finally:            # the goal is answered whatever the publish did
+                if self._done is not None:
+                    self._done.set()
             return []
         return []
 
@@ -698,7 +700,7 @@ class MissionManagerNode(Node):
         try:
             p = msg.pose.pose.position
             pos = np.array([p.x, p.y, p.z], float)
-            if not (np.all(np.isfinite(pos)) and float(np.max(np.abs(pos))) <= MAX_COORDINATE):
+            if not position_ok(pos):
                 self.dropped_odom += 1          # NaN, or farther than any mission area (1e7 m)
                 return
             v = msg.twist.twist.linear

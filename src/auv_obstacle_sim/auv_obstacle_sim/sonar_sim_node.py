@@ -30,7 +30,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from auv_common.limits import MAX_COORDINATE, SPEED_RANGE
+from auv_common.limits import MAX_COORDINATE, SPEED_RANGE, position_ok
 from auv_path_planner.core.obstacles import ObstacleKind
 
 from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
@@ -172,7 +172,7 @@ class SonarSimNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         where = (f"scenario file {self.scenario_file}" if self.scenario_file else
                  f"{'-'.join(map(str, sorted(set(self.count))))} obstacles ({', '.join(self.kinds)}) placed "
-                 f"on each leg of the routes on route")
+                 f"on each leg of the routes published on route")
         self.get_logger().info(f"sonar_sim ready: odom -> sonar/contacts at {self.sonar.ping_rate:g} Hz of "
                                f"{'sim' if g('use_sim_time') else 'system'} time; {where}")
 
@@ -193,7 +193,7 @@ class SonarSimNode(Node):
             t, pose, vel = odom_to_pose(msg)
             if not (pose.is_finite() and np.all(np.isfinite(vel)) and math.isfinite(t)):
                 raise ValueError("non-finite odometry")
-            if float(np.max(np.abs(pose.position))) > MAX_COORDINATE:
+            if not position_ok(pose.position):
                 raise ValueError(f"position beyond {MAX_COORDINATE:g} m")
             self.pose, self.pose_t, self.vel = pose, t, vel
         except Exception as exc:  # noqa: BLE001

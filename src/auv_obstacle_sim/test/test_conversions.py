@@ -131,8 +131,12 @@ def test_odometry_twist_is_in_the_body_frame(yaw, pitch):
     tw = msg.twist.twist.linear
     assert msg.child_frame_id == "base_link"
     assert math.sqrt(tw.x ** 2 + tw.y ** 2 + tw.z ** 2) == pytest.approx(np.linalg.norm(v))
-    if drift @ nose == 0.0 and pitch == 0.0:
+    if pitch == 0.0:                                    # the sinking is the body's down, z
         assert (tw.x, tw.y, tw.z) == pytest.approx((3.0, 0.0, 0.5), abs=1e-9)
+    along = vehicle_state_to_odom(VehicleState(t=5.0, pose=state.pose, velocity=3.0 * nose, distance_along=0.0,
+                                               path_length=0.0, index_reached=-1, done=False), 5.0)
+    tw2 = along.twist.twist.linear
+    assert (tw2.x, tw2.y, tw2.z) == pytest.approx((3.0, 0.0, 0.0), abs=1e-9)    # pitched too: forward
     t, pose, vel = odom_to_pose(msg)
     assert t == pytest.approx(5.0) and vel == pytest.approx(v, abs=1e-9)
     assert (pose.yaw, pose.pitch) == pytest.approx((yaw, pitch))

@@ -371,17 +371,22 @@ def test_a_singular_pair_does_not_ungate_the_whole_ping(monkeypatch):
         tm.process(_manual_ping(float(k + 1), [a, b], ping_id=k))
     ids = tm.tracks(confirmed_only=True).ids.tolist()
     assert len(ids) == 2
-    solve = np.linalg.solve
-    bad = {"pair": None}
+    solve, det = np.linalg.solve, np.linalg.det
+    calls = []
 
-    def flaky(m, v):
-        if m.ndim == 4:                     # the batched solve of every pair
-            raise np.linalg.LinAlgError("Singular matrix")
-        if bad["pair"] is None:             # the first pair alone is singular
-            bad["pair"] = True
+    def flaky(m, v):                        # the batched solve of every pair meets a singular one
+        calls.append(m.shape)
+        if len(calls) == 1:
             raise np.linalg.LinAlgError("Singular matrix")
         return solve(m, v)
 
+    def singular_first(m):                  # ... the pair (track 0, contact 0)
+        d = det(m)
+        if np.ndim(d) == 2:
+            d[0, 0] = 0.0
+        return d
+
+    monkeypatch.setattr(np.linalg, "det", singular_first)
     monkeypatch.setattr(np.linalg, "solve", flaky)
     res = tm.process(_manual_ping(21.0, [a, b], ping_id=20))
     monkeypatch.undo()

@@ -51,7 +51,7 @@ from .core.restart_hold import RestartHold
 from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_path, replan_interval, rest_of_path,
                            validate_request)
 from .core.retreat import plan_retreat, retreat_path
-from auv_common.limits import MAX_COORDINATE, SPEED_RANGE
+from auv_common.limits import SPEED_RANGE, position_ok
 from auv_common.node_main import OffloadingExecutor, run_node
 from auv_common.throttle import KindThrottle
 
@@ -369,7 +369,7 @@ class PathPlannerNode(Node):
             p = point_to_array(msg.pose.pose.position)
         except Exception:  # noqa: BLE001 - a callback never raises (malformed message)
             p = np.full(3, np.nan)
-        if not (np.all(np.isfinite(p)) and float(np.max(np.abs(p))) <= MAX_COORDINATE):
+        if not position_ok(p):
             self.odom_dropped += 1          # NaN, or farther than any mission area (1e7 m)
             return
         try:

@@ -373,12 +373,10 @@ class TrackManager:
             try:
                 sol = np.linalg.solve(big, y[..., None])[..., 0]
             except np.linalg.LinAlgError:   # a singular pair: that pair alone is out of every gate
-                sol = np.full_like(y, np.nan)
-                for ti, ci in np.ndindex(nt, nc):
-                    try:
-                        sol[ti, ci] = np.linalg.solve(big[ti, ci], y[ti, ci])
-                    except np.linalg.LinAlgError:
-                        pass
+                with np.errstate(invalid="ignore", over="ignore"):
+                    bad = ~(np.abs(np.linalg.det(big)) > 0.0)        # (NaN too)
+                sol = np.linalg.solve(np.where(bad[..., None, None], np.eye(3), big), y[..., None])[..., 0]
+                sol[bad] = np.nan
             d2 = np.einsum("tci,tci->tc", y, sol)
             d2 = np.where(np.isfinite(d2) & (d2 >= 0), d2, np.inf)
             gated = d2 < self._gate
