@@ -101,9 +101,7 @@ def empty_path_msg(now: float, frame_id: str = "map") -> Path:
 
 def hold_path_msg(position: Sequence[float], now: float, frame_id: str = "map") -> Path:
     """A one-pose path at ``position``: the vehicle holds (stop command)."""
-    msg = Path()
-    msg.header.frame_id = frame_id
-    msg.header.stamp = sec_to_time(now)
+    msg = empty_path_msg(now, frame_id)
     ps = PoseStamped()
     ps.header = msg.header
     ps.pose.position = point(position)

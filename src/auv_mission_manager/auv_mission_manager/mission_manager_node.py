@@ -373,12 +373,12 @@ class MissionManagerNode(Node):
         """Hand the accepted goal to the state machine (caller holds the lock): the mission starts,
         or with ``abort`` it ends at once with that reason."""
         start = self._waiting_goal[0]
-        if not abort and self._position is not None and self.graph is not None and self.graph.has_node(start):
-            off = float(np.linalg.norm(self._position - self.graph.positions[self.graph.node_index(start)]))
-            if off > self.cfg.arrival_radius:       # within start_tolerance, but not at the waypoint
-                self.get_logger().warn(f"the vehicle is {off:.0f} m from start waypoint {start} (within "
-                                       f"start_tolerance {self.cfg.start_tolerance:g} m): the first leg is "
-                                       f"flown from where the vehicle is, not from the waypoint")
+        off = dec.start_offset(self._position, self.graph, start) if not abort and self.graph is not None \
+            and self.graph.has_node(start) else None
+        if off is not None and off > self.cfg.arrival_radius:     # within start_tolerance, not at the waypoint
+            self.get_logger().warn(f"the vehicle is {off:.0f} m from start waypoint {start} (within "
+                                   f"start_tolerance {self.cfg.start_tolerance:g} m): the first leg is "
+                                   f"flown from where the vehicle is, not from the waypoint")
         self._dispatch(GoalReceived(now, *self._waiting_goal, abort=abort))
         self._waiting_goal = None
 

@@ -133,6 +133,8 @@ def test_a_goal_is_refused_when_the_vehicle_is_far_from_its_start_waypoint(graph
     assert why.endswith("the waypoint nearest to it is 5 (5 m)"), why
     assert d.start_refusal(at5, graph, 1, 0.0) is None                                  # 0: no check
     assert d.start_refusal(None, graph, 1, 100.0) is None                               # no odometry yet
+    assert d.start_offset(wp1 + [30.0, 40.0, 0.0], graph, 1) == pytest.approx(50.0)     # the warning's figure
+    assert d.start_offset(None, graph, 1) is None and d.start_offset([math.nan, 0.0, 0.0], graph, 1) is None
     assert d.start_refusal((math.nan, 0.0, 10.0), graph, 1, 100.0) is None
 
 

@@ -26,7 +26,7 @@ import numpy as np
 __all__ = [
     "replan_tolerance", "should_replan", "must_divert", "update_remaining", "leg_actual_time",
     "edges_to_exclude", "simple_route_exclusions", "route_fits", "rest_of_route_time", "fastest_route_nodes", "route_cost",
-    "validate_route", "arrival_time", "path_start", "replan_is_for_leg",
+    "validate_route", "arrival_time", "path_start", "start_offset", "start_refusal", "replan_is_for_leg",
     "route_speed", "path_speed", "speed_disagreement",
 ]
 
@@ -81,21 +81,28 @@ def arrival_time(stamp: float, departure: float, now: float) -> float:
 START_TOLERANCE = 1000.0
 
 
+def start_offset(vehicle: Sequence[float] | None, graph, start_id: int) -> float | None:
+    """Distance [m] of the vehicle's last known position from waypoint ``start_id``; None when no
+    finite 3-D position is known."""
+    if vehicle is None:
+        return None
+    p = np.asarray(vehicle, float).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        return None
+    return float(np.linalg.norm(graph.positions[graph.node_index(int(start_id))] - p))
+
+
 def start_refusal(vehicle: Sequence[float] | None, graph, start_id: int,
                   tolerance: float) -> str | None:
     """Why a goal from waypoint ``start_id`` is refused, or None: the vehicle's last known
     position lies more than ``tolerance`` [m] from it (a route planned from a waypoint the vehicle
     is not at flies its first leg from elsewhere, against the wrong expected time); the reason
     names the waypoint nearest to the vehicle. No check with ``tolerance`` 0 or no position known."""
-    if vehicle is None or not tolerance > 0:
+    d = start_offset(vehicle, graph, start_id) if tolerance > 0 else None
+    if d is None or d <= float(tolerance):
         return None
     p = np.asarray(vehicle, float).reshape(-1)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        return None
     dist = np.linalg.norm(graph.positions - p, axis=1)
-    d = float(dist[graph.node_index(int(start_id))])
-    if d <= float(tolerance):
-        return None
     k = int(np.argmin(dist))
     return (f"the vehicle is {d:.0f} m from start waypoint {start_id} (odometry at ({p[0]:.0f}, {p[1]:.0f}, "
             f"{p[2]:.0f})), more than start_tolerance {float(tolerance):.0f} m; the waypoint nearest to it "
