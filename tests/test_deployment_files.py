@@ -796,3 +796,35 @@ def test_namespace_and_clock_remap_move_the_simulator(probe, ros_domain, log_dir
     finally:
         executor.remove_node(probe)
         executor.shutdown()
+
+
+@pytest.mark.system
+def test_every_odom_subscription_takes_a_best_effort_driver(probe, ros_domain, log_dir):
+    """The nodes that read ``odom`` (mission_manager, path_planner, sonar_sim; their installed
+    parameter files) subscribe best effort: a navigation driver that publishes it with
+    SensorDataQoS matches them (a reliable subscription never did: the stack never saw the
+    vehicle), and so does the simulator's reliable publisher."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import ReliabilityPolicy
+
+    from auv_mission_manager.bringup import Bringup, NodeSpec
+
+    nodes = [("auv_mission_manager", "mission_manager"), ("auv_path_planner", "path_planner"),
+             ("auv_obstacle_sim", "sonar_sim")]
+    specs = [NodeSpec(pkg, exe, params_file=Path(get_package_share_directory(pkg)) / "config" / f"{exe}.yaml")
+             for pkg, exe in nodes]
+    executor = SingleThreadedExecutor(context=probe.context)
+    executor.add_node(probe)
+    try:
+        with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as b:
+            deadline = time.monotonic() + 30.0
+            subs: dict = {}
+            while time.monotonic() < deadline and len(subs) < len(nodes):
+                b.check_alive()
+                executor.spin_once(timeout_sec=0.1)
+                subs = {i.node_name: i.qos_profile.reliability for i in probe.get_subscriptions_info_by_topic("/odom")}
+            assert set(subs) == {exe for _, exe in nodes}, f"odom subscribers: {sorted(subs)}"
+            assert all(r == ReliabilityPolicy.BEST_EFFORT for r in subs.values()), subs
+    finally:
+        executor.remove_node(probe)
+        executor.shutdown()

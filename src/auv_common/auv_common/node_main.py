@@ -29,10 +29,19 @@ from rclpy.executors import (ConditionReachedException, Executor, ExternalShutdo
                              TimeoutException)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 #: Exit code of a node refused at start-up (bad parameter / bad input file).
 EXIT_BAD_PARAMETER = 2
+
+#: Every ``odom`` subscription of the stack (mission_manager, path_planner, sonar_sim): best
+#: effort, volatile, keep last 10. A best-effort subscription matches a reliable publisher (the
+#: simulator's, robot_localization's) and a best-effort one (``SensorDataQoS``, as many
+#: navigation and DVL drivers publish); a reliable one never matches the latter, and the stack
+#: then never saw the vehicle. A lost sample costs nothing: the next one comes 10-100 ms later.
+ODOM_SUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
 
 _VALUE_RE = re.compile(r"^Invalid parameter value \((?P<value>.*)\) for parameter\. "
                        r"Reason: (?:Parameter )?(?P<reason>.*): (?P<name>[^:]+)$", re.S)

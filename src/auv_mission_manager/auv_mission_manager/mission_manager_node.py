@@ -28,8 +28,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_policy_name_from_kind
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 
 from auv_interfaces.action import ExecuteMission
@@ -37,7 +36,7 @@ from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
 from auv_common.frames import world_from_body
 from auv_common.limits import SPEED_RANGE, position_ok
-from auv_common.node_main import OffloadingExecutor, run_node
+from auv_common.node_main import ODOM_SUB_QOS, OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec
@@ -173,8 +172,7 @@ class MissionManagerNode(Node):
         # the route the mission flies (its own plan_route calls are queries: an answer it does
         # not adopt is not published, so sonar_sim places no obstacles on legs nobody flies)
         self.pub_route = self.create_publisher(Route, "route", _latched(1))
-        self.create_subscription(Odometry, "odom", self._on_odom, QoSProfile(depth=10), callback_group=self._cb_topics,
-                                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._on_odom_qos))
+        self.create_subscription(Odometry, "odom", self._on_odom, ODOM_SUB_QOS, callback_group=self._cb_topics)
         self.create_subscription(Path, "path_planner/replanned_path", self._on_replanned, QoSProfile(depth=10),
                                  callback_group=self._cb_topics)
         self.create_subscription(Path, "path_planner/evasion_path", self._on_evasion, QoSProfile(depth=10),
@@ -219,7 +217,6 @@ class MissionManagerNode(Node):
         self._last_save = -math.inf               # steady time [s] of the last save
         self._last_track = -math.inf              # ... and of the last track append
         self.dropped_odom = 0
-        self.odom_incompatible = 0        # incompatible-QoS events of the odom subscription
         self._odom_wall = -math.inf       # steady time [s] of the last odometry
         self._path_wall = -math.inf       # steady time [s] of the last local_path published
         self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
@@ -682,19 +679,6 @@ class MissionManagerNode(Node):
             self.sm.log.meta.setdefault("speed_disagreements", {})[service] = round(measured, 3)
 
     # ------------------------------------------------------------------ inputs
-    def _on_odom_qos(self, info) -> None:
-        """An ``odom`` publisher with a QoS that cannot match (a best-effort one): said by name,
-        since the manager then never sees the vehicle (rclpy's own warning names no remedy)."""
-        try:
-            policy = f" {qos_policy_name_from_kind(info.last_policy_kind)}"
-        except Exception:  # noqa: BLE001 - a callback never raises
-            policy = ""
-        self.get_logger().error(
-            f"odom: a publisher offers an incompatible{policy} QoS (the manager subscribes reliable, volatile, "
-            "depth 10: docs/integration.md 2.1); until it matches the manager does not see the vehicle",
-            throttle_duration_sec=10.0)
-        self.odom_incompatible += max(int(getattr(info, "total_count_change", 1)), 1)
-
     def _on_odom(self, msg: Odometry) -> None:
         self._odom_wall = self._steady_now()
         try:

@@ -555,15 +555,19 @@ def test_every_mission_config_field_is_a_node_parameter():
     assert set(MISSION_PARAMETERS) <= {f.name for f in fields(MissionConfig)}
 
 
-def test_a_best_effort_odom_publisher_is_named(ros):
-    """A vehicle driver publishing odom best effort never matches the manager's reliable
-    subscription: only rclpy's generic warning said so; the manager now counts and names it."""
-    h = ros["client"]._node
-    h.create_publisher(Odometry, "odom", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+def test_a_best_effort_odom_publisher_is_seen(ros):
+    """A vehicle driver publishing odom best effort (SensorDataQoS, as many navigation and DVL
+    drivers do) never matched the manager's reliable subscription, so the manager never saw the
+    vehicle; it subscribes best effort now, which matches reliable and best-effort publishers."""
+    pub = ros["client"]._node.create_publisher(
+        Odometry, "odom", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    o = Odometry()
+    o.pose.pose.position.x, o.pose.pose.position.y = 56.0, 78.0
     t_end = time.monotonic() + 10.0
-    while ros["mm"].odom_incompatible == 0 and time.monotonic() < t_end:
-        time.sleep(0.01)
-    assert ros["mm"].odom_incompatible >= 1
+    while not np.allclose(ros["mm"]._position, [56.0, 78.0, 0.0]) and time.monotonic() < t_end:
+        pub.publish(o)              # until discovered: a sample before the match is not delivered
+        time.sleep(0.05)
+    assert np.allclose(ros["mm"]._position, [56.0, 78.0, 0.0])
 
 
 def test_odometry_in_another_frame_is_named(ros, capfd):

@@ -31,6 +31,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from auv_common.limits import MAX_COORDINATE, SPEED_RANGE, position_ok
+from auv_common.node_main import ODOM_SUB_QOS
 from auv_path_planner.core.obstacles import ObstacleKind
 
 from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
@@ -165,7 +166,7 @@ class SonarSimNode(Node):
         self.known_pub = self.create_publisher(ObstacleTracks, "obstacles/known", LATCHED)
         self._publish_known(0.0)   # a scenario file's chart, or (placement per route) none yet
         self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(Odometry, "odom", self._on_odom, RELIABLE_QOS, callback_group=group)
+        self.create_subscription(Odometry, "odom", self._on_odom, ODOM_SUB_QOS, callback_group=group)
         self.create_subscription(Route, "route", self._on_route, LATCHED, callback_group=group)
         self.create_timer(1.0 / self.sonar.ping_rate, self._on_timer, callback_group=group)
         self.create_timer(1.0, self._on_diag, callback_group=group,

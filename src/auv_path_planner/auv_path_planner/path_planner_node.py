@@ -52,7 +52,7 @@ from .core.planner import (PathPlannerConfig, PathResult, adopt_replan, plan_pat
                            validate_request)
 from .core.retreat import plan_retreat, retreat_path
 from auv_common.limits import SPEED_RANGE, position_ok
-from auv_common.node_main import OffloadingExecutor, run_node
+from auv_common.node_main import ODOM_SUB_QOS, OffloadingExecutor, run_node
 from auv_common.throttle import KindThrottle
 
 #: requests queue while a plan runs: the default depth (10) loses the 11th concurrent request
@@ -263,7 +263,7 @@ class PathPlannerNode(Node):
         reliable10 = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
         self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10)
-        self.create_subscription(Odometry, "odom", self._on_odom, reliable10)
+        self.create_subscription(Odometry, "odom", self._on_odom, ODOM_SUB_QOS)
         self._status_sub = self.create_subscription(
             MissionStatus, "mission/status", self._on_mission_status,
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
