@@ -151,8 +151,9 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
 
 
 def inside_count(summary: dict) -> int:
-    """Ground truth inside an obstacle: odom samples (ROS mode) or simulation steps (offline)."""
-    return int(summary.get("collision_samples", summary.get("collision_steps", 0)) or 0)
+    """Ground truth inside an obstacle: odom samples (ROS mode) or simulation steps (offline); 0
+    when the summary has neither."""
+    return int(report.collision_count(summary, missing=0))
 
 
 def mission_ok(s: dict, a: argparse.Namespace) -> bool:

@@ -326,6 +326,14 @@ def write_study_report(out_dir: Path, rows: Sequence[dict], logs: Sequence[Missi
     return files
 
 
+def collision_count(summary: dict, missing: float = math.nan) -> float:
+    """Ground truth inside an obstacle in a mission summary: simulation steps (offline,
+    ``collision_steps``) or odom samples (ROS mode, ``collision_samples``); ``missing`` when the
+    summary has neither."""
+    v = summary.get("collision_steps", summary.get("collision_samples"))
+    return missing if v is None else v
+
+
 def study_table(rows: Sequence[dict]) -> str:
     """Summary table of a study: one line per mission, the mean, and what the columns are.
     ``unused`` + ``reserve`` - ``overrun`` = ``T_remain``: the remaining time's sources at the
@@ -337,13 +345,10 @@ def study_table(rows: Sequence[dict]) -> str:
     def num(v, nd=1):
         return f"{v:.{nd}f}" if isinstance(v, (int, float)) and math.isfinite(v) else "-"
 
-    def collisions(r):      # offline: simulation steps; ROS: odom samples inside a true obstacle
-        return r.get("collision_steps", r.get("collision_samples", math.nan))
-
     counts = ("n_tasks", "route_calls", "path_calls", "replans")
     cols = [("elapsed_time", 1), ("remaining_time", 1), ("end_unused", 1), ("end_reserve", 1), ("end_overrun", 1),
             ("n_tasks", 1), ("priority", 1), ("hindsight_priority", 1), ("hindsight_percent", 1),
-            ("hindsight_remaining", 1), (collisions, 0),
+            ("hindsight_remaining", 1), (collision_count, 0),
             ("route_calls", 1), ("path_calls", 1), ("replans", 1), ("cpu_route", 2), ("cpu_path", 2),
             ("wall_time", 1)]
 

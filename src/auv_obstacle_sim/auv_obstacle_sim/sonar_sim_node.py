@@ -192,10 +192,11 @@ class SonarSimNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         try:
             t, pose, vel = odom_to_pose(msg)
-            if not (pose.is_finite() and np.all(np.isfinite(vel)) and math.isfinite(t)):
-                raise ValueError("non-finite odometry")
             if not position_ok(pose.position):
-                raise ValueError(f"position beyond {MAX_COORDINATE:g} m")
+                raise ValueError(f"position not finite or beyond {MAX_COORDINATE:g} m")
+            if not (math.isfinite(pose.yaw) and math.isfinite(pose.pitch) and np.all(np.isfinite(vel))
+                    and math.isfinite(t)):
+                raise ValueError("attitude, velocity or stamp not finite")
             self.pose, self.pose_t, self.vel = pose, t, vel
         except Exception as exc:  # noqa: BLE001
             self.counts["odom_dropped"] += 1
