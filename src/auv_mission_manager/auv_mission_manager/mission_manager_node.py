@@ -680,6 +680,8 @@ class MissionManagerNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_odom(self, msg: Odometry) -> None:
+        """One odometry sample: the vehicle's position, a track row, the stop evidence, and the
+        leg's end (arrival, or a stop short of the leg goal)."""
         self._odom_wall = self._steady_now()
         try:
             p = msg.pose.pose.position
@@ -698,39 +700,51 @@ class MissionManagerNode(Node):
             with self._lock:
                 self._position = pos
                 now = self._now()
-                if self._track.due(now) and self.sm is not None and self._waiting_goal is None \
-                        and self._goal_handle is not None and self.sm.state not in smod.TERMINAL:
-                    st = self.sm.status()       # its times are those of the last decision: now's here
-                    vel = world_from_body(msg.pose.pose.orientation, v)     # the twist is in the body frame
-                    self._track.add(now, now - self.sm.t0, pos, vel, st.state_name, st.current_node_id,
-                                    st.next_node_id, dec.update_remaining(self.sm.budget, self.sm.t0, now))
+                self._track_odom(now, pos, msg)
                 if not math.isfinite(speed):    # no speed in it: no evidence of a stop either
                     self._moving_at = now
                 elif speed >= self.cfg.stop_speed:
                     self._moving_at = now
                     self._started = True
-                if self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None \
-                        or math.isfinite(self._task_until):
-                    return
-                dist = float(np.linalg.norm(pos - self._leg_goal))
-                # stopped = moved on the path last published, then held for stop_time (mission time)
-                stopped = (self._started or now >= self._path_end) and now - self._moving_at > self.cfg.stop_time
-                if stopped and dist > self.cfg.arrival_radius and now - self._recovered_at > self.cfg.stop_time:
-                    # short of the leg goal (a path that does not end there): never an unchecked
-                    # straight line; the state machine asks plan_path from here to the leg goal
-                    self._recovered_at = now
-                    self.stop_recoveries += 1
-                    self.get_logger().warn(f"vehicle stopped {dist:.1f} m from the leg goal for "
-                                           f"{now - self._moving_at:.1f} s; requesting a path from its position")
-                    self._dispatch(VehicleStopped(now, position=(float(pos[0]), float(pos[1]), float(pos[2]))))
-                    return
-                if dist <= self.cfg.arrival_radius:
-                    self._leg_goal = None
-                    t = dec.arrival_time(conv.time_to_sec(msg.header.stamp), self._depart, now)
-                    self._dispatch(LegArrived(t, flight_time=t - self._depart))
+                self._leg_progress(now, pos, conv.time_to_sec(msg.header.stamp))
         except Exception as exc:  # noqa: BLE001
             self.dropped_odom += 1
             self.get_logger().warn(f"odom dropped: {exc}")
+
+    def _track_odom(self, now: float, pos: np.ndarray, msg: Odometry) -> None:
+        """A row of the mission's track (``<stem>_track.csv``) every ``track_period`` while a
+        goal is in hand. Under the lock."""
+        if not self._track.due(now) or self.sm is None or self._waiting_goal is not None \
+                or self._goal_handle is None or self.sm.state in smod.TERMINAL:
+            return
+        st = self.sm.status()       # its times are those of the last decision: now's here
+        vel = world_from_body(msg.pose.pose.orientation, msg.twist.twist.linear)   # the twist is in the body frame
+        self._track.add(now, now - self.sm.t0, pos, vel, st.state_name, st.current_node_id,
+                        st.next_node_id, dec.update_remaining(self.sm.budget, self.sm.t0, now))
+
+    def _leg_progress(self, now: float, pos: np.ndarray, stamp: float) -> None:
+        """While a leg is flown (no task under way): the arrival within ``arrival_radius`` of the
+        leg goal, at the odometry's ``stamp``, or a stop short of it for ``stop_time``. Under the
+        lock."""
+        if self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None \
+                or math.isfinite(self._task_until):
+            return
+        dist = float(np.linalg.norm(pos - self._leg_goal))
+        # stopped = moved on the path last published, then held for stop_time (mission time)
+        stopped = (self._started or now >= self._path_end) and now - self._moving_at > self.cfg.stop_time
+        if stopped and dist > self.cfg.arrival_radius and now - self._recovered_at > self.cfg.stop_time:
+            # short of the leg goal (a path that does not end there): never an unchecked
+            # straight line; the state machine asks plan_path from here to the leg goal
+            self._recovered_at = now
+            self.stop_recoveries += 1
+            self.get_logger().warn(f"vehicle stopped {dist:.1f} m from the leg goal for "
+                                   f"{now - self._moving_at:.1f} s; requesting a path from its position")
+            self._dispatch(VehicleStopped(now, position=(float(pos[0]), float(pos[1]), float(pos[2]))))
+            return
+        if dist <= self.cfg.arrival_radius:
+            self._leg_goal = None
+            t = dec.arrival_time(stamp, self._depart, now)
+            self._dispatch(LegArrived(t, flight_time=t - self._depart))
 
     def _on_replanned(self, msg: Path) -> None:
         try:
