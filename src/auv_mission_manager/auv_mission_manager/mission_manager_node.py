@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import socket
 import threading
 import time
 from collections import deque
@@ -40,7 +41,7 @@ from auv_common.node_main import ODOM_SUB_QOS, OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec
-from .core.log import TrackLog
+from .core.log import TrackLog, close_interrupted
 from .core import state_machine as smod
 from .core.state_machine import (
     AnnounceRoute, BudgetChanged, Cancel, Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
@@ -235,6 +236,8 @@ class MissionManagerNode(Node):
         report = self._report_dir_problem()
         if report:      # said once here; no save tries it again (each would log the same error)
             self.cfg = replace(self.cfg, report_dir="")
+        elif self.cfg.report_dir:
+            self._close_interrupted()
         else:
             report = (f"Table 2 log to {self.cfg.report_dir}" if self.cfg.report_dir
                       else "no Table 2 log (report_dir is empty)")
@@ -270,6 +273,18 @@ class MissionManagerNode(Node):
             route_solver=str(vals["route_solver"]),
             route_time_limit=float(vals["route_time_limit"]), seed=int(vals["seed"]),
             frame_id=str(vals["frame_id"]), mission=mission)
+
+    def _close_interrupted(self) -> None:
+        """A log left ``in_progress`` by a manager that died mid-mission (SIGKILL, power loss)
+        is marked interrupted, with a warning naming it (``core.log.close_interrupted``)."""
+        try:
+            path = close_interrupted(self.cfg.report_dir, socket.gethostname())
+        except OSError as exc:
+            self.get_logger().error(f"cannot mark an interrupted mission log in {self.cfg.report_dir}: {exc}")
+            return
+        if path is not None:
+            self.get_logger().warning(f"{path}: its mission manager ended mid-mission without writing the "
+                                      "end; marked interrupted (meta interrupted: true, in_progress: false)")
 
     def _report_dir_problem(self) -> str:
         """Why the Table 2 log cannot be written to ``report_dir`` (it is created if missing),
@@ -940,7 +955,9 @@ class MissionManagerNode(Node):
         summary = r.summary()
         if not summary["reason"] and log.meta.get("stopped"):
             summary["reason"] = log.meta["stopped"]     # stopped mid-mission: say so, not ''
-        log.meta.update(mode="ros", **summary, **self.sm.counters(), in_progress=not final)
+        # the writer, for close_interrupted: a manager started after this one was killed marks it
+        log.meta.update(mode="ros", **summary, **self.sm.counters(), in_progress=not final,
+                        pid=os.getpid(), host=socket.gethostname())
         self._saved_at = self._save_marker()
         self._last_save = self._steady_now()
         text = log.format_tables() if final else ""

@@ -1,6 +1,8 @@
 """Table 2 log: JSON and CSV round trips, printing."""
 import dataclasses
+import json
 import math
+import os
 
 import pytest
 
@@ -187,3 +189,46 @@ def test_a_failed_track_append_leaves_the_file_as_it_was_and_the_retry_writes_ea
     with open(path, newline="") as f:
         stamps = [r[0] for r in list(csv.reader(f))[1:]]
     assert stamps == ["10.000", "12.000"] and track.rows == [] and track.written == 2
+
+
+def _report(path, in_progress=True, pid=123, host="vehicle", reason=""):
+    log = MissionLog()
+    log.meta.update(mode="ros", success=False, reason=reason, in_progress=in_progress, pid=pid, host=host)
+    log.to_json(path)
+    return path
+
+
+def test_a_log_left_in_progress_by_a_dead_manager_is_marked_interrupted(tmp_path):
+    """A manager killed mid-mission (SIGKILL) left its log saying in_progress for ever: the next
+    manager marks the newest log interrupted when its writer no longer runs on this host, and
+    leaves it alone otherwise (a live manager sharing the directory, another host, finished)."""
+    from auv_mission_manager.core.log import close_interrupted
+    dead = lambda pid: False      # noqa: E731
+    alive = lambda pid: True      # noqa: E731
+    old = _report(tmp_path / "mission_009.json")
+    new = _report(tmp_path / "mission_010.json")
+    assert close_interrupted(tmp_path, "vehicle", alive=alive) is None
+    assert close_interrupted(tmp_path, "another-host", alive=dead) is None
+    assert json.loads(new.read_text())["meta"]["in_progress"] is True
+    assert close_interrupted(tmp_path, "vehicle", alive=dead) == new       # the newest only (by number)
+    meta = json.loads(new.read_text())["meta"]
+    assert meta["in_progress"] is False and meta["interrupted"] is True
+    assert meta["reason"].startswith("interrupted: the mission manager (pid 123) ended mid-mission")
+    assert json.loads(old.read_text())["meta"]["in_progress"] is True
+    assert MissionLog.from_json(new).meta["interrupted"] is True            # still a mission log
+    assert close_interrupted(tmp_path, "vehicle", alive=dead) is None       # once
+    _report(tmp_path / "mission_011.json", in_progress=False)
+    assert close_interrupted(tmp_path, "vehicle", alive=dead) is None       # finished
+    (tmp_path / "mission_012.json").write_text("{not json")
+    assert close_interrupted(tmp_path, "vehicle", alive=dead) is None       # unreadable: left as it is
+    assert close_interrupted(tmp_path / "empty", "vehicle", alive=dead) is None
+
+
+def test_pid_alive_knows_this_process_and_a_finished_one():
+    import subprocess
+    import sys
+
+    from auv_mission_manager.core.log import pid_alive
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    assert pid_alive(os.getpid()) and not pid_alive(p.pid)

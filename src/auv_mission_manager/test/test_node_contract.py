@@ -335,6 +335,39 @@ def test_the_report_is_saved_while_the_mission_runs(ros):
     assert not (ros["tmp"] / "rep" / "mission_002.json").exists()
 
 
+def test_a_manager_started_after_one_was_killed_marks_its_log_interrupted(ros):
+    """A SIGKILLed manager's log said in_progress for ever (nothing marked it): the saved meta
+    names its writer (pid, host), and a manager started on the same report_dir marks it."""
+    import json
+    import socket
+    import subprocess
+
+    from auv_mission_manager.mission_manager_node import MissionManagerNode
+    gh = send(ros["client"], 1, 5, 100.0)
+    assert gh.accepted
+    _following(ros)
+    report = ros["tmp"] / "rep" / "mission_001.json"
+    meta = _meta_when(report, lambda m: m.get("in_progress") is True, 5.0)
+    assert (meta["pid"], meta["host"]) == (os.getpid(), socket.gethostname())
+    wait(gh.cancel_goal_async(), 10.0)
+    wait(gh.get_result_async(), 20.0)
+    # what a manager killed mid-mission leaves: its last save, by a process that is gone
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    doc = json.loads(report.read_text())
+    doc["meta"].update(in_progress=True, reason="", pid=gone.pid)
+    report.write_text(json.dumps(doc))
+    mm2 = MissionManagerNode(parameter_overrides=[
+        Parameter("graph_file", value=str(ros["tmp"] / "g.geojson")),
+        Parameter("report_dir", value=str(ros["tmp"] / "rep"))])
+    try:
+        meta = json.loads(report.read_text())["meta"]
+        assert meta["in_progress"] is False and meta["interrupted"] is True
+        assert meta["reason"].startswith(f"interrupted: the mission manager (pid {gone.pid}) ended mid-mission")
+    finally:
+        mm2.destroy_node()
+
+
 def test_a_manager_stopped_mid_mission_writes_its_log_and_says_so(ros):
     """What destroy_node does on SIGINT/SIGTERM (the context is going down): the running goal's
     log is written with where the mission stood; before, it was lost."""

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RouteCallRow", "PathCallRow", "MissionLog", "TrackLog", "TRACK_FIELDS", "route_text"]
+__all__ = ["RouteCallRow", "PathCallRow", "MissionLog", "TrackLog", "TRACK_FIELDS", "route_text",
+           "close_interrupted", "pid_alive"]
 
 
 def route_text(final_route, cut_short=()) -> str:
@@ -349,6 +350,46 @@ class MissionLog:
 #: whose leg (with its task) is done and the next one, the time left [s].
 TRACK_FIELDS = ("stamp", "elapsed", "x", "y", "z", "vx", "vy", "vz", "state", "waypoint",
                 "next_waypoint", "remaining")
+
+
+def pid_alive(pid: int) -> bool:
+    """A process ``pid`` runs on this machine (signal 0; one of another user counts as alive)."""
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True
+    return True
+
+
+def close_interrupted(report_dir: str | Path, host: str, alive=pid_alive) -> Path | None:
+    """Mark the newest ``mission_NNN.json`` in ``report_dir`` as interrupted when its writer died
+    mid-mission (SIGKILL, a power cut): its meta still says ``in_progress`` and names a process
+    (``pid`` on ``host``) that no longer runs. Its meta then gets ``in_progress`` false,
+    ``interrupted`` true and, when it had none, the ``reason``; the file is rewritten
+    atomically and its path returned. ``None`` when there is nothing to mark: no report, one
+    finished, one written by a process still running (another manager sharing the directory)
+    or on another host, or one that cannot be read (left as it is)."""
+    d = Path(report_dir)
+    numbered = [(int(f.stem[8:]), f) for f in d.glob("mission_*.json") if f.stem[8:].isdigit()]
+    if not numbered:
+        return None
+    path = max(numbered)[1]
+    try:
+        doc = json.loads(path.read_text())
+        meta = doc["meta"]
+        if meta.get("in_progress") is not True or meta.get("host") != host or alive(int(meta["pid"])):
+            return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    meta.update(in_progress=False, interrupted=True)
+    if not meta.get("reason"):
+        meta["reason"] = (f"interrupted: the mission manager (pid {meta['pid']}) ended mid-mission without "
+                          "writing the mission's end; this log is its last save (at most 5 s before)")
+    text = json.dumps(doc, indent=2)
+    _write_atomic(path, lambda fh: fh.write(text))
+    return path
 
 
 class TrackLog:
