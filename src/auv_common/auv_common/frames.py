@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["world_from_body", "body_from_world"]
+__all__ = ["world_from_body", "body_from_world", "odom_world_velocity"]
 
 
 def _rotate(q, v, inverse: bool) -> tuple[float, float, float]:
@@ -34,3 +34,15 @@ def body_from_world(q, v) -> tuple[float, float, float]:
     """The world-frame vector ``v`` in the body frame of the orientation ``q`` (world <- body):
     the inverse of :func:`world_from_body`."""
     return _rotate(q, v, inverse=True)
+
+
+def odom_world_velocity(msg) -> tuple[float, float, float]:
+    """The velocity of a ``nav_msgs/Odometry`` in its world frame (``header.frame_id``). REP 105:
+    the twist is in ``child_frame_id``; a body frame (``base_link``, or none named: the stack's
+    convention) is turned by the pose's orientation, while a twist whose ``child_frame_id`` is
+    the world frame itself (a driver that publishes a world-frame velocity and says so) is
+    taken as it is."""
+    v = msg.twist.twist.linear
+    if msg.child_frame_id and msg.child_frame_id == msg.header.frame_id:
+        return (float(v.x), float(v.y), float(v.z))
+    return world_from_body(msg.pose.pose.orientation, v)

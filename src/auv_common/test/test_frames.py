@@ -5,7 +5,7 @@ import pytest
 from geometry_msgs.msg import Quaternion, Vector3
 from scipy.spatial.transform import Rotation
 
-from auv_common.frames import body_from_world, world_from_body
+from auv_common.frames import body_from_world, odom_world_velocity, world_from_body
 
 
 def test_rotations_match_scipy_and_invert_each_other():
@@ -31,3 +31,20 @@ def test_a_vehicle_heading_east_flying_forward_moves_east_in_ned():
 def test_no_orientation_gives_nans():
     for q in (Quaternion(w=0.0), Quaternion(w=math.nan)):
         assert all(math.isnan(c) for c in world_from_body(q, Vector3(x=1.0)))
+
+
+def test_an_odometry_twist_is_read_in_its_child_frame():
+    """REP 105: the twist is in child_frame_id. A body frame is turned by the orientation; a
+    twist whose child_frame_id is the world frame (a driver publishing a world-frame velocity
+    and saying so) was turned too, into a wrong direction; it is taken as it is now."""
+    from nav_msgs.msg import Odometry
+    yaw = math.pi / 2
+    o = Odometry()
+    o.header.frame_id, o.child_frame_id = "map", "base_link"
+    o.pose.pose.orientation = Quaternion(w=math.cos(yaw / 2), z=math.sin(yaw / 2))
+    o.twist.twist.linear = Vector3(x=3.0)
+    assert odom_world_velocity(o) == pytest.approx((0.0, 3.0, 0.0), abs=1e-12)
+    o.child_frame_id = ""                    # none named: the body frame (the stack's convention)
+    assert odom_world_velocity(o) == pytest.approx((0.0, 3.0, 0.0), abs=1e-12)
+    o.child_frame_id = "map"
+    assert odom_world_velocity(o) == (3.0, 0.0, 0.0)

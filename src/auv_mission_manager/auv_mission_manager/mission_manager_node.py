@@ -35,7 +35,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, PathReport, ReplanFlag, Route
 from auv_interfaces.srv import PlanPath, PlanRoute
-from auv_common.frames import world_from_body
+from auv_common.frames import odom_world_velocity
 from auv_common.limits import SPEED_RANGE, position_ok
 from auv_common.node_main import ODOM_SUB_QOS, OffloadingExecutor, run_node
 
@@ -733,7 +733,7 @@ class MissionManagerNode(Node):
                 or self._goal_handle is None or self.sm.state in smod.TERMINAL:
             return
         st = self.sm.status()       # its times are those of the last decision: now's here
-        vel = world_from_body(msg.pose.pose.orientation, msg.twist.twist.linear)   # the twist is in the body frame
+        vel = odom_world_velocity(msg)      # the twist is in child_frame_id (REP 105)
         self._track.add(now, now - self.sm.t0, pos, vel, st.state_name, st.current_node_id,
                         st.next_node_id, dec.update_remaining(self.sm.budget, self.sm.t0, now))
 

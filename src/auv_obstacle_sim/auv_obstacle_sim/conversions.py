@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, SonarContact, SonarContacts
-from auv_common.frames import body_from_world, world_from_body
+from auv_common.frames import body_from_world, odom_world_velocity
 from auv_common.stamps import sec_to_time as sec_to_stamp, time_to_sec as stamp_to_sec
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Vector3
@@ -63,13 +63,14 @@ def yaw_pitch_from_quaternion(q: Quaternion) -> tuple[float, float]:
 
 
 def odom_to_pose(msg: Odometry) -> tuple[float, Pose, np.ndarray]:
-    """(stamp [s], Pose, velocity NED [m/s]) of an Odometry: its twist is in the body frame
-    (``child_frame_id``, REP 105), turned into ``map`` by the pose's orientation."""
+    """(stamp [s], Pose, velocity NED [m/s]) of an Odometry: its twist is in ``child_frame_id``
+    (REP 105), the body frame turned into ``map`` by the pose's orientation
+    (``auv_common.frames.odom_world_velocity``)."""
     p = msg.pose.pose.position
     q = msg.pose.pose.orientation
     yaw, pitch = yaw_pitch_from_quaternion(q)
     return (stamp_to_sec(msg.header.stamp), Pose([p.x, p.y, p.z], yaw, pitch),
-            np.array(world_from_body(q, msg.twist.twist.linear), dtype=float))
+            np.array(odom_world_velocity(msg), dtype=float))
 
 
 def vehicle_state_to_odom(state: VehicleState, t: float, frame_id: str = "map",
