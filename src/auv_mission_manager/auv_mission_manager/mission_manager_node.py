@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import socket
 import threading
 import time
 from collections import deque
@@ -41,7 +40,7 @@ from auv_common.node_main import ODOM_SUB_QOS, OffloadingExecutor, run_node
 
 from . import conversions as conv
 from .core import decisions as dec
-from .core.log import TrackLog, close_interrupted
+from .core.log import TrackLog, close_interrupted, process_identity
 from .core import state_machine as smod
 from .core.state_machine import (
     AnnounceRoute, BudgetChanged, Cancel, Evade, Finish, FlyPath, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
@@ -218,6 +217,7 @@ class MissionManagerNode(Node):
         self._last_save = -math.inf               # steady time [s] of the last save
         self._last_track = -math.inf              # ... and of the last track append
         self.dropped_odom = 0
+        self._writer = process_identity()     # in each saved log's meta (close_interrupted)
         self._odom_wall = -math.inf       # steady time [s] of the last odometry
         self._path_wall = -math.inf       # steady time [s] of the last local_path published
         self._moving_at = math.nan        # mission time [s] the vehicle last moved on the active path
@@ -236,9 +236,9 @@ class MissionManagerNode(Node):
         report = self._report_dir_problem()
         if report:      # said once here; no save tries it again (each would log the same error)
             self.cfg = replace(self.cfg, report_dir="")
-        elif self.cfg.report_dir:
-            self._close_interrupted()
         else:
+            if self.cfg.report_dir:
+                self._close_interrupted()
             report = (f"Table 2 log to {self.cfg.report_dir}" if self.cfg.report_dir
                       else "no Table 2 log (report_dir is empty)")
         self.get_logger().info(f"mission_manager ready: execute_mission action server, {graph}, {report}")
@@ -278,11 +278,11 @@ class MissionManagerNode(Node):
         """A log left ``in_progress`` by a manager that died mid-mission (SIGKILL, power loss)
         is marked interrupted, with a warning naming it (``core.log.close_interrupted``)."""
         try:
-            path = close_interrupted(self.cfg.report_dir, socket.gethostname())
-        except OSError as exc:
-            self.get_logger().error(f"cannot mark an interrupted mission log in {self.cfg.report_dir}: {exc}")
+            marked = close_interrupted(self.cfg.report_dir)
+        except Exception as exc:  # noqa: BLE001 - a report directory never stops the manager
+            self.get_logger().warning(f"cannot mark an interrupted mission log in {self.cfg.report_dir}: {exc}")
             return
-        if path is not None:
+        for path in marked:
             self.get_logger().warning(f"{path}: its mission manager ended mid-mission without writing the "
                                       "end; marked interrupted (meta interrupted: true, in_progress: false)")
 
@@ -956,8 +956,7 @@ class MissionManagerNode(Node):
         if not summary["reason"] and log.meta.get("stopped"):
             summary["reason"] = log.meta["stopped"]     # stopped mid-mission: say so, not ''
         # the writer, for close_interrupted: a manager started after this one was killed marks it
-        log.meta.update(mode="ros", **summary, **self.sm.counters(), in_progress=not final,
-                        pid=os.getpid(), host=socket.gethostname())
+        log.meta.update(mode="ros", **summary, **self.sm.counters(), in_progress=not final, writer=self._writer)
         self._saved_at = self._save_marker()
         self._last_save = self._steady_now()
         text = log.format_tables() if final else ""

@@ -3,6 +3,7 @@ import dataclasses
 import json
 import math
 import os
+import time
 
 import pytest
 
@@ -191,44 +192,75 @@ def test_a_failed_track_append_leaves_the_file_as_it_was_and_the_retry_writes_ea
     assert stamps == ["10.000", "12.000"] and track.rows == [] and track.written == 2
 
 
-def _report(path, in_progress=True, pid=123, host="vehicle", reason=""):
+ME = {"host": "vehicle", "pid": 4321, "boot_id": "boot-a", "pid_ns": 7, "start": "100"}
+
+
+def _report(path, in_progress=True, reason="", **writer):
     log = MissionLog()
-    log.meta.update(mode="ros", success=False, reason=reason, in_progress=in_progress, pid=pid, host=host)
+    w = {**ME, "pid": 123, "start": "50", **writer}
+    log.meta.update(mode="ros", success=False, reason=reason, in_progress=in_progress, writer=w)
+    log.paths.append(PathCallRow(route_id=1, call_no=1, edge_id=12, start=1, end=2, violation=0.0, cost=1.0,
+                                 cpu_time=0.1, planned_flight_time=30.0))
     log.to_json(path)
     return path
 
 
 def test_a_log_left_in_progress_by_a_dead_manager_is_marked_interrupted(tmp_path):
     """A manager killed mid-mission (SIGKILL) left its log saying in_progress for ever: the next
-    manager marks the newest log interrupted when its writer no longer runs on this host, and
-    leaves it alone otherwise (a live manager sharing the directory, another host, finished)."""
+    manager marks the recent logs whose writer is dead interrupted (JSON and CSV), and leaves
+    the others alone (a live writer sharing the directory, another host or container, finished,
+    unreadable, no writer named)."""
     from auv_mission_manager.core.log import close_interrupted
-    dead = lambda pid: False      # noqa: E731
-    alive = lambda pid: True      # noqa: E731
-    old = _report(tmp_path / "mission_009.json")
-    new = _report(tmp_path / "mission_010.json")
-    assert close_interrupted(tmp_path, "vehicle", alive=alive) is None
-    assert close_interrupted(tmp_path, "another-host", alive=dead) is None
-    assert json.loads(new.read_text())["meta"]["in_progress"] is True
-    assert close_interrupted(tmp_path, "vehicle", alive=dead) == new       # the newest only (by number)
-    meta = json.loads(new.read_text())["meta"]
-    assert meta["in_progress"] is False and meta["interrupted"] is True
-    assert meta["reason"].startswith("interrupted: the mission manager (pid 123) ended mid-mission")
-    assert json.loads(old.read_text())["meta"]["in_progress"] is True
-    assert MissionLog.from_json(new).meta["interrupted"] is True            # still a mission log
-    assert close_interrupted(tmp_path, "vehicle", alive=dead) is None       # once
-    _report(tmp_path / "mission_011.json", in_progress=False)
-    assert close_interrupted(tmp_path, "vehicle", alive=dead) is None       # finished
-    (tmp_path / "mission_012.json").write_text("{not json")
-    assert close_interrupted(tmp_path, "vehicle", alive=dead) is None       # unreadable: left as it is
-    assert close_interrupted(tmp_path / "empty", "vehicle", alive=dead) is None
+    me = {**ME, "pid": os.getpid(), "start": None}       # the pid check without /proc: os.kill
+    dead = _report(tmp_path / "mission_009.json", pid=2 ** 22 + 12345)            # no such process
+    live = _report(tmp_path / "mission_010.json", pid=os.getpid())
+    _report(tmp_path / "mission_011.json", pid=2 ** 22 + 12345, host="another-host")
+    _report(tmp_path / "mission_012.json", pid=2 ** 22 + 12345, pid_ns=8)         # another container
+    _report(tmp_path / "mission_013.json", in_progress=False, pid=2 ** 22 + 12345)
+    rebooted = _report(tmp_path / "mission_014.json", pid=os.getpid(), boot_id="boot-b")
+    (tmp_path / "mission_015.json").write_text('{"meta": []}')
+    (tmp_path / "mission_016.json").write_text("{not json")
+    (tmp_path / "mission_\u00b2.json").write_text("{}")          # not a log name ('2' superscript)
+    old = MissionLog()
+    old.meta.update(in_progress=True, pid=1)                      # before session 36: no writer
+    old.to_json(tmp_path / "mission_017.json")
+    assert sorted(close_interrupted(tmp_path, me)) == [dead, rebooted]
+    for p in (dead, rebooted):
+        meta = json.loads(p.read_text())["meta"]
+        assert meta["in_progress"] is False and meta["interrupted"] is True
+        assert meta["reason"].startswith("interrupted: the mission manager (pid ")
+        assert MissionLog.load_csv(p.with_suffix("")).paths[0].edge_id == 12      # the CSV too
+        assert MissionLog.from_json(p).pp_flags() == [None]       # its last leg's end unknown
+    assert json.loads(live.read_text())["meta"]["in_progress"] is True
+    assert close_interrupted(tmp_path, me) == []                   # once
+    assert close_interrupted(tmp_path / "empty", me) == []
+    # only the most recently written logs are read
+    for k in range(20, 40):
+        _report(tmp_path / f"mission_{k:03d}.json", in_progress=False)
+    stale = _report(tmp_path / "mission_005.json", pid=2 ** 22 + 12345)
+    os.utime(stale, (time.time() - 3600, time.time() - 3600))
+    assert close_interrupted(tmp_path, me) == []
 
 
-def test_pid_alive_knows_this_process_and_a_finished_one():
+def test_a_writer_is_told_from_a_process_that_reuses_its_pid():
+    """On Linux the writer's start time tells a live writer from another process with its pid;
+    a zombie or a missing process is dead."""
     import subprocess
     import sys
 
-    from auv_mission_manager.core.log import pid_alive
+    from auv_mission_manager.core.log import process_identity, writer_state
+    me = process_identity()
+    if me["start"] is None:
+        pytest.skip("no /proc: the pid alone is checked (the test above)")
+    assert writer_state(me, me) == "alive"
+    assert writer_state({**me, "start": str(int(me["start"]) + 1)}, me) == "dead"        # pid reused
     p = subprocess.Popen([sys.executable, "-c", "pass"])
+    child = {**me, "pid": p.pid, "start": None}
+    t_end = time.monotonic() + 10.0
+    while os.path.exists(f"/proc/{p.pid}") and open(f"/proc/{p.pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z" \
+            and time.monotonic() < t_end:
+        time.sleep(0.01)
+    assert writer_state(child, me) == "dead"            # a zombie (exited, not reaped)
     p.wait()
-    assert pid_alive(os.getpid()) and not pid_alive(p.pid)
+    assert writer_state(child, me) == "dead"            # gone
+    assert writer_state(None, me) == writer_state({**me, "host": "x"}, me) == "unknown"

@@ -335,9 +335,10 @@ def test_the_report_is_saved_while_the_mission_runs(ros):
     assert not (ros["tmp"] / "rep" / "mission_002.json").exists()
 
 
-def test_a_manager_started_after_one_was_killed_marks_its_log_interrupted(ros):
+def test_a_manager_started_after_one_was_killed_marks_its_log_interrupted(ros, capfd):
     """A SIGKILLed manager's log said in_progress for ever (nothing marked it): the saved meta
-    names its writer (pid, host), and a manager started on the same report_dir marks it."""
+    names its writer (host, pid, its start time), and a manager started on the same report_dir
+    marks it, and still says where its Table 2 log goes."""
     import json
     import socket
     import subprocess
@@ -348,15 +349,17 @@ def test_a_manager_started_after_one_was_killed_marks_its_log_interrupted(ros):
     _following(ros)
     report = ros["tmp"] / "rep" / "mission_001.json"
     meta = _meta_when(report, lambda m: m.get("in_progress") is True, 5.0)
-    assert (meta["pid"], meta["host"]) == (os.getpid(), socket.gethostname())
+    assert (meta["writer"]["pid"], meta["writer"]["host"]) == (os.getpid(), socket.gethostname())
     wait(gh.cancel_goal_async(), 10.0)
     wait(gh.get_result_async(), 20.0)
     # what a manager killed mid-mission leaves: its last save, by a process that is gone
     gone = subprocess.Popen([sys.executable, "-c", "pass"])
     gone.wait()
     doc = json.loads(report.read_text())
-    doc["meta"].update(in_progress=True, reason="", pid=gone.pid)
+    doc["meta"].update(in_progress=True, reason="")
+    doc["meta"]["writer"]["pid"] = gone.pid
     report.write_text(json.dumps(doc))
+    capfd.readouterr()
     mm2 = MissionManagerNode(parameter_overrides=[
         Parameter("graph_file", value=str(ros["tmp"] / "g.geojson")),
         Parameter("report_dir", value=str(ros["tmp"] / "rep"))])
@@ -364,6 +367,9 @@ def test_a_manager_started_after_one_was_killed_marks_its_log_interrupted(ros):
         meta = json.loads(report.read_text())["meta"]
         assert meta["in_progress"] is False and meta["interrupted"] is True
         assert meta["reason"].startswith(f"interrupted: the mission manager (pid {gone.pid}) ended mid-mission")
+        err = capfd.readouterr().err
+        assert "mission_001.json: its mission manager ended mid-mission" in err
+        assert f"Table 2 log to {ros['tmp'] / 'rep'}\n" in err          # the ready line, as before
     finally:
         mm2.destroy_node()
 

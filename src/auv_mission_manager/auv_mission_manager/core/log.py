@@ -13,12 +13,13 @@ import io
 import json
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 __all__ = ["RouteCallRow", "PathCallRow", "MissionLog", "TrackLog", "TRACK_FIELDS", "route_text",
-           "close_interrupted", "pid_alive"]
+           "close_interrupted", "process_identity", "writer_state"]
 
 
 def route_text(final_route, cut_short=()) -> str:
@@ -219,12 +220,12 @@ class MissionLog:
         overrun, a reclaim, a blocked goal; also when its answer was not used and the route
         kept) or another route came next, or the mission ended there; None for a mid-leg replan
         row (its leg's row carries the flag) and for the last row of a mission still in progress
-        (meta ``in_progress``)."""
+        or cut off (meta ``in_progress``, ``interrupted``)."""
         legs = [i for i, p in enumerate(self.paths) if not p.midleg]
         flags: list[bool | None] = [None] * len(self.paths)
         for i, j in zip(legs, legs[1:] + [None]):
             p = self.paths[i]
-            if j is None and self.meta.get("in_progress"):
+            if j is None and (self.meta.get("in_progress") or self.meta.get("interrupted")):
                 continue
             flags[i] = (j is not None and not p.replan_flag and self.paths[j].route_id == p.route_id
                         and self.paths[j].route_calls == p.route_calls)
@@ -352,44 +353,103 @@ TRACK_FIELDS = ("stamp", "elapsed", "x", "y", "z", "vx", "vy", "vz", "state", "w
                 "next_waypoint", "remaining")
 
 
-def pid_alive(pid: int) -> bool:
-    """A process ``pid`` runs on this machine (signal 0; one of another user counts as alive)."""
+def _read(path: str) -> str | None:
     try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, ValueError):
-        return True
-    return True
+        with open(path) as fh:
+            return fh.read().strip()
+    except OSError:
+        return None
 
 
-def close_interrupted(report_dir: str | Path, host: str, alive=pid_alive) -> Path | None:
-    """Mark the newest ``mission_NNN.json`` in ``report_dir`` as interrupted when its writer died
-    mid-mission (SIGKILL, a power cut): its meta still says ``in_progress`` and names a process
-    (``pid`` on ``host``) that no longer runs. Its meta then gets ``in_progress`` false,
-    ``interrupted`` true and, when it had none, the ``reason``; the file is rewritten
-    atomically and its path returned. ``None`` when there is nothing to mark: no report, one
-    finished, one written by a process still running (another manager sharing the directory)
-    or on another host, or one that cannot be read (left as it is)."""
-    d = Path(report_dir)
-    numbered = [(int(f.stem[8:]), f) for f in d.glob("mission_*.json") if f.stem[8:].isdigit()]
-    if not numbered:
+def _proc_stat(pid: int) -> tuple[str, str] | None:
+    """(state, start time in clock ticks since boot) of process ``pid`` from ``/proc``; None
+    when there is no such process (or no ``/proc``)."""
+    text = _read(f"/proc/{int(pid)}/stat")
+    if not text or ")" not in text:
         return None
-    path = max(numbered)[1]
+    rest = text.rsplit(")", 1)[1].split()      # the name in parentheses may hold spaces
+    return (rest[0], rest[19]) if len(rest) > 19 else None
+
+
+def process_identity() -> dict:
+    """Who writes a mission log: ``host``, ``pid``, and on Linux the kernel's ``boot_id``, the
+    PID namespace (``pid_ns``) and the process's ``start`` time, so that a later process can tell
+    a dead writer from a live one that reuses its pid (:func:`writer_state`)."""
+    import socket
+    pid = os.getpid()
+    stat = _proc_stat(pid)
     try:
-        doc = json.loads(path.read_text())
-        meta = doc["meta"]
-        if meta.get("in_progress") is not True or meta.get("host") != host or alive(int(meta["pid"])):
-            return None
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    meta.update(in_progress=False, interrupted=True)
-    if not meta.get("reason"):
-        meta["reason"] = (f"interrupted: the mission manager (pid {meta['pid']}) ended mid-mission without "
-                          "writing the mission's end; this log is its last save (at most 5 s before)")
-    text = json.dumps(doc, indent=2)
-    _write_atomic(path, lambda fh: fh.write(text))
-    return path
+        ns = os.stat("/proc/self/ns/pid").st_ino
+    except OSError:
+        ns = None
+    return {"host": socket.gethostname(), "pid": pid, "boot_id": _read("/proc/sys/kernel/random/boot_id"),
+            "pid_ns": ns, "start": stat[1] if stat else None}
+
+
+def writer_state(writer, me: dict) -> str:
+    """``"dead"``, ``"alive"`` or ``"unknown"``: the process ``writer`` (a
+    :func:`process_identity` of the past) seen from this one (``me``). Another host, another PID
+    namespace (a container) or no identity at all: unknown. Another boot: dead. Else its pid:
+    no such process, a zombie, or one started at another time (the pid reused): dead."""
+    if not isinstance(writer, dict) or writer.get("host") != me["host"] or not isinstance(writer.get("pid"), int):
+        return "unknown"
+    if writer.get("boot_id") and me["boot_id"] and writer["boot_id"] != me["boot_id"]:
+        return "dead"
+    if writer.get("pid_ns") != me["pid_ns"]:
+        return "unknown"
+    if me["start"] is None:                    # no /proc: the pid alone
+        try:
+            os.kill(writer["pid"], 0)
+        except ProcessLookupError:
+            return "dead"
+        except (PermissionError, OverflowError, ValueError):
+            return "alive"
+        return "alive"
+    stat = _proc_stat(writer["pid"])
+    if stat is None or stat[0] == "Z" or stat[1] != writer.get("start"):
+        return "dead"
+    return "alive"
+
+
+#: how many of the most recently written logs :func:`close_interrupted` reads
+RECENT_LOGS = 16
+_LOG_NAME = re.compile(r"mission_(\d+)\.json", re.ASCII)
+
+
+def close_interrupted(report_dir: str | Path, me: dict | None = None) -> list[Path]:
+    """Mark the mission logs in ``report_dir`` whose writer died mid-mission (SIGKILL, a power
+    cut) as interrupted: among the ``RECENT_LOGS`` most recently modified ``mission_NNN.json``,
+    those whose meta still says ``in_progress`` and whose ``writer`` is dead
+    (:func:`writer_state` from ``me``, this process by default). Each gets ``in_progress``
+    false, ``interrupted`` true and, when it had none, the ``reason``, in its JSON and CSV files
+    (rewritten atomically). Returns their paths. A log of a live writer, of another host or
+    container, one without a writer (written before session 36) or one that cannot be read is
+    left as it is."""
+    me = me or process_identity()
+    files = []
+    for f in Path(report_dir).glob("mission_*.json"):
+        if _LOG_NAME.fullmatch(f.name):
+            with contextlib.suppress(OSError):
+                files.append((f.stat().st_mtime, f))
+    marked = []
+    for _, path in sorted(files, reverse=True)[:RECENT_LOGS]:
+        try:
+            doc = json.loads(path.read_text())
+            meta = doc.get("meta") if isinstance(doc, dict) else None
+            if not isinstance(meta, dict) or meta.get("in_progress") is not True \
+                    or writer_state(meta.get("writer"), me) != "dead":
+                continue
+            log = MissionLog.from_dict(doc)
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            continue
+        log.meta.update(in_progress=False, interrupted=True)
+        if not log.meta.get("reason"):
+            log.meta["reason"] = (f"interrupted: the mission manager (pid {meta['writer']['pid']}) ended mid-mission "
+                                  "without writing the mission's end; this log is its last save (at most 5 s before)")
+        log.to_json(path)
+        log.save_csv(path.with_suffix(""))
+        marked.append(path)
+    return marked
 
 
 class TrackLog:
