@@ -63,6 +63,9 @@ def ros(tmp_path):
         h.bad_path = False
         h.route_calls = 0
         odom = h.client.create_publisher(Odometry, "odom", 10)
+        start = Odometry()                 # at WP 1; the manager's odom subscription matched
+        start.pose.pose.position.z, start.pose.pose.orientation.w = 10.0, 1.0
+        assert h.publish_until(odom, start, lambda: h.mm._position is not None)
 
         def plan_route(req, resp):
             h.route_calls += 1

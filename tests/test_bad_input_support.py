@@ -118,6 +118,17 @@ class Harness:
     def call(self, cli, req, timeout: float = 30.0):
         return self.wait_future(cli.call_async(req), timeout)
 
+    def publish_until(self, pub, msg, pred, timeout: float = 10.0) -> bool:
+        """Publish ``msg`` on each spin until ``pred()``: for a best-effort subscription (the
+        nodes' ``odom``), which drops a sample sent before it has matched the publisher."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            pub.publish(msg)
+            self.ex.spin_once(timeout_sec=0.05)
+            if pred():
+                return True
+        return bool(pred())
+
     def publish_and_wait(self, pub, msg, pred, timeout: float = 10.0) -> bool:
         """Publish (repeatedly until a subscriber matched) and spin until ``pred()``."""
         self.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)

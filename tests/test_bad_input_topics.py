@@ -185,6 +185,9 @@ def graph_nodes(tmp_path_factory):
         h.sonar = h.add(SonarSimNode(context=h.ctx, parameter_overrides=[
             Parameter("obstacles_per_leg", value=2)]))
         h.odom = h.client.create_publisher(Odometry, "odom", RELIABLE)
+        # all three best-effort odom subscriptions matched before a test sends one sample
+        assert h.publish_until(h.odom, _odom(x=1.0), lambda: h.path._odom_pos is not None
+                               and h.mm._position is not None and h.sonar.pose is not None)
         h.tracks = h.client.create_publisher(ObstacleTracks, "obstacles/tracks", RELIABLE)
         h.chart = h.client.create_publisher(ObstacleTracks, "obstacles/known", LATCHED)
         h.replanned = h.client.create_publisher(Path, "path_planner/replanned_path", RELIABLE)

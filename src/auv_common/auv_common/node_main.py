@@ -35,8 +35,9 @@ from rclpy.signals import SignalHandlerOptions
 #: Exit code of a node refused at start-up (bad parameter / bad input file).
 EXIT_BAD_PARAMETER = 2
 
-#: Every ``odom`` subscription of the stack (mission_manager, path_planner, sonar_sim): best
-#: effort, volatile, keep last 10. A best-effort subscription matches a reliable publisher (the
+#: Every ``odom`` subscription of the stack's nodes (mission_manager, path_planner, sonar_sim):
+#: best effort, volatile, keep last 10 (mission_sim's ground-truth observer stays reliable: it
+#: counts every sample of its own vehicle_sim). A best-effort subscription matches a reliable publisher (the
 #: simulator's, robot_localization's) and a best-effort one (``SensorDataQoS``, as many
 #: navigation and DVL drivers publish); a reliable one never matches the latter, and the stack
 #: then never saw the vehicle. A lost sample costs nothing: the next one comes 10-100 ms later.

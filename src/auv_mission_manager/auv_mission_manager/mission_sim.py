@@ -139,7 +139,7 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
     mc = summary.get("min_true_clearance")
     mc = "none in range" if mc is None else f"{mc:.1f} m"
     where = (" (where: mission_inside_obstacles.csv and the red x on mission_legs.png of the report)"
-             if summary.get("collision_samples", summary.get("collision_steps")) else "")
+             if inside_count(summary) else "")
     if "collision_samples" in summary and not summary.get("truth_samples"):
         print("  ground truth     : no obstacle on sonar/ground_truth while the mission ran (none placed): "
               "no odom sample to check")

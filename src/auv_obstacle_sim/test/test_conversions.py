@@ -140,3 +140,6 @@ def test_odometry_twist_is_in_the_body_frame(yaw, pitch):
     t, pose, vel = odom_to_pose(msg)
     assert t == pytest.approx(5.0) and vel == pytest.approx(v, abs=1e-9)
     assert (pose.yaw, pose.pitch) == pytest.approx((yaw, pitch))
+    msg.child_frame_id = msg.header.frame_id            # a driver's world-frame twist, said so
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = map(float, v)
+    assert odom_to_pose(msg)[2] == pytest.approx(v, abs=1e-12)    # taken as it is, not turned

@@ -60,6 +60,18 @@ def _spin_until(ex, cond, timeout=20.0):
     return False
 
 
+def _publish_until(ex, pub, msg, cond, timeout=5.0):
+    """Publish ``msg`` on each spin until ``cond()``: the node's ``odom`` subscription is best
+    effort, and a sample sent before it has matched the publisher is not delivered."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        pub.publish(msg)
+        ex.spin_once(timeout_sec=0.05)
+        if cond():
+            return True
+    return False
+
+
 def _call(ex, cli, req, timeout=30.0):
     assert _spin_until(ex, lambda: cli.service_is_ready(), 10.0), "service not available"
     fut = cli.call_async(req)
@@ -140,8 +152,7 @@ def test_service_contract_and_bad_requests(ros):
     odom = Odometry()
     odom.header.frame_id = "map"
     odom.pose.pose.position = Point(x=100.0, y=0.0, z=30.0)
-    pub_odom.publish(odom)
-    _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+    assert _publish_until(ex, pub_odom, odom, lambda: node._odom_pos is not None)
     msg = ObstacleTracks()
     msg.header.frame_id = "map"
     msg.header.stamp = node.get_clock().now().to_msg()
@@ -286,8 +297,7 @@ def test_stand_off_a_blocked_goal_on_request_and_in_the_legs_midleg_replans(ros)
     odom = Odometry()
     odom.header.frame_id = "map"
     odom.pose.pose.position = Point(x=100.0, y=0.0, z=30.0)
-    pub_odom.publish(odom)
-    assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+    assert _publish_until(ex, pub_odom, odom, lambda: node._odom_pos is not None)
     pub_tracks.publish(obstacles(1500.0, 120.0))                 # a track across the stand-off path
     assert _spin_until(ex, lambda: len(replanned) >= 1, 20.0), "no mid-leg replan"
     pts, _ = path_to_arrays(replanned[-1])
@@ -354,8 +364,7 @@ def _active_leg(node, client, ex, odom_x: float, dep=None):
     assert _call(ex, cli, _req((0, 0, 30), (3000, 0, 30), dep=dep)).valid
     odom = Odometry()
     odom.pose.pose.position = Point(x=float(odom_x), y=0.0, z=30.0)
-    pub_odom.publish(odom)
-    assert _spin_until(ex, lambda: node._odom_pos is not None, 5.0)
+    assert _publish_until(ex, pub_odom, odom, lambda: node._odom_pos is not None)
 
     def publish_track(x):
         msg = ObstacleTracks()
