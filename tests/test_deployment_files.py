@@ -818,12 +818,14 @@ def test_every_odom_subscription_takes_a_best_effort_driver(probe, ros_domain, l
     try:
         with Bringup(specs, domain_id=ros_domain, log_dir=log_dir) as b:
             deadline = time.monotonic() + 30.0
+            want = {exe for _, exe in nodes}
             subs: dict = {}
-            while time.monotonic() < deadline and len(subs) < len(nodes):
+            # until every subscriber is known by name (its node name comes after its endpoint)
+            while time.monotonic() < deadline and set(subs) != want:
                 b.check_alive()
                 executor.spin_once(timeout_sec=0.1)
                 subs = {i.node_name: i.qos_profile.reliability for i in probe.get_subscriptions_info_by_topic("/odom")}
-            assert set(subs) == {exe for _, exe in nodes}, f"odom subscribers: {sorted(subs)}"
+            assert set(subs) == want, f"odom subscribers: {sorted(subs)}"
             assert all(r == ReliabilityPolicy.BEST_EFFORT for r in subs.values()), subs
     finally:
         executor.remove_node(probe)

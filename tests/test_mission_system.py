@@ -52,7 +52,7 @@ class Observed:
 class MissionGraph:
     """The main job's node graph for one test, plus the probe's subscriptions and action client."""
 
-    def __init__(self, probe, domain_id: int, log_dir: Path, obstacles_per_leg=None):
+    def __init__(self, probe, domain_id: int, log_dir: Path, obstacles_per_leg=None, overrides=None):
         self.node = probe
         self.scenario = DEFAULT_SCENARIO
         if obstacles_per_leg is not None:
@@ -63,7 +63,8 @@ class MissionGraph:
         start = self.graph.positions[self.graph.node_index(self.scenario.start_id)]
         specs = mission_node_specs(self.scenario, self.graph_file, log_dir / "report", TIME_SCALE,
                                    self.scenario.seed, start,
-                                   overrides={"route_planner": {"service_introspection": "contents"}})
+                                   overrides={"route_planner": {"service_introspection": "contents"},
+                                              **(overrides or {})})
         self.bringup = Bringup(specs, domain_id=domain_id, log_dir=log_dir)
         self.seen = Observed()
         probe.create_subscription(MissionStatus, "/mission/status",
@@ -241,8 +242,12 @@ def test_overrun_raises_the_flag_and_the_next_call_replans_from_the_current_wayp
 
 
 def test_budget_cut_mid_mission_ends_by_direct_return_or_stated_failure(probe, ros_domain, log_dir):
-    """(d) cutting the budget mid-mission never ends in a silent overrun."""
-    with MissionGraph(probe, ros_domain, log_dir) as mg:
+    """(d) cutting the budget mid-mission never ends in a silent overrun. The vehicle publishes
+    its odometry best effort here, as a navigation driver with SensorDataQoS does: the stack's
+    odom subscriptions were reliable and never matched such a driver."""
+    with MissionGraph(probe, ros_domain, log_dir, overrides={"vehicle_sim": {"odom_best_effort": True}}) as mg:
+        pubs = probe.get_publishers_info_by_topic("/odom")
+        assert [p.qos_profile.reliability for p in pubs] == [ReliabilityPolicy.BEST_EFFORT], pubs
         result_future = mg.send_goal()
         # wait until the first leg is flown, then cut the budget to what a direct return needs
         mg.spin_until(lambda: any(len(st.visited) >= 2 for _, st in mg.seen.statuses),

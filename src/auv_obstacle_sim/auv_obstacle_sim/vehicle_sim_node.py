@@ -56,6 +56,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 ODOM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+ODOM_BEST_EFFORT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: obstacles/tracks read for their stamp only: best effort, so this reader never holds the estimator back
 TRACKS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -145,6 +146,9 @@ class VehicleSimNode(Node):
             description="follow the path's pose stamps instead of the constant speed (bool)"))
         d("frame_id", "map", ParameterDescriptor(description="odom frame (world, NED)"))
         d("child_frame_id", "base_link", ParameterDescriptor(description="vehicle body frame (FRD)"))
+        d("odom_best_effort", False, ParameterDescriptor(
+            description="publish odom best effort (SensorDataQoS, as many navigation and DVL drivers do) "
+                        "instead of reliable; the stack's subscriptions take either (bool)"))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         pos = list(g("initial_position"))
         if len(pos) != 3 or not all(math.isfinite(float(x)) for x in pos):
@@ -179,7 +183,8 @@ class VehicleSimNode(Node):
         self._ended = False    # mission/status last said DONE, FAILED or ABORTED
         group = MutuallyExclusiveCallbackGroup()
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-        self.odom_pub = self.create_publisher(Odometry, "odom", ODOM_QOS)
+        self.odom_pub = self.create_publisher(Odometry, "odom", ODOM_BEST_EFFORT_QOS if g("odom_best_effort")
+                                              else ODOM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(Path, "local_path", self._on_path, LATCHED, callback_group=group)
         self.create_subscription(MissionStatus, "mission/status", self._on_status, LATCHED,

@@ -16,3 +16,4 @@
     follow_times: false              # [bool] follow the path's pose stamps instead of the constant speed
     frame_id: map                    # [frame] odom frame (world, NED)
     child_frame_id: base_link        # [frame] vehicle body frame (FRD)
+    odom_best_effort: false          # [bool] publish odom best effort (a SensorDataQoS navigation driver); the stack takes either
