@@ -721,7 +721,7 @@ class MissionManagerNode(Node):
                 elif speed >= self.cfg.stop_speed:
                     self._moving_at = now
                     self._started = True
-                self._leg_progress(now, pos, conv.time_to_sec(msg.header.stamp))
+                self._leg_progress(now, pos, msg.header.stamp)
         except Exception as exc:  # noqa: BLE001
             self.dropped_odom += 1
             self.get_logger().warn(f"odom dropped: {exc}")
@@ -737,10 +737,10 @@ class MissionManagerNode(Node):
         self._track.add(now, now - self.sm.t0, pos, vel, st.state_name, st.current_node_id,
                         st.next_node_id, dec.update_remaining(self.sm.budget, self.sm.t0, now))
 
-    def _leg_progress(self, now: float, pos: np.ndarray, stamp: float) -> None:
+    def _leg_progress(self, now: float, pos: np.ndarray, stamp) -> None:
         """While a leg is flown (no task under way): the arrival within ``arrival_radius`` of the
-        leg goal, at the odometry's ``stamp``, or a stop short of it for ``stop_time``. Under the
-        lock."""
+        leg goal, at the odometry's ``stamp`` (builtin_interfaces Time, converted only then), or
+        a stop short of it for ``stop_time``. Under the lock."""
         if self.sm is None or self.sm.state != smod.State.FOLLOWING or self._leg_goal is None \
                 or math.isfinite(self._task_until):
             return
@@ -758,7 +758,7 @@ class MissionManagerNode(Node):
             return
         if dist <= self.cfg.arrival_radius:
             self._leg_goal = None
-            t = dec.arrival_time(stamp, self._depart, now)
+            t = dec.arrival_time(conv.time_to_sec(stamp), self._depart, now)
             self._dispatch(LegArrived(t, flight_time=t - self._depart))
 
     def _on_replanned(self, msg: Path) -> None:

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import re
+import socket
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -375,7 +376,6 @@ def process_identity() -> dict:
     """Who writes a mission log: ``host``, ``pid``, and on Linux the kernel's ``boot_id``, the
     PID namespace (``pid_ns``) and the process's ``start`` time, so that a later process can tell
     a dead writer from a live one that reuses its pid (:func:`writer_state`)."""
-    import socket
     pid = os.getpid()
     stat = _proc_stat(pid)
     try:

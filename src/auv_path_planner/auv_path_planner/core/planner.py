@@ -160,8 +160,6 @@ class PathResult:
         return out
 
 
-
-
 def validate_request(start: Sequence[float], goal: Sequence[float], departure_time: float,
                      config: PathPlannerConfig) -> tuple[np.ndarray, np.ndarray]:
     """Check a planning request; raises ValueError naming the field. Returns start, goal arrays."""

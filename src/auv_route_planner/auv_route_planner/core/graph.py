@@ -40,8 +40,6 @@ __all__ = ["GraphError", "WaypointGraph", "load_geojson", "write_geojson", "grap
 _UINT32_MAX = 2 ** 32 - 1
 
 
-
-
 class GraphError(ValueError):
     """A malformed graph. The message names the file, the feature (index and id) and the field.
 
