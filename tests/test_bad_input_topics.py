@@ -386,8 +386,10 @@ def test_route_topic_nonfinite_leg_is_skipped(graph_nodes):
     assert h.publish_and_wait(h.route, bad, lambda: h.sonar.counts["routes"] == r0 + 1)
     assert len(h.sonar.world) == n_world and h.sonar.counts["routes_dropped"] == 0
     good = _route([(0, 0, 10), (1000, 0, 10)], [901], [300.0])
+    before = list(h.sonar.world.specs)
     assert h.publish_and_wait(h.route, good, lambda: h.sonar.counts["routes"] == r0 + 2)
-    assert len(h.sonar.world) == n_world + 2
+    # the new obstacles by object, as RT2 counts them (the timer may retire older ones)
+    assert len([s for s in h.sonar.world.specs if not any(s is b for b in before)]) == 2
 
 
 def test_route_topic_ragged_arrays_do_not_kill_sonar_sim(graph_nodes):

@@ -215,11 +215,14 @@ def _sigterm_during_a_route_request(probe, ros_domain, log_dir, params: dict, re
     from auv_mission_manager.bringup import executable_path
     spec = NodeSpec("auv_route_planner", "route_planner", params={**params, "service_introspection": "metadata"})
     received: list[int] = []
-    probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event",
-                              lambda ev: received.append(ev.info.event_type)
-                              if ev.info.event_type == ServiceEventInfo.REQUEST_RECEIVED else None, 10)
+    events = probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event",
+                                       lambda ev: received.append(ev.info.event_type)
+                                       if ev.info.event_type == ServiceEventInfo.REQUEST_RECEIVED else None, 10)
     with Bringup([spec], domain_id=ros_domain, log_dir=log_dir) as bringup:
         bringup.wait_ready(probe, services=["/plan_route"], topics=["/plan_route/_service_event"], timeout=20.0)
+        # the events are volatile: the request's is seen only once this subscription has matched
+        # (the topic in the graph is not enough; a CI run lost it and waited 30 s)
+        _spin_until(probe, lambda: events.get_publisher_count() > 0, 20.0, bringup)
         client = subprocess.Popen([str(executable_path("auv_route_planner", "route_request")), *request,
                                    "--timeout", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                   env=bringup.env)

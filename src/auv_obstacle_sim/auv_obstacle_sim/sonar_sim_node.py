@@ -204,7 +204,6 @@ class SonarSimNode(Node):
 
     def _on_route(self, msg: Route) -> None:
         try:
-            self.counts["routes"] += 1
             if self.scenario_file:
                 return
             added = self.sim.place_route(route_to_legs(msg, self._now()))
@@ -216,6 +215,8 @@ class SonarSimNode(Node):
         except Exception as exc:  # noqa: BLE001
             self.counts["routes_dropped"] += 1
             self.get_logger().error(f"route dropped: {exc}")
+        finally:            # counted once handled: a reader of the count sees its obstacles placed
+            self.counts["routes"] += 1
 
     def _on_timer(self) -> None:
         try:
