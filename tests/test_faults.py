@@ -29,7 +29,7 @@ from service_msgs.msg import ServiceEventInfo
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, ObstacleTracks, PathReport
 from auv_interfaces.srv import PlanRoute
-from auv_mission_manager.bringup import Bringup, wait_manager_sees
+from auv_mission_manager.bringup import Bringup, wait_manager_sees, wait_sensing
 from auv_mission_manager.core.log import MissionLog
 from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
 from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs
@@ -94,6 +94,7 @@ class FaultGraph:
                           topics=["/clock", "/odom", "/plan_route/_service_event"], timeout=60.0)
         assert self.client.wait_for_server(timeout_sec=30.0)
         wait_manager_sees(self.node, 30.0, self.b.check_alive)
+        wait_sensing(self.node, 30.0, self.b.check_alive)
         self.until(lambda: self.event_sub.get_publisher_count() > 0, 30.0, "service events matched")
         return self
 

@@ -22,7 +22,7 @@ from std_msgs.msg import Float64
 from auv_interfaces.action import ExecuteMission
 from auv_interfaces.msg import MissionStatus, ReplanFlag, Route
 from auv_interfaces.srv import PlanRoute
-from auv_mission_manager.bringup import Bringup, wait_manager_sees
+from auv_mission_manager.bringup import Bringup, wait_manager_sees, wait_sensing
 from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
 from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs
 from auv_route_planner.core.planner import fastest_route
@@ -91,6 +91,7 @@ class MissionGraph:
                                 topics=["/clock", "/odom", "/plan_route/_service_event"], timeout=30.0)
         assert self.client.wait_for_server(timeout_sec=20.0), "execute_mission action server not available"
         wait_manager_sees(self.node, 20.0, self.bringup.check_alive)
+        wait_sensing(self.node, 30.0, self.bringup.check_alive)
         # service events are volatile: see the first request only once the subscription matched
         self.spin_until(lambda: self.event_sub.get_publisher_count() > 0, 20.0,
                         "the plan_route service-event subscription to match")

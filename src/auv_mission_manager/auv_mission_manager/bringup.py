@@ -13,7 +13,8 @@ Example::
         node = rclpy.create_node("probe")
         b.wait_ready(node, services=["/plan_route"], timeout=15.0)
 
-This module imports rclpy only inside :meth:`Bringup.wait_ready` (the caller passes its node).
+This module imports rclpy only inside :meth:`Bringup.wait_ready` and the ``wait_*`` functions (the
+caller passes its node).
 """
 from __future__ import annotations
 
@@ -352,6 +353,53 @@ class Bringup:
                 raise NotReady(f"after {timeout:.0f} s the graph still lacks {missing}; "
                                f"node logs are in {self.log_dir}")
             rclpy.spin_once(node, timeout_sec=0.1)
+
+
+def wait_sensing(node: Any, timeout: float = 20.0, check: Any = None) -> float:
+    """Spin ``node`` until the obstacle sensing works end to end: an ``obstacles/tracks`` message
+    of an estimator that has processed sonar pings (``pings_processed`` > 0), and a
+    ``path_planner`` diagnostics status with a ``tracks_age_s`` (it receives those tracks). Call
+    it before a mission goal: every endpoint in the graph is no proof that each pair has matched
+    (a main-job run: obstacle_estimator processed no ping until 2 s of wall after the goal, 200 s
+    of mission time at 200x, and the vehicle flew its first leg into obstacles no track showed).
+    ``check``: called on every spin (a ``Bringup.check_alive``). Returns the seconds waited;
+    raises :class:`NotReady` on timeout, naming the missing part."""
+    import math
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from auv_interfaces.msg import ObstacleTracks
+
+    seen = {"pings": False, "planner": False}
+
+    def on_tracks(msg: Any) -> None:
+        seen["pings"] |= msg.pings_processed > 0
+
+    def on_diag(msg: Any) -> None:
+        for st in msg.status:
+            if st.name == "path_planner":
+                age = {v.key: v.value for v in st.values}.get("tracks_age_s", "nan")
+                try:
+                    seen["planner"] |= math.isfinite(float(age))
+                except ValueError:
+                    pass
+    subs = [node.create_subscription(ObstacleTracks, "obstacles/tracks", on_tracks, 10),
+            node.create_subscription(DiagnosticArray, "diagnostics", on_diag, 10)]
+    t0 = time.monotonic()
+    try:
+        while not all(seen.values()):
+            if check is not None:
+                check()
+            if time.monotonic() - t0 > timeout:
+                missing = (["obstacles/tracks of processed sonar pings"] if not seen["pings"] else []) + \
+                          (["path_planner receiving obstacles/tracks (its diagnostics)"] if not seen["planner"] else [])
+                raise NotReady(f"after {timeout:.0f} s no {' and no '.join(missing)}")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return time.monotonic() - t0
+    finally:
+        for sub in subs:
+            node.destroy_subscription(sub)
 
 
 def wait_manager_sees(node: Any, timeout: float = 20.0, check: Any = None) -> None:

@@ -128,7 +128,7 @@ def print_summary(summary: dict, log: MissionLog, tables: bool = True) -> None:
         print(f"  wall at 1x       : {summary['wall_planning']:.1f} s waiting for a plan, "
               f"{summary['wall_busy']:.1f} s while path_planner/busy (mid-leg replans), "
               f"{summary.get('wall_task_end') or 0.0:.1f} s from a task's end until the manager moved on, "
-              f"{summary.get('wall_sensing') or 0.0:.1f} s while the obstacle tracks lagged the clock")
+              f"{summary.get('wall_sensing') or 0.0:.1f} s while the obstacle tracks or the sonar pings lagged the clock")
     if summary.get("between_legs") is not None:
         print(f"  between legs     : {summary['between_legs']:.1f} s of mission time outside the legs' flights "
               f"and tasks (waits for plans, reactions)")
@@ -372,7 +372,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     from auv_interfaces.action import ExecuteMission
     from auv_interfaces.msg import ObstacleTracks
 
-    from .bringup import Bringup, wait_manager_sees
+    from .bringup import Bringup, wait_manager_sees, wait_sensing
     from .conversions import result_info, time_to_sec
     from .core.state_machine import COUNTERS
 
@@ -447,6 +447,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
             if not client.wait_for_server(timeout_sec=20.0):
                 raise RuntimeError("execute_mission action server not available")
             wait_manager_sees(node, 20.0, b.check_alive)
+            wait_sensing(node, 30.0, b.check_alive)
             goal = ExecuteMission.Goal(start_id=sc.start_id, target_id=sc.target_id, budget=float(sc.budget))
             send = client.send_goal_async(goal, feedback_callback=progress_printer(0.0 if quiet else 2.0, wall0))
             deadline = time.monotonic() + 60.0 + 3.0 * sc.budget / time_scale

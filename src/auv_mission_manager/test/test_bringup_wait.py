@@ -1,11 +1,12 @@
-"""Bringup.wait_ready: a topic is there once another node has it, not the caller's own probe."""
+"""Bringup.wait_ready: a topic is there once another node has it, not the caller's own probe;
+wait_sensing: tracks of processed pings and a path planner receiving them."""
 from __future__ import annotations
 
 import pytest
 import rclpy
 from std_msgs.msg import Empty
 
-from auv_mission_manager.bringup import Bringup, DomainClaim, NotReady
+from auv_mission_manager.bringup import Bringup, DomainClaim, NotReady, wait_sensing
 
 
 def test_wait_ready_does_not_count_the_callers_own_topic_endpoints(tmp_path):
@@ -20,6 +21,41 @@ def test_wait_ready_does_not_count_the_callers_own_topic_endpoints(tmp_path):
                 b.wait_ready(probe, topics=["/sonar/contacts"], timeout=1.0)
             other.create_subscription(Empty, "/sonar/contacts", lambda _: None, 10)
             assert b.wait_ready(probe, topics=["/sonar/contacts"], timeout=10.0) < 10.0
+        finally:
+            rclpy.try_shutdown()
+
+
+def test_wait_sensing_needs_tracks_of_processed_pings_and_a_planner_receiving_them():
+    """Heartbeat tracks of an estimator that got no ping yet (pings_processed 0) are not enough,
+    nor are tracks alone without path_planner's diagnostics saying it receives them; the timeout
+    names what is missing."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from auv_interfaces.msg import ObstacleTracks
+    with DomainClaim() as dom:
+        rclpy.init(domain_id=dom.id)
+        try:
+            probe = rclpy.create_node("probe_wait_sensing")
+            peer = rclpy.create_node("estimator_and_planner")
+            tracks = peer.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+            diag = peer.create_publisher(DiagnosticArray, "diagnostics", 10)
+            state = {"pings": 0, "age": "nan"}
+
+            def publish() -> None:
+                tracks.publish(ObstacleTracks(pings_processed=state["pings"]))
+                diag.publish(DiagnosticArray(status=[DiagnosticStatus(
+                    name="path_planner", values=[KeyValue(key="tracks_age_s", value=state["age"])])]))
+            peer.create_timer(0.05, publish)
+            calls = []
+            with pytest.raises(NotReady, match="no obstacles/tracks of processed sonar pings and no "
+                                               "path_planner receiving obstacles/tracks"):
+                wait_sensing(probe, 1.0, check=lambda: (calls.append(1), rclpy.spin_once(peer, timeout_sec=0)))
+            assert calls
+            state["pings"] = 3
+            with pytest.raises(NotReady, match=r"no path_planner receiving obstacles/tracks \(its diagnostics\)$"):
+                wait_sensing(probe, 1.0, check=lambda: rclpy.spin_once(peer, timeout_sec=0))
+            state["age"] = "0.4"
+            assert wait_sensing(probe, 10.0, check=lambda: rclpy.spin_once(peer, timeout_sec=0)) < 10.0
         finally:
             rclpy.try_shutdown()
 

@@ -33,6 +33,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from auv_common.limits import MAX_COORDINATE, SPEED_RANGE, position_ok
 from auv_common.node_main import ODOM_SUB_QOS
 from auv_path_planner.core.obstacles import ObstacleKind
+from auv_path_planner.core.scenario import load_sampler
 
 from .node_main import RELIABLE_QOS, SENSOR_QOS, spin_node
 from .conversions import (odom_to_pose, ping_to_msg, route_to_legs, stats_to_diagnostics,
@@ -151,6 +152,7 @@ class SonarSimNode(Node):
             self.get_logger().info(f"scenario {self.scenario_file}: {len(self.world)} obstacles")
         else:
             self.world = World((), rng=self.rng, current=cur, step=float(g("world_step")))
+            load_sampler()      # now, not at the first route (a wall second without pings)
         self.sim = SonarSimulation(self.world, self.sonar, self.rng, self.kinds, self.count,
                                    self.speed, self.max_pings, self.max_odom_age, self.leg_probability)
         self.pose: Pose | None = None

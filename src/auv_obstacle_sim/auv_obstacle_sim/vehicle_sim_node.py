@@ -23,6 +23,10 @@ header without decoding the rest): at 200x sonar_sim pings 200 times a wall seco
 loaded 2-core machine obstacle_estimator fell behind by a median 18-21 s and up to 180 s of
 mission time (its subscription queue full), so the path planner learnt of obstacles after the
 vehicle had reached them; on the vehicle, at 1x, the estimator takes 2 ms of a 1 s ping period.
+And the same while the last sonar ping (``sonar/contacts``, its stamp read the same way) is
+older than ``max_sensing_lag``: a sonar_sim whose callbacks stalled for a wall second (its first
+route placement imported scipy.stats) sent no ping for 75-200 s of mission time at 200x while
+the vehicle flew on, into obstacles placed ahead of it that no track ever showed.
 At ``idle_time_scale`` the ticks still run at
 ``clock_rate`` but ``/clock`` and ``odom`` go out at ``idle_clock_rate`` (default 10 Hz): every
 node on sim time spends CPU on each ``/clock`` and ``odom`` message: at 100 Hz the six idle nodes
@@ -46,7 +50,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
 from auv_common.limits import SPEED_RANGE
-from auv_interfaces.msg import MissionStatus, ObstacleTracks
+from auv_interfaces.msg import MissionStatus, ObstacleTracks, SonarContacts
 
 from .node_main import spin_node
 from .conversions import path_to_points, sec_to_stamp, stats_to_diagnostics, vehicle_state_to_odom
@@ -58,7 +62,8 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 ODOM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 ODOM_BEST_EFFORT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-#: obstacles/tracks read for their stamp only: best effort, so this reader never holds the estimator back
+#: obstacles/tracks and sonar/contacts read for their stamp only: best effort, so this reader
+#: never holds the estimator or the sonar back
 TRACKS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: Most nominal tick periods one tick may stand for (a longer stall is not caught up).
 MAX_TICK_LAG = 3.0
@@ -89,6 +94,20 @@ class VehicleSimParams:
 
 def _fr(lo: float, hi: float) -> list:
     return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+def header_stamp(data: bytes) -> float | None:
+    """The header stamp [s] of a serialized message that starts with a ``std_msgs/Header`` (CDR:
+    4 bytes of encapsulation, 0 and the representation, whose lowest bit is 1 for little endian;
+    then ``int32 sec``, ``uint32 nanosec``), without decoding the rest; None for bytes that are
+    not such a message."""
+    try:
+        if data[0] != 0:
+            return None
+        sec, nsec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
+    except Exception:  # noqa: BLE001 - a callback never raises (not the bytes of a message)
+        return None
+    return sec + 1e-9 * nsec
 
 
 def _keep_wall_clock(params) -> SetParametersResult:
@@ -123,16 +142,18 @@ class VehicleSimNode(Node):
             description="simulated seconds per wall second while a planner computes: the manager "
                         "waits for a plan, path_planner/busy is true, or the manager's task "
                         "has ended (mission/status task_end_time) and it has not moved on yet; and "
-                        "while the obstacle tracks lag the clock (max_sensing_lag) [-]",
+                        "while the obstacle tracks or the sonar pings lag the clock (max_sensing_lag) [-]",
             floating_point_range=_fr(0.01, 10000.0)))
         d("busy_timeout", 10.0, ParameterDescriptor(
-            description="a path_planner/busy true, a task end passed, or a late tracks message, longer "
-                        "ago than this is ignored (a dead planner, manager or estimator) [s wall]",
+            description="a path_planner/busy true, a task end passed, or a late tracks message or sonar "
+                        "ping, longer ago than this is ignored (a dead planner, manager, estimator or "
+                        "sonar) [s wall]",
             floating_point_range=_fr(0.1, 3600.0)))
         d("max_sensing_lag", 5.0, ParameterDescriptor(
             description="the clock runs at idle_time_scale while the last obstacles/tracks message came "
-                        "stamped more than this behind it (the estimator catching up with the sonar; "
-                        "for busy_timeout at most after it); 0 = never [s sim]",
+                        "stamped more than this behind it (the estimator catching up with the sonar), "
+                        "or the last sonar/contacts ping is older than this (a stalled sonar); for "
+                        "busy_timeout at most after the message; 0 = never [s sim]",
             floating_point_range=_fr(0.0, 3600.0)))
         d("clock_rate", 100.0, ParameterDescriptor(
             description="wall-clock rate of /clock and odom ticks [Hz]", floating_point_range=_fr(1.0, 1000.0)))
@@ -172,6 +193,8 @@ class VehicleSimNode(Node):
         self.task_end_since = math.nan       # wall time the sim clock reached task_end (nan: not yet)
         self.tracks_lag = math.nan           # [s sim] how far the last obstacles/tracks message was stamped behind the clock when it came
         self.tracks_wall = math.nan          # wall time it came (nan: none yet)
+        self.ping_stamp = math.nan           # [s sim] stamp of the last sonar/contacts ping
+        self.ping_wall = math.nan            # wall time it came (nan: none yet)
         self.paths_received = 0
         self.paths_dropped = 0
         self.ticks = 0
@@ -192,6 +215,8 @@ class VehicleSimNode(Node):
         self.create_subscription(Bool, "path_planner/busy", self._on_busy, LATCHED, callback_group=group)
         if p.max_sensing_lag > 0.0:
             self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, TRACKS_QOS,
+                                     callback_group=group, raw=True)
+            self.create_subscription(SonarContacts, "sonar/contacts", self._on_ping, TRACKS_QOS,
                                      callback_group=group, raw=True)
         self.create_timer(1.0 / p.clock_rate, self._tick, callback_group=group)
         self.get_logger().info(f"vehicle_sim: {p.speed} m/s, time scale {p.time_scale}x (holding: "
@@ -228,7 +253,7 @@ class VehicleSimNode(Node):
                 self.get_logger().info(
                     f"mission ended: the clock ran at idle_time_scale for {w['planning']:.1f} s wall while "
                     f"the manager waited for a plan, {w['busy']:.1f} s while path_planner/busy and "
-                    f"{w['task_end']:.1f} s after a task's end, {w['sensing']:.1f} s while the tracks lagged "
+                    f"{w['task_end']:.1f} s after a task's end, {w['sensing']:.1f} s while the tracks or the pings lagged "
                     f"({self.tick_wall:.1f} s of wall time so far, {self.ticks} ticks)")
                 self._publish_diagnostics(self.vehicle.state())   # the final split, at once
         except Exception as exc:  # noqa: BLE001 - a callback never raises (malformed message)
@@ -245,26 +270,29 @@ class VehicleSimNode(Node):
             self.planner_busy_since = time.monotonic()
 
     def _on_tracks(self, data: bytes) -> None:
-        """A serialized obstacles/tracks message: how late its header stamp is (CDR: 4 bytes of
-        encapsulation, 0 and the representation, whose lowest bit is 1 for little endian; then
-        ``int32 sec``, ``uint32 nanosec``). The lag is taken when the message comes, so a gap
-        between messages (a slow or silent sonar: the estimator's heartbeat is stamped now) is
-        not a lag."""
-        try:
-            if data[0] != 0:
-                return
-            sec, nsec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
-        except Exception:  # noqa: BLE001 - a callback never raises (not the bytes of a message)
-            return
-        self.tracks_lag, self.tracks_wall = self.sim_time - (sec + 1e-9 * nsec), time.monotonic()
+        """A serialized obstacles/tracks message: how late its header stamp is. The lag is taken
+        when the message comes, so a gap between messages (a slow or silent sonar: the
+        estimator's heartbeat is stamped now) is not a lag; a stalled sonar is
+        :meth:`_on_ping`'s."""
+        stamp = header_stamp(data)
+        if stamp is not None:
+            self.tracks_lag, self.tracks_wall = self.sim_time - stamp, time.monotonic()
+
+    def _on_ping(self, data: bytes) -> None:
+        """A serialized sonar/contacts ping: its stamp (its age is taken at every tick, so a gap
+        in the pings is a lag)."""
+        stamp = header_stamp(data)
+        if stamp is not None:
+            self.ping_stamp, self.ping_wall = stamp, time.monotonic()
 
     def slow_cause(self) -> str | None:
         """Why the clock must run at ``idle_time_scale`` now: ``"planning"`` (the manager waits
         for a plan, the vehicle holding or still moving), ``"busy"`` (the path planner computes, for at most
         ``busy_timeout`` s), ``"task_end"`` (the manager's task or hold has ended on the sim
         clock and the manager has not moved on yet, for at most ``busy_timeout`` s), ``"sensing"``
-        (the last obstacle tracks came stamped more than ``max_sensing_lag`` behind the clock, and
-        within ``busy_timeout`` s), or None (full ``time_scale``)."""
+        (the last obstacle tracks came stamped more than ``max_sensing_lag`` behind the clock, or
+        the last sonar ping is older than that, within ``busy_timeout`` s of the message), or None
+        (full ``time_scale``)."""
         if self.planning:
             return "planning"
         now = time.monotonic()
@@ -275,6 +303,9 @@ class VehicleSimNode(Node):
             return "task_end"
         lag = self.params.max_sensing_lag
         if lag > 0.0 and now - self.tracks_wall < self.params.busy_timeout and lag < self.tracks_lag < MAX_TRACKS_LAG:
+            return "sensing"
+        if lag > 0.0 and now - self.ping_wall < self.params.busy_timeout and \
+                lag < self.sim_time - self.ping_stamp < MAX_TRACKS_LAG:
             return "sensing"
         return None
 

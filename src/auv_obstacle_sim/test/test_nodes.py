@@ -311,6 +311,50 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_obstacle_tracks_lag_behi
         probe.destroy_node()
 
 
+def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
+    """A sonar/contacts ping older than max_sensing_lag (5 s) -> idle_time_scale (a sonar whose
+    callbacks stalled: at 100x the clock would run on 100 s a wall second without a ping), until a
+    ping stamped near the clock comes; a sonar that stops for good (dead) is ignored after
+    busy_timeout (3 s); none at all means no check."""
+    from auv_interfaces.msg import SonarContacts
+    from rclpy.serialization import serialize_message
+    from auv_obstacle_sim.conversions import sec_to_stamp
+    from auv_obstacle_sim.vehicle_sim_node import header_stamp
+    veh, probe, ex, stamps = _clock_probe(ctx)
+    pings = probe.create_publisher(SonarContacts, "sonar/contacts", 10)
+
+    def ping(t):
+        m = SonarContacts()
+        m.header.stamp, m.header.frame_id = sec_to_stamp(t), "base_link"
+        pings.publish(m)
+    try:
+        m = SonarContacts()
+        m.header.stamp = sec_to_stamp(1234.5678)
+        assert header_stamp(serialize_message(m)) == pytest.approx(1234.5678, abs=1e-6)
+        assert header_stamp(b"\x01\x00") is None and header_stamp(b"") is None
+        _spin_until(ex, lambda: veh.sim_time > 50.0)
+        assert veh.slow_cause() is None                       # no sonar: nothing to wait for
+        ping(veh.sim_time)
+        _spin_until(ex, lambda: veh.ping_stamp > 0.0)
+        _spin_until(ex, lambda: veh.slow_cause() == "sensing")   # then no further ping
+        t_slow, t0 = veh.sim_time, time.monotonic()
+        while time.monotonic() - t0 < 0.5:
+            ex.spin_once(timeout_sec=0.02)
+        assert veh.sim_time - t_slow < 3.0                     # 1x for 0.5 s of wall (100x: 50 s)
+        assert veh.sim_time - veh.ping_stamp < 12.0            # the clock did not run away from the ping
+        ping(veh.sim_time)                                     # the sonar pings again
+        _spin_until(ex, lambda: veh.slow_cause() is None)
+        assert veh.slow_wall["sensing"] > 0.4
+        _spin_until(ex, lambda: veh.slow_cause() == "sensing")  # and stops for good
+        _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)
+        t_fast = veh.sim_time
+        _spin_until(ex, lambda: veh.sim_time > t_fast + 50.0, timeout=5.0)   # 100x again
+    finally:
+        ex.shutdown()
+        veh.destroy_node()
+        probe.destroy_node()
+
+
 def test_vehicle_sim_clock_runs_at_idle_scale_while_the_manager_plans_holding_or_moving(ctx):
     """mission/status PLANNING_ROUTE / PLANNING_PATH / REPLANNING -> idle_time_scale, with the
     vehicle holding and with it still on a path (a retreat the task's end overtook: at 200x it

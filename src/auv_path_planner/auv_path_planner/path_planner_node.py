@@ -308,7 +308,10 @@ class PathPlannerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_tracks(self, msg: ObstacleTracks) -> None:
+        first = math.isnan(self._tracks_wall)
         self._tracks_wall = time.monotonic()
+        if first:               # at once, not in up to 5 s: a main job waits on it (bringup.wait_sensing)
+            self._publish_diagnostics()
         if self._tracks_stale:
             self._tracks_stale = False
             self.get_logger().info("obstacles/tracks received again")

@@ -108,7 +108,7 @@ def _label(log: SimLog, tid: int) -> int:
 def evaluate(log: SimLog, min_pings_in_range: int = 10, warmup_updates: int = 0) -> dict:
     """Metrics of an offline run (see the module docstring)."""
     raw_sq, trk_sq, vel_sq, nees, coast_sq, nees_obs = [], [], [], [], [], []
-    from scipy.stats import chi2   # here: sonar_sim needs none of scipy.stats (1 s to import)
+    from scipy.stats import chi2   # here: a sonar_sim on a scenario file needs none of scipy.stats (1 s)
     lo, hi, up = chi2.ppf(0.025, 6), chi2.ppf(0.975, 6), chi2.ppf(0.95, 6)
     held: dict[int, set] = defaultdict(set)
     false_ids: set = set()

@@ -135,11 +135,20 @@ def leg_frame(start: Sequence[float], goal: Sequence[float]) -> tuple[np.ndarray
     return u, c, lh
 
 
+def load_sampler() -> None:
+    """Import the sampler of :func:`make_leg_scenario` (scipy.stats, 0.8-1.5 s) now. It is
+    imported on first use, so that nodes which never place obstacles start without it; a node
+    that places them while a clock runs calls this at start-up (sonar_sim's first route placement
+    imported it: its callbacks stalled a wall second, 75-200 s of mission time at 200x without a
+    sonar ping)."""
+    from scipy.stats import truncnorm  # noqa: F401
+
+
 def _truncnorm(rng: np.random.Generator, mean: float, sd: float, lo: float, hi: float) -> float:
     if hi - lo < 1e-12 or sd <= 0:
         return float(min(max(mean, lo), hi))
     a, b = (lo - mean) / sd, (hi - mean) / sd
-    from scipy.stats import truncnorm   # here: scipy.stats takes 1 s to import (node start-up)
+    from scipy.stats import truncnorm   # here: scipy.stats takes 1 s to import (load_sampler)
     return float(truncnorm.rvs(a, b, loc=mean, scale=sd, random_state=rng))
 
 
