@@ -136,7 +136,7 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                   f"mid-leg diverts {s.get('midleg_diverts', 0)}, "
                   f"wall {s['wall_time']:.1f} s "
                   f"(1x: {_num(s.get('wall_planning'))} s plans, {_num(s.get('wall_busy'))} s busy, "
-                  f"{_num(s.get('wall_task_end'))} s task ends, {_num(s.get('wall_sensing'))} s tracks lag), "
+                  f"{_num(s.get('wall_task_end'))} s task ends, {_num(s.get('wall_sensing'))} s tracks/pings lag), "
                   f"{_num(s.get('between_legs'))} s between legs, ground truth "
                   f"{s['collision_samples']}/{s['truth_samples']} odom samples inside an obstacle  {s['reason'][:60]}",
                   flush=True)

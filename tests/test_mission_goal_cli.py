@@ -16,7 +16,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from nav_msgs.msg import Path
 
 from auv_interfaces.msg import MissionStatus
-from auv_mission_manager.bringup import Bringup, executable_path, node_environment, wait_manager_sees
+from auv_mission_manager.bringup import (Bringup, executable_path, node_environment, wait_manager_sees,
+                                         wait_sensing)
 from auv_mission_manager.core.offline import DEFAULT_SCENARIO, load_mission_graph
 from auv_mission_manager.mission_sim import default_graph_file, mission_node_specs
 from auv_route_planner.core.planner import fastest_route
@@ -115,6 +116,7 @@ def test_mission_goal_follows_a_mission_to_its_result_reports_a_rejection_and_ca
         b.wait_ready(probe, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
                      actions=["/execute_mission"], timeout=60.0)
         wait_manager_sees(probe, 20.0, b.check_alive)
+        wait_sensing(probe, 30.0, b.check_alive)
         # the commands of this graph, to start it by hand (docs/integration.md 4.2)
         script = (log_dir / "start_nodes.sh").read_text().splitlines()
         started = [ln for ln in script if ln.endswith(" &")]
@@ -317,6 +319,7 @@ def test_mission_goal_says_so_when_the_manager_dies_mid_mission(probe, ros_domai
         b.wait_ready(probe, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
                      actions=["/execute_mission"], timeout=60.0)
         wait_manager_sees(probe, 20.0, b.check_alive)
+        wait_sensing(probe, 30.0, b.check_alive)
         proc = subprocess.Popen([str(CLIENT), "--start", str(sc.start_id), "--target", str(sc.target_id),
                                  "--budget", str(sc.budget), "--progress", "0.1", "--server-timeout", "5"],
                                 env=b.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -355,21 +355,35 @@ class Bringup:
             rclpy.spin_once(node, timeout_sec=0.1)
 
 
+def _spin_until(node: Any, done: Any, timeout: float, check: Any, missing: Any) -> float:
+    """Spin ``node`` until ``done()``; ``check`` (if any) on every spin; :class:`NotReady` with
+    ``missing()`` after ``timeout`` s. Returns the seconds waited."""
+    import rclpy
+
+    t0 = time.monotonic()
+    while not done():
+        if check is not None:
+            check()
+        if time.monotonic() - t0 > timeout:
+            raise NotReady(missing())
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return time.monotonic() - t0
+
+
 def wait_sensing(node: Any, timeout: float = 20.0, check: Any = None) -> float:
     """Spin ``node`` until the obstacle sensing works end to end: an ``obstacles/tracks`` message
     of an estimator that has processed sonar pings (``pings_processed`` > 0), and a
-    ``path_planner`` diagnostics status with a ``tracks_age_s`` (it receives those tracks). Call
-    it before a mission goal: every endpoint in the graph is no proof that each pair has matched
-    (a main-job run: obstacle_estimator processed no ping until 2 s of wall after the goal, 200 s
-    of mission time at 200x, and the vehicle flew its first leg into obstacles no track showed).
+    ``path_planner`` diagnostics status (every wall second) saying it receives tracks and has
+    dropped none (``tracks_age_s`` below ``TRACKS_STALE``, ``tracks_dropped`` 0). Call it before a
+    mission goal: every endpoint in the graph is no proof that each pair has matched (a main-job
+    run: obstacle_estimator processed no ping until 2 s of wall after the goal, 200 s of mission
+    time at 200x, and the vehicle flew its first leg into obstacles no track showed).
     ``check``: called on every spin (a ``Bringup.check_alive``). Returns the seconds waited;
     raises :class:`NotReady` on timeout, naming the missing part."""
-    import math
-
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
     from auv_interfaces.msg import ObstacleTracks
+    from auv_path_planner.path_planner_node import TRACKS_STALE
 
     seen = {"pings": False, "planner": False}
 
@@ -379,24 +393,21 @@ def wait_sensing(node: Any, timeout: float = 20.0, check: Any = None) -> float:
     def on_diag(msg: Any) -> None:
         for st in msg.status:
             if st.name == "path_planner":
-                age = {v.key: v.value for v in st.values}.get("tracks_age_s", "nan")
+                kv = {v.key: v.value for v in st.values}
                 try:
-                    seen["planner"] |= math.isfinite(float(age))
+                    seen["planner"] |= float(kv.get("tracks_age_s", "nan")) < TRACKS_STALE and \
+                        kv.get("tracks_dropped") == "0"
                 except ValueError:
                     pass
+
+    def missing() -> str:
+        parts = (["obstacles/tracks of processed sonar pings"] if not seen["pings"] else []) + \
+                (["path_planner receiving obstacles/tracks (its diagnostics)"] if not seen["planner"] else [])
+        return f"after {timeout:.0f} s no {' and no '.join(parts)}"
     subs = [node.create_subscription(ObstacleTracks, "obstacles/tracks", on_tracks, 10),
             node.create_subscription(DiagnosticArray, "diagnostics", on_diag, 10)]
-    t0 = time.monotonic()
     try:
-        while not all(seen.values()):
-            if check is not None:
-                check()
-            if time.monotonic() - t0 > timeout:
-                missing = (["obstacles/tracks of processed sonar pings"] if not seen["pings"] else []) + \
-                          (["path_planner receiving obstacles/tracks (its diagnostics)"] if not seen["planner"] else [])
-                raise NotReady(f"after {timeout:.0f} s no {' and no '.join(missing)}")
-            rclpy.spin_once(node, timeout_sec=0.05)
-        return time.monotonic() - t0
+        return _spin_until(node, lambda: all(seen.values()), timeout, check, missing)
     finally:
         for sub in subs:
             node.destroy_subscription(sub)
@@ -412,7 +423,6 @@ def wait_manager_sees(node: Any, timeout: float = 20.0, check: Any = None) -> No
     to send response (timeout): client will not receive response"; seen once in CI under load), and
     the client waits for an answer that never comes. ``check``: called on every spin (a
     ``Bringup.check_alive``). Raises :class:`NotReady` on timeout."""
-    import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from auv_interfaces.msg import MissionStatus
@@ -422,13 +432,8 @@ def wait_manager_sees(node: Any, timeout: float = 20.0, check: Any = None) -> No
                                    QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                               durability=DurabilityPolicy.TRANSIENT_LOCAL))
     try:
-        end = time.monotonic() + timeout
-        while not got:
-            if check is not None:
-                check()
-            if time.monotonic() > end:
-                raise NotReady(f"no mission/status from mission_manager within {timeout:.0f} s")
-            rclpy.spin_once(node, timeout_sec=0.05)
+        _spin_until(node, lambda: bool(got), timeout, check,
+                    lambda: f"no mission/status from mission_manager within {timeout:.0f} s")
     finally:
         node.destroy_subscription(sub)
 

@@ -27,8 +27,8 @@ def test_wait_ready_does_not_count_the_callers_own_topic_endpoints(tmp_path):
 
 def test_wait_sensing_needs_tracks_of_processed_pings_and_a_planner_receiving_them():
     """Heartbeat tracks of an estimator that got no ping yet (pings_processed 0) are not enough,
-    nor are tracks alone without path_planner's diagnostics saying it receives them; the timeout
-    names what is missing."""
+    nor are tracks alone without path_planner's diagnostics saying it receives them (recently, none
+    dropped); the timeout names what is missing."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     from auv_interfaces.msg import ObstacleTracks
@@ -39,22 +39,26 @@ def test_wait_sensing_needs_tracks_of_processed_pings_and_a_planner_receiving_th
             peer = rclpy.create_node("estimator_and_planner")
             tracks = peer.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
             diag = peer.create_publisher(DiagnosticArray, "diagnostics", 10)
-            state = {"pings": 0, "age": "nan"}
+            state = {"pings": 0, "age": "nan", "dropped": "0"}
 
             def publish() -> None:
                 tracks.publish(ObstacleTracks(pings_processed=state["pings"]))
                 diag.publish(DiagnosticArray(status=[DiagnosticStatus(
-                    name="path_planner", values=[KeyValue(key="tracks_age_s", value=state["age"])])]))
+                    name="path_planner", values=[KeyValue(key="tracks_age_s", value=state["age"]),
+                                                 KeyValue(key="tracks_dropped", value=state["dropped"])])]))
             peer.create_timer(0.05, publish)
             calls = []
-            with pytest.raises(NotReady, match="no obstacles/tracks of processed sonar pings and no "
-                                               "path_planner receiving obstacles/tracks"):
+            with pytest.raises(NotReady, match="^after 1 s no obstacles/tracks of processed sonar pings and "
+                                               "no path_planner receiving obstacles/tracks"):
                 wait_sensing(probe, 1.0, check=lambda: (calls.append(1), rclpy.spin_once(peer, timeout_sec=0)))
             assert calls
             state["pings"] = 3
-            with pytest.raises(NotReady, match=r"no path_planner receiving obstacles/tracks \(its diagnostics\)$"):
-                wait_sensing(probe, 1.0, check=lambda: rclpy.spin_once(peer, timeout_sec=0))
-            state["age"] = "0.4"
+            for age, dropped in (("nan", "0"), ("6.0", "0"), ("0.4", "2")):   # none, stale, some dropped
+                state["age"], state["dropped"] = age, dropped
+                with pytest.raises(NotReady, match=r"^after 1 s no path_planner receiving obstacles/tracks \(its "
+                                                   r"diagnostics\)$"):
+                    wait_sensing(probe, 1.0, check=lambda: rclpy.spin_once(peer, timeout_sec=0))
+            state["age"], state["dropped"] = "0.4", "0"
             assert wait_sensing(probe, 10.0, check=lambda: rclpy.spin_once(peer, timeout_sec=0)) < 10.0
         finally:
             rclpy.try_shutdown()

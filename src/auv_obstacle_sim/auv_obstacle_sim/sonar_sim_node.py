@@ -152,7 +152,8 @@ class SonarSimNode(Node):
             self.get_logger().info(f"scenario {self.scenario_file}: {len(self.world)} obstacles")
         else:
             self.world = World((), rng=self.rng, current=cur, step=float(g("world_step")))
-            load_sampler()      # now, not at the first route (a wall second without pings)
+            if self.count[1] > 0 and self.leg_probability > 0.0:
+                load_sampler()      # now, not at the first route (a wall second without pings)
         self.sim = SonarSimulation(self.world, self.sonar, self.rng, self.kinds, self.count,
                                    self.speed, self.max_pings, self.max_odom_age, self.leg_probability)
         self.pose: Pose | None = None

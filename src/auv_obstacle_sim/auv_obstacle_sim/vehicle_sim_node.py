@@ -24,9 +24,10 @@ loaded 2-core machine obstacle_estimator fell behind by a median 18-21 s and up 
 mission time (its subscription queue full), so the path planner learnt of obstacles after the
 vehicle had reached them; on the vehicle, at 1x, the estimator takes 2 ms of a 1 s ping period.
 And the same while the last sonar ping (``sonar/contacts``, its stamp read the same way) is
-older than ``max_sensing_lag``: a sonar_sim whose callbacks stalled for a wall second (its first
-route placement imported scipy.stats) sent no ping for 75-200 s of mission time at 200x while
-the vehicle flew on, into obstacles placed ahead of it that no track ever showed.
+older than ``max_sensing_lag`` plus the sonar's ping period: a sonar_sim whose callbacks
+stalled for a wall second (its first route placement imported scipy.stats) sent no ping for
+75-200 s of mission time at 200x while the vehicle flew on, into obstacles placed ahead of it
+that no track ever showed.
 At ``idle_time_scale`` the ticks still run at
 ``clock_rate`` but ``/clock`` and ``odom`` go out at ``idle_clock_rate`` (default 10 Hz): every
 node on sim time spends CPU on each ``/clock`` and ``odom`` message: at 100 Hz the six idle nodes
@@ -64,12 +65,12 @@ ODOM_BEST_EFFORT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_E
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: obstacles/tracks and sonar/contacts read for their stamp only: best effort, so this reader
 #: never holds the estimator or the sonar back
-TRACKS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+STAMP_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: Most nominal tick periods one tick may stand for (a longer stall is not caught up).
 MAX_TICK_LAG = 3.0
-#: [s sim] tracks stamped farther than this behind the clock do not slow it: path_planner drops
-#: them as on another clock (its TRACKS_MAX_OFFSET)
-MAX_TRACKS_LAG = 600.0
+#: [s sim] tracks or a ping stamped farther than this behind the clock do not slow it: another
+#: clock (path_planner drops such tracks: its TRACKS_MAX_OFFSET)
+MAX_STAMP_LAG = 600.0
 
 
 @dataclass(frozen=True)
@@ -97,12 +98,12 @@ def _fr(lo: float, hi: float) -> list:
 
 
 def header_stamp(data: bytes) -> float | None:
-    """The header stamp [s] of a serialized message that starts with a ``std_msgs/Header`` (CDR:
-    4 bytes of encapsulation, 0 and the representation, whose lowest bit is 1 for little endian;
-    then ``int32 sec``, ``uint32 nanosec``), without decoding the rest; None for bytes that are
-    not such a message."""
+    """The header stamp [s] of a serialized message that starts with a ``std_msgs/Header`` (4
+    bytes of encapsulation: 0 and the representation, 0/1 CDR or 6/7 XCDR2, the lowest bit 1 for
+    little endian; then ``int32 sec``, ``uint32 nanosec``), without decoding the rest; None for
+    bytes that are not such a message."""
     try:
-        if data[0] != 0:
+        if data[0] != 0 or data[1] not in (0, 1, 6, 7):    # plain CDR / XCDR2, big or little endian
             return None
         sec, nsec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
     except Exception:  # noqa: BLE001 - a callback never raises (not the bytes of a message)
@@ -152,7 +153,8 @@ class VehicleSimNode(Node):
         d("max_sensing_lag", 5.0, ParameterDescriptor(
             description="the clock runs at idle_time_scale while the last obstacles/tracks message came "
                         "stamped more than this behind it (the estimator catching up with the sonar), "
-                        "or the last sonar/contacts ping is older than this (a stalled sonar); for "
+                        "or the last sonar/contacts ping is older than this plus the sonar's ping "
+                        "period (a stalled sonar); for "
                         "busy_timeout at most after the message; 0 = never [s sim]",
             floating_point_range=_fr(0.0, 3600.0)))
         d("clock_rate", 100.0, ParameterDescriptor(
@@ -194,6 +196,7 @@ class VehicleSimNode(Node):
         self.tracks_lag = math.nan           # [s sim] how far the last obstacles/tracks message was stamped behind the clock when it came
         self.tracks_wall = math.nan          # wall time it came (nan: none yet)
         self.ping_stamp = math.nan           # [s sim] stamp of the last sonar/contacts ping
+        self.ping_period = 0.0               # [s sim] between its last two pings (the sonar's ping period)
         self.ping_wall = math.nan            # wall time it came (nan: none yet)
         self.paths_received = 0
         self.paths_dropped = 0
@@ -214,9 +217,9 @@ class VehicleSimNode(Node):
                                  callback_group=group)
         self.create_subscription(Bool, "path_planner/busy", self._on_busy, LATCHED, callback_group=group)
         if p.max_sensing_lag > 0.0:
-            self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, TRACKS_QOS,
+            self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, STAMP_QOS,
                                      callback_group=group, raw=True)
-            self.create_subscription(SonarContacts, "sonar/contacts", self._on_ping, TRACKS_QOS,
+            self.create_subscription(SonarContacts, "sonar/contacts", self._on_ping, STAMP_QOS,
                                      callback_group=group, raw=True)
         self.create_timer(1.0 / p.clock_rate, self._tick, callback_group=group)
         self.get_logger().info(f"vehicle_sim: {p.speed} m/s, time scale {p.time_scale}x (holding: "
@@ -280,9 +283,12 @@ class VehicleSimNode(Node):
 
     def _on_ping(self, data: bytes) -> None:
         """A serialized sonar/contacts ping: its stamp (its age is taken at every tick, so a gap
-        in the pings is a lag)."""
+        in the pings is a lag) and the period since the one before (a slow sonar's pings are
+        that far apart anyway)."""
         stamp = header_stamp(data)
         if stamp is not None:
+            if 0.0 < stamp - self.ping_stamp < MAX_STAMP_LAG:      # False for the first (nan)
+                self.ping_period = stamp - self.ping_stamp
             self.ping_stamp, self.ping_wall = stamp, time.monotonic()
 
     def slow_cause(self) -> str | None:
@@ -291,8 +297,8 @@ class VehicleSimNode(Node):
         ``busy_timeout`` s), ``"task_end"`` (the manager's task or hold has ended on the sim
         clock and the manager has not moved on yet, for at most ``busy_timeout`` s), ``"sensing"``
         (the last obstacle tracks came stamped more than ``max_sensing_lag`` behind the clock, or
-        the last sonar ping is older than that, within ``busy_timeout`` s of the message), or None
-        (full ``time_scale``)."""
+        the last sonar ping is older than that plus the ping period, within ``busy_timeout`` s of
+        the message), or None (full ``time_scale``)."""
         if self.planning:
             return "planning"
         now = time.monotonic()
@@ -302,10 +308,11 @@ class VehicleSimNode(Node):
         if self.sim_time >= self.task_end and not now - self.task_end_since >= self.params.busy_timeout:
             return "task_end"
         lag = self.params.max_sensing_lag
-        if lag > 0.0 and now - self.tracks_wall < self.params.busy_timeout and lag < self.tracks_lag < MAX_TRACKS_LAG:
-            return "sensing"
-        if lag > 0.0 and now - self.ping_wall < self.params.busy_timeout and \
-                lag < self.sim_time - self.ping_stamp < MAX_TRACKS_LAG:
+
+        def late(wall: float, behind: float, allowed: float) -> bool:   # False for nan
+            return lag > 0.0 and now - wall < self.params.busy_timeout and allowed < behind < MAX_STAMP_LAG
+        if late(self.tracks_wall, self.tracks_lag, lag) or \
+                late(self.ping_wall, self.sim_time - self.ping_stamp, lag + self.ping_period):
             return "sensing"
         return None
 

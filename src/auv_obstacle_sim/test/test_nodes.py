@@ -318,6 +318,7 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
     busy_timeout (3 s); none at all means no check."""
     from auv_interfaces.msg import SonarContacts
     from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
     from auv_obstacle_sim.conversions import sec_to_stamp
     from auv_obstacle_sim.vehicle_sim_node import header_stamp
     veh, probe, ex, stamps = _clock_probe(ctx)
@@ -332,8 +333,16 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
         m.header.stamp = sec_to_stamp(1234.5678)
         assert header_stamp(serialize_message(m)) == pytest.approx(1234.5678, abs=1e-6)
         assert header_stamp(b"\x01\x00") is None and header_stamp(b"") is None
+        assert header_stamp(b"\x00\x03" + serialize_message(m)[2:]) is None     # parameter-list CDR
         _spin_until(ex, lambda: veh.sim_time > 50.0)
         assert veh.slow_cause() is None                       # no sonar: nothing to wait for
+        # a slow sonar (pings 6-10 s apart, max_sensing_lag 5 s): late only beyond lag + its last period
+        t = veh.sim_time              # (not spinning: the clock stands)
+        for behind, cause in ((30.0, "sensing"), (22.0, "sensing"), (12.0, None), (6.0, None)):
+            veh._on_ping(serialize_message(SonarContacts(header=Header(stamp=sec_to_stamp(t - behind)))))
+            assert veh.slow_cause() == cause, behind
+        assert veh.ping_period == pytest.approx(6.0)
+        veh.ping_stamp, veh.ping_wall, veh.ping_period = math.nan, math.nan, 0.0
         ping(veh.sim_time)
         _spin_until(ex, lambda: veh.ping_stamp > 0.0)
         _spin_until(ex, lambda: veh.slow_cause() == "sensing")   # then no further ping

@@ -294,7 +294,8 @@ class PathPlannerNode(Node):
         self.last_planning_time = float("nan")
         self.create_service(PlanPath, "plan_path", self._on_plan, qos_profile=SERVICE_QOS,
                             callback_group=self.plan_group)
-        self.create_timer(5.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))  # wall: not 40 Hz at 200x
+        # wall: not 40 Hz at 200x; 1 Hz as diagnostic_updater's (a main job waits on it: bringup.wait_sensing)
+        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._check_tracks_age, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._timer = None
         if self.cfg.replan_checks or self.cfg.hold_guard:
@@ -308,10 +309,7 @@ class PathPlannerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_tracks(self, msg: ObstacleTracks) -> None:
-        first = math.isnan(self._tracks_wall)
         self._tracks_wall = time.monotonic()
-        if first:               # at once, not in up to 5 s: a main job waits on it (bringup.wait_sensing)
-            self._publish_diagnostics()
         if self._tracks_stale:
             self._tracks_stale = False
             self.get_logger().info("obstacles/tracks received again")
@@ -418,7 +416,7 @@ class PathPlannerNode(Node):
                                       f"running?): planning on the last {n} track(s), predicted on")
 
     def _publish_diagnostics(self) -> None:
-        """Counters on ``diagnostics`` every 5 s."""
+        """Counters on ``diagnostics`` every wall second."""
         try:
             st = DiagnosticStatus(name="path_planner", hardware_id=self.get_fully_qualified_name())
             age = self._tracks_age()
