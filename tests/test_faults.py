@@ -340,10 +340,15 @@ def test_path_planner_sonar_and_estimator_faults(probe, ros_domain, log_dir):
     check_end(fg, res, log)
     outages = [p for p in log.paths if not np.isfinite(p.planned_flight_time)]
     assert len(outages) >= 3, "the unanswered plan_path calls are not in the Table 2 log"
-    # (c) the estimator makes no tracks up without pings (its messages meanwhile, one a wall second,
-    # are the empty heartbeat); the planner's prediction of the last tracks grows their keep-out
-    # with time (and the plans made meanwhile were flown with margin)
-    assert all(len(m.tracks) == 0 for m in silent_tracks), [len(m.tracks) for m in silent_tracks]
+    # (c) the estimator makes no tracks up without pings: its messages meanwhile, one a wall second,
+    # hold only the last tracks coasting (no new id, no new hit) until they expire, then the empty
+    # heartbeat (vehicle_sim runs its clock at 1x for busy_timeout after the last ping, a stall
+    # until then, so the coasting lasts into them); the planner's prediction of the last tracks
+    # grows their keep-out with time (and the plans made meanwhile were flown with margin)
+    hits = {t.track_id: t.hits for t in last_tracks.tracks}
+    assert silent_tracks and all(t.track_id in hits and t.hits == hits[t.track_id]
+                                 for m in silent_tracks for t in m.tracks), \
+        [[(t.track_id, t.hits) for t in m.tracks] for m in silent_tracks] + [hits]
     field, t_ref, _ = tracks_to_field(last_tracks)
     if len(field):
         _, ko = field.predict(np.array([t_ref, t_ref + 20.0, t_ref + 40.0]))

@@ -70,6 +70,8 @@ RESTART_WARMUP_PINGS = 5
 #: [s] a tracks message stamped farther than this from the node clock is dropped: the estimator
 #: is on another clock (its tracks would be predicted decades ahead of their stamp)
 TRACKS_MAX_OFFSET = 600.0
+#: the diagnostics message and warning while obstacle_estimator's tracks come from no ping yet
+BLIND = "obstacle_estimator has processed no sonar ping: planning blind to unsensed obstacles"
 #: mission/status states in which no mission runs (the hold guard rests)
 _NO_MISSION = (MissionStatus.STATE_IDLE, MissionStatus.STATE_DONE, MissionStatus.STATE_FAILED,
                MissionStatus.STATE_ABORTED)
@@ -254,6 +256,7 @@ class PathPlannerNode(Node):
         self.tracks_dropped = 0
         self.odom_dropped = 0
         self._tracks_wall = math.nan      # monotonic time [s] of the last obstacles/tracks message
+        self._estimator_pings: int | None = None   # its pings_processed (None: no message yet)
         self._tracks_stale = False        # said so (TRACKS_STALE)
 
         self.plan_group = MutuallyExclusiveCallbackGroup()   # the rest: the default group
@@ -335,6 +338,8 @@ class PathPlannerNode(Node):
                 self.tracks_dropped += len(msg.tracks)
                 self._warn(f"{topic}:message", f"{topic} message of {len(msg.tracks)} track(s) dropped: {why}")
                 return
+            if tracks:
+                self._estimator_pings = int(msg.pings_processed)
             field, _, dropped = tracks_to_field(msg, self.cfg.k_sigma, self.cfg.k_radius, reasons=reasons, **kw)
         except Exception as exc:  # noqa: BLE001 - a callback never raises
             self.tracks_dropped += 1
@@ -422,6 +427,8 @@ class PathPlannerNode(Node):
             age = self._tracks_age()
             if age > TRACKS_STALE:
                 st.level, st.message = DiagnosticStatus.WARN, f"obstacle tracks stale ({age:.0f} s)"
+            elif self._estimator_pings == 0:
+                st.level, st.message = DiagnosticStatus.WARN, BLIND
             elif self.tracks_dropped:
                 st.level, st.message = DiagnosticStatus.WARN, "malformed tracks dropped"
             else:
@@ -432,6 +439,7 @@ class PathPlannerNode(Node):
             vals = {"plans": self.plans, "midleg_replans": self.replans, "evasions": self.evasions,
                     "tracks_dropped": self.tracks_dropped, "odom_dropped": self.odom_dropped,
                     "obstacles": n_obs, "active_leg": active, "tracks_age_s": round(age, 1),
+                    "estimator_pings": "none" if self._estimator_pings is None else self._estimator_pings,
                     "last_planning_time_s": self.last_planning_time}
             st.values = [KeyValue(key=k, value=str(v)) for k, v in vals.items()]
             msg = DiagnosticArray(status=[st])
@@ -479,6 +487,9 @@ class PathPlannerNode(Node):
                 resp.error_msg = err
                 self.get_logger().warning(f"plan_path rejected: {err}")
                 return resp
+            if self._estimator_pings == 0:
+                self._warn("blind", f"plan_path: {BLIND} (pings_processed 0 on obstacles/tracks: is its "
+                                    f"sonar/contacts subscription matched?)")
             try:
                 res, field = self._plan(start, goal, dep, int(req.seed), bool(req.stand_off))
             except ValueError as exc:

@@ -481,6 +481,38 @@ def test_hold_guard_sends_a_retreat_to_a_vehicle_holding_in_the_way_of_a_track()
         assert len(evasions) == 2 and node._mission_runs is True
 
 
+def test_tracks_of_no_processed_ping_are_reported(ros):
+    """Tracks from an estimator that has processed no sonar ping yet (its heartbeat before its
+    sonar/contacts subscription matched): diagnostics WARN, and a plan says it is blind; the
+    first processed ping clears it. A main job waits on this (bringup.wait_sensing)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from auv_path_planner import path_planner_node as mod
+    node, client, ex = ros
+    diags, said = [], []
+    client.create_subscription(DiagnosticArray, "diagnostics", diags.append, 10)
+    pub = client.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
+    node._warn.log = said.append
+    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+
+    def diag_after(pings):
+        pub.publish(ObstacleTracks(pings_processed=pings))
+        assert _spin_until(ex, lambda: node._estimator_pings == pings)
+        diags.clear()
+        node._publish_diagnostics()
+        assert _spin_until(ex, lambda: diags)
+        return diags[-1].status[0]
+    st = diag_after(0)
+    assert st.level == DiagnosticStatus.WARN and st.message == mod.BLIND
+    assert {v.key: v.value for v in st.values}["estimator_pings"] == "0"
+    r = _call(ex, client.create_client(PlanPath, "plan_path"), _req((0, 0, 30), (500, 0, 30)))
+    assert r.error_code == PlanPath.Response.SUCCESS, r.error_msg
+    assert any(mod.BLIND in line and "sonar/contacts" in line for line in said), said
+    st = diag_after(4)
+    assert st.level == DiagnosticStatus.OK
+    assert {v.key: v.value for v in st.values}["estimator_pings"] == "4"
+
+
 def test_stale_tracks_are_reported(ros, monkeypatch):
     """obstacles/tracks stopping (a dead obstacle_estimator) is said once in the diagnostics and
     the log, and cleared by the next message; before, a dead estimator was silent and every plan
