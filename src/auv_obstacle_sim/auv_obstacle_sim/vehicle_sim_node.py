@@ -298,7 +298,7 @@ class VehicleSimNode(Node):
         clock and the manager has not moved on yet, for at most ``busy_timeout`` s), ``"sensing"``
         (the last obstacle tracks came stamped more than ``max_sensing_lag`` behind the clock, or
         the last sonar ping is older than that plus the ping period, within ``busy_timeout`` s of
-        the message), or None (full ``time_scale``)."""
+        the message, while a sonar publishes), or None (full ``time_scale``)."""
         if self.planning:
             return "planning"
         now = time.monotonic()
@@ -311,8 +311,11 @@ class VehicleSimNode(Node):
 
         def late(wall: float, behind: float, allowed: float) -> bool:   # False for nan
             return lag > 0.0 and now - wall < self.params.busy_timeout and allowed < behind < MAX_STAMP_LAG
-        if late(self.tracks_wall, self.tracks_lag, lag) or \
-                late(self.ping_wall, self.sim_time - self.ping_stamp, lag + self.ping_period):
+        if late(self.tracks_wall, self.tracks_lag, lag):
+            return "sensing"
+        # a sonar that has left the graph (stopped) is no stall: no wait for busy_timeout
+        if late(self.ping_wall, self.sim_time - self.ping_stamp, lag + self.ping_period) and \
+                self.count_publishers("sonar/contacts") > 0:
             return "sensing"
         return None
 

@@ -315,7 +315,7 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
     """A sonar/contacts ping older than max_sensing_lag (5 s) -> idle_time_scale (a sonar whose
     callbacks stalled: at 100x the clock would run on 100 s a wall second without a ping), until a
     ping stamped near the clock comes; a sonar that stops for good (dead) is ignored after
-    busy_timeout (3 s); none at all means no check."""
+    busy_timeout (3 s), and one that leaves the graph at once; none at all means no check."""
     from auv_interfaces.msg import SonarContacts
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Header
@@ -358,6 +358,12 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
         _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)
         t_fast = veh.sim_time
         _spin_until(ex, lambda: veh.sim_time > t_fast + 50.0, timeout=5.0)   # 100x again
+        ping(veh.sim_time)                                     # a sonar that leaves the graph
+        _spin_until(ex, lambda: veh.slow_cause() == "sensing")
+        t0 = time.monotonic()
+        probe.destroy_publisher(pings)
+        _spin_until(ex, lambda: veh.slow_cause() is None, timeout=10.0)
+        assert time.monotonic() - t0 < 2.0                     # at once, not after busy_timeout (3 s)
     finally:
         ex.shutdown()
         veh.destroy_node()
