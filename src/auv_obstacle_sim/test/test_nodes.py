@@ -262,19 +262,33 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_path_planner_is_busy(ctx
         probe.destroy_node()
 
 
+def _stamped_sender(probe, msg_type, topic: str, frame: str):
+    """The probe's publisher of ``msg_type`` on ``topic`` and ``send(t)``: an empty message whose
+    header is stamped ``t`` [s] in ``frame``."""
+    pub = probe.create_publisher(msg_type, topic, 10)
+
+    def send(t):
+        m = msg_type()
+        m.header.stamp, m.header.frame_id = sec_to_stamp(t), frame
+        pub.publish(m)
+    return pub, send
+
+
+def _assert_clock_idle(ex, veh, wall: float = 0.5) -> None:
+    """Spinning ``wall`` s advances the 100x clock as 1x does (under 3 s, not 50 s)."""
+    t_slow, t0 = veh.sim_time, time.monotonic()
+    while time.monotonic() - t0 < wall:
+        ex.spin_once(timeout_sec=0.02)
+    assert veh.sim_time - t_slow < 3.0
+
+
 def test_vehicle_sim_clock_runs_at_idle_scale_while_the_obstacle_tracks_lag_behind_it(ctx):
     """obstacles/tracks stamped more than max_sensing_lag (5 s) behind the clock -> idle_time_scale
     until a message stamped near the clock comes (the estimator caught up with the sonar); tracks
     that stop coming (a dead estimator) are ignored after busy_timeout (3 s)."""
     from auv_interfaces.msg import ObstacleTracks
-    from auv_obstacle_sim.conversions import sec_to_stamp
     veh, probe, ex, stamps = _clock_probe(ctx)
-    tracks = probe.create_publisher(ObstacleTracks, "obstacles/tracks", 10)
-
-    def send(t):
-        m = ObstacleTracks()
-        m.header.stamp, m.header.frame_id = sec_to_stamp(t), "map"
-        tracks.publish(m)
+    _, send = _stamped_sender(probe, ObstacleTracks, "obstacles/tracks", "map")
     try:
         _spin_until(ex, lambda: veh.sim_time > 50.0)
         assert veh.slow_cause() is None                       # no tracks yet: nothing to wait for
@@ -292,10 +306,7 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_obstacle_tracks_lag_behi
         send(veh.sim_time - 40.0)
         _spin_until(ex, lambda: veh.slow_cause() == "sensing")
         assert 40.0 - 1e-6 <= veh.tracks_lag < 46.0            # a few 2 s ticks between send and take
-        t_slow, t0 = veh.sim_time, time.monotonic()
-        while time.monotonic() - t0 < 0.5:
-            ex.spin_once(timeout_sec=0.02)
-        assert veh.sim_time - t_slow < 3.0                     # 1x for 0.5 s of wall (100x: 50 s)
+        _assert_clock_idle(ex, veh)
         send(veh.sim_time - 0.5)
         _spin_until(ex, lambda: veh.slow_cause() is None)
         assert veh.slow_wall["sensing"] > 0.4 and veh.slow_wall["busy"] == 0.0
@@ -319,15 +330,9 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
     from auv_interfaces.msg import SonarContacts
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Header
-    from auv_obstacle_sim.conversions import sec_to_stamp
     from auv_obstacle_sim.vehicle_sim_node import header_stamp
     veh, probe, ex, stamps = _clock_probe(ctx)
-    pings = probe.create_publisher(SonarContacts, "sonar/contacts", 10)
-
-    def ping(t):
-        m = SonarContacts()
-        m.header.stamp, m.header.frame_id = sec_to_stamp(t), "base_link"
-        pings.publish(m)
+    pings, ping = _stamped_sender(probe, SonarContacts, "sonar/contacts", "base_link")
     try:
         m = SonarContacts()
         m.header.stamp = sec_to_stamp(1234.5678)
@@ -346,10 +351,7 @@ def test_vehicle_sim_clock_runs_at_idle_scale_while_the_sonar_pings_stop(ctx):
         ping(veh.sim_time)
         _spin_until(ex, lambda: veh.ping_stamp > 0.0)
         _spin_until(ex, lambda: veh.slow_cause() == "sensing")   # then no further ping
-        t_slow, t0 = veh.sim_time, time.monotonic()
-        while time.monotonic() - t0 < 0.5:
-            ex.spin_once(timeout_sec=0.02)
-        assert veh.sim_time - t_slow < 3.0                     # 1x for 0.5 s of wall (100x: 50 s)
+        _assert_clock_idle(ex, veh)
         assert veh.sim_time - veh.ping_stamp < 12.0            # the clock did not run away from the ping
         ping(veh.sim_time)                                     # the sonar pings again
         _spin_until(ex, lambda: veh.slow_cause() is None)
