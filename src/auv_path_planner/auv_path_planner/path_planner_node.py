@@ -85,7 +85,8 @@ PARAMS = [
     ("refine_spacing", 25.0, _F, "sampling of the local refinement [m]", (1.0, 1000.0)),
     ("refine_iterations", 20, _I, "local refinement rounds of method 'improved' [-]", (0, 1000)),
     ("check_spacing", 5.0, _F, "validation sampling [m]", (0.1, 100.0)),
-    ("output_spacing", 25.0, _F, "spacing of the published path poses [m]", (0.1, 1000.0)),
+    ("output_spacing", 25.0, _F, "spacing of the published path poses; within this of a keep-out they come "
+     "every check_spacing (the vehicle flies straight between them) [m]", (0.1, 1000.0)),
     ("population", 50, _I, "BBO population nPop [-]", (2, 1000)),
     ("iterations", 100, _I, "BBO iterations Iter_max [-]", (0, 10000)),
     ("keep", 10, _I, "BBO kept habitats (must be < population) [-]", (0, 999)),
@@ -112,6 +113,9 @@ PARAMS = [
      "off: the least-violation path to the goal is returned [s]", (0.0, 3600.0)),
     ("hold_short_margin", 10.0, _F, "hold short: clearance kept by the path, by the hold and by the "
      "cleared goal [m]", (0.0, 1000.0)),
+    ("clearance_margin", 1.0, _F, "every keep-out is grown by this for planning and validation: a "
+     "collision-free path keeps at least this from the keep-outs (min_clearance is reported against "
+     "them as given) [m]", (0.0, 1000.0)),
     ("track_process_noise", 1e-4, _F,
      "FALLBACK white-noise acceleration of moving/unknown tracks, used only for a track whose "
      "process_noise/position_diffusion fields are NaN or both 0 (otherwise the estimator's "
@@ -222,7 +226,8 @@ class PathPlannerNode(Node):
                 mutation_model=g["mutation_model"], method=g["method"], depth_floor=g["depth_floor"], max_leg_length=g["max_leg_length"],
                 penalty=g["penalty"],
                 exit_keepout=bool(g["exit_keepout"]), exit_margin=g["exit_margin"],
-                hold_short_wait=g["hold_short_wait"], hold_short_margin=g["hold_short_margin"]),
+                hold_short_wait=g["hold_short_wait"], hold_short_margin=g["hold_short_margin"],
+                clearance_margin=g["clearance_margin"]),
             seed=int(g["seed"]), k_sigma=g["k_sigma"], k_radius=g["k_radius"],
             past_tolerance=g["past_tolerance"], track_process_noise=g["track_process_noise"],
             track_process_noise_static=g["track_process_noise_static"],

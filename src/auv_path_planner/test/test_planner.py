@@ -195,6 +195,39 @@ def test_static_obstacle_on_the_line_forces_detour():
     assert r.min_clearance >= 0
 
 
+def _polyline(points: np.ndarray, step: float = 0.5) -> np.ndarray:
+    """The straight lines between ``points`` (what the vehicle flies), sampled every ``step`` m."""
+    out = [points[:1]]
+    for p, q in zip(points[:-1], points[1:]):
+        n = max(int(np.ceil(np.linalg.norm(q - p) / step)), 1)
+        out.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
+    return np.concatenate(out)
+
+
+def test_the_flown_polyline_keeps_the_clearance_margin_from_a_keep_out_it_hugs():
+    """Regression (offline seeds 12 and 14): a plan reported collision free whose 25 m pose
+    spacing cut 0.1-0.7 m into a charted obstacle it went round (the chord's sagitta); the
+    keep-outs had no margin either, so the spline itself touched them."""
+    centre = np.array([1500.0, 0.0, 50.0])
+    rock = ObstacleSpec(ObstacleKind.STATIC_KNOWN, tuple(centre), radius=100.0)
+    field = ObstacleField.from_specs([rock])
+    a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
+    for margin in (1.0, 3.0):
+        cfg = dataclasses.replace(FAST, clearance_margin=margin)
+        r = plan_path(a, b, 0.0, field, cfg, np.random.default_rng(4))
+        assert r.valid and r.min_clearance >= margin - 1e-6    # against the keep-out as given
+        flown = _polyline(r.points)
+        clear = np.linalg.norm(flown - centre, axis=1) - 100.0
+        assert clear.min() >= 0.5 * margin, clear.min()
+        # dense poses only near the keep-out: every check_spacing there, output_spacing elsewhere
+        gaps = np.linalg.norm(np.diff(r.points, axis=0), axis=1)
+        close = np.linalg.norm(r.points - centre, axis=1) - 100.0 < cfg.output_spacing
+        near = close[:-1] & close[1:]
+        assert np.all(gaps[near] <= cfg.check_spacing * 1.5) and gaps[~near].max() > 4 * cfg.check_spacing
+    bare = plan_path(a, b, 0.0, field, dataclasses.replace(FAST, clearance_margin=0.0), np.random.default_rng(4))
+    assert bare.valid and 0.0 <= bare.min_clearance < 1.0                # the paper's keep-out: touched
+
+
 def test_unreachable_goal_is_invalid_with_reason():
     a, b = (0.0, 0.0, 50.0), (3000.0, 0.0, 50.0)
     blocker = ObstacleSpec(ObstacleKind.STATIC_KNOWN, (3000.0, 0.0, 50.0), radius=200.0,

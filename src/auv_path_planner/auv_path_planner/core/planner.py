@@ -43,7 +43,7 @@ class PathPlannerConfig:
     min_samples: int = 24              # [-]
     max_samples: int = 160             # [-]
     check_spacing: float = 5.0         # validation sampling [m]
-    output_spacing: float = 25.0       # spacing of the returned path points [m]
+    output_spacing: float = 25.0       # spacing of the returned path points; check_spacing near a keep-out [m]
     population: int = 50               # nPop [-]
     iterations: int = 100              # Iter_max [-]
     keep: int = 10                     # kept habitats [-]
@@ -67,6 +67,7 @@ class PathPlannerConfig:
     exit_margin: float = 1.0           # the start lies this far outside the shrunk keep-out [m]
     hold_short_wait: float = 0.0       # hold short of a goal inside a predicted keep-out when it clears within this [s]; 0 = off
     hold_short_margin: float = 10.0    # clearance kept by the held-short path, its hold and the cleared goal [m]
+    clearance_margin: float = 1.0      # every keep-out grown by this for planning and validation [m]
 
     def __post_init__(self) -> None:
         pos = ("speed", "sample_spacing", "refine_spacing", "check_spacing", "output_spacing", "depth_floor",
@@ -76,7 +77,7 @@ class PathPlannerConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
         nonneg = ("penalty", "along_margin", "cross_frac", "cross_min", "depth_margin",
-                  "mutation_sigma", "exit_margin", "hold_short_wait", "hold_short_margin")
+                  "mutation_sigma", "exit_margin", "hold_short_wait", "hold_short_margin", "clearance_margin")
         for name in nonneg:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
@@ -113,7 +114,9 @@ class PathResult:
     reason ('' when valid); control_points (n+2, 3); exit_obstacles: ids of the obstacles whose
     predicted keep-out contained the start at departure (exit mode, see ``exit_field``);
     start_clearance [m]: the start's clearance to the predicted keep-outs at departure (< 0 in
-    exit mode; inf without obstacles). ``min_clearance`` is always against the full keep-outs.
+    exit mode; inf without obstacles). ``min_clearance`` and ``start_clearance`` are against the
+    full keep-outs as given: the planner grows each by ``clearance_margin``, so a valid path keeps
+    at least that from them (and a start closer than that plans an exit).
     short_of_goal [m]: how far short of the goal the path stops (a hold short or a stand-off; 0:
     it reaches the goal). goal_blocked: an obstacle's estimated body covers the goal at the
     arrival and no hold short applies (the path then
@@ -375,6 +378,10 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     rng = rng if rng is not None else np.random.default_rng(0)
     a, b = validate_request(start, goal, departure_time, cfg)
     t_dep = float(departure_time)
+    margin = float(cfg.clearance_margin) if len(field) else 0.0
+    if margin > 0.0:
+        # clearances against the grown keep-outs are those against the given ones less the margin
+        field = dataclasses.replace(field, base_radius=field.base_radius + margin)
     full_field = field
     exit_ids: tuple = ()
     start_clear = math.inf
@@ -492,18 +499,30 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
         min_clear = float(np.min(full_field.clearance(p, times)))
         if len(p) < 2:                                   # already there: hold where it is
             p, times = np.vstack([p, p]), np.append(times, times)
-    step = max(int(round(cfg.output_spacing / cfg.check_spacing)), 1)
-    idx = np.arange(0, p.shape[0], step)
-    if idx[-1] != p.shape[0] - 1:
-        idx = np.append(idx, p.shape[0] - 1)
+    idx = _output_indices(p, times, field, cfg)
     planning_time = time.perf_counter() - t_start
     return PathResult(points=p[idx].copy(), times=times[idx].copy(), length=length,
                       flight_time=flight, violation=violation,
-                      valid=valid, min_clearance=min_clear, cost=cost,
+                      valid=valid, min_clearance=min_clear + margin, cost=cost,
                       planning_time=planning_time, history=history, reason=reason,
                       control_points=ctrl[k].copy(), method=cfg.method,
-                      evaluations=evaluations, exit_obstacles=exit_ids, start_clearance=start_clear,
+                      evaluations=evaluations, exit_obstacles=exit_ids, start_clearance=start_clear + margin,
                       short_of_goal=short_by, goal_blocked=blocked)
+
+
+def _output_indices(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: PathPlannerConfig) -> np.ndarray:
+    """Which of the validated samples ``pts`` (S, 3), flown at ``times``, the returned path keeps:
+    every ``output_spacing`` / ``check_spacing``-th, the last, and every sample within
+    ``output_spacing`` of a keep-out. The vehicle flies the straight lines between the returned
+    points; a 25 m chord of a path hugging a keep-out of radius 100 m cuts 0.8 m into it (the
+    sagitta), a 5 m chord 0.03 m, well within ``clearance_margin``."""
+    n = pts.shape[0]
+    keep = np.zeros(n, dtype=bool)
+    keep[::max(int(round(cfg.output_spacing / cfg.check_spacing)), 1)] = True
+    keep[-1] = True
+    if len(field):
+        keep |= np.min(field.clearance(pts, times), axis=1) < float(cfg.output_spacing)
+    return np.nonzero(keep)[0]
 
 
 def hold_short(pts: np.ndarray, times: np.ndarray, field: ObstacleField, cfg: PathPlannerConfig,
