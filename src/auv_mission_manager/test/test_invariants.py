@@ -104,7 +104,7 @@ def test_replans_check_catches_a_flag_missing_from_table_2b(missions):
 
 def test_a_blocked_leg_and_a_task_skipped_for_time_are_on_table_2b():
     """A paper-scale offline mission with a blocked leg and a task skipped on arrival for lack of
-    time (seed 14; seed 8 until session 35's init_velocity_sigma changed the missions): a blocked
+    time (seed 39; seed 14 until session 38's path clearance margin, seed 8 until session 35): a blocked
     leg's row showed Replan 0 while the replans counter had it, and the skipped task was in no
     count and no row (a new user's trial of the ROS graph, session 30). Its rows now say both."""
     from dataclasses import replace
@@ -112,7 +112,7 @@ def test_a_blocked_leg_and_a_task_skipped_for_time_are_on_table_2b():
     from auv_mission_manager.core.offline import DEFAULT_SCENARIO
     from auv_route_planner.route_planner_node import default_graph_file
     sc = replace(DEFAULT_SCENARIO, graph_file=default_graph_file())
-    res = run_offline_mission(sc, graph=load_mission_graph(sc), seed=14)
+    res = run_offline_mission(sc, graph=load_mission_graph(sc), seed=39)
     assert check_replans_logged(res) == []
     blocked = [p for p in res.log.paths if "blocked: replan flag raised" in p.note]
     skipped = [p for p in res.log.paths if p.note.startswith("task skipped (")]

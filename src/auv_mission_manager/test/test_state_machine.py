@@ -493,18 +493,77 @@ def _blocked(cmd: RequestPath, short: float = 30.0) -> PathInfo:
                     flight_time=ft, length=ft, goal_blocked=True)
 
 
-def test_paths_stand_off_a_blocked_goal_except_the_destination(graph):
-    """``skip_blocked_goals``: every leg's path request asks to stand off a blocked goal, but not
-    the leg to the destination (the mission must end there), and none with the option off."""
-    m, p = start_mission(graph, budget=1000.0)
-    assert p.stand_off
+def _last_leg_request(graph, cfg, budget=1000.0):
+    """A mission of the route 1-2-3-5 flown to waypoint 3: the last leg's path request."""
+    m, p = start_mission(graph, budget=budget, cfg=cfg)
     t = 0.0
     for _ in range(2):
         cmds, t = fly_leg(m, p, t, m.graph.length[m.graph.edge_index(p.edge_id)])
         p = one(cmds, RequestPath)
-    assert p.end_id == 5 and not p.stand_off
+    assert p.end_id == 5
+    return m, p, t
+
+
+def test_paths_stand_off_a_blocked_goal_the_destination_too(graph):
+    """``skip_blocked_goals``: every leg's path request asks to stand off a blocked goal;
+    ``stand_off_destination`` the destination's too (before session 38 it never did)."""
+    m, p = start_mission(graph, budget=1000.0)
+    assert p.stand_off
+    assert _last_leg_request(graph, CFG)[1].stand_off
+    assert not _last_leg_request(graph, replace(CFG, stand_off_destination=False))[1].stand_off
     _, off = start_mission(graph, cfg=replace(CFG, skip_blocked_goals=False))
     assert not off.stand_off
+
+
+def test_a_blocked_destination_is_stood_off_and_waited_for_never_flown_into(graph):
+    """Regression (offline seed 23): a moving track over the destination at the arrival, every
+    path into it cut the keep-out, and the least-violation path was flown in (36 steps inside).
+    Now the first plan's stand-off is flown (nothing else ends the mission there); stopped
+    farther out, the vehicle flies to the stand-off; there it holds and asks again. A destination
+    that clears is reached; one that does not ends the mission, stated, before the budget runs
+    out, with the vehicle holding short of it."""
+    cfg = replace(CFG, path_retries=0, blocked_hold_time=20.0)
+    for clears in (True, False):
+        m, p, t = _last_leg_request(graph, cfg)
+        fly = one(m.handle(PathAnswer(t, p.request_id, 0, "goal covered by obstacle id 3", path=_blocked(p))), FlyPath)
+        assert fly.end_id == 5 and not fly.midleg and m.state == State.FOLLOWING and m.blocked_edges == []
+        goal, start = np.array(p.goal), np.array(p.start)
+        u = (goal - start) / np.linalg.norm(goal - start)
+        early = tuple(float(v) for v in goal - 60.0 * u)                   # stopped 60 m short
+        rp = one(m.handle(VehicleStopped(t + 20.0, position=early)), RequestPath)
+        assert rp.stand_off and rp.start == early
+        on = one(m.handle(PathAnswer(t + 21.0, rp.request_id, 0, path=_blocked(rp))), FlyPath)  # 30 s on
+        assert on.midleg and m.state == State.FOLLOWING
+        stand = tuple(float(v) for v in goal - 30.0 * u)
+        t += 55.0
+        rp = one(m.handle(VehicleStopped(t, position=stand)), RequestPath)
+        holds = []
+        while True:
+            cmds = m.handle(PathAnswer(t, rp.request_id, 0, path=_blocked(rp)))      # 0 s: it is there
+            if [c for c in cmds if isinstance(c, Finish)]:
+                break
+            assert not [c for c in cmds if isinstance(c, FlyPath)]
+            hold = one(cmds, PerformTask)
+            holds.append(hold.duration)
+            rp = one(m.handle(TaskCompleted(hold.until)), RequestPath)
+            assert rp.start == stand
+            t = hold.until
+            if clears:
+                break
+        if clears:
+            one(m.handle(PathAnswer(t, rp.request_id, 0, path=straight(rp))), FlyPath)
+            cmds = m.handle(LegArrived(t + 30.0))
+            task = [c for c in cmds if isinstance(c, PerformTask)]
+            if task:
+                cmds = m.handle(TaskCompleted(task[0].until))
+            assert one(cmds, Finish).success and m.state == State.DONE and holds == [20.0]
+        else:
+            fin = one(cmds, Finish)
+            assert not fin.success and m.state == State.FAILED and m.remaining >= 0.0
+            assert "destination 5 blocked" in m.reason and "holds at" in m.reason and "30 m from it" in m.reason
+            # held 20 s at a time, the last one what was left: the way in (30 s) + the 30 s margin
+            assert holds[:-1] == [20.0] * (len(holds) - 1) and 1.0 <= holds[-1] <= 20.0
+            assert m.remaining < 30.0 + 30.0 + 1.0
 
 
 def test_first_plan_into_a_blocked_goal_reroutes(graph):

@@ -64,7 +64,8 @@ __all__ = ["MissionScenario", "MISSION_PARAMETERS", "OfflineMissionResult", "run
 MISSION_PARAMETERS = ("speed", "replan_rel_tol", "replan_abs_tol", "divert_margin", "route_reserve",
                       "route_reserve_fraction", "reserve_prior_time", "reclaim_slack", "fill_slack",
                       "blocked_hold_time", "blocked_holds", "accept_violation", "escape_violation",
-                      "optional_tasks", "skip_blocked_goals", "blocked_goal_wait", "midleg_divert")
+                      "optional_tasks", "skip_blocked_goals", "blocked_goal_wait", "stand_off_destination",
+                      "midleg_divert")
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,7 @@ class MissionScenario:
         replan_rel_tol, replan_abs_tol, divert_margin, route_reserve, route_reserve_fraction,
         reserve_prior_time, reclaim_slack, fill_slack, blocked_hold_time, blocked_holds,
         accept_violation, escape_violation, optional_tasks, skip_blocked_goals, blocked_goal_wait,
-        midleg_divert: MissionConfig
+        stand_off_destination, midleg_divert: MissionConfig
             fields (route_reserve_fraction is the prior of the measured overrun ratio, see
             ``MissionStateMachine.overrun_fraction``). ``accept_violation`` = 0 flies only paths
             the planner reports collision free (a path with a known keep-out violation was the
@@ -178,6 +179,7 @@ class MissionScenario:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
+    stand_off_destination: bool = True
     midleg_divert: bool = True
     midleg_hold_lead: float = 60.0
     evade_horizon: float = 60.0

@@ -148,6 +148,13 @@ class MissionConfig:
             leg and only while the hold, the straight way on to the goal, its task and the
             fastest way home from there + ``divert_margin`` fit the remaining time; 0 = skip at
             once. >= 0.
+        stand_off_destination: the destination covered so (``PathInfo.goal_blocked``): its paths
+            stand off too, and the first plan that does is flown (no other way ends the mission
+            there); stopped short of it, the vehicle holds ``blocked_hold_time`` at a time (less
+            when less is left) and asks again while the hold, the straight way in and
+            ``divert_margin`` fit the remaining time, with no ``blocked_goal_wait`` cap; then the
+            mission fails, stated, where the vehicle holds. False: the least-violation path into
+            the keep-out is flown (before session 38).
         midleg_divert: on-time termination during a leg: when a replanned path of the active leg
             (a mid-leg replan, a path from where the vehicle stopped) leaves no time for the way
             home from the leg goal (as the waypoint checks count it: the fastest way scaled by the
@@ -185,6 +192,7 @@ class MissionConfig:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
+    stand_off_destination: bool = True
     midleg_divert: bool = True
     path_outage_limit: float = 600.0
 
@@ -1052,16 +1060,18 @@ class MissionStateMachine:
 
     def _stands_off(self, b: int) -> bool:
         """Whether the paths to leg goal ``b`` stop short of it when it stays blocked."""
-        return self.config.skip_blocked_goals and b != self.target_id
+        return self.config.stand_off_destination if b == self.target_id else self.config.skip_blocked_goals
 
     def _path_usable(self, ev: PathAnswer) -> bool:
         """A path answer can be flown: collision free, or on the last attempt for the leg a
-        violation within ``accept_violation``; not a stand-off short of a blocked goal (the goal
-        cannot be reached)."""
+        violation within ``accept_violation``; not a stand-off short of a blocked leg goal (the goal
+        cannot be reached; the destination's stand-off is flown, no other way ends there)."""
         p = ev.path
+        b = self._leg_ids()[2]
         last_try = self._attempt >= self.config.path_retries
         return bool(ev.error_code in (0, ERR_NO_COLLISION_FREE_PATH) and p is not None
-                    and math.isfinite(p.flight_time) and not (p.goal_blocked and self._stands_off(self._leg_ids()[2]))
+                    and math.isfinite(p.flight_time)
+                    and not (p.goal_blocked and self._stands_off(b) and b != self.target_id)
                     and (p.valid or (last_try and math.isfinite(p.violation)
                                      and p.violation <= self.config.accept_violation)))
 
@@ -1076,7 +1086,21 @@ class MissionStateMachine:
         else:       # an error answer (a timeout too): its row, as a first plan's
             self._log_path_row(eid, a, b, midleg=True, note=f"error {ev.error_code}: {ev.message}"[:160])
         if p is not None and p.goal_blocked and self._stands_off(b):
-            return self._hold_for_goal(ev.message) or self._skip_blocked_goal(ev.message)
+            if b != self.target_id:
+                return self._hold_for_goal(ev.message) or self._skip_blocked_goal(ev.message)
+            if p.flight_time > self.config.blocked_hold_time:
+                # farther from the destination than its stand-off (a stop mid-leg): fly there first
+                self._recovering = False
+                self.state = State.FOLLOWING
+                self._note(f"destination {b} blocked ({ev.message or 'inside a predicted keep-out'}): "
+                           f"{p.flight_time:.1f} s to its stand-off")
+                return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+            at = self._stop_at()
+            return self._hold_for_goal(ev.message) or self._fail(
+                f"destination {b} blocked ({ev.message or 'inside a predicted keep-out'}): the vehicle holds at "
+                f"({at[0]:.1f}, {at[1]:.1f}, {at[2]:.1f}), {math.dist(at, self._pos(b)):.0f} m from it; a further hold, "
+                f"the way in and the {self.config.divert_margin:g} s margin do not fit the remaining "
+                f"{self.remaining:.1f} s")
         if not usable and self._attempt < self.config.path_retries:
             self._attempt += 1
             self._note(f"recovery path for edge {eid} unusable; retry")
@@ -1105,24 +1129,35 @@ class MissionStateMachine:
         """The leg goal is blocked where the vehicle stopped short of it: hold there for
         ``blocked_hold_time`` and ask again (``blocked_goal_wait``), while the hold, the straight
         way on to the goal, its task and the fastest way home from there (as the on-time checks
-        count it) + ``divert_margin`` fit the remaining time. None: no hold."""
+        count it) + ``divert_margin`` fit the remaining time. None: no hold. The destination
+        (``stand_off_destination``): no ``blocked_goal_wait`` cap, no task or way home counted
+        (the mission ends on the arrival), and the last hold is what is left."""
         eid, a, b = self._leg_ids()
         hold = self.config.blocked_hold_time
-        fastest = self._fastest(b)[0]
-        at = self._stop_pos if self._stop_pos is not None else self._pos(a)
-        after = (math.dist(at, self._pos(b)) / self.config.speed + self._planned_task(eid)
-                 + self._home_estimate(fastest) + self.config.divert_margin)
-        if hold <= 0 or self._goal_waited + hold > self.config.blocked_goal_wait + 1e-9 \
-                or not math.isfinite(fastest) or hold + after > self.remaining:
-            return None
+        way_in = math.dist(self._stop_at(), self._pos(b)) / self.config.speed + self.config.divert_margin
+        if b == self.target_id:
+            hold = min(hold, self.remaining - way_in)
+            if hold < 1.0:
+                return None
+        else:
+            fastest = self._fastest(b)[0]
+            after = way_in + self._planned_task(eid) + self._home_estimate(fastest)
+            if hold <= 0 or self._goal_waited + hold > self.config.blocked_goal_wait + 1e-9 \
+                    or not math.isfinite(fastest) or hold + after > self.remaining:
+                return None
         self._goal_waited += hold
         self._recovering = False
         self.state = State.FOLLOWING
         self._goal_hold = True
         self._in_task = True
+        of = "" if b == self.target_id else f" of {self.config.blocked_goal_wait:.0f}"
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): holding "
-                   f"{hold:.1f} s at the stop position ({self._goal_waited:.0f} of {self.config.blocked_goal_wait:.0f} s)")
+                   f"{hold:.1f} s at the stop position ({self._goal_waited:.0f}{of} s)")
         return [PerformTask(eid, hold, self.now + hold)]
+
+    def _stop_at(self) -> tuple[float, float, float]:
+        """Where the vehicle stopped short of the leg goal (the leg's start when not known)."""
+        return self._stop_pos if self._stop_pos is not None else self._pos(self._leg_ids()[1])
 
     def _skip_blocked_goal(self, why: str) -> list[Command]:
         """The vehicle stopped short of the leg goal, and the goal is still covered and does not
