@@ -227,11 +227,12 @@ def _sigterm_during_a_route_request(probe, ros_domain, log_dir, params: dict, re
                                    "--timeout", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                   env=bringup.env)
         try:
-            _spin_until(probe, lambda: bool(received), 30.0, bringup)
+            # the client's start and discovery: 30 s ran out once in a CI run on a loaded machine
+            _spin_until(probe, lambda: bool(received), 90.0, bringup)
             t0 = time.monotonic()
             code = bringup.kill("route_planner", sig=signal.SIGTERM, timeout=kill_timeout)
             took = time.monotonic() - t0
-            out, err = client.communicate(timeout=60.0)
+            out, err = client.communicate(timeout=120.0)     # it sees the server gone (DDS lease)
         finally:
             if client.poll() is None:
                 client.kill()

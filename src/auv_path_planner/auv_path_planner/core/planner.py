@@ -113,8 +113,8 @@ class PathResult:
     BBOResult, with best_control_points (iterations+1, n+2, 3) the best path of every iteration);
     reason ('' when valid); control_points (n+2, 3); exit_obstacles: ids of the obstacles whose
     predicted keep-out contained the start at departure (exit mode, see ``exit_field``);
-    start_clearance [m]: the start's clearance to the predicted keep-outs at departure (< 0 in
-    exit mode; inf without obstacles). ``min_clearance`` and ``start_clearance`` are against the
+    start_clearance [m]: the start's clearance to the predicted keep-outs at departure (below
+    ``clearance_margin`` in exit mode; inf without obstacles). ``min_clearance`` and ``start_clearance`` are against the
     full keep-outs as given: the planner grows each by ``clearance_margin``, so a valid path keeps
     at least that from them (and a start closer than that plans an exit).
     short_of_goal [m]: how far short of the goal the path stops (a hold short or a stand-off; 0:
