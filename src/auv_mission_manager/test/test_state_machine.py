@@ -506,11 +506,11 @@ def _last_leg_request(graph, cfg, budget=1000.0):
 
 def test_paths_stand_off_a_blocked_goal_the_destination_too(graph):
     """``skip_blocked_goals``: every leg's path request asks to stand off a blocked goal;
-    ``stand_off_destination`` the destination's too (before session 38 it never did)."""
+    with ``stand_off_destination`` (off by default) the destination's too."""
     m, p = start_mission(graph, budget=1000.0)
     assert p.stand_off
-    assert _last_leg_request(graph, CFG)[1].stand_off
-    assert not _last_leg_request(graph, replace(CFG, stand_off_destination=False))[1].stand_off
+    assert _last_leg_request(graph, replace(CFG, stand_off_destination=True))[1].stand_off
+    assert not _last_leg_request(graph, CFG)[1].stand_off
     _, off = start_mission(graph, cfg=replace(CFG, skip_blocked_goals=False))
     assert not off.stand_off
 
@@ -522,7 +522,7 @@ def test_a_blocked_destination_is_stood_off_and_waited_for_never_flown_into(grap
     farther out, the vehicle flies to the stand-off; there it holds and asks again. A destination
     that clears is reached; one that does not ends the mission, stated, before the budget runs
     out, with the vehicle holding short of it."""
-    cfg = replace(CFG, path_retries=0, blocked_hold_time=20.0)
+    cfg = replace(CFG, path_retries=0, blocked_hold_time=20.0, stand_off_destination=True)
     for clears in (True, False):
         m, p, t = _last_leg_request(graph, cfg)
         fly = one(m.handle(PathAnswer(t, p.request_id, 0, "goal covered by obstacle id 3", path=_blocked(p))), FlyPath)

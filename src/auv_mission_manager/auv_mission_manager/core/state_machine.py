@@ -153,8 +153,9 @@ class MissionConfig:
             there); stopped short of it, the vehicle holds ``blocked_hold_time`` at a time (less
             when less is left) and asks again while the hold, the straight way in and
             ``divert_margin`` fit the remaining time, with no ``blocked_goal_wait`` cap; then the
-            mission fails, stated, where the vehicle holds. False: the least-violation path into
-            the keep-out is flown (before session 38).
+            mission fails, stated, where the vehicle holds. False (default): the least-violation
+            path into the keep-out is flown (on, 2 of 5 ROS missions ended held short of a covered
+            destination or over the budget after the holds; session 38).
         midleg_divert: on-time termination during a leg: when a replanned path of the active leg
             (a mid-leg replan, a path from where the vehicle stopped) leaves no time for the way
             home from the leg goal (as the waypoint checks count it: the fastest way scaled by the
@@ -192,7 +193,7 @@ class MissionConfig:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
-    stand_off_destination: bool = True
+    stand_off_destination: bool = False
     midleg_divert: bool = True
     path_outage_limit: float = 600.0
 
