@@ -368,6 +368,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     from nav_msgs.msg import Path as PathMsg
     from rclpy.action import ActionClient
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
 
     from auv_interfaces.action import ExecuteMission
     from auv_interfaces.msg import ObstacleTracks
@@ -390,6 +391,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
     paths: list[tuple[float, list]] = []   # (stamp, points) of every local_path, for the leg plots
     truth: dict[int, dict] = {}        # obstacle id -> radius and trail (for the leg plots)
     now_truth: list[tuple] = []        # the last ground-truth message: (stamp, centre, velocity, radius)
+    truth_raw: list[bytes | None] = [None]   # the last ground-truth message, serialized, not decoded yet
     clear = {"active": False, "samples": 0, "collisions": 0, "min": math.inf}
     flown: list[tuple[float, list, bool]] = []   # odometry for the leg plots (every 5th sample)
     slow: dict[str, float] = {}        # vehicle_sim's wall seconds at idle_time_scale, by cause
@@ -405,7 +407,17 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                 if len(pts) > 1:
                     paths.append((time_to_sec(msg.header.stamp), pts))
 
-            def on_truth(msg):
+            def on_truth(data: bytes):
+                truth_raw[0] = data
+
+            def decode_truth():
+                """The last ground-truth message, decoded once: sonar_sim sends one of about 90
+                obstacles a ping (200 a wall second at 200x); taken raw and decoded only when an
+                odometry sample needs it, the decoding costs this process half as much CPU."""
+                data, truth_raw[0] = truth_raw[0], None
+                if data is None:
+                    return
+                msg = deserialize_message(data, ObstacleTracks)
                 t = time_to_sec(msg.header.stamp)
                 now_truth.clear()
                 for tr in msg.tracks:
@@ -416,6 +428,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                                       [tr.velocity.x, tr.velocity.y, tr.velocity.z], float(tr.radius)))
 
             def on_odom(msg):
+                decode_truth()
                 if not clear["active"] or not now_truth:
                     return
                 t = time_to_sec(msg.header.stamp)
@@ -439,7 +452,7 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                             pass
             node.create_subscription(PathMsg, "local_path", on_path, latched)
             node.create_subscription(DiagnosticArray, "diagnostics", on_diag, QoSProfile(depth=10))
-            node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10))
+            node.create_subscription(ObstacleTracks, "sonar/ground_truth", on_truth, QoSProfile(depth=10), raw=True)
             node.create_subscription(Odometry, "odom", on_odom, QoSProfile(depth=50))
             b.wait_ready(node, services=["/plan_route", "/plan_path"], topics=["/clock", "/odom"],
                          actions=["/execute_mission"], timeout=60.0)

@@ -36,6 +36,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
 from auv_interfaces.msg import MissionStatus, ObstacleTracks, PathReport
 from auv_interfaces.srv import PlanPath
@@ -263,6 +264,10 @@ class PathPlannerNode(Node):
         self._tracks_wall = math.nan      # monotonic time [s] of the last obstacles/tracks message
         self._estimator_pings: int | None = None   # its pings_processed (None: no message yet)
         self._tracks_stale = False        # said so (TRACKS_STALE)
+        # the last obstacles/tracks message, serialized, and the node clock at its arrival: decoded
+        # when a plan, a check or the diagnostics need it (_decode_tracks, under _decode_lock)
+        self._tracks_raw: tuple[bytes, float] | None = None
+        self._decode_lock = threading.Lock()
 
         self.plan_group = MutuallyExclusiveCallbackGroup()   # the rest: the default group
         # one stream for the plans with request seed -1 (mid-leg replans, retries): a fresh draw
@@ -270,7 +275,7 @@ class PathPlannerNode(Node):
         self._rng = np.random.default_rng(self.cfg.seed)
         reliable10 = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                                 history=HistoryPolicy.KEEP_LAST, depth=10)
-        self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10)
+        self.create_subscription(ObstacleTracks, "obstacles/tracks", self._on_tracks, reliable10, raw=True)
         self.create_subscription(Odometry, "odom", self._on_odom, ODOM_SUB_QOS)
         self._status_sub = self.create_subscription(
             MissionStatus, "mission/status", self._on_mission_status,
@@ -316,13 +321,40 @@ class PathPlannerNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_tracks(self, msg: ObstacleTracks) -> None:
+    def _on_tracks(self, data: bytes) -> None:
+        """A serialized obstacles/tracks message: kept (the one before it, not decoded yet, is
+        superseded). The estimator sends one a sonar ping, 200 a wall second at 200x, and the
+        planner reads the tracks only at a plan, at an active-leg check (40 a wall second at
+        200x) and at the diagnostics (1 a wall second), which decode the last one first."""
         self._tracks_wall = time.monotonic()
         if self._tracks_stale:
             self._tracks_stale = False
             self.get_logger().info("obstacles/tracks received again")
+        with self._decode_lock:
+            self._tracks_raw = (data, self._now())
+
+    def _decode_tracks(self) -> None:
+        """The last obstacles/tracks message received, if not decoded yet, into the tracks of
+        the field (malformed entries dropped and named as they were at their arrival). Never
+        called under ``_lock``; decoders take turns, so an older message is never stored after a
+        newer one."""
+        with self._decode_lock:
+            if self._tracks_raw is None:
+                return
+            (data, now), self._tracks_raw = self._tracks_raw, None
+            try:
+                msg = deserialize_message(data, ObstacleTracks)
+            except Exception as exc:  # noqa: BLE001 - a callback never raises
+                self.tracks_dropped += 1
+                self._warn("obstacles/tracks:error", f"obstacles/tracks message dropped: {exc}")
+                return
+            self._store_tracks(msg, now)
+
+    def _store_tracks(self, msg: ObstacleTracks, now: float) -> None:
+        """One decoded obstacles/tracks message, received at node clock ``now``, into the field."""
         # per-track noise from the message; the track_* parameters are the fallback only
-        self._store_obstacles("obstacles/tracks", msg, tracks=True, process_noise=self.cfg.track_process_noise,
+        self._store_obstacles("obstacles/tracks", msg, tracks=True, now=now,
+                              process_noise=self.cfg.track_process_noise,
                               process_noise_static=self.cfg.track_process_noise_static,
                               confirmed_only=self.cfg.confirmed_only,
                               diffusion=self.cfg.track_position_diffusion,
@@ -333,12 +365,13 @@ class PathPlannerNode(Node):
         around from a leg's first path on, with their given radius and covariance."""
         self._store_obstacles("obstacles/known", msg, tracks=False, confirmed_only=False)
 
-    def _store_obstacles(self, topic: str, msg: ObstacleTracks, tracks: bool, **kw) -> None:
+    def _store_obstacles(self, topic: str, msg: ObstacleTracks, tracks: bool, now: float = 0.0, **kw) -> None:
         """``tracks_to_field`` of one message (malformed entries dropped, counted and named); it
-        replaces the tracks (``tracks``) or the chart part of the planner's field."""
+        replaces the tracks (``tracks``; ``now``: the node clock at its arrival, which its stamp is
+        checked against) or the chart part of the planner's field."""
         reasons: list[str] = []
         try:
-            why = message_refusal(msg, self.cfg.frame_id, self._now() if tracks else 0.0, TRACKS_MAX_OFFSET)
+            why = message_refusal(msg, self.cfg.frame_id, now if tracks else 0.0, TRACKS_MAX_OFFSET)
             if why:
                 self.tracks_dropped += len(msg.tracks)
                 self._warn(f"{topic}:message", f"{topic} message of {len(msg.tracks)} track(s) dropped: {why}")
@@ -397,6 +430,7 @@ class PathPlannerNode(Node):
 
     # ------------------------------------------------------------------ planning
     def _plan(self, start, goal, departure: float, seed: int, stand_off: bool) -> PathResult:
+        self._decode_tracks()
         with self._lock:
             field = self._field
         rng = np.random.default_rng(seed) if seed >= 0 else self._rng
@@ -420,14 +454,17 @@ class PathPlannerNode(Node):
         age = self._tracks_age()
         if age > TRACKS_STALE and not self._tracks_stale:
             self._tracks_stale = True
+            self._decode_tracks()
             with self._lock:
                 n = len(self._tracks_field)
             self.get_logger().warning(f"no obstacles/tracks message for {age:.1f} s (is obstacle_estimator "
                                       f"running?): planning on the last {n} track(s), predicted on")
 
     def _publish_diagnostics(self) -> None:
-        """Counters on ``diagnostics`` every wall second."""
+        """Counters on ``diagnostics`` every wall second (the last tracks decoded first, so that
+        their drops are counted and said within a second)."""
         try:
+            self._decode_tracks()
             st = DiagnosticStatus(name="path_planner", hardware_id=self.get_fully_qualified_name())
             age = self._tracks_age()
             if age > TRACKS_STALE:
@@ -541,6 +578,7 @@ class PathPlannerNode(Node):
         return resp
 
     def _on_check_timer(self) -> None:
+        self._decode_tracks()
         now = self._now()
         if self.cfg.hold_guard:
             self._guard_hold(now)
