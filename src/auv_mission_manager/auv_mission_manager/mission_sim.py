@@ -411,9 +411,10 @@ def run_ros_mission(sc: MissionScenario, graph, graph_file: str, out: Path, time
                 truth_raw[0] = data
 
             def decode_truth():
-                """The last ground-truth message, decoded once: sonar_sim sends one of about 90
-                obstacles a ping (200 a wall second at 200x); taken raw and decoded only when an
-                odometry sample needs it, the decoding costs this process half as much CPU."""
+                """The last ground-truth message, decoded once, when an odometry sample needs it:
+                sonar_sim sends one of all its obstacles every clock tick with pings (up to 100 a
+                wall second at 200x), and a message of 90 tracks took this machine 2.5 ms of CPU
+                to decode, against 1 ms to take it raw."""
                 data, truth_raw[0] = truth_raw[0], None
                 if data is None:
                     return

@@ -16,7 +16,7 @@
     optional_tasks: false          # ask plan_route for routes that may fly an edge without its task (false = every edge flown does its task) [-]
     skip_blocked_goals: true       # a leg goal (not the destination) covered by an obstacle that does not clear within path_planner hold_short_wait: stand off, then end the leg there with the task skipped (false = fly in and do it) [-]
     blocked_goal_wait: 300.0       # before that skip, hold blocked_hold_time at a time in front of the goal and ask again, up to this per leg; 0 = skip at once [s]
-    stand_off_destination: false   # the destination covered so: stand off too, hold blocked_hold_time at a time while the hold + the way in + divert_margin fit, then fail, stated (false = fly in) [-]
+    stand_off_destination: true    # the destination covered so: stand off too, hold blocked_hold_time at a time while the hold + the way in + divert_margin + one more hold fit, then fly in (false = fly in at once) [-]
     midleg_divert: true            # a replanned path leaving no time for the way home from the leg goal: go directly home from the vehicle when shorter by > divert_margin [-]
     path_outage_limit: 600.0       # plan_path unanswered (path planner down), at a waypoint or stopped mid-leg: hold at most this long, then fail with the reason; 0 = until the destination no longer fits [s, mission time]
     path_retries: 1                # extra plan_path attempts for a leg without a usable path [-]

@@ -7,7 +7,7 @@ import pytest
 
 from auv_mission_manager.core import state_machine as sm
 from auv_mission_manager.core.state_machine import (
-    AnnounceRoute, Cancel, BudgetChanged, Evade, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
+    ERR_NO_COLLISION_FREE_PATH, AnnounceRoute, Cancel, BudgetChanged, Evade, FlyPath, Finish, GoalReceived, LegArrived, MidLegReplan, MissionConfig,
     MissionStateMachine, PathAnswer, PathInfo, PerformTask, RaiseReplanFlag, RequestPath, RequestRoute,
     RouteAnswer, RouteInfo, State, StopVehicle, TaskCompleted, Tick, VehicleStopped)
 
@@ -506,22 +506,23 @@ def _last_leg_request(graph, cfg, budget=1000.0):
 
 def test_paths_stand_off_a_blocked_goal_the_destination_too(graph):
     """``skip_blocked_goals``: every leg's path request asks to stand off a blocked goal;
-    with ``stand_off_destination`` (off by default) the destination's too."""
+    with ``stand_off_destination`` (on by default) the destination's too."""
     m, p = start_mission(graph, budget=1000.0)
     assert p.stand_off
-    assert _last_leg_request(graph, replace(CFG, stand_off_destination=True))[1].stand_off
-    assert not _last_leg_request(graph, CFG)[1].stand_off
+    assert _last_leg_request(graph, CFG)[1].stand_off
+    assert not _last_leg_request(graph, replace(CFG, stand_off_destination=False))[1].stand_off
     _, off = start_mission(graph, cfg=replace(CFG, skip_blocked_goals=False))
     assert not off.stand_off
 
 
-def test_a_blocked_destination_is_stood_off_and_waited_for_never_flown_into(graph):
+def test_a_blocked_destination_is_stood_off_and_waited_for_then_flown_into_in_time(graph):
     """Regression (offline seed 23): a moving track over the destination at the arrival, every
     path into it cut the keep-out, and the least-violation path was flown in (36 steps inside).
     Now the first plan's stand-off is flown (nothing else ends the mission there); stopped
     farther out, the vehicle flies to the stand-off; there it holds and asks again. A destination
-    that clears is reached; one that does not ends the mission, stated, before the budget runs
-    out, with the vehicle holding short of it."""
+    that clears is reached; for one that does not the vehicle holds until one hold before only
+    the straight way in and the margin are left, then asks for a path in without the stand-off
+    and flies it (the least-violation path, as with the option off), with that time to spare."""
     cfg = replace(CFG, path_retries=0, blocked_hold_time=20.0, stand_off_destination=True)
     for clears in (True, False):
         m, p, t = _last_leg_request(graph, cfg)
@@ -540,9 +541,10 @@ def test_a_blocked_destination_is_stood_off_and_waited_for_never_flown_into(grap
         holds = []
         while True:
             cmds = m.handle(PathAnswer(t, rp.request_id, 0, path=_blocked(rp)))      # 0 s: it is there
-            if [c for c in cmds if isinstance(c, Finish)]:
+            assert not [c for c in cmds if isinstance(c, (Finish, FlyPath))]
+            if not [c for c in cmds if isinstance(c, PerformTask)]:
+                rp = one(cmds, RequestPath)                        # no further hold: the way in
                 break
-            assert not [c for c in cmds if isinstance(c, FlyPath)]
             hold = one(cmds, PerformTask)
             holds.append(hold.duration)
             rp = one(m.handle(TaskCompleted(hold.until)), RequestPath)
@@ -558,12 +560,22 @@ def test_a_blocked_destination_is_stood_off_and_waited_for_never_flown_into(grap
                 cmds = m.handle(TaskCompleted(task[0].until))
             assert one(cmds, Finish).success and m.state == State.DONE and holds == [20.0]
         else:
-            fin = one(cmds, Finish)
-            assert not fin.success and m.state == State.FAILED and m.remaining >= 0.0
-            assert "destination 5 blocked" in m.reason and "holds at" in m.reason and "30 m from it" in m.reason
-            # held 20 s at a time, the last one what was left: the way in (30 s) + the 30 s margin
+            # held 20 s at a time, the last one what was left before the way in (30 s) + the 30 s
+            # margin + one more hold (20 s)
             assert holds[:-1] == [20.0] * (len(holds) - 1) and 1.0 <= holds[-1] <= 20.0
-            assert m.remaining < 30.0 + 30.0 + 1.0
+            assert 30.0 + 30.0 <= m.remaining < 30.0 + 30.0 + 20.0 + 1.0
+            assert m.state == State.PLANNING_PATH and "flying in" in " ".join(m.trace[-2:])
+            assert not rp.stand_off and rp.start == stand            # the way in, no stand-off
+            s = straight(rp)
+            into = PathInfo(s.points, s.times, s.flight_time, s.length, violation=0.5, valid=False, goal_blocked=True)
+            fly = one(m.handle(PathAnswer(t, rp.request_id, ERR_NO_COLLISION_FREE_PATH,
+                                          "goal inside the keep-out of obstacle id 3", path=into)), FlyPath)
+            assert fly.end_id == 5 and fly.midleg
+            cmds = m.handle(LegArrived(t + 30.0))
+            task = [c for c in cmds if isinstance(c, PerformTask)]
+            if task:
+                cmds = m.handle(TaskCompleted(task[0].until))
+            assert one(cmds, Finish).success and m.state == State.DONE and m.remaining > 0.0
 
 
 def test_first_plan_into_a_blocked_goal_reroutes(graph):

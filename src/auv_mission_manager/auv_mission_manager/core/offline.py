@@ -179,7 +179,7 @@ class MissionScenario:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
-    stand_off_destination: bool = False
+    stand_off_destination: bool = True
     midleg_divert: bool = True
     midleg_hold_lead: float = 60.0
     evade_horizon: float = 60.0

@@ -151,11 +151,13 @@ class MissionConfig:
         stand_off_destination: the destination covered so (``PathInfo.goal_blocked``): its paths
             stand off too, and the first plan that does is flown (no other way ends the mission
             there); stopped short of it, the vehicle holds ``blocked_hold_time`` at a time (less
-            when less is left) and asks again while the hold, the straight way in and
-            ``divert_margin`` fit the remaining time, with no ``blocked_goal_wait`` cap; then the
-            mission fails, stated, where the vehicle holds. False (default): the least-violation
-            path into the keep-out is flown (on, 2 of 5 ROS missions ended held short of a covered
-            destination or over the budget after the holds; session 38).
+            when less is left) and asks again while the hold, the straight way in,
+            ``divert_margin`` and one more ``blocked_hold_time`` (to spare for the way in's
+            detour) fit the remaining time, with no ``blocked_goal_wait`` cap; then it flies in
+            on the least-violation path, as with the option off (a stated failure, where it
+            holds, only when not even the straight way in and ``divert_margin`` fit). False: the
+            least-violation path into the keep-out is flown at once (offline seed 23 flew 36
+            steps inside a moving track over the destination; session 39).
         midleg_divert: on-time termination during a leg: when a replanned path of the active leg
             (a mid-leg replan, a path from where the vehicle stopped) leaves no time for the way
             home from the leg goal (as the waypoint checks count it: the fastest way scaled by the
@@ -193,7 +195,7 @@ class MissionConfig:
     optional_tasks: bool = False
     skip_blocked_goals: bool = True
     blocked_goal_wait: float = 300.0
-    stand_off_destination: bool = False
+    stand_off_destination: bool = True
     midleg_divert: bool = True
     path_outage_limit: float = 600.0
 
@@ -599,6 +601,7 @@ class MissionStateMachine:
         self._holding = False            # the pending PerformTask is a blocked hold (no task)
         self._goal_hold = False          # the pending PerformTask is a hold in front of a blocked leg goal
         self._goal_waited = 0.0          # time held in front of the active leg's blocked goal [s]
+        self._flying_in = False          # the holds at the destination's stand-off are over: no stand-off
         self._hold_start = math.nan
         self.waypoint_holds = 0          # blocked holds in the mission
         self.goal_skips = 0              # legs ended short of a blocked goal, task skipped
@@ -930,6 +933,7 @@ class MissionStateMachine:
         eid, a, b = self._leg_ids()
         self._attempt = 0
         self._goal_waited = 0.0
+        self._flying_in = False
         return self._request_path(eid, a, b)
 
     def _request_path(self, eid: int, a: int, b: int) -> list[Command]:
@@ -1061,7 +1065,9 @@ class MissionStateMachine:
 
     def _stands_off(self, b: int) -> bool:
         """Whether the paths to leg goal ``b`` stop short of it when it stays blocked."""
-        return self.config.stand_off_destination if b == self.target_id else self.config.skip_blocked_goals
+        if b == self.target_id:
+            return self.config.stand_off_destination and not self._flying_in
+        return self.config.skip_blocked_goals
 
     def _path_usable(self, ev: PathAnswer) -> bool:
         """A path answer can be flown: collision free, or on the last attempt for the leg a
@@ -1096,11 +1102,20 @@ class MissionStateMachine:
                 self._note(f"destination {b} blocked ({ev.message or 'inside a predicted keep-out'}): "
                            f"{p.flight_time:.1f} s to its stand-off")
                 return [FlyPath(eid, a, b, self._pos(b), p, midleg=True)]
+            held = self._hold_for_goal(ev.message)
+            if held is not None:
+                return held
             at = self._stop_at()
-            return self._hold_for_goal(ev.message) or self._fail(
+            if self._way_in() <= self.remaining:
+                self._flying_in = True
+                self._note(f"destination {b} still blocked ({ev.message or 'inside a predicted keep-out'}) after "
+                           f"{self._goal_waited:.0f} s of holds, {math.dist(at, self._pos(b)):.0f} m from it: no "
+                           f"further hold leaves time to spare for the way in; flying in ({self.remaining:.1f} s left)")
+                return self._request_recovery()
+            return self._fail(
                 f"destination {b} blocked ({ev.message or 'inside a predicted keep-out'}): the vehicle holds at "
-                f"({at[0]:.1f}, {at[1]:.1f}, {at[2]:.1f}), {math.dist(at, self._pos(b)):.0f} m from it; a further hold, "
-                f"the way in and the {self.config.divert_margin:g} s margin do not fit the remaining "
+                f"({at[0]:.1f}, {at[1]:.1f}, {at[2]:.1f}), {math.dist(at, self._pos(b)):.0f} m from it; the "
+                f"way in and the {self.config.divert_margin:g} s margin do not fit the remaining "
                 f"{self.remaining:.1f} s")
         if not usable and self._attempt < self.config.path_retries:
             self._attempt += 1
@@ -1132,12 +1147,13 @@ class MissionStateMachine:
         way on to the goal, its task and the fastest way home from there (as the on-time checks
         count it) + ``divert_margin`` fit the remaining time. None: no hold. The destination
         (``stand_off_destination``): no ``blocked_goal_wait`` cap, no task or way home counted
-        (the mission ends on the arrival), and the last hold is what is left."""
+        (the mission ends on the arrival), one more ``blocked_hold_time`` kept for the way in's
+        detour, and the last hold is what is left before it."""
         eid, a, b = self._leg_ids()
         hold = self.config.blocked_hold_time
-        way_in = math.dist(self._stop_at(), self._pos(b)) / self.config.speed + self.config.divert_margin
+        way_in = self._way_in()
         if b == self.target_id:
-            hold = min(hold, self.remaining - way_in)
+            hold = min(hold, self.remaining - way_in - self.config.blocked_hold_time)
             if hold < 1.0:
                 return None
         else:
@@ -1155,6 +1171,10 @@ class MissionStateMachine:
         self._note(f"goal {b} of edge {eid} blocked ({why or 'inside a predicted keep-out'}): holding "
                    f"{hold:.1f} s at the stop position ({self._goal_waited:.0f}{of} s)")
         return [PerformTask(eid, hold, self.now + hold)]
+
+    def _way_in(self) -> float:
+        """The straight way from where the vehicle stopped on to the leg goal [s] + ``divert_margin``."""
+        return math.dist(self._stop_at(), self._pos(self._leg_ids()[2])) / self.config.speed + self.config.divert_margin
 
     def _stop_at(self) -> tuple[float, float, float]:
         """Where the vehicle stopped short of the leg goal (the leg's start when not known)."""
