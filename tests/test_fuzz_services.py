@@ -24,6 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from test_bad_input_support import Harness, write_small_graph  # noqa: E402
 
 from builtin_interfaces.msg import Time  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
 
 from auv_interfaces.msg import ObstacleTrack, ObstacleTracks, SonarContact, SonarContacts  # noqa: E402
@@ -142,7 +143,8 @@ def test_fuzz_obstacle_tracks(ros, tracks, sec):
     m = ObstacleTracks(tracks=tracks)
     m.header.stamp = Time(sec=sec, nanosec=0)
     v0, d0 = node._tracks_version, node.tracks_dropped
-    cb(m)
+    cb(serialize_message(m))             # taken raw: kept, decoded when the tracks are read
+    node._decode_tracks()
     # used (its malformed tracks dropped and counted) or the whole message dropped and counted
     # (1 for a message that could not be read, its tracks for one on another clock)
     used, dropped = node._tracks_version - v0, node.tracks_dropped - d0
