@@ -348,17 +348,13 @@ class PathPlannerNode(Node):
                 self.tracks_dropped += 1
                 self._warn("obstacles/tracks:error", f"obstacles/tracks message dropped: {exc}")
                 return
-            self._store_tracks(msg, now)
-
-    def _store_tracks(self, msg: ObstacleTracks, now: float) -> None:
-        """One decoded obstacles/tracks message, received at node clock ``now``, into the field."""
-        # per-track noise from the message; the track_* parameters are the fallback only
-        self._store_obstacles("obstacles/tracks", msg, tracks=True, now=now,
-                              process_noise=self.cfg.track_process_noise,
-                              process_noise_static=self.cfg.track_process_noise_static,
-                              confirmed_only=self.cfg.confirmed_only,
-                              diffusion=self.cfg.track_position_diffusion,
-                              sigma_horizon=self.cfg.track_sigma_horizon, max_sigma=self.cfg.max_track_sigma)
+            # per-track noise from the message; the track_* parameters are the fallback only
+            self._store_obstacles("obstacles/tracks", msg, tracks=True, now=now,
+                                  process_noise=self.cfg.track_process_noise,
+                                  process_noise_static=self.cfg.track_process_noise_static,
+                                  confirmed_only=self.cfg.confirmed_only,
+                                  diffusion=self.cfg.track_position_diffusion,
+                                  sigma_horizon=self.cfg.track_sigma_horizon, max_sigma=self.cfg.max_track_sigma)
 
     def _on_known(self, msg: ObstacleTracks) -> None:
         """The chart: obstacles known before the mission (the paper's static known kind), planned
