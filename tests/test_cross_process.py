@@ -223,12 +223,17 @@ def _sigterm_during_a_route_request(probe, ros_domain, log_dir, params: dict, re
         # the events are volatile: the request's is seen only once this subscription has matched
         # (the topic in the graph is not enough; a CI run lost it and waited 30 s)
         _spin_until(probe, lambda: events.get_publisher_count() > 0, 20.0, bringup)
+        # --server-timeout: the client's own discovery of the service took over its 10 s default
+        # once in a CI run on a loaded machine; the client then exited and this test waited 90 s
         client = subprocess.Popen([str(executable_path("auv_route_planner", "route_request")), *request,
-                                   "--timeout", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                  env=bringup.env)
+                                   "--server-timeout", "60", "--timeout", "200"], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, env=bringup.env)
         try:
-            # the client's start and discovery: 30 s ran out once in a CI run on a loaded machine
-            _spin_until(probe, lambda: bool(received), 90.0, bringup)
+            _spin_until(probe, lambda: bool(received) or client.poll() is not None, 90.0, bringup)
+            if not received:
+                out, err = client.communicate(timeout=10.0)
+                raise AssertionError(f"route_request exited {client.returncode} before its request "
+                                     f"was received: {out}{err}")
             t0 = time.monotonic()
             code = bringup.kill("route_planner", sig=signal.SIGTERM, timeout=kill_timeout)
             took = time.monotonic() - t0
