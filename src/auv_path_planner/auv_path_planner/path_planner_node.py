@@ -433,7 +433,9 @@ class PathPlannerNode(Node):
         # plans never overlap (one mutually exclusive group), so a flag suffices
         self.pub_busy.publish(Bool(data=True))
         try:
-            res = plan_path(start, goal, departure, field, self.cfg.planner, rng, stand_off)
+            # SIGINT/SIGTERM mid-plan: the search ends at its next iteration (nobody to answer)
+            res = plan_path(start, goal, departure, field, self.cfg.planner, rng, stand_off,
+                            stop=lambda: not self.context.ok())
         finally:
             self.pub_busy.publish(Bool(data=False))
         if res.short_of_goal > 0:

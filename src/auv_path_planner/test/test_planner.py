@@ -440,6 +440,28 @@ def test_bbo_minimises_a_quadratic():
     assert not np.array_equal(a.best_genes, b.best_genes)
 
 
+def test_a_stop_ends_the_search_at_the_next_iteration_and_keeps_the_best_so_far():
+    """``stop`` (a node shutting down mid-plan) is asked after every iteration: the search ends
+    there with the best habitat so far and no local refinement; a stop that never says True
+    changes nothing (same seed, same path)."""
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([3000.0, 0.0, 30.0])
+    field = ObstacleField.from_specs(make_leg_scenario("static", a, b, 8, np.random.default_rng(1)))
+    cfg = PathPlannerConfig(iterations=200, restarts=2)
+    asked = []
+
+    def stop():
+        asked.append(1)
+        return len(asked) >= 3
+    cut = plan_path(a, b, 0.0, field, cfg, np.random.default_rng(3), stop=stop)
+    assert len(cut.history["best_cost"]) == 4                   # the initial population + 3 iterations
+    assert cut.evaluations == cfg.population * 4                # no refinement, no restart
+    assert np.isfinite(cut.cost) and len(cut.points) >= 2
+    whole = plan_path(a, b, 0.0, field, cfg, np.random.default_rng(3))
+    again = plan_path(a, b, 0.0, field, cfg, np.random.default_rng(3), stop=lambda: False)
+    np.testing.assert_array_equal(whole.points, again.points)
+    assert len(whole.history["best_cost"]) == 201
+
+
 @pytest.mark.parametrize("kw, field", [
     ({"speed": 0.0}, "speed"), ({"order": 1}, "order"), ({"keep": 50}, "keep"),
     ({"population": 1}, "population"), ({"method": "ga"}, "method"),

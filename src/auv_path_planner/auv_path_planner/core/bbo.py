@@ -122,7 +122,8 @@ def _history(costs: np.ndarray, viols: np.ndarray, fts: np.ndarray) -> dict:
 
 def bbo_minimise(evaluate: Evaluator, dim: int, rng: np.random.Generator, config: BBOConfig,
                  seeds: np.ndarray | None = None,
-                 refine_evaluate: Evaluator | None = None) -> BBOResult:
+                 refine_evaluate: Evaluator | None = None,
+                 stop: Callable[[], bool] | None = None) -> BBOResult:
     """Minimise ``evaluate`` over [0, 1]^dim with BBO.
 
     Args:
@@ -134,6 +135,8 @@ def bbo_minimise(evaluate: Evaluator, dim: int, rng: np.random.Generator, config
             population - 1 of them, the rest are drawn uniformly as eq. 10).
         refine_evaluate: objective of the local refinement (default ``evaluate``), e.g. the same
             cost on a finer sampling with a smaller keep-out inflation.
+        stop: asked after every iteration; when it says True the run ends there with the best
+            habitats so far, without the local refinement (a node shutting down mid-plan).
     """
     cfg = config
     P, D, K = int(cfg.population), int(dim), int(cfg.keep)
@@ -169,6 +172,7 @@ def bbo_minimise(evaluate: Evaluator, dim: int, rng: np.random.Generator, config
     else:
         m_c = float(cfg.mutation)
     Zn = np.empty((P, D + 3))
+    stopped = False
     for it in range(iters):
         sigma = cfg.mutation_sigma
         if cfg.method == "improved" and iters > 1:
@@ -189,11 +193,15 @@ def bbo_minimise(evaluate: Evaluator, dim: int, rng: np.random.Generator, config
         Zc = np.concatenate([Z[:K], Zn[o]])
         Z = Zc[np.argsort(Zc[:, D], kind="stable")]
         hist[it + 1], h_genes[it + 1] = Z[:, D:], Z[0, :D]
+        if stop is not None and stop():
+            stopped = True
+            hist, h_genes = hist[:it + 2], h_genes[:it + 2]
+            break
     pop, cost, viol, ft = Z[:, :D].copy(), Z[:, D].copy(), Z[:, D + 1].copy(), Z[:, D + 2].copy()
     h_cost, h_viol, h_ft = hist[:, :, 0], hist[:, :, 1], hist[:, :, 2]
 
     accepted = 0
-    if cfg.method == "improved" and cfg.refine_iterations > 0:
+    if cfg.method == "improved" and cfg.refine_iterations > 0 and not stopped:
         fev = refine_evaluate or evaluate
         best = pop[0].copy()
         if refine_evaluate is not None:

@@ -17,7 +17,7 @@ import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from auv_common.limits import MAX_COORDINATE
@@ -361,7 +361,8 @@ def rest_of_path(points: np.ndarray, position: Sequence[float], spacing: float
 
 def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: float,
               field: ObstacleField, config: PathPlannerConfig | None = None,
-              rng: np.random.Generator | None = None, stand_off: bool = False) -> PathResult:
+              rng: np.random.Generator | None = None, stand_off: bool = False,
+              stop: Callable[[], bool] | None = None) -> PathResult:
     """Plan a B-spline path start -> goal departing at ``departure_time`` (absolute s).
 
     A goal covered by an obstacle's estimated body (its predicted centre and radius, the position
@@ -370,8 +371,9 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
     keep-out is cut first) sets ``goal_blocked``; with
     ``stand_off`` the path then stops short of it (:func:`cut_before_goal_obstacle`: valid,
     collision free, the goal not reached) instead of entering the keep-out, when it cuts no
-    other keep-out before. Raises ValueError (naming the field) for an
-    invalid request; see ``validate_request``.
+    other keep-out before. ``stop``: asked after every BBO iteration; when it says True the
+    search ends there and the best path so far is returned (a node shutting down mid-plan).
+    Raises ValueError (naming the field) for an invalid request; see ``validate_request``.
     """
     t_start = time.perf_counter()
     cfg = config or PathPlannerConfig()
@@ -436,7 +438,7 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
             # keep the straight line and the detours, plus the previous attempt's best
             att_seeds = np.concatenate([seeds, best[4][None]])
         res = bbo_minimise(evaluate, corridor.n_free * 3, rng, bcfg, seeds=att_seeds,
-                           refine_evaluate=evaluate_fine if Sr > S else None)
+                           refine_evaluate=evaluate_fine if Sr > S else None, stop=stop)
         evaluations += res.evaluations
         ctrl, pts, ex = fine(res.best_genes[None])
         k = 0
@@ -452,7 +454,8 @@ def plan_path(start: Sequence[float], goal: Sequence[float], departure_time: flo
         cand = (ctrl, pts, ex, k, genes.copy(), res)
         if best is None or (ex.violation[k] < best[2].violation[best[3]]):
             best = cand
-        if best[2].violation[best[3]] <= 0.0 or _goal_blocked(best[1][best[3]], t_dep, field, cfg.speed):
+        if (best[2].violation[best[3]] <= 0.0 or _goal_blocked(best[1][best[3]], t_dep, field, cfg.speed)
+                or (stop is not None and stop())):
             break
     ctrl, pts, ex, k, _, res = best
     reason = ""
