@@ -174,9 +174,12 @@ def test_a_running_node_refuses_a_parameter_change_it_would_not_apply(probe, ros
 
 
 def test_sigint_during_a_plan_stops_path_planner_cleanly(probe, ros_domain, log_dir):
-    """SIGINT while ``plan_path`` computes: the plan finishes on its pool thread before the node
-    is destroyed, and the process exits 0 without an error line (it used to log "internal
-    error: InvalidHandle ... destruction was requested" and an unretrieved exception)."""
+    """SIGINT while ``plan_path`` computes (a plan of about 3 s here, 10-20 s on a loaded
+    machine): the search ends at its next iteration on its pool thread before the node is
+    destroyed, and the process exits 0 without an error line, well within ``EXIT_LIMIT`` (it
+    used to log "internal error: InvalidHandle ... destruction was requested" and an unretrieved
+    exception; then it finished the plan first, and a loaded CI machine met the exit limit)."""
+    from auv_common.node_main import EXIT_LIMIT
     from geometry_msgs.msg import Point
     from std_msgs.msg import Bool
 
@@ -195,11 +198,14 @@ def test_sigint_during_a_plan_stops_path_planner_cleanly(probe, ros_domain, log_
         req = PlanPath.Request(start=Point(x=0.0, y=0.0, z=10.0), goal=Point(x=6000.0, y=4000.0, z=30.0))
         client.call_async(req)
         _spin_until(probe, lambda: bool(busy) and busy[-1], 20.0, bringup)
+        t0 = time.monotonic()
         code = bringup.kill("path_planner", sig=signal.SIGINT, timeout=60.0)
+        took = time.monotonic() - t0
         rclpy.spin_once(probe, timeout_sec=0.1)
         text = (log_dir / "path_planner.log").read_text(errors="replace")
     assert busy[-1], "the plan (about 3 s) ended before the SIGINT: nothing was tested"
     assert code == 0, text[-2000:]
+    assert took < EXIT_LIMIT / 2, f"path_planner took {took:.1f} s to stop on SIGINT"
     assert "[ERROR]" not in text and "never retrieved" not in text and "Traceback" not in text, text[-2000:]
 
 
@@ -210,27 +216,25 @@ def _sigterm_during_a_route_request(probe, ros_domain, log_dir, params: dict, re
     exit, the client's (returncode, stdout, stderr), route_planner's log)."""
     import subprocess
 
-    from service_msgs.msg import ServiceEventInfo
-
     from auv_mission_manager.bringup import executable_path
-    spec = NodeSpec("auv_route_planner", "route_planner", params={**params, "service_introspection": "metadata"})
-    received: list[int] = []
-    events = probe.create_subscription(PlanRoute.Event, "/plan_route/_service_event",
-                                       lambda ev: received.append(ev.info.event_type)
-                                       if ev.info.event_type == ServiceEventInfo.REQUEST_RECEIVED else None, 10)
+    spec = NodeSpec("auv_route_planner", "route_planner", params=params)
     with Bringup([spec], domain_id=ros_domain, log_dir=log_dir) as bringup:
-        bringup.wait_ready(probe, services=["/plan_route"], topics=["/plan_route/_service_event"], timeout=20.0)
-        # the events are volatile: the request's is seen only once this subscription has matched
-        # (the topic in the graph is not enough; a CI run lost it and waited 30 s)
-        _spin_until(probe, lambda: events.get_publisher_count() > 0, 20.0, bringup)
+        bringup.wait_ready(probe, services=["/plan_route"], timeout=20.0)
         # --server-timeout: the client's own discovery of the service took over its 10 s default
         # once in a CI run on a loaded machine; the client then exited and this test waited 90 s
         client = subprocess.Popen([str(executable_path("auv_route_planner", "route_request")), *request,
                                    "--server-timeout", "60", "--timeout", "200"], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, env=bringup.env)
         try:
-            _spin_until(probe, lambda: bool(received) or client.poll() is not None, 90.0, bringup)
-            if not received:
+            # the request seen by the planner's line for it. A fresh client's first request can
+            # be lost right after discovery (a CI run on a loaded machine saw none in 90 s);
+            # route_request sends it again after max(--time-limit, 10 s) + 5 s = 125 s here
+            log = log_dir / "route_planner.log"
+
+            def seen() -> bool:
+                return "plan_route request" in log.read_text(errors="replace")
+            _spin_until(probe, lambda: seen() or client.poll() is not None, 180.0, bringup)
+            if not seen():
                 out, err = client.communicate(timeout=10.0)
                 raise AssertionError(f"route_request exited {client.returncode} before its request "
                                      f"was received: {out}{err}")

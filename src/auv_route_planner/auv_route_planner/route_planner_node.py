@@ -188,6 +188,11 @@ class RoutePlannerNode(Node):
         self.requests += 1
         header = self._header()
         try:
+            # said before a search that can take up to its time limit (the answer's line follows)
+            self.get_logger().info(
+                f"plan_route request {request.start_id}->{request.target_id} budget "
+                f"{_safe_float(request.available_time):.1f} s, {len(request.excluded_edge_ids)} edge(s) excluded, "
+                f"solver {(request.solver or self.cfg.planner.solver)[:16]!r}: planning")
             return self._plan(request, response, header)
         except Exception as exc:  # noqa: BLE001 - the callback must never raise
             self.failures += 1
