@@ -220,8 +220,8 @@ def _sigterm_during_a_route_request(probe, ros_domain, log_dir, params: dict, re
     spec = NodeSpec("auv_route_planner", "route_planner", params=params)
     with Bringup([spec], domain_id=ros_domain, log_dir=log_dir) as bringup:
         bringup.wait_ready(probe, services=["/plan_route"], timeout=20.0)
-        # --server-timeout: the client's own discovery of the service took over its 10 s default
-        # once in a CI run on a loaded machine; the client then exited and this test waited 90 s
+        # --server-timeout 60: on a loaded machine the client's own discovery of the service can
+        # take longer than its 10 s default (then it exits 2, and the wait below ends with its output)
         client = subprocess.Popen([str(executable_path("auv_route_planner", "route_request")), *request,
                                    "--server-timeout", "60", "--timeout", "200"], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, env=bringup.env)
