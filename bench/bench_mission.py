@@ -15,7 +15,9 @@
 
 ``--ros-missions N`` runs N missions (seeds 1..N) through the ROS graph with the main job's own
 driver ``mission_sim.run_ros_mission`` (~75 s wall each at 200x; the default is 1); each is
-printed with its priority / hindsight optimum (the flown leg times from its Table 2 log).
+printed with its priority / hindsight optimum (the flown leg times from its Table 2 log); one with
+odom samples inside an obstacle also gets its report, whose folder is printed
+(``mission_inside_obstacles.csv``: the leg and position of each sample; ``mission_legs.png``).
 ``--missions 0`` skips the offline study (the ROS missions and the round trip only).
 Never fails on timing. ``--quick``: 3 missions with reduced planner settings, no ROS mission.
 """
@@ -124,8 +126,8 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
     for seed in range(1, max(int(ros_missions), 1) + 1):
         try:
             with DomainClaim() as dom:
-                s, log, _ = run_ros_mission(replace(sc, seed=seed), graph, gfile, tmp / f"ros_mission_{seed}",
-                                            200.0, dom.id, quiet=True)
+                s, log, legs = run_ros_mission(replace(sc, seed=seed), graph, gfile, tmp / f"ros_mission_{seed}",
+                                               200.0, dom.id, quiet=True)
             h = ros_hindsight(graph, sc, log)
             s.update(hindsight_fields(h, s["priority"]))
             runs.append(s)
@@ -140,6 +142,11 @@ def ros_checks(sc, graph, quick: bool, ros_missions: int = 1) -> dict:
                   f"{_num(s.get('between_legs'))} s between legs, ground truth "
                   f"{s['collision_samples']}/{s['truth_samples']} odom samples inside an obstacle  {s['reason'][:60]}",
                   flush=True)
+            if s["collision_samples"]:      # where: the mission's report (inside-obstacle CSV, leg plots)
+                from auv_mission_manager import report
+                report.write_mission_report(tmp / f"ros_mission_{seed}", graph, log, s, legs)
+                print(f"    inside an obstacle: {tmp / f'ros_mission_{seed}' / 'mission_inside_obstacles.csv'} "
+                      f"and mission_legs.png there", flush=True)
         except Exception as exc:  # noqa: BLE001
             out.setdefault("ros_error", f"seed {seed}: {type(exc).__name__}: {exc}")
     if runs:
