@@ -527,6 +527,7 @@ class PathPlannerNode(Node):
                 resp.error_msg = err
                 self.get_logger().warning(f"plan_path rejected: {err}")
                 return resp
+            self._decode_tracks()           # the last message's pings_processed, not the one decoded before
             if self._estimator_pings == 0:
                 self._warn("blind", f"plan_path: {BLIND} (pings_processed 0 on obstacles/tracks: is its "
                                     f"sonar/contacts subscription matched?)")
